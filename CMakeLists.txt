@@ -1,0 +1,46 @@
+# evtelem: telemetry logger and vehicle model for electric vehicles.
+cmake_minimum_required(VERSION 3.18)
+project(evtelem VERSION 0.1.0 LANGUAGES C)
+
+set(CMAKE_C_STANDARD 17)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(ENABLE_WERROR "Treat compiler warnings as errors (CI turns this on)" OFF)
+option(ENABLE_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(BUILD_TESTING "Build the cmocka unit tests" ON)
+
+add_compile_options(-Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes
+                    -Wpointer-arith -Wcast-qual -Wwrite-strings -Wformat=2
+                    -Wundef -Wvla -Wdouble-promotion)
+# POSIX interfaces (getline, strtok_r, clock_gettime) without GNU extensions.
+add_compile_definitions(_POSIX_C_SOURCE=200809L)
+if(ENABLE_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(ENABLE_SANITIZERS)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+endif()
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(INIH REQUIRED IMPORTED_TARGET inih)
+
+include(cmake/embed.cmake)
+
+# Dependency rule: model and decoders link nothing of ours; daemon links both.
+add_subdirectory(model)
+add_subdirectory(decoders)
+add_subdirectory(daemon)
+add_subdirectory(bench)
+
+if(BUILD_TESTING)
+  enable_testing()
+  pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,23 @@
+# daemon: the only code that does I/O. The evtelem command line tool (and, later, evtelemd).
+file(GLOB vehicle_presets ${PROJECT_SOURCE_DIR}/data/vehicles/*.ini)
+file(GLOB motor_presets   ${PROJECT_SOURCE_DIR}/data/motors/*.ini)
+file(GLOB pack_presets    ${PROJECT_SOURCE_DIR}/data/packs/*.ini)
+file(GLOB cycle_files     ${PROJECT_SOURCE_DIR}/data/cycles/*.csv)
+embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c vehicles ${vehicle_presets})
+embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c motors ${motor_presets})
+embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c packs ${pack_presets})
+embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c cycles ${cycle_files})
+
+# Everything but main.c, so that tests can link the daemon's code.
+add_library(evtelem_cli STATIC
+  presets.c profile.c route.c cmd_sim.c cmd_decode.c output.c
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c)
+target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders PkgConfig::INIH m)
+
+add_executable(evtelem main.c)
+target_link_libraries(evtelem PRIVATE evtelem_cli)
+install(TARGETS evtelem RUNTIME DESTINATION bin)

@@ -1,0 +1,10 @@
+/* commands: the evtelem subcommands. Each takes main's argc/argv from the subcommand's name on,
+ * prints its own errors to stderr and returns the process exit status (0 ok, 1 failure,
+ * 2 usage error). */
+#ifndef EVTELEM_COMMANDS_H
+#define EVTELEM_COMMANDS_H
+
+int cmd_sim(int argc, char **argv);
+int cmd_decode(int argc, char **argv);
+
+#endif

@@ -1,0 +1,2 @@
+/* output: placeholder */
+typedef int output_placeholder_t;

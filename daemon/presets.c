@@ -1,0 +1,2 @@
+/* presets: placeholder */
+typedef int presets_placeholder_t;

@@ -1,0 +1,2 @@
+/* profile: placeholder */
+typedef int profile_placeholder_t;

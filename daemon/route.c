@@ -1,0 +1,2 @@
+/* route: placeholder */
+typedef int route_placeholder_t;

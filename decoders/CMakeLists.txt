@@ -1,0 +1,4 @@
+# decoders: bytes in, structs out; no I/O, no clock, no allocation per frame.
+add_library(evtelem_decoders STATIC decoders.c)
+target_include_directories(evtelem_decoders PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(evtelem_decoders PUBLIC m)

@@ -1,0 +1,1 @@
+/* placeholder */ typedef int model_placeholder_t;
