@@ -29,7 +29,6 @@ if(ENABLE_SANITIZERS)
 endif()
 
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(INIH REQUIRED IMPORTED_TARGET inih)
 
 include(cmake/embed.cmake)
 

@@ -10,14 +10,16 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c cycles ${cycle_files})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  presets.c profile.c route.c cmd_sim.c cmd_decode.c output.c
+  ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c output.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c)
 target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders PkgConfig::INIH m)
+target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders m)
 
 add_executable(evtelem main.c)
 target_link_libraries(evtelem PRIVATE evtelem_cli)
+set_target_properties(evtelem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 install(TARGETS evtelem RUNTIME DESTINATION bin)
+target_compile_definitions(evtelem PRIVATE EVTELEM_VERSION="${PROJECT_VERSION}")

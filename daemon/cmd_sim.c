@@ -1,8 +1,397 @@
-/* cmd_sim: placeholder */
+/* cmd_sim: `evtelem sim`, the thesis's route simulation and performance runs (ch. 4, ch. 5). */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "battery.h"
 #include "commands.h"
+#include "output.h"
+#include "perf.h"
+#include "presets.h"
+#include "profile.h"
+#include "route.h"
+#include "sim.h"
+#include "units.h"
+
+#define MAX_SETS 256
+
+static void usage(FILE *f)
+{
+    char vehicles[256], cycles[256];
+
+    preset_list(PRESET_VEHICLE, vehicles, sizeof(vehicles));
+    preset_list(PRESET_CYCLE, cycles, sizeof(cycles));
+    fprintf(f,
+"NAME\n"
+"    evtelem sim - simulate an electric vehicle over a drive cycle or a route\n"
+"\n"
+"SYNOPSIS\n"
+"    evtelem sim --vehicle PRESET|FILE (--cycle NAME | --route FILE)\n"
+"                [--cycles N | --soc-limit PCT] [--set SECTION.KEY=VALUE]...\n"
+"                [--timeseries FILE.csv] [--json]\n"
+"\n"
+"DESCRIPTION\n"
+"    Runs the drive-cycle model of \"Advances in Electric Drive Vehicle Modeling\" (ch. 4):\n"
+"    Newton's second law at 1 s steps with road-load forces, gearbox, motor map, battery\n"
+"    current and SOC (Peukert or the temperature-extended model of ch. 3), current and\n"
+"    torque limits, regenerative braking and accessories; then the acceleration, top speed\n"
+"    and grade performance runs at 90 %% SOC. Prints the route results and vehicle\n"
+"    performance as the thesis's tool does (ch. 5 Figure 14).\n"
+"\n"
+"OPTIONS\n"
+"    --vehicle PRESET|FILE\n"
+"        A vehicle preset (%s) or a profile INI file; see docs/profile.md for every key.\n"
+"    --cycle NAME\n"
+"        A standard cycle: %s.\n"
+"    --route FILE\n"
+"        A route file: speed [mph] in column 1, elevation [m] in column 2, 1 Hz; commas,\n"
+"        tabs or spaces; an optional header row. Further columns are ignored.\n"
+"    --cycles N\n"
+"        Run the route N times, stopping early at 10 %% SOC (default: 1).\n"
+"    --soc-limit PCT\n"
+"        Repeat the route until the SOC falls to PCT: the vehicle's range.\n"
+"    --set SECTION.KEY=VALUE\n"
+"        Override one profile key after the profile is read, e.g. --set vehicle.passengers=1\n"
+"        or --set battery.temperature_c=0. May be repeated.\n"
+"    --timeseries FILE.csv\n"
+"        Write every step's variables (speed, forces, motor, battery, losses) to FILE.\n"
+"    --json\n"
+"        Print one JSON object: {\"route\": {range_mi, cycles_complete, ending_soc_pct,\n"
+"        energy_kwh, accessory_kwh, charge_time_h, wh_per_mi, ...}, \"performance\":\n"
+"        {top_speed_mph, t_0_30_s, t_0_50_s, t_30_40_s, t_0_70_s, max_grade_pct,\n"
+"        t_0_30_grade4_s, t_0_30_grade6_s}}; null where a speed is never reached.\n"
+"    -h, --help\n"
+"        Show this help.\n"
+"\n"
+"EXIT STATUS\n"
+"    0 on success, 1 when the vehicle or route cannot be loaded or simulated,\n"
+"    2 for a usage error.\n"
+"\n"
+"EXAMPLES\n"
+"    evtelem sim --vehicle vw-beetle --cycle udds\n"
+"    evtelem sim --vehicle gmc-jimmy --cycle nycc --soc-limit 20 --json\n"
+"    evtelem sim --vehicle my-car.ini --route drive.csv --timeseries steps.csv\n",
+            vehicles, cycles);
+}
+
+struct ts_ctx {
+    FILE *f;
+    const struct route_data *route;
+    long step;
+    int failed;
+};
+
+static void ts_header(FILE *f)
+{
+    fputs("t_s,cycle,speed_target_mph,speed_mph,distance_mi,elevation_m,grade_pct,gear,"
+          "f_grade_n,f_aero_n,f_rolling_n,f_accel_n,f_total_n,p_wheel_kw,motor_rpm,"
+          "motor_torque_nm,motor_efficiency,p_motor_out_kw,p_motor_in_kw,p_accessory_kw,"
+          "p_batt_kw,v_batt_v,i_batt_a,soc_pct,energy_kwh,accessory_kwh,loss_transmission_kw,"
+          "loss_motor_kw,loss_battery_kw,friction_brake_kw,limited\n",
+          f);
+}
+
+static void ts_step(void *ctx, int cycle, const struct ev_state *s, const struct ev_step_out *o)
+{
+    struct ts_ctx *c = ctx;
+    size_t idx = (size_t)(c->step % (long)(c->route->n - 1)) + 1;
+
+    c->step++;
+    if (fprintf(c->f,
+                "%.0f,%d,%.3f,%.3f,%.5f,%.2f,%.3f,%d,%.2f,%.2f,%.2f,%.2f,%.2f,%.4f,%.1f,%.3f,"
+                "%.4f,%.4f,%.4f,%.4f,%.4f,%.2f,%.3f,%.4f,%.6f,%.6f,%.4f,%.4f,%.4f,%.4f,%d\n",
+                s->t_s, cycle + 1, o->v_target_mps / EV_MPH_TO_MPS, o->v_mps / EV_MPH_TO_MPS,
+                s->dist_m / EV_MI_TO_M, c->route->elevation_m[idx], 100.0 * tan(o->theta_rad),
+                o->gear + 1, o->f_grade_n, o->f_aero_n, o->f_rolling_n, o->f_accel_n,
+                o->f_total_n, o->p_wheel_w / 1000.0, o->motor_speed_rpm, o->motor_torque_nm,
+                o->motor_efficiency, o->p_motor_out_w / 1000.0, o->p_motor_in_w / 1000.0,
+                o->p_accessory_w / 1000.0, o->p_batt_w / 1000.0, o->v_batt_v, o->i_batt_a,
+                o->soc * 100.0, s->energy_kwh, s->accessory_kwh, o->loss_transmission_w / 1000.0,
+                o->loss_motor_w / 1000.0, o->loss_battery_w / 1000.0,
+                o->p_friction_brake_w / 1000.0, o->limited) < 0)
+        c->failed = 1;
+}
+
+static const char *stop_text(enum ev_stop_reason r)
+{
+    switch (r) {
+    case EV_STOPPED_CYCLES_DONE:
+        return "cycles_done";
+    case EV_STOPPED_SOC_FLOOR:
+        return "soc_floor";
+    case EV_STOPPED_SOC_LIMIT:
+        return "soc_limit";
+    case EV_STOPPED_NO_DISCHARGE:
+        return "no_discharge";
+    case EV_STOPPED_MAX_CYCLES:
+        return "max_cycles";
+    }
+    return "?";
+}
+
+static void print_json(const struct ev_vehicle *v, const char *route_name,
+                       const struct ev_sim_result *r, const struct ev_perf_result *p)
+{
+    FILE *f = stdout;
+
+    fputs("{\"route\": {\"range_mi\": ", f);
+    out_json_num(f, r->range_mi);
+    fputs(", \"cycles_complete\": ", f);
+    out_json_num(f, r->cycles_complete);
+    fputs(", \"ending_soc_pct\": ", f);
+    out_json_num(f, r->ending_soc_pct);
+    fputs(", \"energy_kwh\": ", f);
+    out_json_num(f, r->energy_kwh);
+    fputs(", \"accessory_kwh\": ", f);
+    out_json_num(f, r->accessory_kwh);
+    fputs(", \"charge_time_h\": ", f);
+    out_json_num(f, r->charge_time_h);
+    fputs(", \"wh_per_mi\": ", f);
+    out_json_num(f, r->wh_per_mi);
+    fputs(", \"regen_kwh\": ", f);
+    out_json_num(f, r->regen_kwh);
+    fputs(", \"duration_s\": ", f);
+    out_json_num(f, r->duration_s);
+    fputs(", \"route_distance_mi\": ", f);
+    out_json_num(f, r->route_distance_mi);
+    fputs(", \"final_voltage_v\": ", f);
+    out_json_num(f, r->final_voltage_v);
+    fputs(", \"mean_current_a\": ", f);
+    out_json_num(f, r->mean_current_a);
+    fprintf(f, ", \"limited_steps\": %ld, \"stop_reason\": \"%s\", \"name\": ", r->limited_steps,
+            stop_text(r->reason));
+    out_json_str(f, route_name);
+    fputs("}, \"performance\": {\"top_speed_mph\": ", f);
+    out_json_num(f, p->top_speed_mph);
+    fputs(", \"t_0_30_s\": ", f);
+    out_json_num(f, p->t_0_30_s);
+    fputs(", \"t_0_50_s\": ", f);
+    out_json_num(f, p->t_0_50_s);
+    fputs(", \"t_30_40_s\": ", f);
+    out_json_num(f, p->t_30_40_s);
+    fputs(", \"t_0_70_s\": ", f);
+    out_json_num(f, p->t_0_70_s);
+    fputs(", \"max_grade_pct\": ", f);
+    out_json_num(f, p->max_grade_pct);
+    fputs(", \"t_0_30_grade4_s\": ", f);
+    out_json_num(f, p->t_0_30_grade4_s);
+    fputs(", \"t_0_30_grade6_s\": ", f);
+    out_json_num(f, p->t_0_30_grade6_s);
+    fputs("}, \"vehicle\": {\"name\": ", f);
+    out_json_str(f, v->name);
+    fputs(", \"mass_kg\": ", f);
+    out_json_num(f, ev_vehicle_mass_kg(v));
+    fputs(", \"pack_energy_kwh\": ", f);
+    out_json_num(f, ev_pack_energy_kwh(&v->pack));
+    fputs("}}\n", f);
+}
+
+static void print_text(const struct ev_vehicle *v, const char *route_name,
+                       const struct ev_sim_result *r, const struct ev_perf_result *p)
+{
+    FILE *f = stdout;
+    static const char *aero[] = {"traditional", "advanced"}, *batt[] = {"peukert", "advanced"};
+
+    fprintf(f, "%s on %s\n", v->name, route_name);
+    fprintf(f, "  mass %.0f kg, pack %dS%dP %.1f V %.1f kWh, models: aero %s, rolling %s, "
+               "battery %s\n\n",
+            ev_vehicle_mass_kg(v), v->pack.series, v->pack.parallel, ev_pack_voltage_v(&v->pack),
+            ev_pack_energy_kwh(&v->pack), aero[v->aero_model], aero[v->rolling_model],
+            batt[v->battery_model]);
+    fputs("Route Simulation Results\n", f);
+    out_text_row(f, "Range [miles]", r->range_mi, 1);
+    out_text_row(f, "Cycles Complete", r->cycles_complete, 2);
+    out_text_row(f, "Ending SOC [%]", r->ending_soc_pct, 1);
+    out_text_row(f, "Total Energy Usage [kWh]", r->energy_kwh, 2);
+    out_text_row(f, "Total Accessory Usage [kWh]", r->accessory_kwh, 2);
+    out_text_row(f, "Charge Time [hours]", r->charge_time_h, 1);
+    out_text_row(f, "Distance Energy Density [Watt.Hrs / Mi]", r->wh_per_mi, 0);
+    fputs("\nVehicle Performance Results\n", f);
+    out_text_row(f, "Top Speed [mph]", p->top_speed_mph, 1);
+    out_text_row(f, "0 - 30 mph [secs]", p->t_0_30_s, 1);
+    out_text_row(f, "0 - 50 mph [secs]", p->t_0_50_s, 1);
+    out_text_row(f, "30 - 40 mph [secs]", p->t_30_40_s, 1);
+    out_text_row(f, "0 - 70 mph [secs]", p->t_0_70_s, 1);
+    out_text_row(f, "Maximum Grade [%]", p->max_grade_pct, 1);
+    out_text_row(f, "4% Grade (0-30 mph) [secs]", p->t_0_30_grade4_s, 1);
+    out_text_row(f, "6% Grade (0-30 mph) [secs]", p->t_0_30_grade6_s, 1);
+    if (r->limited_steps > 0)
+        fprintf(f, "\nnote: %ld of %ld steps could not follow the route's speed (current, torque "
+                   "or power limit); the route asked for %.2f mi\n",
+                r->limited_steps, r->steps, r->route_distance_mi);
+    if (r->reason == EV_STOPPED_NO_DISCHARGE)
+        fputs("note: the SOC did not fall over a whole cycle: the range is unbounded\n", f);
+    else if (r->reason == EV_STOPPED_MAX_CYCLES)
+        fputs("note: stopped at the 10000-cycle safety bound\n", f);
+}
+
+static int parse_count(const char *s, long lo, long hi, long *out)
+{
+    char *end;
+    long x;
+    errno = 0;
+    x = strtol(s, &end, 10);
+    if (end == s || *end || errno || x < lo || x > hi)
+        return -1;
+    *out = x;
+    return 0;
+}
+
 int cmd_sim(int argc, char **argv)
 {
-    (void)argc;
-    (void)argv;
-    return 1;
+    static const struct option opts[] = {
+        {"vehicle", required_argument, NULL, 'v'}, {"cycle", required_argument, NULL, 'c'},
+        {"route", required_argument, NULL, 'r'},   {"cycles", required_argument, NULL, 'n'},
+        {"soc-limit", required_argument, NULL, 's'}, {"set", required_argument, NULL, 'S'},
+        {"timeseries", required_argument, NULL, 't'}, {"json", no_argument, NULL, 'j'},
+        {"help", no_argument, NULL, 'h'},           {NULL, 0, NULL, 0}};
+    const char *vehicle = NULL, *cycle = NULL, *route_file = NULL, *ts_file = NULL;
+    const char *sets[MAX_SETS];
+    int n_sets = 0, json = 0, c, rc = 1, have_cycles = 0, have_soc = 0;
+    struct ev_sim_opts so = {EV_STOP_CYCLES, 1, 0.0, 10000};
+    struct ev_vehicle *veh = NULL;
+    struct route_data route;
+    struct ev_route er;
+    struct ev_sim_result res;
+    struct ev_perf_result perf;
+    struct ts_ctx ts = {0};
+    char err[640];
+    long nc;
+
+    memset(&route, 0, sizeof(route));
+    optind = 1;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+        switch (c) {
+        case 'v':
+            vehicle = optarg;
+            break;
+        case 'c':
+            cycle = optarg;
+            break;
+        case 'r':
+            route_file = optarg;
+            break;
+        case 'n':
+            if (parse_count(optarg, 1, 100000, &nc) != 0) {
+                fprintf(stderr, "evtelem sim: --cycles '%s': expected a whole number from 1 to "
+                                "100000\n", optarg);
+                return 2;
+            }
+            so.rule = EV_STOP_CYCLES;
+            so.cycles = (int)nc;
+            have_cycles = 1;
+            break;
+        case 's': {
+            char *end;
+            double x = strtod(optarg, &end);
+            if (end == optarg || *end || !(x >= 0.0 && x < 100.0)) {
+                fprintf(stderr, "evtelem sim: --soc-limit '%s': expected a percentage from 0 "
+                                "to below 100\n", optarg);
+                return 2;
+            }
+            so.rule = EV_STOP_SOC;
+            so.soc_limit_pct = x;
+            have_soc = 1;
+            break;
+        }
+        case 'S':
+            if (n_sets == MAX_SETS) {
+                fprintf(stderr, "evtelem sim: more than %d --set options\n", MAX_SETS);
+                return 2;
+            }
+            sets[n_sets++] = optarg;
+            break;
+        case 't':
+            ts_file = optarg;
+            break;
+        case 'j':
+            json = 1;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            if (optopt)
+                fprintf(stderr, "evtelem sim: option -%c: unknown or missing its value\n", optopt);
+            else
+                fprintf(stderr, "evtelem sim: %s: unknown option or missing value\n",
+                        argv[optind - 1]);
+            fputs("Try 'evtelem sim --help'.\n", stderr);
+            return 2;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "evtelem sim: unexpected argument '%s'\nTry 'evtelem sim --help'.\n",
+                argv[optind]);
+        return 2;
+    }
+    if (!vehicle || (!cycle == !route_file) || (have_cycles && have_soc)) {
+        fprintf(stderr, "evtelem sim: %s\nTry 'evtelem sim --help'.\n",
+                !vehicle ? "--vehicle is required"
+                : (have_cycles && have_soc) ? "give --cycles or --soc-limit, not both"
+                                            : "give exactly one of --cycle and --route");
+        return 2;
+    }
+
+    veh = malloc(sizeof(*veh));
+    if (!veh) {
+        fputs("evtelem sim: out of memory\n", stderr);
+        return 1;
+    }
+    if (profile_load(veh, vehicle, sets, n_sets, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem sim: %s\n", err);
+        goto out;
+    }
+    if ((cycle ? route_load_cycle(cycle, &route, err, sizeof(err))
+               : route_load_file(route_file, &route, err, sizeof(err))) != 0) {
+        fprintf(stderr, "evtelem sim: %s\n", err);
+        goto out;
+    }
+    er.speed_mps = route.speed_mps;
+    er.elevation_m = route.elevation_m;
+    er.n = route.n;
+    er.dt_s = 1.0;
+    if (ts_file) {
+        ts.f = fopen(ts_file, "w");
+        if (!ts.f) {
+            fprintf(stderr, "evtelem sim: %s: %s\n", ts_file, strerror(errno));
+            goto out;
+        }
+        ts.route = &route;
+        ts_header(ts.f);
+    }
+    if (ev_sim_route(veh, &er, &so, ts.f ? ts_step : NULL, &ts, &res) != 0 ||
+        ev_performance(veh, &perf) != 0) {
+        fprintf(stderr, "evtelem sim: %s: the vehicle cannot be simulated (mass, pack or tire "
+                        "not positive)\n", vehicle);
+        goto out;
+    }
+    if (ts.f) {
+        int bad = ts.failed || ferror(ts.f);
+        if (fclose(ts.f) != 0 || bad) {
+            ts.f = NULL;
+            fprintf(stderr, "evtelem sim: %s: write failed: %s\n", ts_file, strerror(errno));
+            goto out;
+        }
+        ts.f = NULL;
+    }
+    if (json)
+        print_json(veh, cycle ? cycle : route_file, &res, &perf);
+    else
+        print_text(veh, cycle ? cycle : route_file, &res, &perf);
+    if (fflush(stdout) != 0) {
+        fprintf(stderr, "evtelem sim: writing the results: %s\n", strerror(errno));
+        goto out;
+    }
+    rc = 0;
+out:
+    if (ts.f)
+        fclose(ts.f);
+    route_free(&route);
+    free(veh);
+    return rc;
 }

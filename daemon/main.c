@@ -4,12 +4,45 @@
 
 #include "commands.h"
 
+static const struct {
+    const char *name;
+    int (*fn)(int, char **);
+    const char *what;
+} commands[] = {
+    {"sim", cmd_sim, "simulate a vehicle over a drive cycle or route (the thesis's model)"},
+    {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
+};
+
+static void usage(FILE *f)
+{
+    fputs("usage: evtelem COMMAND [OPTIONS]\n\n"
+          "evtelem: telemetry logger and vehicle model for electric vehicles.\n\n"
+          "Commands:\n",
+          f);
+    for (size_t i = 0; i < sizeof(commands) / sizeof(commands[0]); i++)
+        fprintf(f, "  %-8s %s\n", commands[i].name, commands[i].what);
+    fputs("\n'evtelem COMMAND --help' describes each command.\n", f);
+}
+
 int main(int argc, char **argv)
 {
-    if (argc >= 2 && strcmp(argv[1], "sim") == 0)
-        return cmd_sim(argc - 1, argv + 1);
-    if (argc >= 2 && strcmp(argv[1], "decode") == 0)
-        return cmd_decode(argc - 1, argv + 1);
-    fprintf(stderr, "usage: evtelem sim|decode ...\n");
+    if (argc < 2) {
+        usage(stderr);
+        return 2;
+    }
+    if (strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0 ||
+        strcmp(argv[1], "help") == 0) {
+        usage(stdout);
+        return 0;
+    }
+    if (strcmp(argv[1], "--version") == 0) {
+        puts("evtelem " EVTELEM_VERSION);
+        return 0;
+    }
+    for (size_t i = 0; i < sizeof(commands) / sizeof(commands[0]); i++)
+        if (strcmp(argv[1], commands[i].name) == 0)
+            return commands[i].fn(argc - 1, argv + 1);
+    fprintf(stderr, "evtelem: unknown command '%s'\n", argv[1]);
+    usage(stderr);
     return 2;
 }

@@ -1,2 +1,237 @@
-/* route: placeholder */
-typedef int route_placeholder_t;
+/* route: route file and standard cycle loading. */
+#include <ctype.h>
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+#include "presets.h"
+#include "route.h"
+#include "units.h"
+
+#define MAX_FIELDS 32
+#define MAX_ROWS 10000000
+
+void route_free(struct route_data *r)
+{
+    free(r->speed_mps);
+    free(r->elevation_m);
+    for (int i = 0; i < ROUTE_COMPARISON_COLS; i++)
+        free(r->cmp[i]);
+    memset(r, 0, sizeof(*r));
+}
+
+/* Splits s in place on runs of ',', ';', tab and space. Returns the field count. */
+static int split(char *s, char **f, int max)
+{
+    int n = 0;
+
+    for (;;) {
+        while (*s == ',' || *s == ';' || *s == '\t' || *s == ' ' || *s == '\r')
+            s++;
+        if (!*s || n == max)
+            return n;
+        f[n++] = s;
+        while (*s && *s != ',' && *s != ';' && *s != '\t' && *s != ' ' && *s != '\r')
+            s++;
+        if (*s)
+            *s++ = '\0';
+    }
+}
+
+static int to_num(const char *s, double *x)
+{
+    char *end;
+    errno = 0;
+    *x = strtod(s, &end);
+    return (end != s && *end == '\0' && errno != ERANGE && isfinite(*x)) ? 0 : -1;
+}
+
+static int grow(struct route_data *r, size_t *cap)
+{
+    size_t nc = *cap ? *cap * 2 : 4096;
+    double *a = realloc(r->speed_mps, nc * sizeof(double));
+    if (!a)
+        return -1;
+    r->speed_mps = a;
+    a = realloc(r->elevation_m, nc * sizeof(double));
+    if (!a)
+        return -1;
+    r->elevation_m = a;
+    for (int i = 0; i < ROUTE_COMPARISON_COLS; i++) {
+        a = realloc(r->cmp[i], nc * sizeof(double));
+        if (!a)
+            return -1;
+        r->cmp[i] = a;
+    }
+    *cap = nc;
+    return 0;
+}
+
+int route_parse(const char *text, size_t len, const char *name, struct route_data *r,
+                char *err, size_t errlen)
+{
+    size_t pos = 0, cap = 0;
+    int line = 0, all_cmp = 1, seen_data = 0;
+    char *buf = NULL;
+    size_t bufcap = 0;
+
+    memset(r, 0, sizeof(*r));
+    snprintf(r->name, sizeof(r->name), "%s", name);
+    while (pos < len) {
+        const char *nl = memchr(text + pos, '\n', len - pos);
+        size_t n = nl ? (size_t)(nl - text - pos) : len - pos;
+        char *f[MAX_FIELDS];
+        int nf;
+        double v[ROUTE_COMPARISON_COLS];
+
+        line++;
+        if (n + 1 > bufcap) {
+            char *nb = realloc(buf, n + 1);
+            if (!nb)
+                goto nomem;
+            buf = nb;
+            bufcap = n + 1;
+        }
+        if (memchr(text + pos, '\0', n)) {
+            snprintf(err, errlen, "%s:%d: NUL byte: not a text file", name, line);
+            goto fail;
+        }
+        memcpy(buf, text + pos, n);
+        buf[n] = '\0';
+        pos += n + (nl ? 1 : 0);
+        nf = split(buf, f, MAX_FIELDS);
+        if (nf == 0 || f[0][0] == '#')
+            continue;
+        if (to_num(f[0], &v[0]) != 0) {
+            if (!seen_data) {
+                seen_data = 1; /* header row */
+                continue;
+            }
+            snprintf(err, errlen, "%s:%d: speed '%s' is not a number", name, line, f[0]);
+            goto fail;
+        }
+        seen_data = 1;
+        if (nf < 2) {
+            snprintf(err, errlen, "%s:%d: needs speed [mph] and elevation [m], found one field",
+                     name, line);
+            goto fail;
+        }
+        if (to_num(f[1], &v[1]) != 0) {
+            snprintf(err, errlen, "%s:%d: elevation '%s' is not a number", name, line, f[1]);
+            goto fail;
+        }
+        if (v[0] < 0.0 || v[0] > 300.0) {
+            snprintf(err, errlen, "%s:%d: speed %g mph out of range (0 to 300)", name, line, v[0]);
+            goto fail;
+        }
+        if (v[1] < -500.0 || v[1] > 9000.0) {
+            snprintf(err, errlen, "%s:%d: elevation %g m out of range (-500 to 9000)", name, line,
+                     v[1]);
+            goto fail;
+        }
+        if (nf >= ROUTE_COMPARISON_COLS) {
+            for (int i = 2; i < ROUTE_COMPARISON_COLS; i++) {
+                if (to_num(f[i], &v[i]) != 0) {
+                    snprintf(err, errlen, "%s:%d: column %d '%s' is not a number", name, line,
+                             i + 1, f[i]);
+                    goto fail;
+                }
+            }
+        } else {
+            all_cmp = 0;
+        }
+        if (r->n >= MAX_ROWS) {
+            snprintf(err, errlen, "%s:%d: more than %d rows", name, line, MAX_ROWS);
+            goto fail;
+        }
+        if (r->n == cap && grow(r, &cap) != 0)
+            goto nomem;
+        r->speed_mps[r->n] = v[0] * EV_MPH_TO_MPS;
+        r->elevation_m[r->n] = v[1];
+        for (int i = 0; i < ROUTE_COMPARISON_COLS; i++)
+            r->cmp[i][r->n] = nf >= ROUTE_COMPARISON_COLS ? v[i] : 0.0;
+        r->n++;
+    }
+    free(buf);
+    if (r->n < 2) {
+        snprintf(err, errlen, "%s: %zu data rows; a route needs at least 2 (1 Hz samples)", name,
+                 r->n);
+        route_free(r);
+        return -1;
+    }
+    r->has_comparison = all_cmp;
+    return 0;
+nomem:
+    snprintf(err, errlen, "%s:%d: out of memory", name, line);
+fail:
+    free(buf);
+    route_free(r);
+    return -1;
+}
+
+int route_load_file(const char *path, struct route_data *r, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    char *text = NULL;
+    size_t n = 0, cap = 0;
+    int rc;
+
+    memset(r, 0, sizeof(*r));
+    if (!f) {
+        snprintf(err, errlen, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    for (;;) {
+        size_t got;
+        if (cap - n < 65536) {
+            char *nt = realloc(text, cap + 1048576);
+            if (!nt) {
+                free(text);
+                fclose(f);
+                snprintf(err, errlen, "%s: out of memory", path);
+                return -1;
+            }
+            text = nt;
+            cap += 1048576;
+        }
+        got = fread(text + n, 1, cap - n, f);
+        n += got;
+        if (got == 0)
+            break;
+    }
+    if (ferror(f)) {
+        snprintf(err, errlen, "%s: read error: %s", path, strerror(errno));
+        free(text);
+        fclose(f);
+        return -1;
+    }
+    fclose(f);
+    rc = route_parse(text, n, path, r, err, errlen);
+    free(text);
+    return rc;
+}
+
+int route_load_cycle(const char *name, struct route_data *r, char *err, size_t errlen)
+{
+    char key[32], names[256];
+    size_t j = 0;
+    const struct embedded_file *e;
+
+    memset(r, 0, sizeof(*r));
+    for (size_t i = 0; name[i] && j + 1 < sizeof(key); i++)
+        if (name[i] != '-' && name[i] != '_')
+            key[j++] = (char)tolower((unsigned char)name[i]);
+    key[j] = '\0';
+    if (strcmp(key, "nedcl") == 0)
+        strcpy(key, "nedc");
+    e = preset_find(PRESET_CYCLE, key);
+    if (!e) {
+        preset_list(PRESET_CYCLE, names, sizeof(names));
+        snprintf(err, errlen, "unknown cycle '%s' (cycles: %s)", name, names);
+        return -1;
+    }
+    return route_parse(e->data, e->len, e->name, r, err, errlen);
+}

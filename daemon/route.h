@@ -1,0 +1,40 @@
+/* route: route files (thesis ch. 5 section 3.2) and the embedded standard cycles.
+ *
+ * A route file has speed [mph] in column 1 and elevation [m] in column 2, one row per second;
+ * fields are separated by commas, tabs or spaces; an optional header row (first field not a
+ * number) may come first; '#' lines are comments. Further columns are ignored here, except
+ * that when every row has the eight columns of a comparison file (speed mph, elevation m,
+ * distance mi, SOC %, voltage V, current A, power kW, energy kWh) they are kept.
+ *   speed_mph,elevation_m        0 310 0 99 322 -6 -1.93 0.001
+ *   0,310                        1 310 0 99 322 -6 -1.93 0.004
+ */
+#ifndef EVTELEM_ROUTE_H
+#define EVTELEM_ROUTE_H
+
+#include <stddef.h>
+
+#define ROUTE_COMPARISON_COLS 8
+
+struct route_data {
+    char name[256];          /* file path or cycle name, for messages */
+    size_t n;                /* rows */
+    double *speed_mps;       /* n values; owned, route_free() releases */
+    double *elevation_m;     /* n values; owned */
+    double *cmp[ROUTE_COMPARISON_COLS]; /* comparison columns when has_comparison; owned */
+    int has_comparison;
+};
+
+/* Parses len bytes of route text. On error returns -1 with "name:line: why" in err. */
+int route_parse(const char *text, size_t len, const char *name, struct route_data *r,
+                char *err, size_t errlen);
+
+/* Reads and parses a route file. */
+int route_load_file(const char *path, struct route_data *r, char *err, size_t errlen);
+
+/* Loads an embedded standard cycle by name (udds, ftp75, hwfet, us06, nedc, nycc, sfuds,
+ * csc); names are case-insensitive and "ftp-75", "nedcl" are accepted. */
+int route_load_cycle(const char *name, struct route_data *r, char *err, size_t errlen);
+
+void route_free(struct route_data *r);
+
+#endif

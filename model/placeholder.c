@@ -1,1 +1,0 @@
-/* placeholder */ typedef int model_placeholder_t;
