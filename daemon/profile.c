@@ -163,6 +163,7 @@ struct loader {
     int given[NKEYS];          /* layer that last set each key, 0 = never */
     double acc_w[NACC], acc_use[NACC];
     int eff_rows, vmap_rows;
+    int eff_axes_layer, vmap_axes_layer; /* a map's rows must follow its axes in one file */
     int n_shift;               /* values in the last shift_rpm */
     int counter;               /* last layer number handed out */
     double height_m, width_m, air_t_c, air_p_kpa, payload_pct;
@@ -272,7 +273,8 @@ static int parse_list(struct loader *ld, int line, const struct key *k, const ch
         memcpy(buf, p, len);
         buf[len] = '\0';
         if (parse_num(buf, &x) != 0) {
-            fail(ld, line, k->section, k->name, "value %d '%s' is not a number", n + 1, buf);
+            const char *t = buf + strspn(buf, " \t");
+            fail(ld, line, k->section, k->name, "value %d '%s' is not a number", n + 1, t);
             return -1;
         }
         if (!in_range(k, x)) {
@@ -514,10 +516,13 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
         }
         if (k->off == 2 || k->off == 3) {
             ld->eff_rows = 0;
+            ld->eff_axes_layer = ld->layer;
             ld->v->motor.use_map = 1;
         }
-        if (k->off == 5 || k->off == 6)
+        if (k->off == 5 || k->off == 6) {
             ld->vmap_rows = 0;
+            ld->vmap_axes_layer = ld->layer;
+        }
         return 0;
     }
     case K_ROW: {
@@ -525,7 +530,8 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
         int *rows = k->off == 4 ? &ld->eff_rows : &ld->vmap_rows;
         double tmp[EV_TABLE2_MAX];
         int n;
-        if (m->nx <= 0 || m->ny <= 0)
+        if (m->nx <= 0 || m->ny <= 0 ||
+            (k->off == 4 ? ld->eff_axes_layer : ld->vmap_axes_layer) != ld->layer)
             return fail(ld, line, k->section, k->name, "row before both axes of the map");
         if (*rows >= m->ny)
             return fail(ld, line, k->section, k->name, "more rows than the %d of the map", m->ny);
@@ -842,10 +848,11 @@ static int finish(struct loader *ld, const char *top)
             if (l > lp)
                 lp = l;
         }
-        if (!lm || lm < lp) {
-            if (!(v->pack.specific_energy_wh_kg > 0.0))
-                return fail(ld, 0, "vehicle", "battery_mass_kg",
-                            "missing (or give [battery] specific_energy_wh_kg for Eq. 40)");
+        if (!lm && !(v->pack.specific_energy_wh_kg > 0.0))
+            return fail(ld, 0, "vehicle", "battery_mass_kg",
+                        "missing (or give [battery] specific_energy_wh_kg for Eq. 40)");
+        /* A stated mass stands unless the pack changed later and Eq. 40 can say by how much. */
+        if (!lm || (lm < lp && v->pack.specific_energy_wh_kg > 0.0)) {
             v->body.battery_mass_kg =
                 ev_pack_mass_kg(ev_pack_energy_kwh(&v->pack), v->pack.specific_energy_wh_kg);
         }

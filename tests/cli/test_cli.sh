@@ -1,2 +1,81 @@
-#!/bin/sh
-exit 0
+#!/usr/bin/env bash
+# test_cli: the evtelem binary's contract: exit codes, JSON keys, and error messages that name
+# the file and line. Usage: test_cli.sh PATH/TO/evtelem TESTDATA_DIR
+set -u
+bin=$1
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+pass=0 failc=0
+
+ok() { pass=$((pass + 1)); }
+bad() { failc=$((failc + 1)); echo "FAIL: $*"; }
+
+# expect STATUS PATTERN -- command...: exit status and a stderr/stdout pattern
+expect() {
+  local want=$1 pat=$2; shift 3
+  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
+  if [ "$rc" -ne "$want" ]; then bad "$* -> exit $rc, want $want: $(head -c 300 "$tmp/err")"; return; fi
+  if [ -n "$pat" ] && ! grep -q -- "$pat" "$tmp/out" "$tmp/err"; then
+    bad "$* -> no '$pat' in: $(head -c 300 "$tmp/out" "$tmp/err")"; return; fi
+  ok
+}
+
+expect 0 "SYNOPSIS" -- "$bin" sim --help
+expect 0 "Commands:" -- "$bin" --help
+expect 2 "unknown command" -- "$bin" frobnicate
+expect 2 "--vehicle is required" -- "$bin" sim --cycle udds
+expect 2 "exactly one of --cycle and --route" -- "$bin" sim --vehicle vw-beetle
+expect 2 "unknown option" -- "$bin" sim --vehicle vw-beetle --cycle udds --bogus
+expect 2 "not both" -- "$bin" sim --vehicle vw-beetle --cycle udds --cycles 2 --soc-limit 20
+expect 2 "--cycles '0'" -- "$bin" sim --vehicle vw-beetle --cycle udds --cycles 0
+expect 1 "unknown cycle 'udss'" -- "$bin" sim --vehicle vw-beetle --cycle udss
+expect 1 "no-such.ini" -- "$bin" sim --vehicle no-such.ini --cycle udds
+expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle --cycle udds
+expect 0 "Vehicle Performance Results" -- "$bin" sim --vehicle gmc-jimmy --cycle nycc
+
+# JSON: every contract key, numbers or null
+for v in vw-beetle gmc-jimmy "$2/profile_complete.ini"; do
+  if "$bin" sim --vehicle "$v" --cycle udds --json >"$tmp/j.json" 2>"$tmp/err" &&
+     python3 - "$tmp/j.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+route = ["range_mi", "cycles_complete", "ending_soc_pct", "energy_kwh", "accessory_kwh",
+         "charge_time_h", "wh_per_mi"]
+perf = ["top_speed_mph", "t_0_30_s", "t_0_50_s", "t_30_40_s", "t_0_70_s", "max_grade_pct",
+        "t_0_30_grade4_s", "t_0_30_grade6_s"]
+for k in route:
+    assert isinstance(d["route"][k], (int, float)), k
+for k in perf:
+    assert d["performance"][k] is None or isinstance(d["performance"][k], (int, float)), k
+assert abs(d["route"]["cycles_complete"] - 1) < 1e-9
+assert d["route"]["energy_kwh"] > 0
+PY
+  then ok; else bad "json for $v: $(cat "$tmp/err")"; fi
+done
+
+# --soc-limit ends at the limit
+"$bin" sim --vehicle vw-beetle --cycle udds --soc-limit 30 --json >"$tmp/s.json" &&
+python3 -c "import json,sys; d=json.load(open('$tmp/s.json'))['route']; sys.exit(0 if 29 < d['ending_soc_pct'] <= 30 and d['cycles_complete'] > 1 else 1)" && ok || bad "soc-limit"
+
+# Bad profiles and routes: file:line and the key or column
+printf '[vehicle]\npreset = vw-beetle\ncd = fast\n' >"$tmp/bad.ini"
+expect 1 "bad.ini:3: \[vehicle\] cd: 'fast' is not a number" -- "$bin" sim --vehicle "$tmp/bad.ini" --cycle udds
+printf 'speed_mph,elevation_m\n0,300\n10,300\nten,301\n' >"$tmp/bad.csv"
+expect 1 "bad.csv:4: speed 'ten' is not a number" -- "$bin" sim --vehicle vw-beetle --route "$tmp/bad.csv"
+printf '0 300\n5\n' >"$tmp/short.csv"
+expect 1 "short.csv:2: needs speed" -- "$bin" sim --vehicle vw-beetle --route "$tmp/short.csv"
+printf '' >"$tmp/empty.csv"
+expect 1 "needs at least 2" -- "$bin" sim --vehicle vw-beetle --route "$tmp/empty.csv"
+head -c 2000 /dev/urandom >"$tmp/noise.csv"
+expect 1 "noise.csv" -- "$bin" sim --vehicle vw-beetle --route "$tmp/noise.csv"
+expect 1 "--set vehicle.cd=x" -- "$bin" sim --vehicle vw-beetle --cycle udds --set vehicle.cd=x
+
+# A route file in the thesis's comparison format (tabs, 8 columns) and the time series
+expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle --route "$2/comparison_sample.txt" --timeseries "$tmp/ts.csv"
+lines=$(wc -l <"$tmp/ts.csv")
+rows=$(grep -vc '^#' "$2/comparison_sample.txt")
+if [ "$lines" -eq "$rows" ]; then ok; else bad "timeseries has $lines lines for $rows rows"; fi
+expect 1 "write failed\|/dev/full" -- "$bin" sim --vehicle vw-beetle --cycle udds --timeseries /dev/full
+
+echo "cli: $pass passed, $failc failed"
+[ "$failc" -eq 0 ]
