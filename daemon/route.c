@@ -12,7 +12,7 @@
 #include "units.h"
 
 #define MAX_FIELDS 32
-#define MAX_ROWS 10000000
+#define MAX_ROWS 1000000 /* 11.5 days at 1 Hz */
 
 void route_free(struct route_data *r)
 {

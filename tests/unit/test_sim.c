@@ -216,6 +216,27 @@ static void record(void *ctx, int cycle, const struct ev_state *s, const struct 
     r->steps++;
 }
 
+
+struct lim_rec {
+    double max_v, min_i, max_rpm_in_first;
+    int regen_clipped, gears_seen;
+};
+
+static void lim_record(void *ctx, int cycle, const struct ev_state *s, const struct ev_step_out *o)
+{
+    struct lim_rec *r = ctx;
+    (void)cycle;
+    (void)s;
+    if (o->v_mps > r->max_v)
+        r->max_v = o->v_mps;
+    if (o->i_batt_a < r->min_i)
+        r->min_i = o->i_batt_a;
+    if (o->limited & EV_LIMIT_REGEN)
+        r->regen_clipped++;
+    r->gears_seen |= 1 << o->gear;
+    if (o->gear == 0 && o->motor_speed_rpm > r->max_rpm_in_first)
+        r->max_rpm_in_first = o->motor_speed_rpm;
+}
 /* The current limit (ch. 4): the speed is lowered in 0.1 m/s steps until the current holds. */
 static void current_limit_lowers_speed(void **state)
 {
@@ -435,6 +456,54 @@ static void presets_simulate(void **state)
     route_free(&r);
 }
 
+/* Top speed limit (section 3.6) clips the route; the regen current limit clips charging;
+ * a GVWR payload fills the margin (Eq. 34); a multi-speed gearbox shifts during a cycle. */
+static void limits_payload_and_gears(void **state)
+{
+    static struct ev_vehicle v;
+    const char *top[] = {"route.top_speed_limit_mph=40"};
+    const char *regen[] = {"motor.regen_ratio=1", "motor.regen_current_limit_a=20",
+                           "battery.initial_soc_pct=80"};
+    const char *gvwr[] = {"vehicle.gvwr_kg=1700", "vehicle.payload_pct_gvwr=50"};
+    const char *gears[] = {"drivetrain.gear_ratios=3,1.5", "drivetrain.shift_rpm=3000",
+                           "drivetrain.final_drive=4"};
+    struct route_data r;
+    struct ev_route er;
+    struct ev_sim_opts o = {EV_STOP_CYCLES, 1, 0, 0};
+    struct ev_sim_result res;
+    struct lim_rec rec;
+    char err[256];
+    (void)state;
+    assert_int_equal(route_load_cycle("us06", &r, err, sizeof(err)), 0);
+    er.speed_mps = r.speed_mps;
+    er.elevation_m = r.elevation_m;
+    er.n = r.n;
+    er.dt_s = 1.0;
+
+    memset(&rec, 0, sizeof(rec));
+    load(&v, plain_profile, top, 1);
+    assert_int_equal(ev_sim_route(&v, &er, &o, lim_record, &rec, &res), 0);
+    assert_true(rec.max_v <= 40 * EV_MPH_TO_MPS + 1e-9);
+    assert_true(rec.max_v > 39 * EV_MPH_TO_MPS);
+
+    memset(&rec, 0, sizeof(rec));
+    load(&v, plain_profile, regen, 3);
+    assert_int_equal(ev_sim_route(&v, &er, &o, lim_record, &rec, &res), 0);
+    assert_near(rec.min_i, -20.0, 1e-9);
+    assert_true(rec.regen_clipped > 0);
+
+    load(&v, plain_profile, gvwr, 2);
+    /* margin: 1700 - 1000 - 200 - 0 passengers = 500 kg, half of it */
+    assert_near(v.body.payload_kg, 250.0, 1e-9);
+
+    memset(&rec, 0, sizeof(rec));
+    load(&v, plain_profile, gears, 3);
+    assert_int_equal(ev_sim_route(&v, &er, &o, lim_record, &rec, &res), 0);
+    assert_true(rec.gears_seen == 3); /* both gears used: bit 0 and bit 1 */
+    assert_true(rec.max_rpm_in_first <= 3000.0 * 1.2);
+    route_free(&r);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -451,6 +520,7 @@ int main(void)
         cmocka_unit_test(payload_options),
         cmocka_unit_test(performance_by_hand),
         cmocka_unit_test(presets_simulate),
+        cmocka_unit_test(limits_payload_and_gears),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
