@@ -36,8 +36,11 @@ static double step_ns(const struct ev_vehicle *v, const struct route_data *r, in
     ev_derive(v, &d);
     for (int k = 0; k < 7; k++) {
         struct ev_state s;
-        struct ev_step_in in = {1.0, 0.0, 0.0, d.mass_kg, v->accessory_w, 0.0, 0.0,
-                                v->env.air_density_kg_m3, apply_limits};
+        struct ev_step_in in = {.dt_s = 1.0,
+                                .mass_kg = d.mass_kg,
+                                .accessory_w = v->accessory_w,
+                                .air_density_kg_m3 = v->env.air_density_kg_m3,
+                                .apply_limits = apply_limits};
         struct ev_step_out o;
         long steps = 0;
         double t0 = now_s();

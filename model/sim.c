@@ -93,8 +93,9 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
                                v->aero.b_l, v->aero.c_l_mps, v->aero.k_l, air);
     normal = ev_normal_load_n(in->mass_kg, in->theta_rad, lift);
     o->f_grade_n = vm > 0.0 ? ev_force_grade_n(in->mass_kg, in->theta_rad) : 0.0;
-    o->f_aero_n = aero_force_n(v, in, air);
-    o->f_rolling_n = rolling_force_n(v, normal, vm);
+    o->f_aero_n = aero_force_n(v, in, air) +
+                  0.5 * in->air_density_kg_m3 * in->extra_cda_m2 * air.v_x_mps * fabs(air.v_x_mps);
+    o->f_rolling_n = rolling_force_n(v, normal, vm) + (vm > 0.0 ? in->extra_force_n : 0.0);
     o->f_accel_n = ev_force_accel_n(in->mass_kg, v0, v1, in->dt_s);
     o->f_total_n = o->f_grade_n + o->f_aero_n + o->f_rolling_n + o->f_accel_n;
     o->p_wheel_w = o->f_total_n * vm;
@@ -108,6 +109,11 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
                              ? o->f_total_n * v->body.tire_radius_m / (g_ratio * d->eta_transmission)
                              : o->f_total_n * v->body.tire_radius_m * d->eta_transmission / g_ratio;
     o->motor_efficiency = ev_motor_efficiency(m, o->motor_torque_nm, o->motor_speed_rpm);
+    if (in->drivetrain_delta != 0.0) {
+        /* the whole motor x transmission chain scaled: fold the factor into the motor */
+        double f = 1.0 + in->drivetrain_delta;
+        o->motor_efficiency *= f > 0.05 ? f : 0.05;
+    }
     if (o->p_wheel_w >= 0.0) {
         o->p_motor_in_w = o->p_motor_out_w / o->motor_efficiency;
         if (in->apply_limits &&
@@ -116,7 +122,8 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
         o->loss_transmission_w = o->p_motor_out_w - o->p_wheel_w;
         o->loss_motor_w = o->p_motor_in_w - o->p_motor_out_w;
     } else {
-        o->p_motor_in_w = ev_regen_power_w(m->regen_ratio, o->p_wheel_w, s->soc, m->regen_soc_max);
+        o->p_motor_in_w = ev_regen_power_w(m->regen_ratio, o->p_wheel_w, s->soc, m->regen_soc_max) *
+                          (1.0 + in->drivetrain_delta);
         o->p_friction_brake_w = -o->p_wheel_w + o->p_motor_in_w;
     }
 

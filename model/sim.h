@@ -48,6 +48,10 @@ struct ev_step_in {
     double air_density_kg_m3;
     int apply_limits;        /* 1: current, torque and power limits reduce the speed (the
                                 simulation); 0: follow v_target at any cost (shadow mode) */
+    /* Effects the declared vehicle lacks (the residual loop adds them; 0 = none). */
+    double extra_force_n;    /* constant resistive force while moving (dragging brake) */
+    double extra_cda_m2;     /* added drag area C_D A_f */
+    double drivetrain_delta; /* motor x transmission efficiency scaled by (1 + delta) */
 };
 
 /* Flags in ev_step_out.limited. */

@@ -353,7 +353,8 @@ static void shadow_mode_follows_target(void **state)
     const char *sets[] = {"motor.current_limit_a=10"};
     struct ev_derived d;
     struct ev_state s;
-    struct ev_step_in in = {1.0, 20.0, 0.0, 1200.0, 0.0, 0.0, 0.0, 1.225, 0};
+    struct ev_step_in in = {
+        .dt_s = 1.0, .v_target_mps = 20.0, .mass_kg = 1200.0, .air_density_kg_m3 = 1.225};
     struct ev_step_out o;
     (void)state;
     load(&v, plain_profile, sets, 1);
