@@ -122,7 +122,9 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
         o->loss_transmission_w = o->p_motor_out_w - o->p_wheel_w;
         o->loss_motor_w = o->p_motor_in_w - o->p_motor_out_w;
     } else {
-        o->p_motor_in_w = ev_regen_power_w(m->regen_ratio, o->p_wheel_w, s->soc, m->regen_soc_max) *
+        double ratio = m->regen_ratio + in->regen_delta;
+        ratio = ratio < 0.0 ? 0.0 : ratio > 1.0 ? 1.0 : ratio;
+        o->p_motor_in_w = ev_regen_power_w(ratio, o->p_wheel_w, s->soc, m->regen_soc_max) *
                           (1.0 + in->drivetrain_delta);
         o->p_friction_brake_w = -o->p_wheel_w + o->p_motor_in_w;
     }

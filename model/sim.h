@@ -52,6 +52,7 @@ struct ev_step_in {
     double extra_force_n;    /* constant resistive force while moving (dragging brake) */
     double extra_cda_m2;     /* added drag area C_D A_f */
     double drivetrain_delta; /* motor x transmission efficiency scaled by (1 + delta) */
+    double regen_delta;      /* added to the declared regen ratio (result kept in 0..1) */
 };
 
 /* Flags in ev_step_out.limited. */
