@@ -1,7 +1,7 @@
-/* decoders: placeholder translation unit until the decoders land (issue 3). */
+/* decoders: library-wide version string. */
 #include "decoders.h"
 
 const char *dec_version(void)
 {
-    return "0";
+    return "1";
 }

@@ -1,0 +1,41 @@
+/* fuzz_nmea: the line framer over a byte stream; each line through the sentence decoders. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fuzz.h"
+#include "nmea.h"
+
+static nmea_framer fr;
+
+static void check(const nmea_msg *m)
+{
+    if (m->kind == NMEA_MWV && !isnan(m->u.mwv.angle_deg) &&
+        (m->u.mwv.angle_deg < 0 || m->u.mwv.angle_deg >= 360))
+        abort();
+    if (m->kind == NMEA_RMC && !isnan(m->u.rmc.lat_deg) && fabs(m->u.rmc.lat_deg) > 90)
+        abort();
+    if (m->kind == NMEA_XDR && (m->u.xdr.n < 0 || m->u.xdr.n > NMEA_XDR_MAX))
+        abort();
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+    nmea_framer_init(&fr);
+    nmea_msg m;
+    for (size_t i = 0; i < size; i++) {
+        const char *line;
+        size_t len;
+        if (nmea_framer_push(&fr, (char)data[i], &line, &len)) {
+            if (nmea_decode(line, len, 0, &m) == NMEA_OK)
+                check(&m);
+            if (nmea_decode(line, len, NMEA_ALLOW_NO_CHECKSUM, &m) == NMEA_OK)
+                check(&m);
+        }
+    }
+    /* The whole input as one line, unterminated. */
+    if (nmea_decode((const char *)data, size, NMEA_ALLOW_NO_CHECKSUM, &m) == NMEA_OK)
+        check(&m);
+    nmea_checksum((const char *)data, size);
+    return 0;
+}
