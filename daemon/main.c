@@ -10,6 +10,8 @@ static const struct {
     const char *what;
 } commands[] = {
     {"sim", cmd_sim, "simulate a vehicle over a drive cycle or route (the thesis's model)"},
+    {"residual", cmd_residual, "find the effect the model lacks on a measured drive"},
+    {"synth", cmd_synth, "write a synthetic measured drive with a hidden effect"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
 };
 

@@ -1,0 +1,486 @@
+/* cmd_residual: `evtelem residual`, the measured-data loop: residual, effect, before/after. */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+extern char **environ;
+
+#include "commands.h"
+#include "output.h"
+#include "plot.h"
+#include "profile.h"
+#include "residual.h"
+#include "route.h"
+#include "units.h"
+
+#define MAX_SETS 64
+
+static void usage(FILE *f)
+{
+    fputs(
+"NAME\n"
+"    evtelem residual - find what the model lacks on a measured drive\n"
+"\n"
+"SYNOPSIS\n"
+"    evtelem residual --vehicle PRESET|FILE (--comparison FILE | --db FILE --session N)\n"
+"                     [--json] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
+"                     [--set SECTION.KEY=VALUE]...\n"
+"\n"
+"DESCRIPTION\n"
+"    Re-runs the vehicle model in shadow mode on the drive's measured speed and elevation and\n"
+"    takes the residual in battery power (measured - predicted) and SOC. Then, for each effect\n"
+"    of the vocabulary (accessory kW, mass kg, headwind m/s, rolling N, drag_area m^2,\n"
+"    drivetrain and regen fractions, capacity fraction), adds it to the model with one\n"
+"    parameter, fits it by least squares on the first 70 % of the drive and scores it on the\n"
+"    last 30 %. An effect is named only when the data support it strongly (BIC) and it\n"
+"    improves the held-out error; otherwise the answer is none. Two effects that explain the\n"
+"    residual about equally are both reported. See docs/residual.md.\n"
+"\n"
+"OPTIONS\n"
+"    --vehicle PRESET|FILE   the declared vehicle (profile contract: docs/profile.md)\n"
+"    --comparison FILE       the thesis's comparison file (ch. 5 section 3.2): 1 Hz rows of\n"
+"                            speed mph, elevation m, distance mi, SOC %, voltage V,\n"
+"                            current A, power kW, energy kWh; discharge current and power\n"
+"                            negative; whitespace, tab or comma separated; header optional.\n"
+"                            A constant SOC or current column counts as not measured.\n"
+"    --db FILE --session N   a session of the evtelem archive (arrives with the pipeline)\n"
+"    --json                  one JSON object: identified, before, after, evaluation,\n"
+"                            candidates (and extensions: ambiguous_with, confident, ...)\n"
+"    --plot FILE.svg|.png    residual against time and against the most correlated signal,\n"
+"                            before and after (PNG through rsvg-convert, librsvg2-bin)\n"
+"    --apply FILE.ini        write a profile: the vehicle with the identified effect added\n"
+"    --set SECTION.KEY=VALUE override a profile key (repeatable)\n"
+"    -h, --help              this help\n"
+"\n"
+"EXIT STATUS\n"
+"    0 analysed (whether or not an effect was found), 1 bad input, 2 usage error.\n"
+"\n"
+"EXAMPLE\n"
+"    evtelem synth --vehicle gmc-jimmy --effect mass=300 --seed 4 -o drive.txt\n"
+"    evtelem residual --vehicle gmc-jimmy --comparison drive.txt\n",
+        f);
+}
+
+/* Columns of a comparison file (1-based in the thesis's order). */
+enum { C_SPEED, C_ELEV, C_DIST, C_SOC, C_VOLT, C_CURR, C_POWER, C_ENERGY };
+
+static int constant(const double *x, size_t n)
+{
+    for (size_t i = 1; i < n; i++)
+        if (x[i] != x[0])
+            return 0;
+    return 1;
+}
+
+static void print_num(FILE *f, double x)
+{
+    out_json_num(f, x);
+}
+
+static const char *name_of(int e)
+{
+    return e >= 0 ? ev_effect_info(e)->name : "none";
+}
+
+static void print_json(const struct ev_residual_report *r, const char *evaluation)
+{
+    FILE *f = stdout;
+
+    fputs("{\"identified\": ", f);
+    if (r->chosen >= 0) {
+        fputs("{\"effect\": ", f);
+        out_json_str(f, ev_effect_info(r->chosen)->name);
+        fputs(", \"value\": ", f);
+        print_num(f, r->cand[r->chosen].value);
+        fputs(", \"unit\": ", f);
+        out_json_str(f, ev_effect_info(r->chosen)->unit);
+        fputs(", \"uncertainty\": ", f);
+        print_num(f, r->cand[r->chosen].stderr_value);
+        fputs("}", f);
+    } else {
+        fputs("null", f);
+    }
+    fputs(", \"before\": {\"energy_error_pct\": ", f);
+    print_num(f, r->before_energy_error_pct);
+    fputs(", \"power_rmse_kw\": ", f);
+    print_num(f, r->before_power_rmse_kw);
+    fputs(", \"soc_rmse_pct\": ", f);
+    print_num(f, r->before_soc_rmse_pct);
+    fputs("}, \"after\": {\"energy_error_pct\": ", f);
+    print_num(f, r->after_energy_error_pct);
+    fputs(", \"power_rmse_kw\": ", f);
+    print_num(f, r->after_power_rmse_kw);
+    fputs(", \"soc_rmse_pct\": ", f);
+    print_num(f, r->after_soc_rmse_pct);
+    fputs("}, \"evaluation\": ", f);
+    out_json_str(f, evaluation);
+    fputs(", \"candidates\": [", f);
+    for (int e = 0, first = 1; e < EV_EFFECT_COUNT; e++) {
+        const struct ev_candidate *c = &r->cand[e];
+        if (!c->fitted)
+            continue;
+        fputs(first ? "{\"effect\": " : ", {\"effect\": ", f);
+        first = 0;
+        out_json_str(f, ev_effect_info(e)->name);
+        fputs(", \"value\": ", f);
+        print_num(f, c->value);
+        fputs(", \"unit\": ", f);
+        out_json_str(f, ev_effect_info(e)->unit);
+        fputs(", \"uncertainty\": ", f);
+        print_num(f, c->stderr_value);
+        fputs(", \"heldout_energy_error_pct\": ", f);
+        print_num(f, c->heldout_energy_error_pct);
+        fputs(", \"heldout_power_rmse_kw\": ", f);
+        print_num(f, c->heldout_power_rmse_kw);
+        fputs(", \"heldout_soc_rmse_pct\": ", f);
+        print_num(f, c->heldout_soc_rmse_pct);
+        fputs(", \"delta_bic\": ", f);
+        print_num(f, c->delta_bic);
+        fprintf(f, ", \"significant\": %s}", c->significant ? "true" : "false");
+    }
+    fputs("], \"ambiguous_with\": ", f);
+    if (r->ambiguous_with >= 0)
+        out_json_str(f, name_of(r->ambiguous_with));
+    else
+        fputs("null", f);
+    fputs(", \"second_effect\": ", f);
+    if (r->second_effect >= 0)
+        out_json_str(f, name_of(r->second_effect));
+    else
+        fputs("null", f);
+    fprintf(f, ", \"confident\": %s, \"samples\": %zu, \"fit_samples\": %zu, \"residual\": "
+               "{\"mean_kw\": ",
+            r->confident ? "true" : "false", r->n, r->n_fit);
+    print_num(f, r->residual_mean_kw);
+    fputs(", \"sd_kw\": ", f);
+    print_num(f, r->residual_sd_kw);
+    fputs(", \"correlation\": {", f);
+    for (int s = 0; s < EV_SIG_COUNT; s++) {
+        fprintf(f, "%s\"%s\": ", s ? ", " : "", ev_signal_name(s));
+        print_num(f, r->corr[s]);
+    }
+    fputs("}}}\n", f);
+}
+
+static void print_text(const struct ev_residual_report *r, const char *file, const char *evaluation)
+{
+    FILE *f = stdout;
+
+    fprintf(f, "Residual of %s: %zu samples; measured - predicted battery power: mean %.3f kW, "
+               "sd %.3f kW\n",
+            file, r->n, r->residual_mean_kw, r->residual_sd_kw);
+    fputs("Pearson correlation with:", f);
+    for (int s = 0; s < EV_SIG_COUNT; s++)
+        fprintf(f, " %s %+.3f", ev_signal_name(s), r->corr[s]);
+    fprintf(f, "\nEvaluation: %s\n\n", evaluation);
+    fprintf(f, "  %-11s %12s %-9s %10s %12s %12s %10s  %s\n", "effect", "value", "unit", "+-",
+            "held-out E%", "RMSE kW", "dBIC", "");
+    for (int e = 0; e < EV_EFFECT_COUNT; e++) {
+        const struct ev_candidate *c = &r->cand[e];
+        if (!c->fitted) {
+            fprintf(f, "  %-11s %12s   (no measured SOC)\n", ev_effect_info(e)->name, "-");
+            continue;
+        }
+        fprintf(f, "  %-11s %12.4g %-9s %10.3g %12.2f %12.3f %10.1f  %s\n", ev_effect_info(e)->name,
+                c->value, ev_effect_info(e)->unit, c->stderr_value, c->heldout_energy_error_pct,
+                c->heldout_power_rmse_kw, c->delta_bic,
+                e == r->chosen ? "<- identified" : c->significant ? "(supported)" : "");
+    }
+    fputs("\n", f);
+    if (r->chosen >= 0) {
+        fprintf(f, "Identified: %s = %.4g %s (+- %.2g)%s\n", ev_effect_info(r->chosen)->name,
+                r->cand[r->chosen].value, ev_effect_info(r->chosen)->unit,
+                r->cand[r->chosen].stderr_value, r->confident ? "" : "  [low confidence]");
+        if (r->ambiguous_with >= 0)
+            fprintf(f, "  %s explains the residual about as well: the data cannot tell them apart\n",
+                    name_of(r->ambiguous_with));
+        if (r->second_effect >= 0)
+            fprintf(f, "  adding %s on top still helps: the residual is not one effect of the "
+                       "vocabulary\n",
+                    name_of(r->second_effect));
+    } else {
+        fputs("Identified: none (no effect improves the held-out error significantly)\n", f);
+    }
+    fprintf(f, "\n  %-8s %20s %16s %14s\n", "", "energy error [%]", "power RMSE [kW]",
+            "SOC RMSE [%]");
+    fprintf(f, "  %-8s %20.2f %16.3f %14.2f\n", "before", r->before_energy_error_pct,
+            r->before_power_rmse_kw, r->before_soc_rmse_pct);
+    fprintf(f, "  %-8s %20.2f %16.3f %14.2f\n", "after", r->after_energy_error_pct,
+            r->after_power_rmse_kw, r->after_soc_rmse_pct);
+    fputs("  (held-out part; energy error = (predicted - measured) / measured)\n", f);
+}
+
+static int ends_with(const char *s, const char *tail)
+{
+    size_t a = strlen(s), b = strlen(tail);
+    return a > b && strcmp(s + a - b, tail) == 0;
+}
+
+/* SVG directly; PNG through rsvg-convert (Debian's librsvg2-bin) from a temporary SVG. */
+static int write_plot(const char *path, const struct ev_vehicle *v, const struct ev_drive *d,
+                      const struct ev_residual_opts *o, const struct ev_residual_report *r)
+{
+    char err[640], tmp[4096], prog[] = "rsvg-convert", opt_o[] = "-o", out[4096];
+    pid_t pid;
+    int status = 0;
+    char *args[5];
+
+    if (ends_with(path, ".svg")) {
+        if (plot_residual_svg(path, v, d, o, r, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem residual: %s\n", err);
+            return -1;
+        }
+        return 0;
+    }
+    snprintf(tmp, sizeof(tmp), "%s.tmp.svg", path);
+    if (plot_residual_svg(tmp, v, d, o, r, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem residual: %s\n", err);
+        return -1;
+    }
+    snprintf(out, sizeof(out), "%s", path);
+    args[0] = prog;
+    args[1] = opt_o;
+    args[2] = out;
+    args[3] = tmp;
+    args[4] = NULL;
+    if (posix_spawnp(&pid, "rsvg-convert", NULL, NULL, args, environ) != 0 ||
+        waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+        fprintf(stderr, "evtelem residual: --plot %s: PNG needs rsvg-convert (Debian package "
+                        "librsvg2-bin); the SVG is at %s\n", path, tmp);
+        return -1;
+    }
+    unlink(tmp);
+    return 0;
+}
+
+/* Writes a profile that names the original vehicle and overrides what the effect changes. */
+static int write_apply(const char *path, const char *vehicle_spec, const struct ev_vehicle *orig,
+                       const struct ev_residual_report *r, const char *source)
+{
+    static struct ev_vehicle v;
+    FILE *f;
+    char abs[4096];
+    int e = r->chosen;
+
+    if (e < 0) {
+        fprintf(stderr, "evtelem residual: --apply %s: no effect identified, nothing written\n", path);
+        return 0;
+    }
+    v = *orig;
+    ev_effect_apply(&v, e, r->cand[e].value);
+    if (vehicle_spec[0] != '/' && (strchr(vehicle_spec, '/') || strstr(vehicle_spec, ".ini"))) {
+        char cwd[2048];
+        /* a file: name it by absolute path so the written profile works from anywhere */
+        if (getcwd(cwd, sizeof(cwd)))
+            snprintf(abs, sizeof(abs), "%s/%s", cwd, vehicle_spec);
+        else
+            snprintf(abs, sizeof(abs), "%s", vehicle_spec);
+    } else {
+        snprintf(abs, sizeof(abs), "%s", vehicle_spec);
+    }
+    f = fopen(path, "w");
+    if (!f) {
+        fprintf(stderr, "evtelem residual: %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    fprintf(f, "# Written by evtelem residual: %s = %.6g %s identified on %s.\n",
+            ev_effect_info(e)->name, r->cand[e].value, ev_effect_info(e)->unit, source);
+    fprintf(f, "[vehicle]\npreset = %s\n", abs);
+    switch (e) {
+    case EV_EFFECT_ACCESSORY:
+        fprintf(f, "\n[accessories]\ntotal_w = %.6g\n", v.accessory_w);
+        break;
+    case EV_EFFECT_MASS:
+        fprintf(f, "payload_kg = %.6g\n", v.body.payload_kg > 0.0 ? v.body.payload_kg : 0.0);
+        if (v.body.payload_kg < 0.0)
+            fprintf(f, "mass_unloaded_kg = %.6g\n", v.body.mass_unloaded_kg + v.body.payload_kg);
+        break;
+    case EV_EFFECT_HEADWIND:
+        fprintf(f, "\n[environment]\nwind_mps = %.6g\nwind_angle_deg = %.6g\n", v.env.wind_mps,
+                v.env.wind_angle_deg);
+        break;
+    case EV_EFFECT_ROLLING:
+        if (v.rolling_model == EV_ROLLING_ADVANCED)
+            fprintf(f, "\n[rolling]\na_rr = %.6g\n", v.rolling.a_rr);
+        else
+            fprintf(f, "crr = %.6g\n", v.body.crr);
+        break;
+    case EV_EFFECT_DRAG_AREA:
+        if (v.aero_model == EV_AERO_ADVANCED)
+            fprintf(f, "\n[aero]\na_d = %.6g\n", v.aero.a_d);
+        else
+            fprintf(f, "cd = %.6g\n", v.body.cd);
+        break;
+    case EV_EFFECT_DRIVETRAIN:
+        if (v.motor.use_map) {
+            fputs("\n[efficiency_map]\nspeed_rpm = ", f);
+            for (int i = 0; i < v.motor.eff_map.nx; i++)
+                fprintf(f, "%s%.6g", i ? ", " : "", v.motor.eff_map.x[i]);
+            fputs("\ntorque_nm = ", f);
+            for (int i = 0; i < v.motor.eff_map.ny; i++)
+                fprintf(f, "%s%.6g", i ? ", " : "", v.motor.eff_map.y[i]);
+            fputs("\n", f);
+            for (int iy = 0; iy < v.motor.eff_map.ny; iy++) {
+                fputs("efficiency = ", f);
+                for (int ix = 0; ix < v.motor.eff_map.nx; ix++)
+                    fprintf(f, "%s%.4f", ix ? ", " : "", v.motor.eff_map.z[iy][ix]);
+                fputs("\n", f);
+            }
+        } else {
+            fprintf(f, "\n[motor]\nefficiency = %.6g\n", v.motor.efficiency);
+        }
+        break;
+    case EV_EFFECT_REGEN:
+        fprintf(f, "\n[motor]\nregen_ratio = %.6g\n", v.motor.regen_ratio);
+        if (!(v.motor.regen_current_limit_a > 0.0))
+            fprintf(f, "regen_current_limit_a = %.6g\n", v.motor.current_limit_a);
+        break;
+    case EV_EFFECT_CAPACITY:
+        fprintf(f, "\n[battery]\ncell_capacity_ah = %.6g\n", v.pack.cell_capacity_ah);
+        break;
+    default:
+        break;
+    }
+    if (fclose(f) != 0) {
+        fprintf(stderr, "evtelem residual: %s: write failed: %s\n", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int cmd_residual(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"vehicle", required_argument, NULL, 'v'}, {"comparison", required_argument, NULL, 'c'},
+        {"db", required_argument, NULL, 'd'},      {"session", required_argument, NULL, 'n'},
+        {"json", no_argument, NULL, 'j'},          {"plot", required_argument, NULL, 'p'},
+        {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
+        {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
+    const char *vehicle = NULL, *comparison = NULL, *db = NULL, *plot = NULL, *apply = NULL;
+    const char *sets[MAX_SETS];
+    int n_sets = 0, json = 0, c, rc = 1;
+    static struct ev_vehicle veh;
+    struct route_data route;
+    struct ev_residual_opts ro;
+    struct ev_residual_report rep;
+    struct ev_drive d;
+    double *power = NULL, *soc = NULL, *curr = NULL;
+    char err[640], evaluation[160];
+
+    memset(&route, 0, sizeof(route));
+    optind = 1;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+        switch (c) {
+        case 'v': vehicle = optarg; break;
+        case 'c': comparison = optarg; break;
+        case 'd': db = optarg; break;
+        case 'n': break;
+        case 'j': json = 1; break;
+        case 'p': plot = optarg; break;
+        case 'a': apply = optarg; break;
+        case 'S':
+            if (n_sets == MAX_SETS) {
+                fprintf(stderr, "evtelem residual: more than %d --set options\n", MAX_SETS);
+                return 2;
+            }
+            sets[n_sets++] = optarg;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            fprintf(stderr, "evtelem residual: %s: unknown option or missing value\n"
+                            "Try 'evtelem residual --help'.\n", argv[optind - 1]);
+            return 2;
+        }
+    }
+    if (optind < argc || !vehicle || (!comparison == !db)) {
+        fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
+                optind < argc ? "unexpected argument"
+                : !vehicle    ? "--vehicle is required"
+                              : "give exactly one of --comparison and --db");
+        return 2;
+    }
+    if (db) {
+        fprintf(stderr, "evtelem residual: --db %s: this build has no session archive yet (it "
+                        "arrives with the pipeline); export the drive as a comparison file\n", db);
+        return 1;
+    }
+    if (plot && !ends_with(plot, ".svg") && !ends_with(plot, ".png")) {
+        fprintf(stderr, "evtelem residual: --plot %s: the name must end in .svg or .png\n", plot);
+        return 2;
+    }
+    if (profile_load(&veh, vehicle, sets, n_sets, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem residual: %s\n", err);
+        return 1;
+    }
+    if (route_load_file(comparison, &route, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem residual: %s\n", err);
+        return 1;
+    }
+    if (!route.has_comparison) {
+        fprintf(stderr, "evtelem residual: %s: not a comparison file: every row needs the 8 "
+                        "columns speed mph, elevation m, distance mi, SOC %%, voltage V, current A, "
+                        "power kW, energy kWh\n", comparison);
+        goto out;
+    }
+    if (route.n < 120) {
+        fprintf(stderr, "evtelem residual: %s: %zu rows; the analysis needs at least 120 s\n",
+                comparison, route.n);
+        goto out;
+    }
+    power = malloc(route.n * sizeof(double));
+    soc = malloc(route.n * sizeof(double));
+    curr = malloc(route.n * sizeof(double));
+    if (!power || !soc || !curr) {
+        fputs("evtelem residual: out of memory\n", stderr);
+        goto out;
+    }
+    for (size_t i = 0; i < route.n; i++) {
+        power[i] = -route.cmp[C_POWER][i] * 1000.0; /* the file: discharge negative */
+        curr[i] = -route.cmp[C_CURR][i];
+        soc[i] = route.cmp[C_SOC][i] / 100.0;
+    }
+    d.n = route.n;
+    d.dt_s = 1.0;
+    d.speed_mps = route.speed_mps;
+    d.elevation_m = route.elevation_m;
+    d.power_w = power;
+    d.soc = constant(soc, route.n) ? NULL : soc;
+    d.current_a = constant(curr, route.n) ? NULL : curr;
+    ev_residual_defaults(&ro);
+    if (ev_residual_analyze(&veh, &d, &ro, &rep) != 0) {
+        fprintf(stderr, "evtelem residual: %s: the analysis failed (vehicle cannot be simulated)\n",
+                comparison);
+        goto out;
+    }
+    snprintf(evaluation, sizeof(evaluation),
+             "fit on the first %zu samples (70 %%), scored on the last %zu (30 %%)", rep.n_fit,
+             rep.n - rep.n_fit);
+    if (json)
+        print_json(&rep, evaluation);
+    else
+        print_text(&rep, comparison, evaluation);
+    if (plot && write_plot(plot, &veh, &d, &ro, &rep) != 0)
+        goto out;
+    if (apply && write_apply(apply, vehicle, &veh, &rep, comparison) != 0)
+        goto out;
+    if (fflush(stdout) != 0) {
+        fprintf(stderr, "evtelem residual: writing the results: %s\n", strerror(errno));
+        goto out;
+    }
+    rc = 0;
+out:
+    free(power);
+    free(soc);
+    free(curr);
+    route_free(&route);
+    return rc;
+}
