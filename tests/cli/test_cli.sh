@@ -77,5 +77,41 @@ rows=$(grep -vc '^#' "$2/comparison_sample.txt")
 if [ "$lines" -eq "$rows" ]; then ok; else bad "timeseries has $lines lines for $rows rows"; fi
 expect 1 "write failed\|/dev/full" -- "$bin" sim --vehicle vw-beetle --cycle udds --timeseries /dev/full
 
+
+# The residual loop end to end: synth writes a drive with a hidden effect, residual finds it
+expect 0 "" -- "$bin" synth --vehicle gmc-jimmy --effect mass=300 --seed 11 --duration 2400 -o "$tmp/mass.txt"
+expect 0 "" -- "$bin" synth --vehicle gmc-jimmy --seed 12 --duration 2400 -o "$tmp/clean.txt"
+if "$bin" residual --vehicle gmc-jimmy --comparison "$tmp/mass.txt" --json --apply "$tmp/applied.ini" --plot "$tmp/r.svg" >"$tmp/r.json" 2>"$tmp/err" &&
+   python3 - "$tmp/r.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert set(["identified", "before", "after", "evaluation", "candidates"]) <= set(d)
+i = d["identified"]
+assert i["effect"] == "mass" and i["unit"] == "kg" and abs(i["value"] - 300) < 75, i
+for k in ("energy_error_pct", "power_rmse_kw"):
+    assert isinstance(d["before"][k], float) and isinstance(d["after"][k], float)
+assert abs(d["after"]["energy_error_pct"]) <= max(abs(d["before"]["energy_error_pct"]) / 3, 1.0)
+names = [c["effect"] for c in d["candidates"]]
+assert names == ["accessory", "mass", "headwind", "rolling", "drag_area", "drivetrain", "regen", "capacity"], names
+for c in d["candidates"]:
+    for k in ("value", "unit", "heldout_energy_error_pct", "heldout_power_rmse_kw"):
+        assert k in c, k
+PY
+then ok; else bad "residual json: $(cat "$tmp/err")"; fi
+grep -q "<svg" "$tmp/r.svg" && ok || bad "residual plot"
+grep -q "^payload_kg = " "$tmp/applied.ini" && ok || bad "apply wrote no payload"
+expect 0 "Route Simulation Results" -- "$bin" sim --vehicle "$tmp/applied.ini" --cycle udds
+"$bin" residual --vehicle gmc-jimmy --comparison "$tmp/clean.txt" --json >"$tmp/c.json" &&
+python3 -c "import json,sys; d=json.load(open('$tmp/c.json')); sys.exit(0 if d['identified'] is None and d['after']==d['before'] else 1)" && ok || bad "clean drive not none"
+expect 0 "Identified:" -- "$bin" residual --vehicle gmc-jimmy --comparison "$tmp/mass.txt"
+expect 1 "not a comparison file" -- "$bin" residual --vehicle gmc-jimmy --comparison "$2/../../data/cycles/udds.csv"
+expect 1 "is not a number" -- "$bin" residual --vehicle gmc-jimmy --comparison "$2/profile_complete.ini"
+expect 1 "needs at least 120" -- "$bin" residual --vehicle gmc-jimmy --comparison "$2/comparison_sample.txt"
+expect 1 "no session archive" -- "$bin" residual --vehicle gmc-jimmy --db x.db --session 1
+expect 2 "exactly one of --comparison" -- "$bin" residual --vehicle gmc-jimmy
+expect 2 "unknown effect" -- "$bin" synth --vehicle gmc-jimmy --effect warp=3
+expect 2 "out of range" -- "$bin" synth --vehicle gmc-jimmy --effect regen=3
+expect 0 "SYNOPSIS" -- "$bin" residual --help
+
 echo "cli: $pass passed, $failc failed"
 [ "$failc" -eq 0 ]
