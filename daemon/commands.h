@@ -8,5 +8,6 @@ int cmd_sim(int argc, char **argv);
 int cmd_decode(int argc, char **argv);
 int cmd_residual(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
+int cmd_fit(int argc, char **argv);
 
 #endif

@@ -12,6 +12,7 @@ static const struct {
     {"sim", cmd_sim, "simulate a vehicle over a drive cycle or route (the thesis's model)"},
     {"residual", cmd_residual, "find the effect the model lacks on a measured drive"},
     {"synth", cmd_synth, "write a synthetic measured drive with a hidden effect"},
+    {"fit", cmd_fit, "calibrate coastdown (ch. 2) or battery (ch. 3) coefficients"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
 };
 

@@ -308,7 +308,7 @@ int ev_battery_fit_tests(const struct ev_discharge_test *tests, int n_tests,
     struct ev_fit_problem pb;
     struct ev_fit_result r;
     struct bat_ctx ctx = {tests, n_tests};
-    double tmin = 1e9, tmax = -1e9, qmean = 0.0;
+    double tmin = 1e9, tmax = -1e9, qmean = 0.0, imin = 1e300, imax = 0.0;
     size_t m = 0;
 
     memset(out, 0, sizeof(*out));
@@ -328,6 +328,11 @@ int ev_battery_fit_tests(const struct ev_discharge_test *tests, int n_tests,
         }
         if (!(q > 0.0))
             return -1;
+        {
+            double i_mean = q / ((t->t_s[t->n - 1] - t->t_s[0]) / 3600.0);
+            imin = fmin(imin, i_mean);
+            imax = fmax(imax, i_mean);
+        }
         qmean += q / n_tests;
         m += t->n;
     }
@@ -336,9 +341,11 @@ int ev_battery_fit_tests(const struct ev_discharge_test *tests, int n_tests,
     pb.m = m;
     pb.fn = bat_residuals;
     pb.ctx = &ctx;
+    out->alpha_fixed = imax < 1.2 * imin;
     pb.lo[0] = 1.0;
-    pb.hi[0] = 1.5; /* ch. 3: "cannot drop below 1.0 and is rarely more than 1.5" */
-    pb.x0[0] = 1.03;
+    pb.hi[0] = out->alpha_fixed ? 1.0 : 1.5; /* ch. 3: "cannot drop below 1.0 and is rarely
+                                                 more than 1.5" */
+    pb.x0[0] = out->alpha_fixed ? 1.0 : 1.03;
     out->beta_fixed = tmax - tmin < 2.0;
     pb.lo[1] = 0.0;
     pb.hi[1] = out->beta_fixed ? 0.0 : 10.0;

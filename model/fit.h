@@ -89,6 +89,8 @@ struct ev_battery_fit {
     double alpha, beta, cr0_over_gamma_ah; /* the identifiable quantities */
     double se_alpha, se_beta, se_cr0_over_gamma_ah;
     int beta_fixed;                /* 1 when the tests span under 2 K: beta cannot be fitted */
+    int alpha_fixed;               /* 1 when all tests ran at one current (within 20 %): alpha
+                                      cannot be fitted and stays 1 (plain coulomb counting) */
     double rms_dod;                /* residual in depth of discharge [fraction] */
 };
 

@@ -113,5 +113,26 @@ expect 2 "unknown effect" -- "$bin" synth --vehicle gmc-jimmy --effect warp=3
 expect 2 "out of range" -- "$bin" synth --vehicle gmc-jimmy --effect regen=3
 expect 0 "SYNOPSIS" -- "$bin" residual --help
 
+# Calibration: the battery fit on the Nissan Leaf discharges, the coastdown fit on simple runs
+"$bin" fit battery --capacity-ah 33.1 --json "$2"/battery/leaf_1c.csv "$2"/battery/leaf_2c.csv "$2"/battery/leaf_3c.csv >"$tmp/b.json" &&
+python3 -c "import json,sys; d=json.load(open('$tmp/b.json')); sys.exit(0 if 1.0 < d['alpha'] < 1.1 and d['beta_fixed'] and 95 < d['cr0_pct'] < 120 else 1)" && ok || bad "fit battery"
+python3 - "$tmp" <<'PY'
+import math, sys
+# two coastdowns of a 1500 kg car (Cd A 0.6 m^2, crr 0.012), at two pressures
+for k, (m, p) in enumerate([(1500, 200), (1700, 300)]):
+    with open(f"{sys.argv[1]}/coast{k}.txt", "w") as f:
+        f.write(f"# mass_kg = {m}\n# tire_pressure_kpa = {p}\ntime_s speed_mps elevation_m\n")
+        v, t = 27.0, 0.0
+        while v > 10.0:
+            f.write(f"{t:.1f} {v:.4f} 300\n")
+            v -= (0.5 * 1.225 * 0.6 * v * v + 0.012 * m * 9.81) / m * 0.5
+            t += 0.5
+PY
+expect 0 "a_d = " -- "$bin" fit coastdown --vehicle gmc-jimmy "$tmp/coast0.txt" "$tmp/coast1.txt"
+printf '# x\n0 20 300\n1 19 300\n1 18 300\n' >"$tmp/badrun.txt"
+expect 1 "badrun.txt" -- "$bin" fit coastdown --vehicle gmc-jimmy "$tmp/badrun.txt"
+expect 2 "" -- "$bin" fit
+expect 0 "SYNOPSIS" -- "$bin" fit --help
+
 echo "cli: $pass passed, $failc failed"
 [ "$failc" -eq 0 ]

@@ -1,0 +1,430 @@
+/* cmd_fit: `evtelem fit coastdown` and `evtelem fit battery`, the thesis's calibrations. */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "commands.h"
+#include "fit.h"
+#include "output.h"
+#include "profile.h"
+#include "route.h"
+#include "units.h"
+
+#define MAX_FILES 64
+#define MAX_COLS 8
+
+static void usage(FILE *f)
+{
+    fputs(
+"NAME\n"
+"    evtelem fit - calibrate the model from measurements (thesis ch. 2 and ch. 3)\n"
+"\n"
+"SYNOPSIS\n"
+"    evtelem fit coastdown --vehicle PRESET|FILE [--json] (RUN... | --detect COMPARISON)\n"
+"    evtelem fit battery [--capacity-ah AH] [--gamma G] [--temperature-c T] [--json] TEST...\n"
+"\n"
+"DESCRIPTION\n"
+"    coastdown fits a_D, b_D, a_rr, b_rr, d_rr, alpha and beta of the advanced drag and\n"
+"    rolling models (ch. 2 Eqs. 8 and 17) to coastdown runs by least squares on the velocity\n"
+"    (Eq. 22), integrating Eq. 21; constant coefficients first, then all seven within\n"
+"    physical bounds. Runs at several loads and tire pressures are needed to separate alpha\n"
+"    and beta. A RUN file has columns time s, speed m/s, elevation m, and optionally wind m/s\n"
+"    (positive assisting) and wind angle deg; comment lines '# mass_kg = 1623',\n"
+"    '# tire_pressure_kpa = 207', '# air_density_kg_m3 = 1.225' override the vehicle's values.\n"
+"    --detect finds the coastdown segments of a normal drive (comparison file: current near\n"
+"    zero and speed falling for 15 s or more) and fits those.\n"
+"\n"
+"    battery fits alpha, beta and C_r^0 / gamma of the extended Peukert model (ch. 3 Eq. 10)\n"
+"    to discharges that end at the cut-off voltage, with alpha in [1, 1.5] and beta >= 0.\n"
+"    Only C_r^0 / gamma is identifiable; --gamma (default 1, as ch. 3 Table 3) turns it into\n"
+"    C_r^0, and --capacity-ah into cr0_pct. A TEST file has columns time s, current A\n"
+"    (discharge positive), and optionally temperature degC; without that column\n"
+"    --temperature-c applies (default 25). Tests that span less than 2 K leave beta at 0.\n"
+"\n"
+"EXIT STATUS\n"
+"    0 fitted, 1 bad input or no fit, 2 usage error.\n",
+        f);
+}
+
+struct table {
+    size_t n;
+    int cols;
+    double *c[MAX_COLS];
+    double meta_mass, meta_p, meta_rho; /* NAN when absent */
+};
+
+static void table_free(struct table *t)
+{
+    for (int i = 0; i < MAX_COLS; i++)
+        free(t->c[i]);
+    memset(t, 0, sizeof(*t));
+}
+
+/* Reads rows of numbers (whitespace, tab or comma), '#' comments, one optional header row;
+ * every data row needs at least min_cols numbers. Errors name file:line. */
+static int table_read(const char *path, int min_cols, struct table *t, char *err, size_t len)
+{
+    FILE *f = fopen(path, "r");
+    char *line = NULL;
+    size_t cap = 0, rows_cap = 0;
+    int lineno = 0, seen = 0, rc = -1;
+
+    memset(t, 0, sizeof(*t));
+    t->meta_mass = t->meta_p = t->meta_rho = (double)NAN;
+    if (!f) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    while (getline(&line, &cap, f) >= 0) {
+        double v[MAX_COLS];
+        int nv = 0;
+        char *p = line, *end;
+        lineno++;
+        while (*p == ' ' || *p == '\t')
+            p++;
+        if (*p == '#') {
+            double x;
+            char key[40];
+            if (sscanf(p, "# %39[a-z_0-9] = %lf", key, &x) == 2) {
+                if (strcmp(key, "mass_kg") == 0)
+                    t->meta_mass = x;
+                else if (strcmp(key, "tire_pressure_kpa") == 0)
+                    t->meta_p = x;
+                else if (strcmp(key, "air_density_kg_m3") == 0)
+                    t->meta_rho = x;
+            }
+            continue;
+        }
+        while (*p && *p != '\n' && *p != '\r') {
+            double x;
+            while (*p == ' ' || *p == '\t' || *p == ',')
+                p++;
+            if (!*p || *p == '\n' || *p == '\r')
+                break;
+            errno = 0;
+            x = strtod(p, &end);
+            if (end == p || errno == ERANGE || !isfinite(x)) {
+                if (!seen && nv == 0) {
+                    nv = -1; /* header row */
+                    break;
+                }
+                snprintf(err, len, "%s:%d: field %d is not a number", path, lineno, nv + 1);
+                goto out;
+            }
+            if (nv < MAX_COLS)
+                v[nv++] = x;
+            p = end;
+        }
+        if (nv == -1) {
+            seen = 1;
+            continue;
+        }
+        if (nv == 0)
+            continue;
+        seen = 1;
+        if (nv < min_cols) {
+            snprintf(err, len, "%s:%d: %d fields, at least %d needed", path, lineno, nv, min_cols);
+            goto out;
+        }
+        if (t->n == rows_cap) {
+            size_t nc = rows_cap ? rows_cap * 2 : 1024;
+            for (int i = 0; i < MAX_COLS; i++) {
+                double *q = realloc(t->c[i], nc * sizeof(double));
+                if (!q) {
+                    snprintf(err, len, "%s:%d: out of memory", path, lineno);
+                    goto out;
+                }
+                t->c[i] = q;
+            }
+            rows_cap = nc;
+        }
+        if (t->n == 0)
+            t->cols = nv;
+        else if (nv < t->cols)
+            t->cols = nv;
+        for (int i = 0; i < MAX_COLS; i++)
+            t->c[i][t->n] = i < nv ? v[i] : 0.0;
+        t->n++;
+    }
+    if (t->n < 10) {
+        snprintf(err, len, "%s: %zu data rows; at least 10 needed", path, t->n);
+        goto out;
+    }
+    for (size_t i = 1; i < t->n; i++)
+        if (!(t->c[0][i] > t->c[0][i - 1])) {
+            snprintf(err, len, "%s: row %zu: time %g does not increase", path, i + 1, t->c[0][i]);
+            goto out;
+        }
+    rc = 0;
+out:
+    free(line);
+    fclose(f);
+    if (rc != 0)
+        table_free(t);
+    return rc;
+}
+
+static int fit_coastdown(int argc, char **argv)
+{
+    static const struct option opts[] = {{"vehicle", required_argument, NULL, 'v'},
+                                         {"detect", required_argument, NULL, 'd'},
+                                         {"json", no_argument, NULL, 'j'},
+                                         {"help", no_argument, NULL, 'h'},
+                                         {NULL, 0, NULL, 0}};
+    static struct ev_vehicle veh;
+    static struct table tables[MAX_FILES];
+    struct ev_coast_run runs[MAX_FILES];
+    struct ev_coast_coeffs k, se;
+    const char *vehicle = NULL, *detect = NULL;
+    struct route_data route;
+    double *wind_rad[MAX_FILES] = {0}, *tt = NULL, *cur, rms;
+    int n_runs = 0, json = 0, c, rc = 1;
+    char err[640];
+
+    memset(&route, 0, sizeof(route));
+    optind = 1;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+        switch (c) {
+        case 'v': vehicle = optarg; break;
+        case 'd': detect = optarg; break;
+        case 'j': json = 1; break;
+        case 'h': usage(stdout); return 0;
+        default:
+            fprintf(stderr, "evtelem fit coastdown: %s: unknown option or missing value\n",
+                    argv[optind - 1]);
+            return 2;
+        }
+    }
+    if (!vehicle || (detect ? optind < argc : optind >= argc) || argc - optind > MAX_FILES) {
+        fprintf(stderr, "evtelem fit coastdown: %s\nTry 'evtelem fit --help'.\n",
+                !vehicle ? "--vehicle is required"
+                         : "give run files or --detect COMPARISON (not both; at most 64 runs)");
+        return 2;
+    }
+    if (profile_load(&veh, vehicle, NULL, 0, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem fit coastdown: %s\n", err);
+        return 1;
+    }
+    if (detect) {
+        size_t seg[MAX_FILES][2];
+        int found;
+        if (route_load_file(detect, &route, err, sizeof(err)) != 0 || !route.has_comparison) {
+            fprintf(stderr, "evtelem fit coastdown: %s\n",
+                    route.n ? "--detect needs a comparison file (8 columns)" : err);
+            goto out;
+        }
+        /* the file's current is the pack's (discharge negative): take off the accessories,
+         * which keep drawing while the motor coasts */
+        cur = malloc(route.n * sizeof(double));
+        if (!cur)
+            goto out;
+        for (size_t i = 0; i < route.n; i++)
+            cur[i] = -route.cmp[5][i] - veh.accessory_w / route.cmp[4][i];
+        found = ev_coast_detect(route.speed_mps, cur, route.n, 2.0, 15.0, 1.0, seg, MAX_FILES);
+        free(cur);
+        if (found == 0) {
+            fprintf(stderr, "evtelem fit coastdown: %s: no coastdown segment (motor current under "
+                            "2 A, accessories aside, and speed falling for 15 s)\n", detect);
+            goto out;
+        }
+        tt = malloc(route.n * sizeof(double));
+        if (!tt)
+            goto out;
+        for (size_t i = 0; i < route.n; i++)
+            tt[i] = (double)i;
+        for (int s = 0; s < found; s++) {
+            size_t a = seg[s][0];
+            runs[n_runs++] = (struct ev_coast_run){seg[s][1] - a, tt + a, route.speed_mps + a,
+                                                   route.elevation_m + a, NULL, NULL,
+                                                   ev_vehicle_mass_kg(&veh),
+                                                   veh.body.tire_pressure_kpa,
+                                                   veh.env.air_density_kg_m3,
+                                                   veh.body.frontal_area_m2};
+        }
+        if (!json)
+            printf("%s: %d coastdown segments found\n", detect, found);
+    } else {
+        for (int i = optind; i < argc; i++, n_runs++) {
+            struct table *t = &tables[n_runs];
+            if (table_read(argv[i], 3, t, err, sizeof(err)) != 0) {
+                fprintf(stderr, "evtelem fit coastdown: %s\n", err);
+                goto out;
+            }
+            if (t->cols >= 5) {
+                wind_rad[n_runs] = malloc(t->n * sizeof(double));
+                if (!wind_rad[n_runs])
+                    goto out;
+                for (size_t r = 0; r < t->n; r++)
+                    wind_rad[n_runs][r] = t->c[4][r] * EV_PI / 180.0;
+            }
+            runs[n_runs] = (struct ev_coast_run){
+                t->n, t->c[0], t->c[1], t->c[2], t->cols >= 4 ? t->c[3] : NULL, wind_rad[n_runs],
+                isnan(t->meta_mass) ? ev_vehicle_mass_kg(&veh) : t->meta_mass,
+                isnan(t->meta_p) ? veh.body.tire_pressure_kpa : t->meta_p,
+                isnan(t->meta_rho) ? veh.env.air_density_kg_m3 : t->meta_rho,
+                veh.body.frontal_area_m2};
+            if (!(runs[n_runs].tire_pressure_kpa > 0.0)) {
+                fprintf(stderr, "evtelem fit coastdown: %s: no tire pressure (give "
+                                "'# tire_pressure_kpa = ...' or tire_pressure_kpa in the profile)\n",
+                        argv[i]);
+                goto out;
+            }
+        }
+    }
+    if (ev_coast_fit(runs, n_runs, &k, &se, &rms) != 0) {
+        fputs("evtelem fit coastdown: the fit failed (too few samples?)\n", stderr);
+        goto out;
+    }
+    if (json) {
+        const double *x = &k.a_d, *s = &se.a_d;
+        static const char *names[] = {"a_d", "b_d", "a_rr", "b_rr", "d_rr", "alpha", "beta"};
+        printf("{\"runs\": %d, \"rms_mps\": ", n_runs);
+        out_json_num(stdout, rms);
+        fputs(", \"coefficients\": {", stdout);
+        for (int i = 0; i < 7; i++) {
+            printf("%s\"%s\": ", i ? ", " : "", names[i]);
+            out_json_num(stdout, x[i]);
+        }
+        fputs("}, \"uncertainty\": {", stdout);
+        for (int i = 0; i < 7; i++) {
+            printf("%s\"%s\": ", i ? ", " : "", names[i]);
+            out_json_num(stdout, s[i]);
+        }
+        fputs("}}\n", stdout);
+    } else {
+        printf("Coastdown fit over %d runs: velocity residual %.4f m/s RMS\n\n"
+               "[model]\naero = advanced\nrolling = advanced\n\n"
+               "[aero]\na_d = %.5g      ; +- %.2g\nb_d = %.5g      ; +- %.2g\n\n"
+               "[rolling]\na_rr = %.5g     ; +- %.2g\nb_rr = %.5g     ; +- %.2g\n"
+               "d_rr = %.5g     ; +- %.2g\nalpha = %.4g    ; +- %.2g\nbeta = %.4g     ; +- %.2g\n",
+               n_runs, rms, k.a_d, se.a_d, k.b_d, se.b_d, k.a_rr, se.a_rr, k.b_rr, se.b_rr, k.d_rr,
+               se.d_rr, k.alpha, se.alpha, k.beta, se.beta);
+        if (n_runs < 4)
+            puts("\nnote: alpha and beta need runs at several tire pressures and loads; with "
+                 "few runs they are poorly determined");
+    }
+    rc = 0;
+out:
+    for (int i = 0; i < MAX_FILES; i++) {
+        table_free(&tables[i]);
+        free(wind_rad[i]);
+    }
+    free(tt);
+    route_free(&route);
+    return rc;
+}
+
+static int fit_battery(int argc, char **argv)
+{
+    static const struct option opts[] = {{"capacity-ah", required_argument, NULL, 'c'},
+                                         {"gamma", required_argument, NULL, 'g'},
+                                         {"temperature-c", required_argument, NULL, 't'},
+                                         {"json", no_argument, NULL, 'j'},
+                                         {"help", no_argument, NULL, 'h'},
+                                         {NULL, 0, NULL, 0}};
+    static struct table tables[MAX_FILES];
+    struct ev_discharge_test tests[MAX_FILES];
+    struct ev_battery_fit f;
+    double cap = 0.0, gamma = 1.0, temp = 25.0;
+    int n = 0, json = 0, c, rc = 1;
+    char err[640];
+
+    optind = 1;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+        char *end;
+        double x = 0.0;
+        if (c == 'c' || c == 'g' || c == 't') {
+            x = strtod(optarg, &end);
+            if (end == optarg || *end || !isfinite(x) ||
+                (c != 't' && !(x > 0.0)) || (c == 't' && (x < -60 || x > 90))) {
+                fprintf(stderr, "evtelem fit battery: %s: bad value '%s'\n", argv[optind - 1], optarg);
+                return 2;
+            }
+        }
+        switch (c) {
+        case 'c': cap = x; break;
+        case 'g': gamma = x; break;
+        case 't': temp = x; break;
+        case 'j': json = 1; break;
+        case 'h': usage(stdout); return 0;
+        default:
+            fprintf(stderr, "evtelem fit battery: %s: unknown option or missing value\n",
+                    argv[optind - 1]);
+            return 2;
+        }
+    }
+    if (optind >= argc || argc - optind > MAX_FILES) {
+        fputs("evtelem fit battery: give 1 to 64 discharge test files\nTry 'evtelem fit --help'.\n",
+              stderr);
+        return 2;
+    }
+    for (int i = optind; i < argc; i++, n++) {
+        struct table *t = &tables[n];
+        if (table_read(argv[i], 2, t, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem fit battery: %s\n", err);
+            goto out;
+        }
+        tests[n] = (struct ev_discharge_test){t->n, t->c[0], t->c[1], t->cols >= 3 ? t->c[2] : NULL,
+                                              temp};
+    }
+    if (ev_battery_fit_tests(tests, n, &f) != 0) {
+        fputs("evtelem fit battery: the fit failed (a test without discharge current?)\n", stderr);
+        goto out;
+    }
+    if (json) {
+        printf("{\"tests\": %d, \"alpha\": ", n);
+        out_json_num(stdout, f.alpha);
+        fputs(", \"beta\": ", stdout);
+        out_json_num(stdout, f.beta);
+        fputs(", \"gamma\": ", stdout);
+        out_json_num(stdout, gamma);
+        fputs(", \"cr0_ah\": ", stdout);
+        out_json_num(stdout, f.cr0_over_gamma_ah * gamma);
+        fputs(", \"cr0_pct\": ", stdout);
+        out_json_num(stdout, cap > 0.0 ? f.cr0_over_gamma_ah * gamma / cap * 100.0 : (double)NAN);
+        printf(", \"beta_fixed\": %s, \"alpha_fixed\": %s, \"rms_dod\": ",
+               f.beta_fixed ? "true" : "false", f.alpha_fixed ? "true" : "false");
+        out_json_num(stdout, f.rms_dod);
+        fputs("}\n", stdout);
+    } else {
+        printf("Battery fit over %d tests: depth-of-discharge residual %.4f RMS\n\n", n, f.rms_dod);
+        if (f.alpha_fixed)
+            puts("[battery]\nalpha = 1        ; not fitted: every test ran at about one current");
+        else
+            printf("[battery]\nalpha = %.5g   ; +- %.2g\n", f.alpha, f.se_alpha);
+        if (f.beta_fixed)
+            puts("beta = 0        ; not fitted: the tests span under 2 K");
+        else
+            printf("beta = %.5g    ; +- %.2g\n", f.beta, f.se_beta);
+        printf("gamma = %.5g   ; fixed (--gamma): only C_r^0 / gamma = %.4g Ah is identifiable\n",
+               gamma, f.cr0_over_gamma_ah);
+        if (cap > 0.0)
+            printf("cr0_pct = %.5g  ; of %.4g Ah\n", f.cr0_over_gamma_ah * gamma / cap * 100.0, cap);
+        else
+            printf("; C_r^0 = %.4g Ah (give --capacity-ah for cr0_pct)\n", f.cr0_over_gamma_ah * gamma);
+    }
+    rc = 0;
+out:
+    for (int i = 0; i < MAX_FILES; i++)
+        table_free(&tables[i]);
+    return rc;
+}
+
+int cmd_fit(int argc, char **argv)
+{
+    if (argc >= 2 && strcmp(argv[1], "coastdown") == 0)
+        return fit_coastdown(argc - 1, argv + 1);
+    if (argc >= 2 && strcmp(argv[1], "battery") == 0)
+        return fit_battery(argc - 1, argv + 1);
+    if (argc >= 2 && (strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0)) {
+        usage(stdout);
+        return 0;
+    }
+    usage(stderr);
+    return 2;
+}
