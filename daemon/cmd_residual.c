@@ -29,7 +29,7 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelem residual --vehicle PRESET|FILE (--comparison FILE | --db FILE --session N)\n"
-"                     [--json] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
+"                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
 "                     [--set SECTION.KEY=VALUE]...\n"
 "\n"
 "DESCRIPTION\n"
@@ -50,8 +50,10 @@ static void usage(FILE *f)
 "                            negative; whitespace, tab or comma separated; header optional.\n"
 "                            A constant SOC or current column counts as not measured.\n"
 "    --db FILE --session N   a session of the evtelem archive (arrives with the pipeline)\n"
-"    --json                  one JSON object: identified, before, after, evaluation,\n"
-"                            candidates (and extensions: ambiguous_with, confident, ...)\n"
+"    --json                  one JSON object with exactly the keys identified, before,\n"
+"                            after, evaluation, candidates (docs/residual.md)\n"
+"    --json-extended         the same with uncertainties, SOC errors, BIC, ambiguous_with,\n"
+"                            second_effect, confident and the residual's statistics\n"
 "    --plot FILE.svg|.png    residual against time and against the most correlated signal,\n"
 "                            before and after (PNG through rsvg-convert, librsvg2-bin)\n"
 "    --apply FILE.ini        write a profile: the vehicle with the identified effect added\n"
@@ -88,7 +90,7 @@ static const char *name_of(int e)
     return e >= 0 ? ev_effect_info(e)->name : "none";
 }
 
-static void print_json(const struct ev_residual_report *r, const char *evaluation)
+static void print_json(const struct ev_residual_report *r, const char *evaluation, int ext)
 {
     FILE *f = stdout;
 
@@ -100,8 +102,10 @@ static void print_json(const struct ev_residual_report *r, const char *evaluatio
         print_num(f, r->cand[r->chosen].value);
         fputs(", \"unit\": ", f);
         out_json_str(f, ev_effect_info(r->chosen)->unit);
-        fputs(", \"uncertainty\": ", f);
-        print_num(f, r->cand[r->chosen].stderr_value);
+        if (ext) {
+            fputs(", \"uncertainty\": ", f);
+            print_num(f, r->cand[r->chosen].stderr_value);
+        }
         fputs("}", f);
     } else {
         fputs("null", f);
@@ -110,14 +114,18 @@ static void print_json(const struct ev_residual_report *r, const char *evaluatio
     print_num(f, r->before_energy_error_pct);
     fputs(", \"power_rmse_kw\": ", f);
     print_num(f, r->before_power_rmse_kw);
-    fputs(", \"soc_rmse_pct\": ", f);
-    print_num(f, r->before_soc_rmse_pct);
+    if (ext) {
+        fputs(", \"soc_rmse_pct\": ", f);
+        print_num(f, r->before_soc_rmse_pct);
+    }
     fputs("}, \"after\": {\"energy_error_pct\": ", f);
     print_num(f, r->after_energy_error_pct);
     fputs(", \"power_rmse_kw\": ", f);
     print_num(f, r->after_power_rmse_kw);
-    fputs(", \"soc_rmse_pct\": ", f);
-    print_num(f, r->after_soc_rmse_pct);
+    if (ext) {
+        fputs(", \"soc_rmse_pct\": ", f);
+        print_num(f, r->after_soc_rmse_pct);
+    }
     fputs("}, \"evaluation\": ", f);
     out_json_str(f, evaluation);
     fputs(", \"candidates\": [", f);
@@ -132,17 +140,24 @@ static void print_json(const struct ev_residual_report *r, const char *evaluatio
         print_num(f, c->value);
         fputs(", \"unit\": ", f);
         out_json_str(f, ev_effect_info(e)->unit);
-        fputs(", \"uncertainty\": ", f);
-        print_num(f, c->stderr_value);
         fputs(", \"heldout_energy_error_pct\": ", f);
         print_num(f, c->heldout_energy_error_pct);
         fputs(", \"heldout_power_rmse_kw\": ", f);
         print_num(f, c->heldout_power_rmse_kw);
-        fputs(", \"heldout_soc_rmse_pct\": ", f);
-        print_num(f, c->heldout_soc_rmse_pct);
-        fputs(", \"delta_bic\": ", f);
-        print_num(f, c->delta_bic);
-        fprintf(f, ", \"significant\": %s}", c->significant ? "true" : "false");
+        if (ext) {
+            fputs(", \"uncertainty\": ", f);
+            print_num(f, c->stderr_value);
+            fputs(", \"heldout_soc_rmse_pct\": ", f);
+            print_num(f, c->heldout_soc_rmse_pct);
+            fputs(", \"delta_bic\": ", f);
+            print_num(f, c->delta_bic);
+            fprintf(f, ", \"significant\": %s", c->significant ? "true" : "false");
+        }
+        fputs("}", f);
+    }
+    if (!ext) {
+        fputs("]}\n", f);
+        return;
     }
     fputs("], \"ambiguous_with\": ", f);
     if (r->ambiguous_with >= 0)
@@ -260,7 +275,8 @@ static int write_plot(const char *path, const struct ev_vehicle *v, const struct
 }
 
 /* Writes a profile that names the original vehicle and overrides what the effect changes. */
-static int write_apply(const char *path, const char *vehicle_spec, const struct ev_vehicle *orig,
+static int write_apply(const char *path, const char *vehicle_spec, const char *const *sets,
+                       int n_sets, const struct ev_vehicle *orig,
                        const struct ev_residual_report *r, const char *source)
 {
     static struct ev_vehicle v;
@@ -292,12 +308,19 @@ static int write_apply(const char *path, const char *vehicle_spec, const struct 
     fprintf(f, "# Written by evtelem residual: %s = %.6g %s identified on %s.\n",
             ev_effect_info(e)->name, r->cand[e].value, ev_effect_info(e)->unit, source);
     fprintf(f, "[vehicle]\npreset = %s\n", abs);
+    /* the --set overrides the analysis ran with, then the effect (which already includes them) */
+    for (int i = 0; i < n_sets; i++) {
+        const char *dot = strchr(sets[i], '.'), *eq = strchr(sets[i], '=');
+        if (dot && eq && dot < eq)
+            fprintf(f, "\n[%.*s]\n%.*s = %s\n", (int)(dot - sets[i]), sets[i], (int)(eq - dot - 1),
+                    dot + 1, eq + 1);
+    }
     switch (e) {
     case EV_EFFECT_ACCESSORY:
         fprintf(f, "\n[accessories]\ntotal_w = %.6g\n", v.accessory_w);
         break;
     case EV_EFFECT_MASS:
-        fprintf(f, "payload_kg = %.6g\n", v.body.payload_kg > 0.0 ? v.body.payload_kg : 0.0);
+        fprintf(f, "\n[vehicle]\npayload_kg = %.6g\n", v.body.payload_kg > 0.0 ? v.body.payload_kg : 0.0);
         if (v.body.payload_kg < 0.0)
             fprintf(f, "mass_unloaded_kg = %.6g\n", v.body.mass_unloaded_kg + v.body.payload_kg);
         break;
@@ -309,13 +332,13 @@ static int write_apply(const char *path, const char *vehicle_spec, const struct 
         if (v.rolling_model == EV_ROLLING_ADVANCED)
             fprintf(f, "\n[rolling]\na_rr = %.6g\n", v.rolling.a_rr);
         else
-            fprintf(f, "crr = %.6g\n", v.body.crr);
+            fprintf(f, "\n[vehicle]\ncrr = %.6g\n", v.body.crr);
         break;
     case EV_EFFECT_DRAG_AREA:
         if (v.aero_model == EV_AERO_ADVANCED)
             fprintf(f, "\n[aero]\na_d = %.6g\n", v.aero.a_d);
         else
-            fprintf(f, "cd = %.6g\n", v.body.cd);
+            fprintf(f, "\n[vehicle]\ncd = %.6g\n", v.body.cd);
         break;
     case EV_EFFECT_DRIVETRAIN:
         if (v.motor.use_map) {
@@ -342,7 +365,7 @@ static int write_apply(const char *path, const char *vehicle_spec, const struct 
             fprintf(f, "regen_current_limit_a = %.6g\n", v.motor.current_limit_a);
         break;
     case EV_EFFECT_CAPACITY:
-        fprintf(f, "\n[battery]\ncell_capacity_ah = %.6g\n", v.pack.cell_capacity_ah);
+        fprintf(f, "\n[battery]\ncapacity_factor = %.6g\n", v.pack.capacity_factor);
         break;
     default:
         break;
@@ -360,6 +383,7 @@ int cmd_residual(int argc, char **argv)
         {"vehicle", required_argument, NULL, 'v'}, {"comparison", required_argument, NULL, 'c'},
         {"db", required_argument, NULL, 'd'},      {"session", required_argument, NULL, 'n'},
         {"json", no_argument, NULL, 'j'},          {"plot", required_argument, NULL, 'p'},
+        {"json-extended", no_argument, NULL, 'J'},
         {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *comparison = NULL, *db = NULL, *plot = NULL, *apply = NULL;
@@ -383,6 +407,7 @@ int cmd_residual(int argc, char **argv)
         case 'd': db = optarg; break;
         case 'n': break;
         case 'j': json = 1; break;
+        case 'J': json = 2; break;
         case 'p': plot = optarg; break;
         case 'a': apply = optarg; break;
         case 'S':
@@ -426,6 +451,9 @@ int cmd_residual(int argc, char **argv)
         return 1;
     }
     if (!route.has_comparison) {
+        if (route.bad_cmp_line)
+            fprintf(stderr, "evtelem residual: %s:%d: column %d is not a number\n", comparison,
+                    route.bad_cmp_line, route.bad_cmp_col);
         fprintf(stderr, "evtelem residual: %s: not a comparison file: every row needs the 8 "
                         "columns speed mph, elevation m, distance mi, SOC %%, voltage V, current A, "
                         "power kW, energy kWh\n", comparison);
@@ -465,12 +493,12 @@ int cmd_residual(int argc, char **argv)
              "fit on the first %zu samples (70 %%), scored on the last %zu (30 %%)", rep.n_fit,
              rep.n - rep.n_fit);
     if (json)
-        print_json(&rep, evaluation);
+        print_json(&rep, evaluation, json == 2);
     else
         print_text(&rep, comparison, evaluation);
     if (plot && write_plot(plot, &veh, &d, &ro, &rep) != 0)
         goto out;
-    if (apply && write_apply(apply, vehicle, &veh, &rep, comparison) != 0)
+    if (apply && write_apply(apply, vehicle, sets, n_sets, &veh, &rep, comparison) != 0)
         goto out;
     if (fflush(stdout) != 0) {
         fprintf(stderr, "evtelem residual: writing the results: %s\n", strerror(errno));

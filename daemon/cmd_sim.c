@@ -346,6 +346,11 @@ int cmd_sim(int argc, char **argv)
         fprintf(stderr, "evtelem sim: %s\n", err);
         goto out;
     }
+    if (so.rule == EV_STOP_SOC && so.soc_limit_pct >= veh->pack.initial_soc_pct) {
+        fprintf(stderr, "evtelem sim: --soc-limit %g is not below the initial SOC (%g %%)\n",
+                so.soc_limit_pct, veh->pack.initial_soc_pct);
+        goto out;
+    }
     if ((cycle ? route_load_cycle(cycle, &route, err, sizeof(err))
                : route_load_file(route_file, &route, err, sizeof(err))) != 0) {
         fprintf(stderr, "evtelem sim: %s\n", err);

@@ -112,6 +112,7 @@ static const struct key keys[] = {
     {"battery", "gamma", K_DOUBLE, V(pack.gamma), 0, 10, 1},
     {"battery", "cr0_pct", K_DOUBLE, V(pack.cr0_pct), 0, 300, 1},
     {"battery", "specific_energy_wh_kg", K_DOUBLE, V(pack.specific_energy_wh_kg), 0, 1000, 1},
+    {"battery", "capacity_factor", K_DOUBLE, V(pack.capacity_factor), 0.05, 2, 0},
     {"battery", "initial_soc_pct", K_DOUBLE, V(pack.initial_soc_pct), 0, 110, 1},
     {"battery", "temperature_c", K_DOUBLE, V(pack.temperature_c), -60, 80, 0},
     {"accessories", "total_w", K_DOUBLE, V(accessory_w), 0, 1e6, 0},
@@ -482,6 +483,10 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
                         range_text(k, rb, sizeof(rb)));
         ld->v->motor.efficiency = x;
         ld->v->motor.use_map = 0;
+        /* "no torque limit beyond the current limit" (the profile contract) */
+        memset(&ld->v->motor.torque_max, 0, sizeof(ld->v->motor.torque_max));
+        memset(&ld->v->motor.eff_map, 0, sizeof(ld->v->motor.eff_map));
+        ld->v->motor.max_speed_rpm = 0.0;
         return 0;
     case K_ACC: {
         double pair[2];
@@ -647,7 +652,27 @@ static int load_ref(struct loader *ld, enum preset_kind kind, const char *ref, i
         ld->v->motor.max_speed_rpm = 0.0;
         ld->v->motor.use_map = 1;
     } else if (kind == PRESET_PACK) {
-        memset(&ld->v->pack.vmap, 0, sizeof(ld->v->pack.vmap));
+        /* A new pack replaces the old one's cells and coefficients entirely; only how it is
+         * used (initial SOC, temperature) carries over. */
+        static const char *cell_keys[] = {"name", "chemistry", "series", "parallel",
+                                          "cell_voltage_v", "cell_capacity_ah",
+                                          "cell_resistance_ohm", "peukert_k", "alpha", "beta",
+                                          "gamma", "cr0_pct", "specific_energy_wh_kg",
+                                          "capacity_factor"};
+        struct ev_pack *pk = &ld->v->pack;
+        double soc0 = pk->initial_soc_pct, temp = pk->temperature_c;
+        memset(pk, 0, sizeof(*pk));
+        pk->series = pk->parallel = 1;
+        pk->peukert_k = pk->gamma = 1.0;
+        pk->cr0_pct = 100.0;
+        pk->capacity_factor = 1.0;
+        pk->initial_soc_pct = soc0;
+        pk->temperature_c = temp;
+        for (size_t i = 0; i < sizeof(cell_keys) / sizeof(cell_keys[0]); i++) {
+            int idx = key_index("battery", cell_keys[i]);
+            if (idx >= 0)
+                ld->given[idx] = 0;
+        }
     }
     if (e)
         return load_text(ld, e->data, e->len, e->name, NULL);
@@ -800,6 +825,9 @@ static int finish(struct loader *ld, const char *top)
     if (!given(ld, "motor", "map") && !given(ld, "motor", "efficiency") &&
         !given(ld, "efficiency_map", "speed_rpm"))
         return fail(ld, 0, "motor", "map", "missing (give map = NAME|FILE or efficiency = 0.9)");
+    if (given(ld, "torque_curve", "speed_rpm") > given(ld, "torque_curve", "torque_nm"))
+        return fail(ld, 0, "torque_curve", "torque_nm",
+                    "missing after a new speed_rpm (give both axes of the curve together)");
     if (v->motor.use_map) {
         if (v->motor.eff_map.nx <= 0 || v->motor.eff_map.ny <= 0 ||
             ld->eff_rows != v->motor.eff_map.ny)
@@ -922,7 +950,9 @@ static int load_all(struct ev_vehicle *v, const char *text, size_t len, const ch
         section[dot - s] = '\0';
         memcpy(key, dot + 1, (size_t)(eq - dot - 1));
         key[eq - dot - 1] = '\0';
-        if (strcmp(key, "map") == 0 || strcmp(key, "pack") == 0 || strcmp(key, "preset") == 0) {
+        if ((strcmp(section, "motor") == 0 && strcmp(key, "map") == 0) ||
+            (strcmp(section, "battery") == 0 && strcmp(key, "pack") == 0) ||
+            (strcmp(section, "vehicle") == 0 && strcmp(key, "preset") == 0)) {
             enum preset_kind kind = key[0] == 'm' ? PRESET_MOTOR : key[0] == 'p' && key[1] == 'a'
                                                                   ? PRESET_PACK
                                                                   : PRESET_VEHICLE;

@@ -23,18 +23,38 @@ void route_free(struct route_data *r)
     memset(r, 0, sizeof(*r));
 }
 
-/* Splits s in place on runs of ',', ';', tab and space. Returns the field count. */
+/* Splits s in place into fields: on each comma or semicolon when the line has one (so an
+ * empty CSV cell stays an empty field), else on runs of tabs and spaces. */
 static int split(char *s, char **f, int max)
 {
     int n = 0;
 
+    if (strpbrk(s, ",;")) {
+        for (;;) {
+            char *sep = strpbrk(s, ",;");
+            char *e;
+            while (*s == ' ' || *s == '\t')
+                s++;
+            if (sep)
+                *sep = '\0';
+            e = s + strlen(s);
+            while (e > s && (e[-1] == ' ' || e[-1] == '\t' || e[-1] == '\r'))
+                *--e = '\0';
+            if (n == max)
+                return n;
+            f[n++] = s;
+            if (!sep)
+                return (n == 1 && !*f[0]) ? 0 : n;
+            s = sep + 1;
+        }
+    }
     for (;;) {
-        while (*s == ',' || *s == ';' || *s == '\t' || *s == ' ' || *s == '\r')
+        while (*s == '\t' || *s == ' ' || *s == '\r')
             s++;
         if (!*s || n == max)
             return n;
         f[n++] = s;
-        while (*s && *s != ',' && *s != ';' && *s != '\t' && *s != ' ' && *s != '\r')
+        while (*s && *s != '\t' && *s != ' ' && *s != '\r')
             s++;
         if (*s)
             *s++ = '\0';
@@ -132,14 +152,18 @@ int route_parse(const char *text, size_t len, const char *name, struct route_dat
                      v[1]);
             goto fail;
         }
+        /* Columns 3-8 count as comparison data only if all are numbers; otherwise they are
+         * the "further columns" a route file may carry and are ignored. */
         if (nf >= ROUTE_COMPARISON_COLS) {
-            for (int i = 2; i < ROUTE_COMPARISON_COLS; i++) {
+            for (int i = 2; i < ROUTE_COMPARISON_COLS; i++)
                 if (to_num(f[i], &v[i]) != 0) {
-                    snprintf(err, errlen, "%s:%d: column %d '%s' is not a number", name, line,
-                             i + 1, f[i]);
-                    goto fail;
+                    if (all_cmp && !r->bad_cmp_line) {
+                        r->bad_cmp_line = line;
+                        r->bad_cmp_col = i + 1;
+                    }
+                    all_cmp = 0;
+                    break;
                 }
-            }
         } else {
             all_cmp = 0;
         }
@@ -152,7 +176,7 @@ int route_parse(const char *text, size_t len, const char *name, struct route_dat
         r->speed_mps[r->n] = v[0] * EV_MPH_TO_MPS;
         r->elevation_m[r->n] = v[1];
         for (int i = 0; i < ROUTE_COMPARISON_COLS; i++)
-            r->cmp[i][r->n] = nf >= ROUTE_COMPARISON_COLS ? v[i] : 0.0;
+            r->cmp[i][r->n] = (all_cmp && nf >= ROUTE_COMPARISON_COLS) ? v[i] : 0.0;
         r->n++;
     }
     free(buf);

@@ -22,6 +22,7 @@ struct route_data {
     double *elevation_m;     /* n values; owned */
     double *cmp[ROUTE_COMPARISON_COLS]; /* comparison columns when has_comparison; owned */
     int has_comparison;
+    int bad_cmp_line, bad_cmp_col;     /* first row whose columns 3-8 were not all numbers */
 };
 
 /* Parses len bytes of route text. On error returns -1 with "name:line: why" in err. */

@@ -54,9 +54,9 @@ double ev_soc(double cr_ah, double c_total_ah)
 
 double ev_pack_soc_capacity_ah(const struct ev_pack *p, enum ev_battery_model model)
 {
-    if (model == EV_BATTERY_ADVANCED)
-        return p->cr0_pct / 100.0 * p->cell_capacity_ah;
-    return ev_peukert_capacity_ah(p->cell_capacity_ah, p->peukert_k);
+    double c = model == EV_BATTERY_ADVANCED ? p->cr0_pct / 100.0 * p->cell_capacity_ah
+                                            : ev_peukert_capacity_ah(p->cell_capacity_ah, p->peukert_k);
+    return c * (p->capacity_factor > 0.0 ? p->capacity_factor : 1.0);
 }
 
 double ev_pack_dcr_ah(const struct ev_pack *p, enum ev_battery_model model, double i_pack_a,

@@ -34,7 +34,7 @@ double ev_advanced_dcr_ah(double i_a, double temperature_k, double alpha, double
 double ev_soc(double cr_ah, double c_total_ah);
 
 /* Capacity C_total of one string that the SOC counts against: the Peukert capacity (Eq. 23)
- * or C_r^0 for the extended model (ch. 4 text after Eq. 23). */
+ * or C_r^0 for the extended model (ch. 4 text after Eq. 23), times the capacity factor. */
 double ev_pack_soc_capacity_ah(const struct ev_pack *p, enum ev_battery_model model);
 
 /* Charge removed from one string in one step, by the selected model; i_pack_a is the pack

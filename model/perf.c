@@ -50,12 +50,12 @@ double ev_perf_available_torque_nm(const struct ev_vehicle *v, double p_motor_in
 
 /* Wheel force available, including the gearbox losses and the grip bound. */
 static double tractive_n(const struct ev_vehicle *v, double eta_t, double pmax, int gear,
-                         double v_mps, double mass_kg)
+                         double v_mps, double mass_kg, double theta)
 {
     double g = ev_overall_ratio(&v->drivetrain, gear);
     double f = ev_perf_available_torque_nm(v, pmax, gear, v_mps) * g * eta_t /
                v->body.tire_radius_m;
-    double grip = TIRE_GRIP * mass_kg * EV_G_MPS2;
+    double grip = TIRE_GRIP * ev_normal_load_n(mass_kg, theta, 0.0);
     return f < grip ? f : grip;
 }
 
@@ -106,7 +106,7 @@ void ev_perf_accel_run(const struct ev_vehicle *v, double grade_pct, double dt_s
     while (t < max_s && reached < n) {
         double f, a, vnext;
         gear = upshift(v, gear, vel);
-        f = tractive_n(v, eta_t, pmax, gear, vel, mass);
+        f = tractive_n(v, eta_t, pmax, gear, vel, mass, theta);
         a = (f - road_load_n(v, mass, theta, vel)) / mass; /* Eq. 31, resistances subtract */
         if (a <= 0.0 && vel <= 0.0)
             break; /* cannot move off */
@@ -134,7 +134,7 @@ static double top_speed_mps(const struct ev_vehicle *v, double v_cap)
     for (double vel = 0.05; vel <= 150.0 && vel <= v_cap + 1e-9; vel += 0.01) {
         double best = 0.0;
         for (int g = 0; g < v->drivetrain.n_gears; g++) {
-            double f = tractive_n(v, eta_t, pmax, g, vel, mass);
+            double f = tractive_n(v, eta_t, pmax, g, vel, mass, 0.0);
             if (f > best)
                 best = f;
         }
@@ -151,15 +151,17 @@ static double max_grade_pct(const struct ev_vehicle *v)
     double pmax = ev_perf_motor_power_w(v), mass = ev_vehicle_mass_kg(v), peak = 0.0;
     double best_deg = 0.0;
 
-    /* Peak of the combined torque profile in first gear, at crawling speeds upwards. */
+    /* Peak of the combined torque profile in first gear, at crawling speeds upwards; the
+     * tires' grip on the slope bounds it (a motor without a torque curve is grip-limited). */
     for (double vel = 0.01; vel < 40.0; vel += 0.05) {
-        double f = tractive_n(v, eta_t, pmax, 0, vel, mass);
+        double f = tractive_n(v, eta_t, pmax, 0, vel, mass, 0.0);
         if (f > peak)
             peak = f;
     }
     for (double deg = 0.0; deg < 60.0 + 1e-9; deg += 0.1) {
         double th = deg * EV_PI / 180.0;
-        if (peak <= road_load_n(v, mass, th, 0.01))
+        double f = fmin(peak, TIRE_GRIP * ev_normal_load_n(mass, th, 0.0));
+        if (f <= road_load_n(v, mass, th, 0.01))
             break;
         best_deg = deg;
     }

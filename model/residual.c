@@ -706,7 +706,7 @@ void ev_effect_apply(struct ev_vehicle *v, int effect, double value)
         v->motor.regen_ratio = clampd(value, 0.0, 1.0);
         break;
     case EV_EFFECT_CAPACITY:
-        v->pack.cell_capacity_ah *= value; /* C_r^0 is a share of it: scaled too */
+        v->pack.capacity_factor *= value; /* the usable capacity, not the mass or the rating */
         break;
     default:
         break;

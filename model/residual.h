@@ -133,7 +133,7 @@ void ev_residual_prepare(const struct ev_drive *d, const struct ev_residual_opts
 /* Applies an identified effect to a vehicle profile in memory (for --apply): accessory adds
  * to accessory_w, mass to payload_kg, headwind sets the environment's wind, rolling and
  * drag_area adjust crr/cd (traditional) or a_rr/a_d (advanced), drivetrain scales the motor
- * efficiency, regen sets the ratio, capacity scales the cell capacity. */
+ * efficiency, regen sets the ratio, capacity scales the pack's capacity factor. */
 void ev_effect_apply(struct ev_vehicle *v, int effect, double value);
 
 #endif

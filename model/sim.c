@@ -110,9 +110,10 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
                              : o->f_total_n * v->body.tire_radius_m * d->eta_transmission / g_ratio;
     o->motor_efficiency = ev_motor_efficiency(m, o->motor_torque_nm, o->motor_speed_rpm);
     if (in->drivetrain_delta != 0.0) {
-        /* the whole motor x transmission chain scaled: fold the factor into the motor */
-        double f = 1.0 + in->drivetrain_delta;
-        o->motor_efficiency *= f > 0.05 ? f : 0.05;
+        /* the whole motor x transmission chain scaled: fold the factor into the motor
+         * (regen is Eq. 19's ratio of the wheel power and does not pass through it) */
+        double eta = o->motor_efficiency * (1.0 + in->drivetrain_delta);
+        o->motor_efficiency = eta < 0.05 ? 0.05 : eta > 1.0 ? 1.0 : eta;
     }
     if (o->p_wheel_w >= 0.0) {
         o->p_motor_in_w = o->p_motor_out_w / o->motor_efficiency;
@@ -124,8 +125,7 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
     } else {
         double ratio = m->regen_ratio + in->regen_delta;
         ratio = ratio < 0.0 ? 0.0 : ratio > 1.0 ? 1.0 : ratio;
-        o->p_motor_in_w = ev_regen_power_w(ratio, o->p_wheel_w, s->soc, m->regen_soc_max) *
-                          (1.0 + in->drivetrain_delta);
+        o->p_motor_in_w = ev_regen_power_w(ratio, o->p_wheel_w, s->soc, m->regen_soc_max);
         o->p_friction_brake_w = -o->p_wheel_w + o->p_motor_in_w;
     }
 
@@ -255,7 +255,8 @@ int ev_sim_route(const struct ev_vehicle *v, const struct ev_route *r,
             double t_in_cycle = (double)i * r->dt_s;
             double vt = vr1;
 
-            route_m += 0.5 * (vr0 + vr1) * r->dt_s;
+            /* the route as the top speed limit leaves it (section 3.6 edits the input) */
+            route_m += 0.5 * (fmin(vr0, d.speed_cap_mps) + fmin(vr1, d.speed_cap_mps)) * r->dt_s;
             if (v->opt.distance_recovery && route_m - s.dist_m > RECOVERY_GAP_M)
                 vt = s.v_mps + RECOVERY_BOOST_MPS2 * r->dt_s;
             if (vt > d.speed_cap_mps)

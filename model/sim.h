@@ -134,7 +134,7 @@ struct ev_sim_result {
     double duration_s;
     double final_voltage_v;
     double mean_current_a;    /* over the driven time */
-    double route_distance_mi; /* distance the route asked for, all cycles driven */
+    double route_distance_mi; /* distance the route asked for (after the top speed limit) */
     long steps, limited_steps;
     enum ev_stop_reason reason;
 };

@@ -21,6 +21,7 @@ void ev_vehicle_defaults(struct ev_vehicle *v)
     v->pack.peukert_k = 1.0;
     v->pack.gamma = 1.0;
     v->pack.cr0_pct = 100.0;
+    v->pack.capacity_factor = 1.0;
     v->pack.initial_soc_pct = 99.0;
     v->pack.temperature_c = 25.0;
     v->env.air_density_kg_m3 = EV_RHO_STD_KG_M3;

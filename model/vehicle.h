@@ -77,6 +77,8 @@ struct ev_pack {
     double peukert_k;            /* Peukert constant k (Eq. 20) */
     double alpha, beta, gamma;   /* ch. 3 Eq. 10 coefficients [-], gamma in Ah per A-h unit */
     double cr0_pct;              /* C_r^0 as % of cell capacity (ch. 3 Table 4) */
+    double capacity_factor;      /* usable share of the rated capacity (aged or cold pack):
+                                    scales the capacity the SOC counts against, 1 = as rated */
     double specific_energy_wh_kg;/* for Eq. 39-40 pack mass, 0 = unknown */
     struct ev_table2 vmap;       /* x: depth of discharge [fraction], y: C-rate [1/h],
                                     z: cell terminal voltage [V]; empty = nominal voltage */

@@ -122,7 +122,23 @@ static void minimal_traditional_profile(void **state)
     }
     assert_false(v.motor.use_map);
     assert_near(v.motor.efficiency, 0.88, 0);
-    assert_true(isinf(ev_motor_torque_limit_nm(&v.motor, 3000.0)) || v.motor.torque_max.n == 0);
+    assert_true(isinf(ev_motor_torque_limit_nm(&v.motor, 3000.0)));
+    /* a preset's map replaced by a constant efficiency leaves no torque curve behind */
+    {
+        const char *eff[] = {"motor.efficiency=0.9"};
+        assert_int_equal(profile_load(&v, "vw-beetle", eff, 1, err, sizeof(err)), 0);
+        assert_true(isinf(ev_motor_torque_limit_nm(&v.motor, 7999.0)));
+        assert_true(isinf(ev_motor_torque_limit_nm(&v.motor, 9000.0)));
+        /* the capacity factor scales the SOC capacity, not the mass */
+        const char *cf[] = {"battery.capacity_factor=0.8"};
+        double m0, c0;
+        assert_int_equal(profile_load(&v, "vw-beetle", NULL, 0, err, sizeof(err)), 0);
+        m0 = ev_vehicle_mass_kg(&v);
+        c0 = ev_pack_soc_capacity_ah(&v.pack, v.battery_model);
+        assert_int_equal(profile_load(&v, "vw-beetle", cf, 1, err, sizeof(err)), 0);
+        assert_near(ev_vehicle_mass_kg(&v), m0, 0.0);
+        assert_near(ev_pack_soc_capacity_ah(&v.pack, v.battery_model), 0.8 * c0, 1e-9);
+    }
 }
 
 /* Presets and overrides: layering, --set, pack change recomputes the Eq. 40 mass. */
@@ -194,6 +210,10 @@ static void errors_name_file_line_key(void **state)
         {"[vehicle]\npreset = vw-beetle\n[environment]\nair_temperature_c = 5\n", "[environment] pressure_kpa: missing"},
         {"[vehicle]\npreset = vw-beetle\n[accessories]\nheater = 2000, 150\n", "car.ini:4: [accessories] heater: usage 150 % is above 100 %"},
         {"[vehicle]\npreset = vw-beetle\n[efficiency_map]\nefficiency = 0.9\n", "car.ini:4: [efficiency_map] efficiency: row before both axes"},
+        /* a new pack does not inherit the old one's coefficients (review finding) */
+        {"[vehicle]\npreset = gmc-jimmy\n[battery]\npack = discover-ev31a\n", "[battery] alpha: missing (required with battery = advanced)"},
+        /* new curve speeds need new torques */
+        {"[vehicle]\npreset = vw-beetle\n[torque_curve]\nspeed_rpm = 0, 1000, 2000\n", "[torque_curve] torque_nm: missing after a new speed_rpm"},
     };
     (void)state;
     for (size_t i = 0; i < sizeof(cases) / sizeof(cases[0]); i++) {
@@ -213,6 +233,7 @@ static void set_errors(void **state)
     const char *bad1[] = {"vehicle.cd=abc"};
     const char *bad2[] = {"vehicle-cd"};
     const char *bad3[] = {"vehicle.wings=2"};
+    const char *bad4[] = {"bogus.pack=calb-100"};
     (void)state;
     assert_int_equal(profile_load(&v, "vw-beetle", bad1, 1, err, sizeof(err)), -1);
     assert_non_null(strstr(err, "--set vehicle.cd=abc: cd: 'abc' is not a number"));
@@ -220,6 +241,8 @@ static void set_errors(void **state)
     assert_non_null(strstr(err, "expected section.key=value"));
     assert_int_equal(profile_load(&v, "vw-beetle", bad3, 1, err, sizeof(err)), -1);
     assert_non_null(strstr(err, "wings: unknown key"));
+    assert_int_equal(profile_load(&v, "vw-beetle", bad4, 1, err, sizeof(err)), -1);
+    assert_non_null(strstr(err, "unknown section"));
     assert_int_equal(profile_load(&v, "/no/such/file.ini", NULL, 0, err, sizeof(err)), -1);
     assert_non_null(strstr(err, "/no/such/file.ini: No such file"));
 }

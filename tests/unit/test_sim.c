@@ -260,6 +260,15 @@ static void current_limit_lowers_speed(void **state)
     assert_true(rec.max_i <= 60.0 + 1e-6);
     assert_int_equal(rec.bad_grid, 0);
     assert_true(res.range_mi < res.route_distance_mi);
+    /* distance recovery chases the route, but the route as the top speed limit leaves it */
+    {
+        const char *capped[] = {"route.top_speed_limit_mph=30", "route.distance_recovery=yes"};
+        struct ev_sim_result rc;
+        load(&v, plain_profile, capped, 2);
+        assert_int_equal(ev_sim_route(&v, &er, &o, NULL, NULL, &rc), 0);
+        assert_true(rc.range_mi * EV_MI_TO_M <= rc.route_distance_mi * EV_MI_TO_M + 20.0);
+        assert_true(rc.route_distance_mi < 8.01);
+    }
     /* distance recovery brings the distance back to within the 10 m gap, plus one step */
     {
         const char *sets2[] = {"motor.current_limit_a=60", "route.distance_recovery=yes"};
@@ -423,6 +432,13 @@ static void performance_by_hand(void **state)
     }
     assert_true(p.t_0_30_s < p.t_0_50_s);
     assert_true(p.t_0_30_s < p.t_0_30_grade4_s && p.t_0_30_grade4_s < p.t_0_30_grade6_s);
+    /* a constant-efficiency motor (no torque curve) is grip-limited: mu = 1 on the slope */
+    {
+        struct ev_perf_result q;
+        load(&v, plain_profile, NULL, 0);
+        assert_int_equal(ev_performance(&v, &q), 0);
+        assert_true(q.max_grade_pct > 90.0 && q.max_grade_pct <= 100.0);
+    }
     /* Top speed: drag and rolling balance the 200 N m thrust: 0.5 rho A cd v^2 + mu m g = F */
     assert_near(p.top_speed_mph,
                 sqrt((f - 0.01 * m * 9.81) / (0.5 * 1.225 * 2.0 * 0.3)) / EV_MPH_TO_MPS, 0.05);
