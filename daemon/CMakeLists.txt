@@ -3,20 +3,25 @@ file(GLOB vehicle_presets ${PROJECT_SOURCE_DIR}/data/vehicles/*.ini)
 file(GLOB motor_presets   ${PROJECT_SOURCE_DIR}/data/motors/*.ini)
 file(GLOB pack_presets    ${PROJECT_SOURCE_DIR}/data/packs/*.ini)
 file(GLOB cycle_files     ${PROJECT_SOURCE_DIR}/data/cycles/*.csv)
+file(GLOB schema_sql      ${PROJECT_SOURCE_DIR}/schema/*.sql)
+list(SORT schema_sql) # applied in this order: 001_, 002_, ...
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c vehicles ${vehicle_presets})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c motors ${motor_presets})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c packs ${pack_presets})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c cycles ${cycle_files})
+embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_schema.c schema ${schema_sql})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c
+  ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
-  ${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c)
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_schema.c)
 target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders m)
+pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
+target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders PkgConfig::SQLITE m)
 
 add_executable(evtelem main.c)
 target_link_libraries(evtelem PRIVATE evtelem_cli)

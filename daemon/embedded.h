@@ -14,5 +14,6 @@ extern const struct embedded_file vehicles_files[];
 extern const struct embedded_file motors_files[];
 extern const struct embedded_file packs_files[];
 extern const struct embedded_file cycles_files[];
+extern const struct embedded_file schema_files[];
 
 #endif

@@ -3,6 +3,7 @@ set(EVTELEM_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
 function(evtelem_test name)
   add_executable(${name} unit/${name}.c)
   target_link_libraries(${name} PRIVATE evtelem_cli PkgConfig::CMOCKA m)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/daemon)
   target_compile_definitions(${name} PRIVATE TEST_DATA_DIR="${EVTELEM_TEST_DATA}"
                              SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_test(NAME ${name} COMMAND ${name})

@@ -1,0 +1,559 @@
+/* store: the SQLite archive with batched writes, schema migrations and a size quota. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
+
+#include <sqlite3.h>
+
+#include "embedded.h"
+#include "store.h"
+
+#define MAX_EVICT 8
+
+enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_COUNT };
+
+static const char *insert_sql[S_COUNT] = {
+    "INSERT OR REPLACE INTO samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+    "INSERT OR REPLACE INTO model VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+    "INSERT INTO frames VALUES (?,?,?,?,?,?)",
+    "INSERT INTO lines VALUES (?,?,?,?)",
+    "INSERT INTO signals VALUES (?,?,?,?)",
+    "INSERT INTO events VALUES (?,?,?,?,?)",
+};
+
+struct qrow {
+    int kind;
+    int64_t session;
+    union {
+        struct store_sample sample;
+        struct store_model model;
+        struct {
+            int64_t mono_ns;
+            uint32_t can_id;
+            unsigned flags;
+            uint8_t len;
+            uint8_t data[64];
+            char iface[16];
+        } frame;
+        struct {
+            int64_t mono_ns;
+            double value, utc_s;
+        } misc;
+    } u;
+    char *text1, *text2; /* line source/text, signal name, event name/detail: owned */
+};
+
+struct store {
+    sqlite3 *db;
+    sqlite3_stmt *ins[S_COUNT];
+    struct qrow *q;
+    size_t nq, capq;
+    struct store_stats stats;
+    char err[512];
+    int version;
+};
+
+static int set_err(struct store *st, const char *what)
+{
+    snprintf(st->err, sizeof(st->err), "%s: %s", what, st->db ? sqlite3_errmsg(st->db) : "?");
+    return -1;
+}
+
+const char *store_error(struct store *st)
+{
+    return st->err;
+}
+
+void *store_db(struct store *st)
+{
+    return st->db;
+}
+
+static int exec(struct store *st, const char *sql)
+{
+    char *msg = NULL;
+    int rc = sqlite3_exec(st->db, sql, NULL, NULL, &msg);
+    if (rc != SQLITE_OK) {
+        snprintf(st->err, sizeof(st->err), "%s", msg ? msg : sqlite3_errstr(rc));
+        sqlite3_free(msg);
+    }
+    return rc;
+}
+
+/* Ends a failed transaction, if SQLite has not already (it does on SQLITE_FULL). */
+static void rollback(struct store *st)
+{
+    if (!sqlite3_get_autocommit(st->db))
+        sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
+}
+
+static int64_t pragma_int(struct store *st, const char *sql)
+{
+    sqlite3_stmt *s;
+    int64_t v = -1;
+    if (sqlite3_prepare_v2(st->db, sql, -1, &s, NULL) != SQLITE_OK)
+        return -1;
+    if (sqlite3_step(s) == SQLITE_ROW)
+        v = sqlite3_column_int64(s, 0);
+    sqlite3_finalize(s);
+    return v;
+}
+
+int store_schema_latest(void)
+{
+    int n = 0;
+    for (const struct embedded_file *f = schema_files; f->name; f++)
+        n++;
+    return n;
+}
+
+int store_schema_version(struct store *st)
+{
+    return st->version;
+}
+
+/* Applies every embedded schema file newer than the database, each in its own transaction
+ * with the version bump, so a crash mid-migration leaves the previous version. */
+static int migrate(struct store *st)
+{
+    int64_t have = pragma_int(st, "PRAGMA user_version");
+    int latest = store_schema_latest(), v = 0;
+
+    if (have < 0)
+        return set_err(st, "reading user_version");
+    if (have > latest) {
+        snprintf(st->err, sizeof(st->err),
+                 "the archive has schema version %lld, newer than this build's %d",
+                 (long long)have, latest);
+        return -1;
+    }
+    for (const struct embedded_file *f = schema_files; f->name; f++) {
+        char bump[64];
+        v++;
+        if (v <= have)
+            continue;
+        if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK || exec(st, f->data) != SQLITE_OK) {
+            char tmp[sizeof(st->err)];
+            snprintf(tmp, sizeof(tmp), "schema %.40s: %.400s", f->name, st->err);
+            rollback(st);
+            snprintf(st->err, sizeof(st->err), "%s", tmp);
+            return -1;
+        }
+        snprintf(bump, sizeof(bump), "PRAGMA user_version = %d", v);
+        if (exec(st, bump) != SQLITE_OK || exec(st, "COMMIT") != SQLITE_OK) {
+            rollback(st);
+            return -1;
+        }
+    }
+    st->version = v > have ? v : (int)have;
+    return 0;
+}
+
+/* Caps the file below the free space so that SQLITE_FULL comes while the disk has room. */
+static int apply_quota(struct store *st, const struct store_opts *o)
+{
+    char dir[4096], *slash, sql[96];
+    struct statvfs fs;
+    struct stat sb;
+    int64_t page = pragma_int(st, "PRAGMA page_size"), have = 0, free_b, quota, reserve;
+
+    snprintf(dir, sizeof(dir), "%s", o->path);
+    slash = strrchr(dir, '/');
+    if (slash)
+        *slash = '\0';
+    else
+        strcpy(dir, ".");
+    if (stat(o->path, &sb) == 0)
+        have = (int64_t)sb.st_size;
+    if (statvfs(dir, &fs) != 0) {
+        snprintf(st->err, sizeof(st->err), "%s: %s", dir, strerror(errno));
+        return -1;
+    }
+    free_b = (int64_t)fs.f_bavail * (int64_t)fs.f_frsize;
+    /* room left for the WAL and the checkpoint: 8 MiB, or a quarter of a small disk */
+    reserve = o->reserve_bytes > 0 ? o->reserve_bytes : (free_b / 4 < (8 << 20) ? free_b / 4 : 8 << 20);
+    quota = have + free_b - reserve;
+    if (o->quota_bytes > 0 && o->quota_bytes < quota)
+        quota = o->quota_bytes;
+    if (quota < 64 * page)
+        quota = 64 * page;
+    st->stats.quota_bytes = quota;
+    snprintf(sql, sizeof(sql), "PRAGMA max_page_count = %lld", (long long)(quota / page));
+    if (exec(st, sql) != SQLITE_OK)
+        return -1;
+    /* The WAL lives outside max_page_count: keep it inside the reserve (checkpoint at half of
+     * it, truncate back to a quarter). */
+    snprintf(sql, sizeof(sql), "PRAGMA wal_autocheckpoint = %lld",
+             (long long)(reserve / 2 / page < 1000 ? (reserve / 2 / page > 16 ? reserve / 2 / page : 16) : 1000));
+    if (exec(st, sql) != SQLITE_OK)
+        return -1;
+    snprintf(sql, sizeof(sql), "PRAGMA journal_size_limit = %lld", (long long)(reserve / 4));
+    return exec(st, sql) == SQLITE_OK ? 0 : -1;
+}
+
+int store_open(struct store **out, const struct store_opts *o, char *err, size_t len)
+{
+    struct store *st = calloc(1, sizeof(*st));
+
+    *out = NULL;
+    if (!st) {
+        snprintf(err, len, "%s: out of memory", o->path);
+        return -1;
+    }
+    if (sqlite3_open_v2(o->path, &st->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
+        SQLITE_OK) {
+        snprintf(err, len, "%s: %s", o->path, st->db ? sqlite3_errmsg(st->db) : "cannot open");
+        store_close(st);
+        return -1;
+    }
+    sqlite3_busy_timeout(st->db, 2000);
+    if (exec(st, "PRAGMA journal_mode = WAL") != SQLITE_OK ||
+        exec(st, "PRAGMA synchronous = NORMAL") != SQLITE_OK ||
+        exec(st, "PRAGMA foreign_keys = ON") != SQLITE_OK ||
+        migrate(st) != 0 ||
+        apply_quota(st, o) != 0) {
+        snprintf(err, len, "%s: %s", o->path, st->err);
+        store_close(st);
+        return -1;
+    }
+    for (int k = 0; k < S_COUNT; k++)
+        if (sqlite3_prepare_v3(st->db, insert_sql[k], -1, SQLITE_PREPARE_PERSISTENT, &st->ins[k],
+                               NULL) != SQLITE_OK) {
+            snprintf(err, len, "%s: %s", o->path, sqlite3_errmsg(st->db));
+            store_close(st);
+            return -1;
+        }
+    *out = st;
+    return 0;
+}
+
+static void free_queue(struct store *st)
+{
+    for (size_t i = 0; i < st->nq; i++) {
+        free(st->q[i].text1);
+        free(st->q[i].text2);
+    }
+    st->nq = 0;
+}
+
+void store_close(struct store *st)
+{
+    if (!st)
+        return;
+    if (st->db && st->nq)
+        store_flush(st);
+    free_queue(st);
+    free(st->q);
+    for (int k = 0; k < S_COUNT; k++)
+        sqlite3_finalize(st->ins[k]);
+    if (st->db)
+        sqlite3_close(st->db);
+    free(st);
+}
+
+static struct qrow *push(struct store *st, int kind, int64_t session)
+{
+    struct qrow *r;
+    if (st->nq == st->capq) {
+        size_t nc = st->capq ? st->capq * 2 : 1024;
+        struct qrow *q = realloc(st->q, nc * sizeof(*q));
+        if (!q) {
+            st->stats.dropped_rows++;
+            return NULL;
+        }
+        st->q = q;
+        st->capq = nc;
+    }
+    r = &st->q[st->nq++];
+    memset(r, 0, sizeof(*r));
+    r->kind = kind;
+    r->session = session;
+    return r;
+}
+
+static char *dup_or_null(const char *s)
+{
+    size_t n;
+    char *d;
+    if (!s)
+        return NULL;
+    n = strlen(s) + 1;
+    d = malloc(n);
+    if (d)
+        memcpy(d, s, n);
+    return d;
+}
+
+int store_add_sample(struct store *st, int64_t session, const struct store_sample *s)
+{
+    struct qrow *r = push(st, S_SAMPLE, session);
+    if (!r)
+        return -1;
+    r->u.sample = *s;
+    return 0;
+}
+
+int store_add_model(struct store *st, int64_t session, const struct store_model *m)
+{
+    struct qrow *r = push(st, S_MODEL, session);
+    if (!r)
+        return -1;
+    r->u.model = *m;
+    return 0;
+}
+
+int store_add_frame(struct store *st, int64_t session, int64_t mono_ns, const char *iface,
+                    uint32_t can_id, unsigned flags, const uint8_t *data, size_t len)
+{
+    struct qrow *r = push(st, S_FRAME, session);
+    if (!r)
+        return -1;
+    r->u.frame.mono_ns = mono_ns;
+    r->u.frame.can_id = can_id;
+    r->u.frame.flags = flags;
+    r->u.frame.len = (uint8_t)(len > 64 ? 64 : len);
+    memcpy(r->u.frame.data, data, r->u.frame.len);
+    snprintf(r->u.frame.iface, sizeof(r->u.frame.iface), "%s", iface);
+    return 0;
+}
+
+static int add_text(struct store *st, int kind, int64_t session, int64_t mono_ns, double value,
+                    double utc_s, const char *t1, const char *t2)
+{
+    struct qrow *r = push(st, kind, session);
+    if (!r)
+        return -1;
+    r->u.misc.mono_ns = mono_ns;
+    r->u.misc.value = value;
+    r->u.misc.utc_s = utc_s;
+    r->text1 = dup_or_null(t1);
+    r->text2 = dup_or_null(t2);
+    if ((t1 && !r->text1) || (t2 && !r->text2)) {
+        free(r->text1);
+        free(r->text2);
+        st->nq--;
+        st->stats.dropped_rows++;
+        return -1;
+    }
+    return 0;
+}
+
+int store_add_line(struct store *st, int64_t session, int64_t mono_ns, const char *source,
+                   const char *line)
+{
+    return add_text(st, S_LINE, session, mono_ns, 0.0, 0.0, source, line);
+}
+
+int store_add_signal(struct store *st, int64_t session, int64_t mono_ns, const char *name,
+                     double value)
+{
+    return add_text(st, S_SIGNAL, session, mono_ns, value, 0.0, name, NULL);
+}
+
+int store_add_event(struct store *st, int64_t session, int64_t mono_ns, double utc_s,
+                    const char *name, const char *detail)
+{
+    return add_text(st, S_EVENT, session, mono_ns, 0.0, utc_s, name, detail);
+}
+
+static void bind_real(sqlite3_stmt *s, int i, double x)
+{
+    if (isfinite(x))
+        sqlite3_bind_double(s, i, x);
+    else
+        sqlite3_bind_null(s, i);
+}
+
+static int write_row(struct store *st, const struct qrow *r)
+{
+    sqlite3_stmt *s = st->ins[r->kind];
+    int i = 1, rc;
+
+    sqlite3_reset(s);
+    sqlite3_bind_int64(s, i++, r->session);
+    switch (r->kind) {
+    case S_SAMPLE: {
+        const struct store_sample *x = &r->u.sample;
+        const double v[] = {x->utc_s, x->speed_mps, x->lat, x->lon, x->elevation_m, x->grade,
+                            x->heading_deg, x->wind_u_mps, x->wind_v_mps, x->air_temp_c,
+                            x->pressure_kpa, x->pack_v, x->pack_a, x->power_kw, x->energy_kwh,
+                            x->soc_pct, x->motor_rpm, x->battery_temp_c};
+        sqlite3_bind_int64(s, i++, x->mono_ns);
+        for (size_t k = 0; k < sizeof(v) / sizeof(v[0]); k++)
+            bind_real(s, i++, v[k]);
+        break;
+    }
+    case S_MODEL: {
+        const struct store_model *x = &r->u.model;
+        const double v[] = {x->power_kw, x->current_a, x->energy_kwh, x->soc_pct,
+                            x->soc_measured_current_pct, x->range_km, x->residual_kw,
+                            x->residual_mean_kw, x->residual_sd_kw};
+        sqlite3_bind_int64(s, i++, x->mono_ns);
+        for (size_t k = 0; k < sizeof(v) / sizeof(v[0]); k++)
+            bind_real(s, i++, v[k]);
+        break;
+    }
+    case S_FRAME:
+        sqlite3_bind_int64(s, i++, r->u.frame.mono_ns);
+        sqlite3_bind_text(s, i++, r->u.frame.iface, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(s, i++, r->u.frame.can_id);
+        sqlite3_bind_int64(s, i++, r->u.frame.flags);
+        sqlite3_bind_blob(s, i++, r->u.frame.data, r->u.frame.len, SQLITE_STATIC);
+        break;
+    case S_LINE:
+        sqlite3_bind_int64(s, i++, r->u.misc.mono_ns);
+        sqlite3_bind_text(s, i++, r->text1, -1, SQLITE_STATIC);
+        sqlite3_bind_text(s, i++, r->text2, -1, SQLITE_STATIC);
+        break;
+    case S_SIGNAL:
+        sqlite3_bind_int64(s, i++, r->u.misc.mono_ns);
+        sqlite3_bind_text(s, i++, r->text1, -1, SQLITE_STATIC);
+        sqlite3_bind_double(s, i++, r->u.misc.value);
+        break;
+    case S_EVENT:
+        sqlite3_bind_int64(s, i++, r->u.misc.mono_ns);
+        bind_real(s, i++, r->u.misc.utc_s);
+        sqlite3_bind_text(s, i++, r->text1, -1, SQLITE_STATIC);
+        if (r->text2)
+            sqlite3_bind_text(s, i++, r->text2, -1, SQLITE_STATIC);
+        else
+            sqlite3_bind_null(s, i++);
+        break;
+    default:
+        break;
+    }
+    rc = sqlite3_step(s);
+    sqlite3_reset(s);
+    return rc;
+}
+
+/* Deletes the oldest closed session and its rows. Returns 0, or -1 if there is none. */
+static int evict_oldest(struct store *st)
+{
+    static const char *tables[] = {"frames", "lines", "signals", "samples", "model", "events"};
+    int64_t id = pragma_int(st, "SELECT min(id) FROM sessions WHERE end_mono_ns IS NOT NULL");
+    char sql[128];
+
+    if (id <= 0)
+        return -1;
+    if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK)
+        return -1;
+    for (size_t k = 0; k < sizeof(tables) / sizeof(tables[0]); k++) {
+        snprintf(sql, sizeof(sql), "DELETE FROM %s WHERE session = %lld", tables[k], (long long)id);
+        if (exec(st, sql) != SQLITE_OK) {
+            rollback(st);
+            return -1;
+        }
+    }
+    snprintf(sql, sizeof(sql), "DELETE FROM sessions WHERE id = %lld", (long long)id);
+    if (exec(st, sql) != SQLITE_OK || exec(st, "COMMIT") != SQLITE_OK) {
+        rollback(st);
+        return -1;
+    }
+    exec(st, "PRAGMA wal_checkpoint(TRUNCATE)");
+    st->stats.evicted_sessions++;
+    return 0;
+}
+
+int store_flush(struct store *st)
+{
+    int attempt;
+
+    if (st->nq == 0)
+        return 0;
+    for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
+        int rc = exec(st, "BEGIN IMMEDIATE");
+        size_t i;
+        if (rc == SQLITE_OK) {
+            for (i = 0; i < st->nq; i++) {
+                rc = write_row(st, &st->q[i]);
+                if (rc != SQLITE_DONE)
+                    break;
+            }
+            if (i == st->nq)
+                rc = exec(st, "COMMIT");
+        }
+        if (rc == SQLITE_OK || rc == SQLITE_DONE) {
+            st->stats.batches++;
+            st->stats.rows += (int64_t)st->nq;
+            free_queue(st);
+            return 0;
+        }
+        set_err(st, "writing a batch");
+        rollback(st);
+        if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
+            break;
+    }
+    st->stats.dropped_rows += (int64_t)st->nq;
+    free_queue(st);
+    return -1;
+}
+
+int store_session_begin(struct store *st, const struct store_session *s, int64_t *id)
+{
+    sqlite3_stmt *q;
+    int rc, attempt;
+
+    if (store_flush(st) != 0)
+        return -1;
+    for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
+        if (sqlite3_prepare_v2(st->db,
+                               "INSERT INTO sessions (name, vehicle, profile, source, boot_id, "
+                               "start_mono_ns, start_utc_s) VALUES (?,?,?,?,?,?,?)",
+                               -1, &q, NULL) != SQLITE_OK)
+            return set_err(st, "starting a session");
+        sqlite3_bind_text(q, 1, s->name, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(q, 2, s->vehicle ? s->vehicle : "", -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(q, 3, s->profile, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(q, 4, s->source ? s->source : "", -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(q, 5, s->boot_id, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_int64(q, 6, s->start_mono_ns);
+        bind_real(q, 7, s->start_utc_s);
+        rc = sqlite3_step(q);
+        sqlite3_finalize(q);
+        if (rc == SQLITE_DONE) {
+            *id = sqlite3_last_insert_rowid(st->db);
+            return 0;
+        }
+        if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
+            break;
+    }
+    return set_err(st, "starting a session");
+}
+
+int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
+                      const char *summary_json)
+{
+    sqlite3_stmt *q;
+    int rc = SQLITE_ERROR;
+
+    if (store_flush(st) != 0)
+        return -1;
+    for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
+        if (sqlite3_prepare_v2(st->db,
+                               "UPDATE sessions SET end_mono_ns = ?, end_utc_s = ?, summary = ? "
+                               "WHERE id = ?",
+                               -1, &q, NULL) != SQLITE_OK)
+            return set_err(st, "closing a session");
+        sqlite3_bind_int64(q, 1, end_mono_ns);
+        bind_real(q, 2, end_utc_s);
+        sqlite3_bind_text(q, 3, summary_json, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_int64(q, 4, id);
+        rc = sqlite3_step(q);
+        sqlite3_finalize(q);
+        if (rc == SQLITE_DONE)
+            return 0;
+        if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
+            break;
+    }
+    return set_err(st, "closing a session");
+}
+
+void store_get_stats(struct store *st, struct store_stats *s)
+{
+    *s = st->stats;
+}

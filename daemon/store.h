@@ -1,0 +1,98 @@
+/* store: the SQLite archive (schema/ files, applied in order under PRAGMA user_version and
+ * compiled into the binary).
+ *
+ * Writes are batched: store_add_*() queue rows in memory and store_flush() writes the queue
+ * in one transaction (the pipeline flushes every 0.5-1 s of data). A committed batch is
+ * complete or absent after a crash (WAL, synchronous=NORMAL: at most the last batch is lost
+ * on power loss, never the file). The database never wedges on a full disk: its size is
+ * capped with max_page_count below the free space, so SQLITE_FULL arrives while the disk still
+ * has room; the store then deletes the oldest closed session and writes the batch again
+ * (field notes: on a really full disk even DELETE fails in WAL mode).
+ *
+ * One thread. Ownership: the store owns its handle and queue; strings passed in are copied. */
+#ifndef EVTELEM_STORE_H
+#define EVTELEM_STORE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+struct store;
+
+struct store_opts {
+    const char *path;          /* database file; created if absent */
+    int64_t quota_bytes;       /* size cap; 0 = the free space at open less a reserve */
+    int64_t reserve_bytes;     /* kept free for the WAL: 0 = 8 MiB or a quarter of the free space */
+};
+
+/* Opens (and creates or migrates) the archive. Returns 0, or -1 with a message in err. */
+int store_open(struct store **out, const struct store_opts *o, char *err, size_t len);
+
+/* Flushes the queue and closes. NULL is ignored. */
+void store_close(struct store *st);
+
+/* The schema version of the open database, and the newest this build knows. */
+int store_schema_version(struct store *st);
+int store_schema_latest(void);
+
+struct store_session {
+    const char *name;          /* may be NULL */
+    const char *vehicle;
+    const char *profile;       /* may be NULL */
+    const char *source;
+    const char *boot_id;       /* may be NULL */
+    int64_t start_mono_ns;
+    double start_utc_s;        /* NAN = unknown */
+};
+
+/* Starts a session (written at once); *id receives its id (the first in a new file is 1). */
+int store_session_begin(struct store *st, const struct store_session *s, int64_t *id);
+
+/* Closes a session with its summary JSON (copied; may be NULL). Flushes first. */
+int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
+                      const char *summary_json);
+
+/* One aligned sample: NAN for a value that is not measured or stale (stored as NULL). */
+struct store_sample {
+    int64_t mono_ns;
+    double utc_s, speed_mps, lat, lon, elevation_m, grade, heading_deg, wind_u_mps, wind_v_mps,
+        air_temp_c, pressure_kpa, pack_v, pack_a, power_kw, energy_kwh, soc_pct, motor_rpm,
+        battery_temp_c;
+};
+
+struct store_model {
+    int64_t mono_ns;
+    double power_kw, current_a, energy_kwh, soc_pct, soc_measured_current_pct, range_km,
+        residual_kw, residual_mean_kw, residual_sd_kw;
+};
+
+/* Queue rows for the next flush. Return 0, or -1 when the queue cannot grow (out of
+ * memory: the row is counted as dropped). */
+int store_add_sample(struct store *st, int64_t session, const struct store_sample *s);
+int store_add_model(struct store *st, int64_t session, const struct store_model *m);
+int store_add_frame(struct store *st, int64_t session, int64_t mono_ns, const char *iface,
+                    uint32_t can_id, unsigned flags, const uint8_t *data, size_t len);
+int store_add_line(struct store *st, int64_t session, int64_t mono_ns, const char *source,
+                   const char *line);
+int store_add_signal(struct store *st, int64_t session, int64_t mono_ns, const char *name,
+                     double value);
+int store_add_event(struct store *st, int64_t session, int64_t mono_ns, double utc_s,
+                    const char *name, const char *detail);
+
+/* Writes the queue in one transaction. Returns 0; -1 if the batch could not be written even
+ * after making room (its rows are then counted as dropped and the queue emptied, so the
+ * archive stays consistent and the caller goes on). */
+int store_flush(struct store *st);
+
+struct store_stats {
+    int64_t batches, rows, dropped_rows, evicted_sessions;
+    int64_t quota_bytes;
+};
+void store_get_stats(struct store *st, struct store_stats *s);
+
+/* The last error message (static storage of the store). */
+const char *store_error(struct store *st);
+
+/* For the tools: the raw handle (sqlite3 *), owned by the store. */
+void *store_db(struct store *st);
+
+#endif
