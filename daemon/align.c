@@ -1,0 +1,152 @@
+/* align: streaming resampling onto a fixed grid (see align.h). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "align.h"
+
+#define PI 3.14159265358979323846
+
+struct stream {
+    double t[ALIGN_RING], v[ALIGN_RING];
+    size_t head, count; /* ring: oldest at head */
+    double last_t;
+};
+
+struct aligner {
+    struct align_def def[ALIGN_MAX_SIGNALS];
+    struct stream s[ALIGN_MAX_SIGNALS];
+    int n;
+    double period_s, start_s;
+    long next_index, rejected;
+};
+
+struct aligner *align_create(const struct align_def *defs, int n, double period_s, double start_s)
+{
+    struct aligner *a;
+
+    if (n < 1 || n > ALIGN_MAX_SIGNALS || !(period_s > 0.0) || !isfinite(start_s))
+        return NULL;
+    a = calloc(1, sizeof(*a));
+    if (!a)
+        return NULL;
+    memcpy(a->def, defs, sizeof(defs[0]) * (size_t)n);
+    a->n = n;
+    a->period_s = period_s;
+    a->start_s = start_s;
+    for (int k = 0; k < n; k++)
+        a->s[k].last_t = -HUGE_VAL;
+    return a;
+}
+
+void align_destroy(struct aligner *a)
+{
+    free(a);
+}
+
+long align_rejected(const struct aligner *a)
+{
+    return a->rejected;
+}
+
+static double at(const struct stream *s, size_t i, const double *arr)
+{
+    return arr[(s->head + i) % ALIGN_RING];
+}
+
+int align_push(struct aligner *a, int k, double t_s, double value)
+{
+    struct stream *s;
+
+    if (k < 0 || k >= a->n || !isfinite(t_s) || !isfinite(value) || t_s < a->s[k].last_t) {
+        a->rejected++;
+        return -1;
+    }
+    s = &a->s[k];
+    if (s->count == ALIGN_RING) { /* full: the oldest goes (it is far behind the grid) */
+        s->head = (s->head + 1) % ALIGN_RING;
+        s->count--;
+    }
+    s->t[(s->head + s->count) % ALIGN_RING] = t_s;
+    s->v[(s->head + s->count) % ALIGN_RING] = value;
+    s->count++;
+    s->last_t = t_s;
+    return 0;
+}
+
+/* Drops samples that no later grid point can use: all but the last one at or before t. */
+static void trim(struct stream *s, double t)
+{
+    while (s->count >= 2 && at(s, 1, s->t) <= t) {
+        s->head = (s->head + 1) % ALIGN_RING;
+        s->count--;
+    }
+}
+
+static double angle_mix(double a_deg, double b_deg, double f)
+{
+    double ax = cos(a_deg * PI / 180.0), ay = sin(a_deg * PI / 180.0);
+    double bx = cos(b_deg * PI / 180.0), by = sin(b_deg * PI / 180.0);
+    double x = ax + f * (bx - ax), y = ay + f * (by - ay), d;
+
+    if (fabs(x) < 1e-12 && fabs(y) < 1e-12)
+        return f < 0.5 ? a_deg : b_deg; /* opposite directions: the nearer sample */
+    d = atan2(y, x) * 180.0 / PI;
+    return d < 0.0 ? d + 360.0 : d;
+}
+
+static double value_at(const struct align_def *def, const struct stream *s, double t)
+{
+    double ta = NAN, va = NAN, tb = NAN, vb = NAN;
+
+    for (size_t i = 0; i < s->count; i++) {
+        double ti = at(s, i, s->t);
+        if (ti <= t) {
+            ta = ti;
+            va = at(s, i, s->v);
+        } else {
+            tb = ti;
+            vb = at(s, i, s->v);
+            break;
+        }
+    }
+    if (def->kind == ALIGN_HOLD)
+        return (!isnan(ta) && t - ta <= def->stale_s) ? va : (double)NAN;
+    {
+        int a_ok = !isnan(ta) && t - ta <= def->stale_s;
+        int b_ok = !isnan(tb) && tb - t <= def->stale_s;
+        double f;
+        if (a_ok && ta == t)
+            return va;
+        if (a_ok && b_ok) {
+            f = (t - ta) / (tb - ta);
+            if (def->kind == ALIGN_ANGLE)
+                return angle_mix(va, vb, f);
+            return va + f * (vb - va);
+        }
+        if (a_ok)
+            return va;
+        if (b_ok)
+            return vb;
+        return NAN;
+    }
+}
+
+int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values)
+{
+    double t = a->start_s + (double)a->next_index * a->period_s;
+
+    for (int k = 0; k < a->n; k++) {
+        const struct stream *s = &a->s[k];
+        /* decided: a sample at or after t has come, or none within the limit can come */
+        if (!(s->last_t >= t) && !(watermark_s - t >= a->def[k].stale_s))
+            return 0;
+    }
+    for (int k = 0; k < a->n; k++) {
+        values[k] = value_at(&a->def[k], &a->s[k], t);
+        trim(&a->s[k], t);
+    }
+    *t_grid_s = t;
+    a->next_index++;
+    return 1;
+}
