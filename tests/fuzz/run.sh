@@ -31,12 +31,16 @@ embed_all() {
   command -v "${CMAKE:-cmake}" > /dev/null || { echo "run.sh: cmake is needed to embed data/" >&2; exit 1; }
   mkdir -p "$gen"
   gen=$(cd "$gen" && pwd)
-  for spec in vehicles:data/vehicles:ini motors:data/motors:ini packs:data/packs:ini \
-              cycles:data/cycles:csv; do
+  specs=(vehicles:data/vehicles:ini motors:data/motors:ini packs:data/packs:ini
+         cycles:data/cycles:csv)
+  compgen -G "schema/*.sql" > /dev/null && specs+=(schema:schema:sql) # the store's, if any
+  embeds=()
+  for spec in "${specs[@]}"; do
     IFS=: read -r prefix dir ext <<< "$spec"
     files=$(printf '%s;' "$PWD/$dir"/*."$ext")
     "${CMAKE:-cmake}" -DOUT="$gen/embed_$prefix.c" -DPREFIX="$prefix" "-DFILES=${files%;}" \
       -P cmake/embed_run.cmake
+    embeds+=("$gen/embed_$prefix.c")
   done
   embedded=1
 }
@@ -57,7 +61,7 @@ srcs_for() {
     route | profile)
       [ "$embedded" = 1 ] || embed_all
       srcs=(daemon/ini.c daemon/presets.c daemon/profile.c daemon/route.c model/*.c
-            "$gen"/embed_vehicles.c "$gen"/embed_motors.c "$gen"/embed_packs.c "$gen"/embed_cycles.c)
+            "${embeds[@]}")
       libs=("${gsl_libs[@]}" -lm); extra=(-Idaemon -Imodel "${gsl_cflags[@]}") ;;
     *)
       srcs=("${dec_srcs[@]}"); libs=(-lm); extra=() ;;
