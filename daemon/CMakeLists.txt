@@ -5,20 +5,23 @@ file(GLOB pack_presets    ${PROJECT_SOURCE_DIR}/data/packs/*.ini)
 file(GLOB cycle_files     ${PROJECT_SOURCE_DIR}/data/cycles/*.csv)
 file(GLOB schema_sql      ${PROJECT_SOURCE_DIR}/schema/*.sql)
 list(SORT schema_sql) # applied in this order: 001_, 002_, ...
+file(GLOB dbc_defaults    ${PROJECT_SOURCE_DIR}/decoders/dbc/*.dbc ${PROJECT_SOURCE_DIR}/decoders/dbc/*.map)
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c vehicles ${vehicle_presets})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c motors ${motor_presets})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c packs ${pack_presets})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c cycles ${cycle_files})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_schema.c schema ${schema_sql})
+embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c
+  ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c cmd_ingest.c synth_bundle.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c
-  ${CMAKE_CURRENT_BINARY_DIR}/embed_schema.c)
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_schema.c
+  ${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c)
 target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
 target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders PkgConfig::SQLITE m)

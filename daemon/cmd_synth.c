@@ -10,6 +10,7 @@
 #include "drivegen.h"
 #include "profile.h"
 #include "residual.h"
+#include "synth_bundle.h"
 #include "units.h"
 
 static void usage(FILE *f)
@@ -19,8 +20,9 @@ static void usage(FILE *f)
 "    evtelem synth - write a synthetic measured drive with a hidden effect\n"
 "\n"
 "SYNOPSIS\n"
-"    evtelem synth --vehicle PRESET|FILE [--effect NAME=VALUE] [--seed N] [--duration S]\n"
-"                  [--speed-noise MPS] [--lowspeed-load W] [-o FILE]\n"
+"    evtelem synth --vehicle PRESET|FILE [--set SECTION.KEY=VALUE]... [--effect NAME=VALUE]\n"
+"                  [--seed N] [--duration S] [--speed-noise MPS] [--lowspeed-load W]\n"
+"                  (-o FILE | --bundle DIR [--gps-offset S])\n"
 "\n"
 "DESCRIPTION\n"
 "    Builds a seeded route (stops, urban and highway driving, hills), drives the vehicle over\n"
@@ -39,7 +41,12 @@ static void usage(FILE *f)
 "    --duration S            seconds, 600 to 86400, default 3600\n"
 "    --speed-noise MPS       1-sigma GPS speed noise, default 0.05\n"
 "    --lowspeed-load W       an effect outside the vocabulary: a load running below 12 m/s\n"
-"    -o FILE                 output (default standard output)\n",
+"    -o FILE                 output (default standard output)\n"
+"    --bundle DIR            write a recorded bundle instead (evtelem ingest's input):\n"
+"                            NetGain CAN frames at 10 Hz with jitter, GPS RMC+GGA at 5 Hz\n"
+"                            and anemometer MWV at 1 Hz stamped by a second logger's clock\n"
+"    --gps-offset S          that logger's clock minus the CAN logger's (default 2.5)\n"
+"    --set SECTION.KEY=VALUE profile override, also written to bundle.ini (repeatable)\n",
         f);
 }
 
@@ -50,9 +57,14 @@ int cmd_synth(int argc, char **argv)
         {"seed", required_argument, NULL, 's'},    {"duration", required_argument, NULL, 'd'},
         {"speed-noise", required_argument, NULL, 'n'},
         {"lowspeed-load", required_argument, NULL, 'l'},
+        {"bundle", required_argument, NULL, 'b'},  {"gps-offset", required_argument, NULL, 'g'},
+        {"set", required_argument, NULL, 'S'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     static struct ev_vehicle veh;
-    const char *vehicle = NULL, *out = NULL, *effect = NULL;
+    const char *vehicle = NULL, *out = NULL, *effect = NULL, *bundle = NULL;
+    const char *sets[64];
+    int n_sets = 0;
+    double gps_offset = 2.5;
     struct ev_gen_opts go;
     struct ev_gen_drive g;
     double *a = NULL, dist_mi = 0.0, energy_kwh = 0.0;
@@ -98,6 +110,21 @@ int cmd_synth(int argc, char **argv)
                 return 2;
             }
             break;
+        case 'b': bundle = optarg; break;
+        case 'g':
+            gps_offset = strtod(optarg, &end);
+            if (!*optarg || *end || !(fabs(gps_offset) <= 25.0)) {
+                fprintf(stderr, "evtelem synth: --gps-offset '%s': -25 to 25 s\n", optarg);
+                return 2;
+            }
+            break;
+        case 'S':
+            if (n_sets == 64) {
+                fputs("evtelem synth: more than 64 --set options\n", stderr);
+                return 2;
+            }
+            sets[n_sets++] = optarg;
+            break;
         case 'h':
             usage(stdout);
             return 0;
@@ -132,7 +159,11 @@ int cmd_synth(int argc, char **argv)
             return 2;
         }
     }
-    if (profile_load(&veh, vehicle, NULL, 0, err, sizeof(err)) != 0) {
+    if (bundle && out) {
+        fputs("evtelem synth: give -o or --bundle, not both\n", stderr);
+        return 2;
+    }
+    if (profile_load(&veh, vehicle, sets, n_sets, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem synth: %s\n", err);
         return 1;
     }
@@ -154,6 +185,17 @@ int cmd_synth(int argc, char **argv)
     g.true_soc = a + 9 * g.n;
     if (ev_gen_drive(&veh, &go, &g) != 0) {
         fprintf(stderr, "evtelem synth: %s: the vehicle cannot be simulated\n", vehicle);
+        goto done;
+    }
+    if (bundle) {
+        err[0] = '\0';
+        if (synth_write_bundle(bundle, &veh, vehicle, sets, n_sets, &g, gps_offset, go.seed, err,
+                               sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem synth: %s\n", err);
+            goto done;
+        }
+        f = NULL;
+        rc = 0;
         goto done;
     }
     if (out && !(f = fopen(out, "w"))) {

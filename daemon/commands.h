@@ -9,5 +9,7 @@ int cmd_decode(int argc, char **argv);
 int cmd_residual(int argc, char **argv);
 int cmd_synth(int argc, char **argv);
 int cmd_fit(int argc, char **argv);
+int cmd_ingest(int argc, char **argv);
+int cmd_sessions(int argc, char **argv);
 
 #endif

@@ -15,5 +15,6 @@ extern const struct embedded_file motors_files[];
 extern const struct embedded_file packs_files[];
 extern const struct embedded_file cycles_files[];
 extern const struct embedded_file schema_files[];
+extern const struct embedded_file dbc_files[]; /* netgain.dbc and netgain.map */
 
 #endif

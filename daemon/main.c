@@ -13,6 +13,8 @@ static const struct {
     {"residual", cmd_residual, "find the effect the model lacks on a measured drive"},
     {"synth", cmd_synth, "write a synthetic measured drive with a hidden effect"},
     {"fit", cmd_fit, "calibrate coastdown (ch. 2) or battery (ch. 3) coefficients"},
+    {"ingest", cmd_ingest, "run a recorded drive (bundle) through the pipeline into the archive"},
+    {"sessions", cmd_sessions, "list the sessions of an archive"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
 };
 

@@ -525,6 +525,22 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
     return set_err(st, "starting a session");
 }
 
+int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns, double start_utc_s)
+{
+    sqlite3_stmt *q;
+    int rc;
+
+    if (sqlite3_prepare_v2(st->db, "UPDATE sessions SET start_mono_ns = ?, start_utc_s = ? WHERE id = ?",
+                           -1, &q, NULL) != SQLITE_OK)
+        return set_err(st, "starting a session");
+    sqlite3_bind_int64(q, 1, start_mono_ns);
+    bind_real(q, 2, start_utc_s);
+    sqlite3_bind_int64(q, 3, id);
+    rc = sqlite3_step(q);
+    sqlite3_finalize(q);
+    return rc == SQLITE_DONE ? 0 : set_err(st, "starting a session");
+}
+
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json)
 {

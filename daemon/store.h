@@ -47,6 +47,10 @@ struct store_session {
 /* Starts a session (written at once); *id receives its id (the first in a new file is 1). */
 int store_session_begin(struct store *st, const struct store_session *s, int64_t *id);
 
+/* Sets a session's start once known (a recording's first time stamp comes after the id is
+ * needed). utc NAN = unknown. */
+int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns, double start_utc_s);
+
 /* Closes a session with its summary JSON (copied; may be NULL). Flushes first. */
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json);

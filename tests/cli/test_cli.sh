@@ -143,5 +143,30 @@ printf 'speed_mph,elevation_m,time,lat,lon,heading,sats,fix\n0,300,12:00:00,38.9
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle --route "$tmp/gps.csv"
 expect 1 "not below the initial SOC" -- "$bin" sim --vehicle vw-beetle --cycle udds --soc-limit 99
 
+# The pipeline: a synthetic bundle with a known GPS clock offset, ingested; the summary must
+# recover what the generator used (distance, measured energy, offset), bad lines are counted
+"$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed 21 --duration 900 --gps-offset -4.2 --bundle "$tmp/bun" >/dev/null 2>&1 && ok || bad "synth --bundle"
+printf 'garbage line\n(1700000000.5) can0 18FF10EF#0102\n' >>"$tmp/bun/can.log"
+printf '(1700000100.0) $GPRMC,bad*00\n' >>"$tmp/bun/gps.nmea"
+if "$bin" ingest "$tmp/bun" --db "$tmp/p.db" >"$tmp/ing.txt" 2>"$tmp/err"; then
+  python3 - "$tmp/ing.txt" "$tmp/bun/bundle.ini" <<'PY' && ok || bad "ingest summary: $(cat "$tmp/ing.txt")"
+import re, sys
+out = open(sys.argv[1]).read(); ini = open(sys.argv[2]).read()
+truth = dict(re.findall(r"(\w+) = ([-0-9.]+)", ini.split("truth:")[1].split("\n")[0]))
+km = float(re.search(r"distance ([0-9.]+) km", out).group(1))
+e = float(re.search(r"energy measured ([0-9.]+) kWh", out).group(1))
+off = float(re.search(r"GPS clock offset ([-+0-9.]+) s", out).group(1))
+assert abs(km - float(truth["distance_km"])) / float(truth["distance_km"]) < 0.01, (km, truth)
+assert abs(e - float(truth["energy_kwh"])) / float(truth["energy_kwh"]) < 0.015, (e, truth)
+assert abs(off - float(truth["gps_offset_s"])) < 0.15, (off, truth)
+assert re.search(r"3 bad input lines skipped; the first: .*can.log:\d+: ", out), out
+PY
+else bad "ingest failed: $(cat "$tmp/err")"; fi
+"$bin" sessions --db "$tmp/p.db" | grep -q "^1	" && ok || bad "sessions"
+expect 1 "not a readable folder" -- "$bin" ingest "$tmp/nothere" --db "$tmp/p.db"
+expect 2 "--db is required" -- "$bin" ingest "$tmp/bun"
+printf '[bundle]\nvehicle = vw-beetle\ncolour = red\n' >"$tmp/bun/bundle.ini"
+expect 1 "bundle.ini:3: \[bundle\] colour: unknown key" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db"
+
 echo "cli: $pass passed, $failc failed"
 [ "$failc" -eq 0 ]

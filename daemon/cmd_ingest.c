@@ -1,0 +1,184 @@
+/* cmd_ingest: `evtelem ingest` (a recorded bundle into the archive) and `evtelem sessions`. */
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include <sqlite3.h>
+
+#include "commands.h"
+#include "ingest.h"
+#include "store.h"
+
+static void usage(FILE *f)
+{
+    fputs(
+"NAME\n"
+"    evtelem ingest - run a recorded drive through the pipeline into the archive\n"
+"\n"
+"SYNOPSIS\n"
+"    evtelem ingest BUNDLE --db FILE [--vehicle PRESET|FILE] [--grid-hz HZ] [--raw]\n"
+"                   [--quota-mb MB] [--no-progress]\n"
+"\n"
+"DESCRIPTION\n"
+"    Decodes BUNDLE's can.log (candump -l, with the bundle's DBC and signal map, or the\n"
+"    NetGain pair built in), gps.nmea and wind.nmea; estimates the GPS clock's offset from the\n"
+"    CAN clock by cross-correlating GPS speed with the speed the motor rpm implies (unless\n"
+"    bundle.ini states it); aligns everything onto a grid (10 Hz); runs the vehicle model in\n"
+"    shadow mode beside the measurements; and stores samples, model outputs and events as one\n"
+"    new session of the SQLite archive FILE (created if absent). Prints the session summary.\n"
+"    The bundle format is described in daemon/ingest.h and docs/pipeline.md.\n"
+"\n"
+"OPTIONS\n"
+"    --db FILE        the archive\n"
+"    --vehicle SPEC   the vehicle profile (default: bundle.ini's, else vw-beetle)\n"
+"    --grid-hz HZ     alignment grid, 1 to 100 (default 10)\n"
+"    --raw            also store the raw frames\n"
+"    --quota-mb MB    cap the archive's size (oldest sessions make way); default: the disk\n"
+"    --no-progress    no progress bar (none is drawn unless stderr is a terminal)\n"
+"\n"
+"EXIT STATUS\n"
+"    0 ingested (bad lines are counted and reported with file:line), 1 failure, 2 usage.\n",
+        f);
+}
+
+int cmd_ingest(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"db", required_argument, NULL, 'd'},      {"vehicle", required_argument, NULL, 'v'},
+        {"grid-hz", required_argument, NULL, 'g'}, {"raw", no_argument, NULL, 'r'},
+        {"quota-mb", required_argument, NULL, 'q'}, {"no-progress", no_argument, NULL, 'n'},
+        {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
+    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1};
+    struct store_opts so = {NULL, 0, 0};
+    struct ingest_summary sum;
+    struct store *st;
+    char err[1024];
+    int c, rc;
+
+    optind = 1;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+        char *end;
+        switch (c) {
+        case 'd': so.path = optarg; break;
+        case 'v': io.vehicle = optarg; break;
+        case 'g':
+            io.grid_hz = strtod(optarg, &end);
+            if (end == optarg || *end || !(io.grid_hz >= 1.0 && io.grid_hz <= 100.0)) {
+                fprintf(stderr, "evtelem ingest: --grid-hz '%s': 1 to 100\n", optarg);
+                return 2;
+            }
+            break;
+        case 'r': io.keep_raw = 1; break;
+        case 'q':
+            so.quota_bytes = (int64_t)(strtod(optarg, &end) * 1048576.0);
+            if (end == optarg || *end || so.quota_bytes < 1048576) {
+                fprintf(stderr, "evtelem ingest: --quota-mb '%s': at least 1\n", optarg);
+                return 2;
+            }
+            break;
+        case 'n': io.progress = 0; break;
+        case 'h': usage(stdout); return 0;
+        default:
+            fprintf(stderr, "evtelem ingest: %s: unknown option or missing value\n"
+                            "Try 'evtelem ingest --help'.\n", argv[optind - 1]);
+            return 2;
+        }
+    }
+    if (optind + 1 != argc || !so.path) {
+        fprintf(stderr, "evtelem ingest: %s\nTry 'evtelem ingest --help'.\n",
+                !so.path ? "--db is required" : "give exactly one BUNDLE folder");
+        return 2;
+    }
+    io.bundle = argv[optind];
+    io.progress = io.progress && isatty(2);
+    if (access(io.bundle, R_OK | X_OK) != 0) {
+        fprintf(stderr, "evtelem ingest: %s: not a readable folder\n", io.bundle);
+        return 1;
+    }
+    if (store_open(&st, &so, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem ingest: %s\n", err);
+        return 1;
+    }
+    rc = ingest_bundle(st, &io, &sum, err, sizeof(err));
+    store_close(st);
+    if (rc != 0) {
+        fprintf(stderr, "evtelem ingest: %s\n", err);
+        return 1;
+    }
+    printf("session %lld: %s\n", (long long)sum.session, io.bundle);
+    printf("  duration %.0f s, distance %.2f km (%.2f mi), %ld aligned samples\n", sum.duration_s,
+           sum.distance_km, sum.distance_km / 1.609344, sum.samples);
+    printf("  energy measured %.3f kWh, predicted %.3f kWh, error %+.2f %%\n",
+           sum.energy_measured_kwh, sum.energy_model_kwh, sum.energy_error_pct);
+    printf("  SOC %.1f %% -> %.1f %% (ch. 3 estimate from the measured current); model %.1f %%\n",
+           sum.soc_start_pct, sum.soc_end_pct, sum.model_soc_end_pct);
+    printf("  GPS clock offset %+.2f s (%s%s)\n", sum.gps_offset_s,
+           sum.gps_offset_estimated ? "estimated" : "from bundle.ini",
+           sum.gps_offset_estimated ? "" : "");
+    if (sum.gps_offset_estimated)
+        printf("    correlation %.3f\n", sum.gps_offset_corr);
+    printf("  inputs: %ld CAN frames (%ld decoded), %ld GPS fixes, %ld wind samples\n",
+           sum.can_frames, sum.can_decoded, sum.gps_fixes, sum.wind_samples);
+    if (sum.parse_errors)
+        printf("  %ld bad input lines skipped; the first: %s\n", sum.parse_errors, sum.first_error);
+    return 0;
+}
+
+int cmd_sessions(int argc, char **argv)
+{
+    sqlite3 *db;
+    sqlite3_stmt *q;
+    const char *path = NULL;
+
+    for (int i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--db") == 0 && i + 1 < argc)
+            path = argv[++i];
+        else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            puts("usage: evtelem sessions --db FILE\n\nOne line per session of the archive: id, "
+                 "start (UTC when known), duration, vehicle, source, name.");
+            return 0;
+        } else {
+            fprintf(stderr, "evtelem sessions: unexpected '%s'\nusage: evtelem sessions --db FILE\n",
+                    argv[i]);
+            return 2;
+        }
+    }
+    if (!path) {
+        fputs("usage: evtelem sessions --db FILE\n", stderr);
+        return 2;
+    }
+    if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        fprintf(stderr, "evtelem sessions: %s: %s\n", path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return 1;
+    }
+    if (sqlite3_prepare_v2(db,
+                           "SELECT id, start_utc_s, (end_mono_ns - start_mono_ns) / 1e9, vehicle, "
+                           "source, name FROM sessions ORDER BY id",
+                           -1, &q, NULL) != SQLITE_OK) {
+        fprintf(stderr, "evtelem sessions: %s: %s\n", path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return 1;
+    }
+    while (sqlite3_step(q) == SQLITE_ROW) {
+        printf("%lld", (long long)sqlite3_column_int64(q, 0));
+        if (sqlite3_column_type(q, 1) != SQLITE_NULL)
+            printf("\t%.0f", sqlite3_column_double(q, 1));
+        else
+            printf("\t-");
+        if (sqlite3_column_type(q, 2) != SQLITE_NULL)
+            printf("\t%.0f s", sqlite3_column_double(q, 2));
+        else
+            printf("\topen");
+        printf("\t%s\t%s\t%s\n", (const char *)sqlite3_column_text(q, 3),
+               (const char *)sqlite3_column_text(q, 4),
+               sqlite3_column_type(q, 5) != SQLITE_NULL ? (const char *)sqlite3_column_text(q, 5) : "");
+    }
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return 0;
+}

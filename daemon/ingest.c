@@ -1,0 +1,792 @@
+/* ingest: a recorded bundle through decode, offsets, alignment, shadow model, archive. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "align.h"
+#include "battery.h"
+#include "candump.h"
+#include "dbc.h"
+#include "embedded.h"
+#include "ingest.h"
+#include "ini.h"
+#include "nmea.h"
+#include "powertrain.h"
+#include "profile.h"
+#include "sigmap.h"
+#include "sim.h"
+#include "units.h"
+
+#define MAX_SETS 64
+#define GRADE_WINDOW_M 150.0
+
+struct series {
+    size_t n, cap;
+    double *t, *v;
+};
+
+static int series_push(struct series *s, double t, double v)
+{
+    if (s->n == s->cap) {
+        size_t nc = s->cap ? s->cap * 2 : 1024;
+        double *a = realloc(s->t, nc * sizeof(double)), *b;
+        if (!a)
+            return -1;
+        s->t = a;
+        b = realloc(s->v, nc * sizeof(double));
+        if (!b)
+            return -1;
+        s->v = b;
+        s->cap = nc;
+    }
+    s->t[s->n] = t;
+    s->v[s->n] = v;
+    s->n++;
+    return 0;
+}
+
+static void series_free(struct series *s)
+{
+    free(s->t);
+    free(s->v);
+    memset(s, 0, sizeof(*s));
+}
+
+/* The aligned channels, in align order. */
+enum {
+    CH_SPEED, CH_LAT, CH_LON, CH_ALT, CH_COURSE, CH_UTC, CH_PACK_V, CH_PACK_A, CH_RPM,
+    CH_BATT_T, CH_SOC, CH_WIND_ANGLE, CH_WIND_SPEED, CH_COUNT
+};
+
+static const struct align_def channels[CH_COUNT] = {
+    {"gps speed", ALIGN_LINEAR, 2.0},  {"lat", ALIGN_LINEAR, 2.0},
+    {"lon", ALIGN_LINEAR, 2.0},        {"elevation", ALIGN_LINEAR, 5.0},
+    {"course", ALIGN_ANGLE, 2.0},      {"utc", ALIGN_LINEAR, 5.0},
+    {"pack voltage", ALIGN_LINEAR, 0.5}, {"pack current", ALIGN_LINEAR, 0.5},
+    {"motor rpm", ALIGN_LINEAR, 0.5},  {"battery temperature", ALIGN_LINEAR, 10.0},
+    {"soc", ALIGN_LINEAR, 10.0},       {"wind angle", ALIGN_ANGLE, 3.0},
+    {"wind speed", ALIGN_LINEAR, 3.0},
+};
+
+struct cfg {
+    char vehicle[512], dbc[512], map[512];
+    double gps_offset_s, wind_offset_s;
+    char *sets[MAX_SETS];
+    int n_sets;
+    char err[256];
+};
+
+static int cfg_key(void *ctx, int line, const char *section, const char *key, const char *value)
+{
+    struct cfg *c = ctx;
+
+    if (strcmp(section, "bundle") == 0) {
+        char *end;
+        if (strcmp(key, "vehicle") == 0)
+            snprintf(c->vehicle, sizeof(c->vehicle), "%s", value);
+        else if (strcmp(key, "dbc") == 0)
+            snprintf(c->dbc, sizeof(c->dbc), "%s", value);
+        else if (strcmp(key, "signal_map") == 0)
+            snprintf(c->map, sizeof(c->map), "%s", value);
+        else if (strcmp(key, "gps_offset_s") == 0 || strcmp(key, "wind_offset_s") == 0) {
+            double x = strtod(value, &end);
+            if (end == value || *end || !isfinite(x) || fabs(x) > 86400.0) {
+                snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [bundle] %s: '%s' is not an "
+                         "offset in seconds", line, key, value);
+                return 1;
+            }
+            *(key[0] == 'g' ? &c->gps_offset_s : &c->wind_offset_s) = x;
+        } else {
+            snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [bundle] %s: unknown key", line, key);
+            return 1;
+        }
+        return 0;
+    }
+    if (strcmp(section, "set") == 0) {
+        size_t n = strlen(key) + strlen(value) + 2;
+        if (c->n_sets == MAX_SETS || !(c->sets[c->n_sets] = malloc(n))) {
+            snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [set] too many overrides", line);
+            return 1;
+        }
+        snprintf(c->sets[c->n_sets++], n, "%s=%s", key, value);
+        return 0;
+    }
+    snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [%s]: unknown section", line, section);
+    return 1;
+}
+
+static char *read_whole(const char *path, size_t *len)
+{
+    FILE *f = fopen(path, "rb");
+    char *buf = NULL;
+    size_t cap = 0, n = 0;
+
+    if (!f)
+        return NULL;
+    for (;;) {
+        size_t got;
+        if (cap - n < 65536) {
+            char *nb = realloc(buf, cap + (1 << 20) + 1);
+            if (!nb) {
+                free(buf);
+                fclose(f);
+                return NULL;
+            }
+            buf = nb;
+            cap += 1 << 20;
+        }
+        got = fread(buf + n, 1, cap - n, f);
+        n += got;
+        if (got == 0)
+            break;
+    }
+    fclose(f);
+    buf[n] = '\0';
+    *len = n;
+    return buf;
+}
+
+static const struct embedded_file *embedded_dbc(const char *name)
+{
+    /* netgain.dbc and netgain.map share the base name: the map is the one in '#' comments */
+    for (const struct embedded_file *f = dbc_files; f->name; f++)
+        if (strcmp(f->name, name) == 0 && f->data[0] != '#')
+            return f;
+    return NULL;
+}
+
+struct inputs {
+    struct series ch[CH_COUNT];
+    struct series gps_utc_t;   /* time of fixes with their UTC, for the UTC channel */
+    struct ingest_summary *sum;
+};
+
+static void note_error(struct ingest_summary *s, const char *file, int line, const char *why)
+{
+    s->parse_errors++;
+    if (!s->first_error[0])
+        snprintf(s->first_error, sizeof(s->first_error), "%.120s:%d: %.120s", file, line, why);
+}
+
+/* Days from 1970-01-01 to y-m-d (proleptic Gregorian). */
+static int64_t days_from_civil(int y, unsigned m, unsigned d)
+{
+    int64_t era;
+    unsigned yoe, doy, doe;
+    y -= m <= 2;
+    era = (y >= 0 ? y : y - 399) / 400;
+    yoe = (unsigned)(y - era * 400);
+    doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+    doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    return era * 146097 + (int64_t)doe - 719468;
+}
+
+static double utc_epoch(const nmea_utc *u, const nmea_utc *date)
+{
+    if (!u->has_time || !date || !date->has_date)
+        return NAN;
+    return (double)days_from_civil(date->year, date->month, date->day) * 86400.0 +
+           u->hour * 3600.0 + u->minute * 60.0 + u->second;
+}
+
+/* "(1700000000.123456) rest": the prefix time, and the rest of the line. */
+static double line_prefix(const char *line, const char **rest)
+{
+    char *end;
+    double t;
+    *rest = line;
+    if (line[0] != '(')
+        return NAN;
+    t = strtod(line + 1, &end);
+    if (end == line + 1 || *end != ')')
+        return NAN;
+    end++;
+    while (*end == ' ')
+        end++;
+    *rest = end;
+    return t;
+}
+
+static int read_can(const char *path, const dbc_db *db, const sigmap *map, struct inputs *in,
+                    struct store *st, int64_t session, int keep_raw)
+{
+    size_t len;
+    char *text = read_whole(path, &len), *p, *nl;
+    dbc_value *vals = NULL;
+    int line = 0;
+    static const int feed[SIGMAP_N_INPUTS] = {
+        [SIGMAP_PACK_VOLTAGE_V] = CH_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = CH_PACK_A + 1,
+        [SIGMAP_MOTOR_RPM] = CH_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = CH_BATT_T + 1,
+        [SIGMAP_SOC_PCT] = CH_SOC + 1};
+
+    if (!text)
+        return errno == ENOENT ? 0 : -1;
+    vals = malloc(sizeof(dbc_value) * (dbc_max_signals(db) + 1));
+    if (!vals) {
+        free(text);
+        return -1;
+    }
+    for (p = text; *p; p = nl ? nl + 1 : p + strlen(p)) {
+        cd_line l;
+        const dbc_message *m;
+        double inputs[SIGMAP_N_INPUTS];
+        bool have[SIGMAP_N_INPUTS] = {0};
+        cd_status cs;
+        nl = strchr(p, '\n');
+        line++;
+        cs = cd_parse_line(p, nl ? (size_t)(nl - p) : strlen(p), &l);
+        if (cs == CD_SKIP)
+            continue;
+        if (cs != CD_OK) {
+            note_error(in->sum, path, line, "not a candump -l line");
+            continue;
+        }
+        in->sum->can_frames++;
+        if (keep_raw)
+            store_add_frame(st, session, cd_time_ns(&l), l.iface,
+                            l.frame.id | (l.frame.extended ? 0x80000000u : 0), 0, l.frame.data,
+                            l.frame.len);
+        if (l.frame.error) {
+            store_add_event(st, session, cd_time_ns(&l), NAN, "bus_error", l.iface);
+            continue;
+        }
+        m = dbc_find(db, l.frame.id, l.frame.extended);
+        if (!m || l.frame.rtr)
+            continue;
+        if (dbc_decode(m, l.frame.data, l.frame.len, 0, vals) != DBC_OK) {
+            char why[96];
+            snprintf(why, sizeof(why), "frame %X (%s): %u bytes, the DBC says %u", l.frame.id,
+                     m->name, l.frame.len, m->length);
+            note_error(in->sum, path, line, why);
+            continue;
+        }
+        in->sum->can_decoded++;
+        if (sigmap_apply(map, m, vals, inputs, have) == 0)
+            continue;
+        for (int k = 0; k < SIGMAP_N_INPUTS; k++)
+            if (have[k] && feed[k])
+                series_push(&in->ch[feed[k] - 1], cd_time_s(&l), inputs[k]);
+    }
+    free(vals);
+    free(text);
+    return 0;
+}
+
+/* GPS and wind lines: prefix time when present, else UTC from the sentences. */
+static int read_nmea(const char *path, int wind, struct inputs *in)
+{
+    size_t len;
+    char *text = read_whole(path, &len), *p, *nl;
+    nmea_utc date = {0};
+    double alt = NAN;
+    int line = 0;
+
+    if (!text)
+        return errno == ENOENT ? 0 : -1;
+    for (p = text; *p; p = nl ? nl + 1 : p + strlen(p)) {
+        const char *s;
+        double t;
+        nmea_msg m;
+        nmea_status ns;
+        size_t sl;
+        nl = strchr(p, '\n');
+        line++;
+        sl = nl ? (size_t)(nl - p) : strlen(p);
+        if (sl && p[sl - 1] == '\r')
+            sl--;
+        if (sl == 0 || p[0] == '#') {
+            if (!strncmp(p, "# Date:", 7)) { /* gpsfake's date comment */
+                unsigned y, mo, d;
+                if (sscanf(p + 7, " %u-%u-%u", &y, &mo, &d) == 3) {
+                    date.has_date = true;
+                    date.year = (uint16_t)y;
+                    date.month = (uint8_t)mo;
+                    date.day = (uint8_t)d;
+                }
+            }
+            continue;
+        }
+        {
+            char save = p[sl];
+            p[sl] = '\0';
+            t = line_prefix(p, &s);
+            ns = nmea_decode(s, strlen(s), 0, &m);
+            p[sl] = save;
+        }
+        if (ns != NMEA_OK) {
+            note_error(in->sum, path, line, nmea_strerror(ns));
+            continue;
+        }
+        if (!wind && m.kind == NMEA_RMC) {
+            const nmea_rmc *r = &m.u.rmc;
+            double utc;
+            if (r->utc.has_date)
+                date = r->utc;
+            utc = utc_epoch(&r->utc, &date);
+            if (isnan(t))
+                t = utc;
+            if (!r->valid || isnan(t))
+                continue;
+            series_push(&in->ch[CH_SPEED], t, r->speed_mps);
+            series_push(&in->ch[CH_LAT], t, r->lat_deg);
+            series_push(&in->ch[CH_LON], t, r->lon_deg);
+            if (isfinite(r->course_deg))
+                series_push(&in->ch[CH_COURSE], t, r->course_deg);
+            if (isfinite(utc))
+                series_push(&in->ch[CH_UTC], t, utc);
+            if (isfinite(alt))
+                series_push(&in->ch[CH_ALT], t, alt);
+            in->sum->gps_fixes++;
+        } else if (!wind && m.kind == NMEA_GGA) {
+            alt = m.u.gga.quality > 0 ? m.u.gga.alt_msl_m : (double)NAN;
+        } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid && !isnan(t)) {
+            /* apparent (R) angles are stored negative-offset by 1000 to tell them apart */
+            series_push(&in->ch[CH_WIND_ANGLE], t, m.u.mwv.angle_deg);
+            series_push(&in->ch[CH_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
+                                                                      : m.u.mwv.speed_mps);
+            in->sum->wind_samples++;
+        }
+    }
+    free(text);
+    return 0;
+}
+
+double ingest_xcorr_offset(const double *ta, const double *va, size_t na, const double *tb,
+                           const double *vb, size_t nb, double step_s, double max_lag_s,
+                           double *corr)
+{
+    double t0, t1, best = -2.0, best_lag = NAN;
+    size_t n, nl = (size_t)(max_lag_s / step_s);
+    double *a, *b;
+
+    *corr = NAN;
+    if (na < 10 || nb < 10)
+        return NAN;
+    t0 = fmax(ta[0], tb[0] - max_lag_s);
+    t1 = fmin(ta[na - 1], tb[nb - 1] + max_lag_s);
+    if (!(t1 - t0 > 4.0 * max_lag_s))
+        return NAN;
+    n = (size_t)((t1 - t0) / step_s);
+    a = malloc(n * sizeof(double));
+    b = malloc((n + 2 * nl + 1) * sizeof(double));
+    if (!a || !b) {
+        free(a);
+        free(b);
+        return NAN;
+    }
+    /* a on its grid; b on the same grid shifted by every lag (b(t + lag)) */
+    for (size_t i = 0, j = 0; i < n; i++) {
+        double t = t0 + (double)i * step_s;
+        while (j + 1 < na && ta[j + 1] < t)
+            j++;
+        a[i] = (j + 1 < na && ta[j + 1] > ta[j])
+                   ? va[j] + (va[j + 1] - va[j]) * fmin(1.0, fmax(0.0, (t - ta[j]) / (ta[j + 1] - ta[j])))
+                   : va[j];
+    }
+    for (size_t i = 0, j = 0; i < n + 2 * nl + 1; i++) {
+        double t = t0 - max_lag_s + (double)i * step_s;
+        while (j + 1 < nb && tb[j + 1] < t)
+            j++;
+        b[i] = (j + 1 < nb && tb[j + 1] > tb[j])
+                   ? vb[j] + (vb[j + 1] - vb[j]) * fmin(1.0, fmax(0.0, (t - tb[j]) / (tb[j + 1] - tb[j])))
+                   : vb[j];
+    }
+    for (size_t k = 0; k <= 2 * nl; k++) {
+        double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0, c;
+        for (size_t i = 0; i < n; i++) {
+            double x = a[i], y = b[i + k];
+            sa += x;
+            sb += y;
+            saa += x * x;
+            sbb += y * y;
+            sab += x * y;
+        }
+        c = (sab - sa * sb / (double)n) /
+            sqrt(fmax(1e-12, (saa - sa * sa / (double)n) * (sbb - sb * sb / (double)n)));
+        if (c > best) {
+            best = c;
+            best_lag = ((double)k - (double)nl) * step_s;
+        }
+    }
+    free(a);
+    free(b);
+    *corr = best;
+    return best_lag;
+}
+
+static void shift(struct series *s, double by)
+{
+    for (size_t i = 0; i < s->n; i++)
+        s->t[i] -= by;
+}
+
+/* Causal grade: least-squares slope of elevation over the last GRADE_WINDOW_M of travel. */
+struct grade {
+    double x[512], z[512];
+    size_t head, n;
+};
+
+static double grade_push(struct grade *g, double x, double z)
+{
+    double sx = 0, sz = 0, sxx = 0, sxz = 0, m, den;
+    if (!isfinite(z))
+        return NAN;
+    if (g->n == 512 || (g->n > 0 && x - g->x[g->head] > GRADE_WINDOW_M)) {
+        g->head = (g->head + 1) % 512;
+        g->n--;
+    }
+    while (g->n > 0 && x - g->x[g->head] > GRADE_WINDOW_M) {
+        g->head = (g->head + 1) % 512;
+        g->n--;
+    }
+    if (g->n > 0 && x - g->x[(g->head + g->n - 1) % 512] < 2.0)
+        goto fit; /* keep a sample every 2 m: standing still adds nothing */
+    g->x[(g->head + g->n) % 512] = x;
+    g->z[(g->head + g->n) % 512] = z;
+    g->n++;
+fit:
+    if (g->n < 5 || x - g->x[g->head] < 0.5 * GRADE_WINDOW_M)
+        return 0.0;
+    m = (double)g->n;
+    for (size_t i = 0; i < g->n; i++) {
+        double xi = g->x[(g->head + i) % 512], zi = g->z[(g->head + i) % 512];
+        sx += xi;
+        sz += zi;
+        sxx += xi * xi;
+        sxz += xi * zi;
+    }
+    den = sxx - sx * sx / m;
+    return den > 1e-9 ? (sxz - sx * sz / m) / den : 0.0;
+}
+
+int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
+                  char *err, size_t len)
+{
+    static struct ev_vehicle veh;
+    struct cfg c;
+    struct inputs in;
+    struct aligner *al = NULL;
+    dbc_db *db = NULL;
+    sigmap map;
+    sigmap_error mapl_err;
+    dbc_error derr;
+    char path[1024], *text = NULL;
+    size_t tlen;
+    int rc = -1;
+    struct store_session ss;
+    double t_start = HUGE_VAL, t_end = -HUGE_VAL, period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
+
+    memset(&c, 0, sizeof(c));
+    memset(&in, 0, sizeof(in));
+    memset(sum, 0, sizeof(*sum));
+    in.sum = sum;
+    c.gps_offset_s = c.wind_offset_s = NAN;
+    snprintf(c.vehicle, sizeof(c.vehicle), "vw-beetle");
+    snprintf(path, sizeof(path), "%s/bundle.ini", o->bundle);
+    if ((text = read_whole(path, &tlen))) {
+        int bad = 0;
+        if (ini_parse(text, tlen, cfg_key, &c, &bad) != 0) {
+            snprintf(err, len, "%s/%s", o->bundle,
+                     c.err[0] ? c.err : "bundle.ini: syntax error");
+            if (!c.err[0])
+                snprintf(err, len, "%s/bundle.ini:%d: syntax error", o->bundle, bad);
+            goto out;
+        }
+        free(text);
+        text = NULL;
+    }
+    if (o->vehicle)
+        snprintf(c.vehicle, sizeof(c.vehicle), "%s", o->vehicle);
+    {
+        char vpath[1100], perr[640];
+        snprintf(vpath, sizeof(vpath), "%s/%s", o->bundle, c.vehicle);
+        if (profile_load(&veh, access(vpath, R_OK) == 0 && !o->vehicle ? vpath : c.vehicle,
+                         (const char *const *)c.sets, c.n_sets, perr, sizeof(perr)) != 0) {
+            snprintf(err, len, "%s", perr);
+            goto out;
+        }
+    }
+    /* the DBC and its map: files of the bundle, or the NetGain pair compiled in */
+    {
+        const struct embedded_file *ed = embedded_dbc("netgain");
+        const char *dname = "netgain.dbc";
+        size_t dl = 0;
+        if (c.dbc[0]) {
+            snprintf(path, sizeof(path), "%s/%s", o->bundle, c.dbc);
+            text = read_whole(path, &dl);
+            if (!text) {
+                snprintf(err, len, "%s: %s", path, strerror(errno));
+                goto out;
+            }
+            dname = path;
+        }
+        if (dbc_load(text ? text : ed->data, text ? dl : ed->len, dname, &db, &derr) != DBC_OK) {
+            snprintf(err, len, "%s", derr.text);
+            goto out;
+        }
+        free(text);
+        text = NULL;
+    }
+    {
+        const struct embedded_file *em = NULL;
+        const char *mname = "netgain.map";
+        size_t ml = 0;
+        for (const struct embedded_file *f = dbc_files; f->name; f++)
+            if (strcmp(f->name, "netgain") == 0 && f->data[0] == '#')
+                em = f; /* the .map (the .dbc starts with VERSION or BU_) */
+        if (c.map[0]) {
+            snprintf(path, sizeof(path), "%s/%s", o->bundle, c.map);
+            text = read_whole(path, &ml);
+            if (!text) {
+                snprintf(err, len, "%s: %s", path, strerror(errno));
+                goto out;
+            }
+            mname = path;
+        }
+        if (!text && !em) {
+            snprintf(err, len, "no signal map");
+            goto out;
+        }
+        if (!sigmap_parse(text ? text : em->data, text ? ml : em->len, mname, &map, &mapl_err) ||
+            !sigmap_bind(&map, db, mname, &mapl_err)) {
+            snprintf(err, len, "%s", mapl_err.text);
+            goto out;
+        }
+        free(text);
+        text = NULL;
+    }
+
+    ss = (struct store_session){NULL, veh.name, c.vehicle, o->bundle, NULL, 0, NAN};
+    {
+        char src[1100];
+        snprintf(src, sizeof(src), "bundle:%s", o->bundle);
+        ss.source = src;
+        if (store_session_begin(st, &ss, &sum->session) != 0) {
+            snprintf(err, len, "%s", store_error(st));
+            goto out;
+        }
+    }
+    snprintf(path, sizeof(path), "%s/can.log", o->bundle);
+    if (read_can(path, db, &map, &in, st, sum->session, o->keep_raw) != 0) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        goto out;
+    }
+    snprintf(path, sizeof(path), "%s/gps.nmea", o->bundle);
+    if (read_nmea(path, 0, &in) != 0) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        goto out;
+    }
+    snprintf(path, sizeof(path), "%s/wind.nmea", o->bundle);
+    if (read_nmea(path, 1, &in) != 0) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        goto out;
+    }
+    if (in.ch[CH_PACK_V].n == 0 && in.ch[CH_SPEED].n == 0) {
+        snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
+        goto out;
+    }
+
+    /* The GPS clock against the CAN clock: GPS speed against the speed the rpm implies. */
+    sum->gps_offset_s = 0.0;
+    if (isfinite(c.gps_offset_s)) {
+        sum->gps_offset_s = c.gps_offset_s;
+    } else if (in.ch[CH_RPM].n > 10 && in.ch[CH_SPEED].n > 10) {
+        struct series v_rpm = {0};
+        double k = veh.body.tire_radius_m / ev_overall_ratio(&veh.drivetrain, 0) * EV_RPM_TO_RADPS;
+        for (size_t i = 0; i < in.ch[CH_RPM].n; i++)
+            series_push(&v_rpm, in.ch[CH_RPM].t[i], in.ch[CH_RPM].v[i] * k);
+        sum->gps_offset_s = ingest_xcorr_offset(v_rpm.t, v_rpm.v, v_rpm.n, in.ch[CH_SPEED].t,
+                                                in.ch[CH_SPEED].v, in.ch[CH_SPEED].n, 0.1, 30.0,
+                                                &sum->gps_offset_corr);
+        sum->gps_offset_estimated = 1;
+        series_free(&v_rpm);
+        if (!isfinite(sum->gps_offset_s))
+            sum->gps_offset_s = 0.0;
+    }
+    for (int ch = CH_SPEED; ch <= CH_UTC; ch++)
+        shift(&in.ch[ch], sum->gps_offset_s);
+    shift(&in.ch[CH_WIND_ANGLE], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
+    shift(&in.ch[CH_WIND_SPEED], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
+
+    for (int ch = 0; ch < CH_COUNT; ch++)
+        if (in.ch[ch].n) {
+            t_start = fmin(t_start, in.ch[ch].t[0]);
+            t_end = fmax(t_end, in.ch[ch].t[in.ch[ch].n - 1]);
+        }
+    t_start = ceil(t_start / period) * period;
+    al = align_create(channels, CH_COUNT, period, t_start);
+    if (!al) {
+        snprintf(err, len, "out of memory");
+        goto out;
+    }
+
+    {
+        size_t idx[CH_COUNT] = {0};
+        double vals[CH_COUNT], tg, x_m = 0.0, e_meas = 0.0, e_model = 0.0, cr_meas, c_total;
+        double res_mean = 0.0, res_var = 0.0, v_prev = NAN, last_pct = -1, utc0 = NAN;
+        struct ev_derived d;
+        struct ev_state s;
+        struct ev_step_in step_in;
+        struct grade gr;
+        long steps_total = (long)((t_end - t_start) / period) + 1, step = 0;
+
+        memset(&gr, 0, sizeof(gr));
+        if (ev_derive(&veh, &d) != 0) {
+            snprintf(err, len, "%s: the vehicle cannot be simulated", c.vehicle);
+            goto out;
+        }
+        ev_state_init(&veh, &d, &s);
+        c_total = d.c_total_ah;
+        cr_meas = (1.0 - veh.pack.initial_soc_pct / 100.0) * c_total;
+        sum->soc_start_pct = veh.pack.initial_soc_pct;
+        memset(&step_in, 0, sizeof(step_in));
+        step_in.dt_s = period;
+        step_in.mass_kg = d.mass_kg;
+        step_in.accessory_w = veh.accessory_w;
+        step_in.air_density_kg_m3 = veh.env.air_density_kg_m3;
+        for (double target = t_start; target <= t_end + 20.0; target += 1.0) {
+            for (int ch = 0; ch < CH_COUNT; ch++)
+                while (idx[ch] < in.ch[ch].n && in.ch[ch].t[idx[ch]] <= target) {
+                    align_push(al, ch, in.ch[ch].t[idx[ch]], in.ch[ch].v[idx[ch]]);
+                    idx[ch]++;
+                }
+            while (align_next(al, target >= t_end ? HUGE_VAL : target, &tg, vals)) {
+                struct store_sample smp;
+                struct store_model mdl;
+                struct ev_step_out out;
+                double v_meas, theta, p_meas, i_meas, wind_from = NAN, wind_speed = NAN;
+                if (tg > t_end)
+                    break;
+                if (isnan(utc0) && isfinite(vals[CH_UTC]))
+                    utc0 = vals[CH_UTC] - (tg - t_start);
+                v_meas = isfinite(vals[CH_SPEED]) ? vals[CH_SPEED]
+                         : isfinite(vals[CH_RPM])
+                             ? vals[CH_RPM] * EV_RPM_TO_RADPS * veh.body.tire_radius_m /
+                                   ev_overall_ratio(&veh.drivetrain, 0)
+                             : (double)NAN;
+                if (isfinite(v_meas))
+                    x_m += 0.5 * (v_meas + (isfinite(v_prev) ? v_prev : v_meas)) * period;
+                v_prev = v_meas;
+                smp = (struct store_sample){(int64_t)llround(tg * 1e9), vals[CH_UTC], v_meas,
+                                            vals[CH_LAT], vals[CH_LON], vals[CH_ALT], NAN,
+                                            vals[CH_COURSE], NAN, NAN, NAN, NAN, vals[CH_PACK_V],
+                                            vals[CH_PACK_A], NAN, NAN, vals[CH_SOC], vals[CH_RPM],
+                                            vals[CH_BATT_T]};
+                smp.grade = grade_push(&gr, x_m, vals[CH_ALT]);
+                theta = isfinite(smp.grade) ? atan(smp.grade) : 0.0;
+                /* wind: MWV angle from the bow; apparent (negative speed here) made true */
+                if (isfinite(vals[CH_WIND_ANGLE]) && isfinite(vals[CH_WIND_SPEED])) {
+                    double w = fabs(vals[CH_WIND_SPEED]), a = vals[CH_WIND_ANGLE] * EV_PI / 180.0;
+                    if (vals[CH_WIND_SPEED] < 0.0 && isfinite(v_meas)) {
+                        double wx = v_meas - w * cos(a), wy = -w * sin(a);
+                        w = hypot(wx, wy);
+                        a = atan2(-wy, -wx);
+                    }
+                    wind_from = a;
+                    wind_speed = w;
+                    if (isfinite(vals[CH_COURSE])) {
+                        double to = vals[CH_COURSE] * EV_PI / 180.0 + a + EV_PI; /* blows toward */
+                        smp.wind_u_mps = w * sin(to);
+                        smp.wind_v_mps = w * cos(to);
+                    }
+                }
+                i_meas = vals[CH_PACK_A];
+                p_meas = vals[CH_PACK_V] * i_meas;
+                smp.power_kw = p_meas / 1000.0;
+                if (isfinite(p_meas))
+                    e_meas += p_meas * period / 3.6e6;
+                smp.energy_kwh = e_meas;
+                /* shadow mode: the model on the measured speed, grade and wind */
+                mdl = (struct store_model){smp.mono_ns, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
+                if (isfinite(v_meas)) {
+                    step_in.v_target_mps = v_meas;
+                    step_in.theta_rad = theta;
+                    step_in.wind_mps = isfinite(wind_speed) ? wind_speed : veh.env.wind_mps;
+                    step_in.wind_angle_rad = isfinite(wind_from) ? wind_from + EV_PI
+                                                             : veh.env.wind_angle_deg * EV_PI / 180.0;
+                    ev_step(&veh, &d, &s, &step_in, &out);
+                    e_model += out.p_batt_w * period / 3.6e6;
+                    mdl.power_kw = out.p_batt_w / 1000.0;
+                    mdl.current_a = out.i_batt_a;
+                    mdl.energy_kwh = e_model;
+                    mdl.soc_pct = s.soc * 100.0;
+                }
+                if (isfinite(i_meas))
+                    cr_meas += ev_pack_dcr_ah(&veh.pack, veh.battery_model, i_meas, period);
+                mdl.soc_measured_current_pct = 100.0 * (1.0 - cr_meas / c_total);
+                if (x_m > 1000.0 && e_meas > 0.0) /* range from the consumption so far */
+                    mdl.range_km = mdl.soc_measured_current_pct / 100.0 *
+                                   ev_pack_energy_kwh(&veh.pack) / (e_meas / (x_m / 1000.0));
+                if (isfinite(p_meas) && isfinite(mdl.power_kw)) {
+                    double r = p_meas / 1000.0 - mdl.power_kw, k = period / 60.0; /* 1 min */
+                    mdl.residual_kw = r;
+                    res_mean += k * (r - res_mean);
+                    res_var += k * ((r - res_mean) * (r - res_mean) - res_var);
+                    mdl.residual_mean_kw = res_mean;
+                    mdl.residual_sd_kw = sqrt(res_var);
+                }
+                store_add_sample(st, sum->session, &smp);
+                store_add_model(st, sum->session, &mdl);
+                sum->samples++;
+                if (++step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0)
+                    store_flush(st); /* one transaction per second of data */
+                if (o->progress && steps_total > 0) {
+                    double pct = floor(100.0 * (double)step / (double)steps_total);
+                    if (pct >= last_pct + 2) {
+                        int bar = (int)(pct / 4);
+                        fprintf(stderr, "\ringest [%.*s%*s] %3.0f%%", bar,
+                                "#########################", 25 - bar, "", pct);
+                        last_pct = pct;
+                    }
+                }
+            }
+        }
+        if (o->progress)
+            fputs("\n", stderr);
+        sum->duration_s = t_end - t_start;
+        if (store_session_set_start(st, sum->session, (int64_t)llround(t_start * 1e9), utc0) != 0) {
+            snprintf(err, len, "%s", store_error(st));
+            goto out;
+        }
+        sum->start_utc_s = utc0;
+        sum->distance_km = x_m / 1000.0;
+        sum->energy_measured_kwh = e_meas;
+        sum->energy_model_kwh = e_model;
+        sum->energy_error_pct = e_meas > 0.0 ? (e_model - e_meas) / e_meas * 100.0 : (double)NAN;
+        sum->soc_end_pct = 100.0 * (1.0 - cr_meas / c_total);
+        sum->model_soc_end_pct = s.soc * 100.0;
+    }
+    {
+        char js[1024];
+        snprintf(js, sizeof(js),
+                 "{\"duration_s\": %.1f, \"distance_km\": %.3f, \"energy_measured_kwh\": %.4f, "
+                 "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %.2f, \"soc_start_pct\": %.2f, "
+                 "\"soc_end_pct\": %.2f, \"gps_offset_s\": %.2f, \"samples\": %ld, "
+                 "\"parse_errors\": %ld}",
+                 sum->duration_s, sum->distance_km, sum->energy_measured_kwh,
+                 sum->energy_model_kwh, isfinite(sum->energy_error_pct) ? sum->energy_error_pct : 0.0,
+                 sum->soc_start_pct, sum->soc_end_pct, sum->gps_offset_s, sum->samples,
+                 sum->parse_errors);
+        if (store_session_end(st, sum->session, (int64_t)llround(t_end * 1e9),
+                              isfinite(sum->start_utc_s) ? sum->start_utc_s + sum->duration_s
+                                                         : (double)NAN,
+                              js) != 0) {
+            snprintf(err, len, "%s", store_error(st));
+            goto out;
+        }
+    }
+    rc = 0;
+out:
+    free(text);
+    for (int i = 0; i < c.n_sets; i++)
+        free(c.sets[i]);
+    for (int ch = 0; ch < CH_COUNT; ch++)
+        series_free(&in.ch[ch]);
+    series_free(&in.gps_utc_t);
+    align_destroy(al);
+    dbc_free(db);
+    return rc;
+}

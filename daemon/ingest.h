@@ -1,0 +1,57 @@
+/* ingest: runs a recorded drive (a bundle folder) through the pipeline: decode, clock offsets,
+ * alignment onto the grid, shadow-mode model, archive (issue 4).
+ *
+ * A bundle is a folder of:
+ *   can.log     candump -l lines, any number of interfaces
+ *   gps.nmea    NMEA 0183; each line optionally prefixed by its receive time in candump style,
+ *               "(1700000000.123456) $GPRMC,...", else timed by RMC/GGA UTC and the RMC date
+ *   wind.nmea   the anemometer's lines (MWV), same prefix rule
+ *   bundle.ini  optional:
+ *                 [bundle] vehicle = PRESET|FILE, dbc = FILE, signal_map = FILE,
+ *                          gps_offset_s = S (GPS clock minus CAN clock), wind_offset_s = S
+ *                 [set]    section.key = value    profile overrides, as evtelem sim --set
+ * Without bundle.ini: the NetGain DBC and its map, the vw-beetle profile, offsets estimated.
+ * The GPS offset is estimated by cross-correlating GPS speed with the speed the motor rpm gives
+ * (gear ratio and tire radius of the profile), unless bundle.ini states it. */
+#ifndef EVTELEM_INGEST_H
+#define EVTELEM_INGEST_H
+
+#include <stdint.h>
+
+#include "store.h"
+
+struct ingest_opts {
+    const char *bundle;        /* folder */
+    const char *vehicle;       /* overrides bundle.ini's vehicle, may be NULL */
+    double grid_hz;            /* 10 */
+    int keep_raw;              /* store raw frames and lines */
+    int progress;              /* draw a progress bar on stderr */
+};
+
+struct ingest_summary {
+    int64_t session;
+    double duration_s, distance_km;
+    double start_utc_s;                     /* NAN when no GPS time */
+    double energy_measured_kwh, energy_model_kwh, energy_error_pct;
+    double soc_start_pct, soc_end_pct;      /* ch. 3 estimate from the measured current */
+    double model_soc_end_pct;
+    double gps_offset_s;                    /* applied to GPS (and wind, unless configured) */
+    int gps_offset_estimated;               /* 1 estimated, 0 from bundle.ini */
+    double gps_offset_corr;                 /* correlation at the estimate */
+    long can_frames, can_decoded, gps_fixes, wind_samples, samples;
+    long parse_errors;
+    char first_error[256];                  /* "file:line: why" of the first bad input */
+};
+
+/* Ingests the bundle into st as one new session. Returns 0, or -1 with a message in err. */
+int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
+                  char *err, size_t len);
+
+/* Offset (seconds) that best aligns b onto a (b's clock minus a's), by cross-correlation of the
+ * two series resampled at step_s, searched over +-max_lag_s; *corr gets the correlation.
+ * Returns NAN when the series overlap too little. */
+double ingest_xcorr_offset(const double *ta, const double *va, size_t na, const double *tb,
+                           const double *vb, size_t nb, double step_s, double max_lag_s,
+                           double *corr);
+
+#endif
