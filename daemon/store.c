@@ -170,7 +170,7 @@ static int apply_quota(struct store *st, const struct store_opts *o)
     if (stat(o->path, &sb) == 0)
         have = (int64_t)sb.st_size;
     if (statvfs(dir, &fs) != 0) {
-        snprintf(st->err, sizeof(st->err), "%s: %s", dir, strerror(errno));
+        snprintf(st->err, sizeof(st->err), "%.300s: %s", dir, strerror(errno));
         return -1;
     }
     free_b = (int64_t)fs.f_bavail * (int64_t)fs.f_frsize;
