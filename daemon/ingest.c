@@ -11,6 +11,7 @@
 #include "candump.h"
 #include "dbc.h"
 #include "embedded.h"
+#include "fileio.h"
 #include "ingest.h"
 #include "ini.h"
 #include "nmea.h"
@@ -120,33 +121,7 @@ static int cfg_key(void *ctx, int line, const char *section, const char *key, co
 
 static char *read_whole(const char *path, size_t *len)
 {
-    FILE *f = fopen(path, "rb");
-    char *buf = NULL;
-    size_t cap = 0, n = 0;
-
-    if (!f)
-        return NULL;
-    for (;;) {
-        size_t got;
-        if (cap - n < 65536) {
-            char *nb = realloc(buf, cap + (1 << 20) + 1);
-            if (!nb) {
-                free(buf);
-                fclose(f);
-                return NULL;
-            }
-            buf = nb;
-            cap += 1 << 20;
-        }
-        got = fread(buf + n, 1, cap - n, f);
-        n += got;
-        if (got == 0)
-            break;
-    }
-    fclose(f);
-    buf[n] = '\0';
-    *len = n;
-    return buf;
+    return fileio_read(path, (size_t)4 << 30, len); /* a day of a busy bus fits */
 }
 
 static const struct embedded_file *embedded_dbc(const char *name)

@@ -9,6 +9,7 @@
 #include <strings.h>
 
 #include "battery.h"
+#include "fileio.h"
 #include "forces.h"
 #include "ini.h"
 #include "powertrain.h"
@@ -584,50 +585,11 @@ static int scan(void *ctx, int line, const char *section, const char *name, cons
     return 0;
 }
 
+/* Profiles and their map and pack files are small: 16 MiB is plenty. */
 static int read_file(const char *path, char **text, size_t *len)
 {
-    FILE *f = fopen(path, "rb");
-    char *buf = NULL;
-    size_t cap = 0, n = 0;
-
-    if (!f)
-        return -1;
-    for (;;) {
-        size_t got;
-        if (cap - n < 4096) {
-            char *nb = realloc(buf, cap + 65536 + 1);
-            if (!nb) {
-                free(buf);
-                fclose(f);
-                errno = ENOMEM;
-                return -1;
-            }
-            buf = nb;
-            cap += 65536;
-        }
-        got = fread(buf + n, 1, cap - n, f);
-        n += got;
-        if (got == 0)
-            break;
-        if (n > 16 * 1024 * 1024) {
-            free(buf);
-            fclose(f);
-            errno = EFBIG;
-            return -1;
-        }
-    }
-    if (ferror(f)) {
-        int e = errno;
-        free(buf);
-        fclose(f);
-        errno = e ? e : EIO;
-        return -1;
-    }
-    fclose(f);
-    buf[n] = '\0';
-    *text = buf;
-    *len = n;
-    return 0;
+    *text = fileio_read(path, 16u << 20, len);
+    return *text ? 0 : -1;
 }
 
 static int load_text(struct loader *ld, const char *text, size_t len, const char *name,

@@ -7,6 +7,7 @@
 #include <string.h>
 #include <strings.h>
 
+#include "fileio.h"
 #include "presets.h"
 #include "route.h"
 #include "units.h"
@@ -198,41 +199,16 @@ fail:
 
 int route_load_file(const char *path, struct route_data *r, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "rb");
-    char *text = NULL;
-    size_t n = 0, cap = 0;
+    size_t n;
+    char *text;
     int rc;
 
     memset(r, 0, sizeof(*r));
-    if (!f) {
+    text = fileio_read(path, (size_t)1 << 30, &n);
+    if (!text) {
         snprintf(err, errlen, "%s: %s", path, strerror(errno));
         return -1;
     }
-    for (;;) {
-        size_t got;
-        if (cap - n < 65536) {
-            char *nt = realloc(text, cap + 1048576);
-            if (!nt) {
-                free(text);
-                fclose(f);
-                snprintf(err, errlen, "%s: out of memory", path);
-                return -1;
-            }
-            text = nt;
-            cap += 1048576;
-        }
-        got = fread(text + n, 1, cap - n, f);
-        n += got;
-        if (got == 0)
-            break;
-    }
-    if (ferror(f)) {
-        snprintf(err, errlen, "%s: read error: %s", path, strerror(errno));
-        free(text);
-        fclose(f);
-        return -1;
-    }
-    fclose(f);
     rc = route_parse(text, n, path, r, err, errlen);
     free(text);
     return rc;

@@ -60,7 +60,7 @@ srcs_for() {
       srcs=(daemon/ini.c); libs=(-lm); extra=(-Idaemon) ;;
     route | profile)
       [ "$embedded" = 1 ] || embed_all
-      srcs=(daemon/ini.c daemon/presets.c daemon/profile.c daemon/route.c model/*.c
+      srcs=(daemon/fileio.c daemon/ini.c daemon/presets.c daemon/profile.c daemon/route.c model/*.c
             "${embeds[@]}")
       libs=("${gsl_libs[@]}" -lm); extra=(-Idaemon -Imodel "${gsl_cflags[@]}") ;;
     *)
