@@ -12,6 +12,7 @@
 extern char **environ;
 
 #include "commands.h"
+#include "export.h"
 #include "output.h"
 #include "plot.h"
 #include "profile.h"
@@ -49,7 +50,7 @@ static void usage(FILE *f)
 "                            current A, power kW, energy kWh; discharge current and power\n"
 "                            negative; whitespace, tab or comma separated; header optional.\n"
 "                            A constant SOC or current column counts as not measured.\n"
-"    --db FILE --session N   a session of the evtelem archive (arrives with the pipeline)\n"
+"    --db FILE --session N   a session of the evtelem archive (evtelem ingest), read at 1 Hz\n"
 "    --json                  one JSON object with exactly the keys identified, before,\n"
 "                            after, evaluation, candidates (docs/residual.md)\n"
 "    --json-extended         the same with uncertainties, SOC errors, BIC, ambiguous_with,\n"
@@ -387,6 +388,8 @@ int cmd_residual(int argc, char **argv)
         {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *comparison = NULL, *db = NULL, *plot = NULL, *apply = NULL;
+    long long session = 0;
+    char source[600];
     const char *sets[MAX_SETS];
     int n_sets = 0, json = 0, c, rc = 1;
     static struct ev_vehicle veh;
@@ -405,7 +408,15 @@ int cmd_residual(int argc, char **argv)
         case 'v': vehicle = optarg; break;
         case 'c': comparison = optarg; break;
         case 'd': db = optarg; break;
-        case 'n': break;
+        case 'n': {
+            char *end;
+            session = strtoll(optarg, &end, 10);
+            if (end == optarg || *end || session < 1) {
+                fprintf(stderr, "evtelem residual: --session '%s': a session id\n", optarg);
+                return 2;
+            }
+            break;
+        }
         case 'j': json = 1; break;
         case 'J': json = 2; break;
         case 'p': plot = optarg; break;
@@ -433,10 +444,9 @@ int cmd_residual(int argc, char **argv)
                               : "give exactly one of --comparison and --db");
         return 2;
     }
-    if (db) {
-        fprintf(stderr, "evtelem residual: --db %s: this build has no session archive yet (it "
-                        "arrives with the pipeline); export the drive as a comparison file\n", db);
-        return 1;
+    if (db && session < 1) {
+        fputs("evtelem residual: --db needs --session N\n", stderr);
+        return 2;
     }
     if (plot && !ends_with(plot, ".svg") && !ends_with(plot, ".png")) {
         fprintf(stderr, "evtelem residual: --plot %s: the name must end in .svg or .png\n", plot);
@@ -446,7 +456,27 @@ int cmd_residual(int argc, char **argv)
         fprintf(stderr, "evtelem residual: %s\n", err);
         return 1;
     }
-    if (route_load_file(comparison, &route, err, sizeof(err)) != 0) {
+    if (db) {
+        /* the session as the thesis's comparison file, in memory */
+        char *buf = NULL;
+        size_t blen = 0;
+        FILE *mf = open_memstream(&buf, &blen);
+        int erc;
+        snprintf(source, sizeof(source), "%.500s session %lld", db, session);
+        if (!mf) {
+            fprintf(stderr, "evtelem residual: %s\n", strerror(errno));
+            return 1;
+        }
+        erc = export_session(db, session, EXPORT_COMPARISON, mf, err, sizeof(err));
+        fclose(mf);
+        if (erc != 0 || route_parse(buf, blen, source, &route, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem residual: %s\n", err);
+            free(buf);
+            return 1;
+        }
+        free(buf);
+        comparison = source;
+    } else if (route_load_file(comparison, &route, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
         return 1;
     }

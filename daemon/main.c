@@ -15,6 +15,7 @@ static const struct {
     {"fit", cmd_fit, "calibrate coastdown (ch. 2) or battery (ch. 3) coefficients"},
     {"ingest", cmd_ingest, "run a recorded drive (bundle) through the pipeline into the archive"},
     {"sessions", cmd_sessions, "list the sessions of an archive"},
+    {"export", cmd_export, "write a session as csv, xlsx, the thesis's comparison file, or gpx"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
 };
 

@@ -107,7 +107,7 @@ expect 0 "Identified:" -- "$bin" residual --vehicle gmc-jimmy --comparison "$tmp
 expect 1 "not a comparison file" -- "$bin" residual --vehicle gmc-jimmy --comparison "$2/../../data/cycles/udds.csv"
 expect 1 "is not a number" -- "$bin" residual --vehicle gmc-jimmy --comparison "$2/profile_complete.ini"
 expect 1 "needs at least 120" -- "$bin" residual --vehicle gmc-jimmy --comparison "$2/comparison_sample.txt"
-expect 1 "no session archive" -- "$bin" residual --vehicle gmc-jimmy --db x.db --session 1
+expect 2 "needs --session" -- "$bin" residual --vehicle gmc-jimmy --db x.db
 expect 2 "exactly one of --comparison" -- "$bin" residual --vehicle gmc-jimmy
 expect 2 "unknown effect" -- "$bin" synth --vehicle gmc-jimmy --effect warp=3
 expect 2 "out of range" -- "$bin" synth --vehicle gmc-jimmy --effect regen=3
@@ -167,6 +167,22 @@ expect 1 "not a readable folder" -- "$bin" ingest "$tmp/nothere" --db "$tmp/p.db
 expect 2 "--db is required" -- "$bin" ingest "$tmp/bun"
 printf '[bundle]\nvehicle = vw-beetle\ncolour = red\n' >"$tmp/bun/bundle.ini"
 expect 1 "bundle.ini:3: \[bundle\] colour: unknown key" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db"
+
+# Export, and the residual loop closed through the archive: the sample drive's generator hid
+# a 1.5 kW heater
+sets="--set battery.pack=calb-100 --set battery.series=44 --set environment.wind_mps=3 --set environment.wind_angle_deg=150"
+expect 0 "" -- "$bin" ingest "$2/../../data/sample/beetle-drive" --db "$tmp/s.db"
+expect 0 "" -- "$bin" export --db "$tmp/s.db" --session 1 --format comparison -o "$tmp/s.txt"
+expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle $sets --route "$tmp/s.txt"
+[ "$(grep -vc '^#' "$tmp/s.txt")" -ge 1200 ] && ok || bad "comparison export rows"
+"$bin" export --db "$tmp/s.db" --session 1 --format gpx | grep -q "<trkpt lat=\"38.97" && ok || bad "gpx export"
+"$bin" export --db "$tmp/s.db" --session 1 --format csv | head -1 | grep -q "^mono_ns,utc_s,speed_mps" && ok || bad "csv export"
+expect 0 "" -- "$bin" export --db "$tmp/s.db" --session 1 --format xlsx -o "$tmp/s.xlsx"
+python3 -c "import zipfile,sys; z=zipfile.ZipFile('$tmp/s.xlsx'); n=z.namelist(); sys.exit(0 if 'xl/worksheets/sheet2.xml' in n else 1)" && ok || bad "xlsx export"
+expect 1 "no session 9" -- "$bin" export --db "$tmp/s.db" --session 9 --format csv
+expect 2 "csv, xlsx, comparison or gpx" -- "$bin" export --db "$tmp/s.db" --session 1 --format pdf
+"$bin" residual --vehicle vw-beetle $sets --db "$tmp/s.db" --session 1 --json >"$tmp/sr.json" &&
+python3 -c "import json,sys; d=json.load(open('$tmp/sr.json')); i=d['identified']; sys.exit(0 if i and i['effect']=='accessory' and abs(i['value']-1.5)<0.375 and abs(d['after']['energy_error_pct'])<=max(abs(d['before']['energy_error_pct'])/3,1) else 1)" && ok || bad "residual --db: $(cat "$tmp/sr.json")"
 
 echo "cli: $pass passed, $failc failed"
 [ "$failc" -eq 0 ]

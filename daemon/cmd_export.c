@@ -1,0 +1,100 @@
+/* cmd_export: `evtelem export`, a session in another format. */
+#include <errno.h>
+#include <getopt.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "commands.h"
+#include "export.h"
+
+static void usage(FILE *f)
+{
+    fputs("NAME\n"
+          "    evtelem export - write a session of the archive in another format\n\n"
+          "SYNOPSIS\n"
+          "    evtelem export --db FILE --session N --format csv|xlsx|comparison|gpx [-o FILE]\n\n"
+          "DESCRIPTION\n"
+          "    csv: every aligned sample with the model's outputs beside it. comparison: the\n"
+          "    thesis's comparison file at 1 Hz (speed mph, elevation m, distance mi, SOC %,\n"
+          "    voltage V, current A, power kW, energy kWh; discharge negative), which evtelem sim\n"
+          "    --route and evtelem residual --comparison read back. gpx: the track at 1 Hz.\n"
+          "    xlsx: the thesis's Output Results workbook (a results sheet, a time-series sheet);\n"
+          "    needs -o. Standard output without -o.\n",
+          f);
+}
+
+int cmd_export(int argc, char **argv)
+{
+    static const struct option opts[] = {{"db", required_argument, NULL, 'd'},
+                                         {"session", required_argument, NULL, 's'},
+                                         {"format", required_argument, NULL, 'f'},
+                                         {"help", no_argument, NULL, 'h'},
+                                         {NULL, 0, NULL, 0}};
+    const char *db = NULL, *fmt = NULL, *out = NULL;
+    long long session = -1;
+    char err[640];
+    FILE *f = stdout;
+    int c, rc;
+
+    optind = 1;
+    opterr = 0;
+    while ((c = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
+        char *end;
+        switch (c) {
+        case 'd': db = optarg; break;
+        case 'f': fmt = optarg; break;
+        case 'o': out = optarg; break;
+        case 's':
+            session = strtoll(optarg, &end, 10);
+            if (end == optarg || *end || session < 1) {
+                fprintf(stderr, "evtelem export: --session '%s': a session id (1, 2, ...)\n", optarg);
+                return 2;
+            }
+            break;
+        case 'h': usage(stdout); return 0;
+        default:
+            fprintf(stderr, "evtelem export: %s: unknown option or missing value\n", argv[optind - 1]);
+            return 2;
+        }
+    }
+    if (!db || session < 1 || !fmt || optind < argc) {
+        fputs("usage: evtelem export --db FILE --session N --format csv|xlsx|comparison|gpx [-o FILE]\n",
+              stderr);
+        return 2;
+    }
+    if (strcmp(fmt, "xlsx") == 0) {
+        if (!out) {
+            fputs("evtelem export: xlsx needs -o FILE.xlsx\n", stderr);
+            return 2;
+        }
+        if (export_xlsx(db, session, out, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem export: %s\n", err);
+            return 1;
+        }
+        return 0;
+    }
+    if (strcmp(fmt, "csv") && strcmp(fmt, "comparison") && strcmp(fmt, "gpx")) {
+        fprintf(stderr, "evtelem export: --format '%s': csv, xlsx, comparison or gpx\n", fmt);
+        return 2;
+    }
+    if (out && !(f = fopen(out, "w"))) {
+        fprintf(stderr, "evtelem export: %s: %s\n", out, strerror(errno));
+        return 1;
+    }
+    rc = export_session(db, session,
+                        fmt[0] == 'c' && fmt[1] == 's' ? EXPORT_CSV
+                        : fmt[0] == 'g'                ? EXPORT_GPX
+                                                       : EXPORT_COMPARISON,
+                        f, err, sizeof(err));
+    if ((out && fclose(f) != 0) || (!out && fflush(f) != 0)) {
+        if (rc == 0)
+            snprintf(err, sizeof(err), "%s: write failed: %s", out ? out : "stdout", strerror(errno));
+        rc = -1;
+    }
+    if (rc != 0) {
+        fprintf(stderr, "evtelem export: %s\n", err);
+        return 1;
+    }
+    return 0;
+}

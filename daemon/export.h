@@ -1,0 +1,23 @@
+/* export: a session of the archive in another format (issue 4's evtelem export). */
+#ifndef EVTELEM_EXPORT_H
+#define EVTELEM_EXPORT_H
+
+#include <stdint.h>
+#include <stdio.h>
+
+enum export_format {
+    EXPORT_CSV,        /* every aligned sample with its model outputs, grid rate */
+    EXPORT_COMPARISON, /* the thesis's comparison file (ch. 5 section 3.2), 1 Hz, discharge < 0 */
+    EXPORT_GPX,        /* the track, 1 Hz */
+};
+
+/* Writes session of the archive at db_path to f. Returns 0, or -1 with a message in err. */
+int export_session(const char *db_path, int64_t session, enum export_format fmt, FILE *f,
+                   char *err, size_t len);
+
+/* The thesis's "Output Results" workbook (libxlsxwriter): a results sheet with the session and
+ * its summary, a time-series sheet at 1 Hz. Returns 0, or -1 with a message in err. */
+int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, char *err,
+                size_t len);
+
+#endif
