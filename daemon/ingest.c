@@ -369,7 +369,11 @@ double ingest_xcorr_offset(const double *ta, const double *va, size_t na, const 
                    ? vb[j] + (vb[j + 1] - vb[j]) * fmin(1.0, fmax(0.0, (t - tb[j]) / (tb[j + 1] - tb[j])))
                    : vb[j];
     }
-    for (size_t k = 0; k <= 2 * nl; k++) {
+    /* every 5th lag first, then every lag around the best of those */
+    for (int pass = 0; pass < 2; pass++)
+    for (size_t k = pass ? (size_t)fmax(0.0, (best_lag / step_s + (double)nl) - 5.0) : 0;
+         k <= (pass ? fmin((double)(2 * nl), best_lag / step_s + (double)nl + 5.0) : (double)(2 * nl));
+         k += pass ? 1 : 5) {
         double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0, c;
         for (size_t i = 0; i < n; i++) {
             double x = a[i], y = b[i + k];
