@@ -15,7 +15,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c cmd_ingest.c synth_bundle.c export.c cmd_export.c
+  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
@@ -26,7 +26,8 @@ target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
 # libxlsxwriter (BSD-2): the thesis's Excel "Output Results" workbook, rather than our own zip+XML
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
-target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders PkgConfig::SQLITE PkgConfig::XLSXWRITER m)
+pkg_check_modules(MOSQUITTO REQUIRED IMPORTED_TARGET libmosquitto)
+target_link_libraries(evtelem_cli PUBLIC evtelem_model evtelem_decoders PkgConfig::SQLITE PkgConfig::XLSXWRITER PkgConfig::MOSQUITTO m)
 
 add_executable(evtelem main.c)
 target_link_libraries(evtelem PRIVATE evtelem_cli)

@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "ingest.h"
+#include "publish.h"
 #include "store.h"
 
 static void usage(FILE *f)
@@ -20,7 +21,9 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelem ingest BUNDLE --db FILE [--vehicle PRESET|FILE] [--grid-hz HZ] [--raw]\n"
-"                   [--quota-mb MB] [--no-progress]\n"
+"                   [--quota-mb MB] [--no-progress] [--mqtt HOST:PORT [--topic-root T]\n"
+"                   [--vehicle-id ID] [--mqtt-user U --mqtt-password P] [--mqtt-cafile F]]\n"
+"                   [--realtime | --speed X]\n"
 "\n"
 "DESCRIPTION\n"
 "    Decodes BUNDLE's can.log (candump -l, with the bundle's DBC and signal map, or the\n"
@@ -38,6 +41,11 @@ static void usage(FILE *f)
 "    --raw            also store the raw frames\n"
 "    --quota-mb MB    cap the archive's size (oldest sessions make way); default: the disk\n"
 "    --no-progress    no progress bar (none is drawn unless stderr is a terminal)\n"
+"    --mqtt HOST:PORT publish as it goes (topics in docs/pipeline.md): a snapshot per second\n"
+"                     at QoS 1 through the archive's outbox (nothing lost while the broker is\n"
+"                     away), retained state/ and model/ values, events, the session summary\n"
+"    --topic-root T   default evtelem/<vehicle id>; --vehicle-id defaults to the profile's\n"
+"    --realtime       pace the replay at the recorded speed; --speed X at X times it\n"
 "\n"
 "EXIT STATUS\n"
 "    0 ingested (bad lines are counted and reported with file:line), 1 failure, 2 usage.\n",
@@ -50,8 +58,16 @@ int cmd_ingest(int argc, char **argv)
         {"db", required_argument, NULL, 'd'},      {"vehicle", required_argument, NULL, 'v'},
         {"grid-hz", required_argument, NULL, 'g'}, {"raw", no_argument, NULL, 'r'},
         {"quota-mb", required_argument, NULL, 'q'}, {"no-progress", no_argument, NULL, 'n'},
+        {"mqtt", required_argument, NULL, 'm'},    {"topic-root", required_argument, NULL, 't'},
+        {"vehicle-id", required_argument, NULL, 'i'}, {"mqtt-user", required_argument, NULL, 'u'},
+        {"mqtt-password", required_argument, NULL, 'p'}, {"mqtt-cafile", required_argument, NULL, 'c'},
+        {"realtime", no_argument, NULL, 'R'},      {"speed", required_argument, NULL, 's'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
-    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1};
+    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0};
+    struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000};
+    char host[256];
+    int drain = 0;
+    long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
     struct store_opts so = {NULL, 0, 0};
     struct ingest_summary sum;
     struct store *st;
@@ -81,6 +97,35 @@ int cmd_ingest(int argc, char **argv)
             }
             break;
         case 'n': io.progress = 0; break;
+        case 'm': {
+            const char *colon = strrchr(optarg, ':');
+            long port = 1883;
+            if (colon) {
+                port = strtol(colon + 1, &end, 10);
+                if (end == colon + 1 || *end || port < 1 || port > 65535) {
+                    fprintf(stderr, "evtelem ingest: --mqtt '%s': HOST:PORT\n", optarg);
+                    return 2;
+                }
+            }
+            snprintf(host, sizeof(host), "%.*s", colon ? (int)(colon - optarg) : (int)strlen(optarg),
+                     optarg);
+            po.host = host;
+            po.port = (int)port;
+            break;
+        }
+        case 't': po.root = optarg; break;
+        case 'i': po.vehicle_id = optarg; break;
+        case 'u': po.username = optarg; break;
+        case 'p': po.password = optarg; break;
+        case 'c': po.cafile = optarg; break;
+        case 'R': io.speed = 1.0; break;
+        case 's':
+            io.speed = strtod(optarg, &end);
+            if (end == optarg || *end || !(io.speed > 0.0 && io.speed <= 10000.0)) {
+                fprintf(stderr, "evtelem ingest: --speed '%s': above 0, at most 10000\n", optarg);
+                return 2;
+            }
+            break;
         case 'h': usage(stdout); return 0;
         default:
             fprintf(stderr, "evtelem ingest: %s: unknown option or missing value\n"
@@ -103,7 +148,26 @@ int cmd_ingest(int argc, char **argv)
         fprintf(stderr, "evtelem ingest: %s\n", err);
         return 1;
     }
+    if (po.host && publish_create(&io.pub, st, &po, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem ingest: %s\n", err);
+        store_close(st);
+        return 1;
+    }
     rc = ingest_bundle(st, &io, &sum, err, sizeof(err));
+    if (io.pub) {
+        struct publish_stats ps;
+        int64_t left = publish_drain(io.pub, 30000);
+        publish_get_stats(io.pub, &ps);
+        if (left > 0)
+            fprintf(stderr, "evtelem ingest: %lld MQTT messages not yet acknowledged stay in the "
+                            "outbox for the next run\n", (long long)left);
+        drain = (int)left;
+        publish_destroy(io.pub, 0);
+        mq_acked = ps.acked;
+        mq_dropped = ps.dropped;
+        mq_left = left;
+    }
+    (void)drain;
     store_close(st);
     if (rc != 0) {
         fprintf(stderr, "evtelem ingest: %s\n", err);
@@ -125,6 +189,9 @@ int cmd_ingest(int argc, char **argv)
            sum.can_frames, sum.can_decoded, sum.gps_fixes, sum.wind_samples);
     if (sum.parse_errors)
         printf("  %ld bad input lines skipped; the first: %s\n", sum.parse_errors, sum.first_error);
+    if (mq_acked >= 0)
+        printf("  mqtt: %lld messages acknowledged by the broker, %lld dropped, %lld waiting\n",
+               mq_acked, mq_dropped, mq_left);
     return 0;
 }
 

@@ -21,6 +21,8 @@
 #include "sim.h"
 #include "units.h"
 
+#include <time.h>
+
 #define MAX_SETS 64
 #define GRADE_WINDOW_M 150.0
 
@@ -441,6 +443,85 @@ fit:
     return den > 1e-9 ? (sxz - sx * sz / m) / den : 0.0;
 }
 
+static double mono_now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+/* Replay pacing on an absolute monotonic schedule (no drift), serving MQTT while it waits. */
+static void pace(const struct ingest_opts *o, double wall0, double drive_s)
+{
+    double due = wall0 + drive_s / o->speed;
+    for (;;) {
+        double left = due - mono_now_s();
+        if (left <= 0.0)
+            return;
+        if (o->pub)
+            publish_service(o->pub, (int)(left * 1000.0) + 1);
+        else {
+            struct timespec ts = {(time_t)left, (long)((left - floor(left)) * 1e9)};
+            nanosleep(&ts, NULL);
+        }
+    }
+}
+
+static void json_num(char **p, size_t *left, const char *key, double x)
+{
+    int n = isfinite(x) ? snprintf(*p, *left, ", \"%s\": %.6g", key, x)
+                        : snprintf(*p, *left, ", \"%s\": null", key);
+    if (n > 0 && (size_t)n < *left) {
+        *p += n;
+        *left -= (size_t)n;
+    }
+}
+
+/* The snapshot of issue 4's contract: one flat JSON object. */
+static void publish_step(struct publisher *pub, int64_t session, double ts, int utc_known,
+                         const struct store_sample *smp, const struct store_model *mdl,
+                         double wind_mps, double wind_dir_deg)
+{
+    char js[1024], *p = js, val[64];
+    size_t left = sizeof(js);
+    int n = snprintf(p, left, "{\"ts\": %.3f, \"session\": %lld", ts, (long long)session);
+    p += n;
+    left -= (size_t)n;
+    json_num(&p, &left, "speed_mps", smp->speed_mps);
+    json_num(&p, &left, "lat", smp->lat);
+    json_num(&p, &left, "lon", smp->lon);
+    json_num(&p, &left, "elevation_m", smp->elevation_m);
+    json_num(&p, &left, "heading_deg", smp->heading_deg);
+    json_num(&p, &left, "wind_mps", wind_mps);
+    json_num(&p, &left, "wind_dir_deg", wind_dir_deg);
+    json_num(&p, &left, "pack_v", smp->pack_v);
+    json_num(&p, &left, "pack_a", smp->pack_a);
+    json_num(&p, &left, "power_kw", smp->power_kw);
+    json_num(&p, &left, "energy_kwh", smp->energy_kwh);
+    json_num(&p, &left, "soc_pct", isfinite(smp->soc_pct) ? smp->soc_pct : mdl->soc_measured_current_pct);
+    json_num(&p, &left, "model_power_kw", mdl->power_kw);
+    json_num(&p, &left, "model_energy_kwh", mdl->energy_kwh);
+    json_num(&p, &left, "model_soc_pct", mdl->soc_pct);
+    json_num(&p, &left, "model_range_km", mdl->range_km);
+    json_num(&p, &left, "residual_kw", mdl->residual_kw);
+    snprintf(p, left, ", \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}}",
+             utc_known ? "gps" : "monotonic", utc_known ? "gps" : "unsynced");
+    publish_reliable(pub, "snapshot", js, 0);
+    /* retained plain values for dashboards that want one number per topic */
+    snprintf(val, sizeof(val), "%.3f", smp->speed_mps);
+    publish_now(pub, "state/speed_mps", val, 1);
+    snprintf(val, sizeof(val), "%.2f", smp->power_kw);
+    publish_now(pub, "state/power_kw", val, 1);
+    snprintf(val, sizeof(val), "%.2f", mdl->soc_measured_current_pct);
+    publish_now(pub, "state/soc_pct", val, 1);
+    snprintf(val, sizeof(val), "%.2f", mdl->power_kw);
+    publish_now(pub, "model/power_kw", val, 1);
+    snprintf(val, sizeof(val), "%.2f", mdl->soc_pct);
+    publish_now(pub, "model/soc_pct", val, 1);
+    snprintf(val, sizeof(val), "%.1f", mdl->range_km);
+    publish_now(pub, "model/range_km", val, 1);
+}
+
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len)
 {
@@ -547,6 +628,11 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
             snprintf(err, len, "%s", store_error(st));
             goto out;
         }
+        if (o->pub) {
+            char id[32];
+            snprintf(id, sizeof(id), "%lld", (long long)sum->session);
+            publish_reliable(o->pub, "session/current", id, 1);
+        }
     }
     snprintf(path, sizeof(path), "%s/can.log", o->bundle);
     if (read_can(path, db, &map, &in, st, sum->session, o->keep_raw) != 0) {
@@ -611,6 +697,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         struct ev_step_in step_in;
         struct grade gr;
         long steps_total = (long)((t_end - t_start) / period) + 1, step = 0;
+        double wall0 = mono_now_s();
+        int gps_up = -1;
 
         memset(&gr, 0, sizeof(gr));
         if (ev_derive(&veh, &d) != 0) {
@@ -710,8 +798,31 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                 store_add_sample(st, sum->session, &smp);
                 store_add_model(st, sum->session, &mdl);
                 sum->samples++;
-                if (++step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0)
+                if (gps_up != isfinite(vals[CH_SPEED])) { /* GPS lost / regained: an event */
+                    if (gps_up >= 0) {
+                        const char *ev = isfinite(vals[CH_SPEED]) ? "gps_regained" : "gps_lost";
+                        store_add_event(st, sum->session, smp.mono_ns, smp.utc_s, ev, NULL);
+                        if (o->pub)
+                            publish_reliable(o->pub, isfinite(vals[CH_SPEED]) ? "event/gps_regained"
+                                                                             : "event/gps_lost",
+                                             "{}", 0);
+                    }
+                    gps_up = isfinite(vals[CH_SPEED]);
+                }
+                if (o->pub && step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0)
+                    publish_step(o->pub, sum->session,
+                                 isfinite(smp.utc_s) ? smp.utc_s : tg, isfinite(smp.utc_s), &smp,
+                                 &mdl, wind_speed,
+                                 isfinite(wind_from) && isfinite(vals[CH_COURSE])
+                                     ? fmod(vals[CH_COURSE] + wind_from * 180.0 / EV_PI + 720.0, 360.0)
+                                     : (double)NAN);
+                if (++step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0) {
                     store_flush(st); /* one transaction per second of data */
+                    if (o->speed > 0.0)
+                        pace(o, wall0, tg - t_start);
+                    else if (o->pub)
+                        publish_service(o->pub, 0);
+                }
                 if (o->progress && steps_total > 0) {
                     double pct = floor(100.0 * (double)step / (double)steps_total);
                     if (pct >= last_pct + 2) {
@@ -749,6 +860,11 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                  sum->energy_model_kwh, isfinite(sum->energy_error_pct) ? sum->energy_error_pct : 0.0,
                  sum->soc_start_pct, sum->soc_end_pct, sum->gps_offset_s, sum->samples,
                  sum->parse_errors);
+        if (o->pub) {
+            char t[64];
+            snprintf(t, sizeof(t), "session/%lld/summary", (long long)sum->session);
+            publish_reliable(o->pub, t, js, 0);
+        }
         if (store_session_end(st, sum->session, (int64_t)llround(t_end * 1e9),
                               isfinite(sum->start_utc_s) ? sum->start_utc_s + sum->duration_s
                                                          : (double)NAN,

@@ -18,6 +18,7 @@
 
 #include <stdint.h>
 
+#include "publish.h"
 #include "store.h"
 
 struct ingest_opts {
@@ -26,6 +27,8 @@ struct ingest_opts {
     double grid_hz;            /* 10 */
     int keep_raw;              /* store raw frames and lines */
     int progress;              /* draw a progress bar on stderr */
+    struct publisher *pub;     /* MQTT, or NULL (borrowed) */
+    double speed;              /* 0: as fast as possible; 1: real time; X: X times */
 };
 
 struct ingest_summary {

@@ -14,7 +14,7 @@
 
 #define MAX_EVICT 8
 
-enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_COUNT };
+enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT };
 
 static const char *insert_sql[S_COUNT] = {
     "INSERT INTO samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
@@ -23,6 +23,7 @@ static const char *insert_sql[S_COUNT] = {
     "INSERT INTO lines VALUES (?,?,?,?)",
     "INSERT INTO signals VALUES (?,?,?,?)",
     "INSERT INTO events VALUES (?,?,?,?,?)",
+    "INSERT INTO outbox (topic, payload, qos, retain) VALUES (?,?,?,?)",
 };
 
 struct qrow {
@@ -374,6 +375,15 @@ static int write_row(struct store *st, const struct qrow *r)
     int i = 1, rc;
 
     sqlite3_reset(s);
+    if (r->kind == S_OUTBOX) {
+        sqlite3_bind_text(s, 1, r->text1, -1, SQLITE_STATIC);
+        sqlite3_bind_blob(s, 2, r->text2, (int)strlen(r->text2), SQLITE_STATIC);
+        sqlite3_bind_int(s, 3, (int)r->u.misc.value);
+        sqlite3_bind_int(s, 4, (int)r->u.misc.utc_s);
+        rc = sqlite3_step(s);
+        sqlite3_reset(s);
+        return rc;
+    }
     sqlite3_bind_int64(s, i++, r->session);
     switch (r->kind) {
     case S_SAMPLE: {
@@ -567,6 +577,62 @@ int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double 
             break;
     }
     return set_err(st, "closing a session");
+}
+
+int store_outbox_add(struct store *st, const char *topic, const char *payload, int qos, int retain)
+{
+    return add_text(st, S_OUTBOX, 0, 0, (double)qos, (double)retain, topic, payload);
+}
+
+int store_outbox_fetch(struct store *st, int64_t after_id, int max,
+                       void (*fn)(void *ctx, const struct store_outbox_row *r), void *ctx)
+{
+    sqlite3_stmt *q;
+    int n = 0;
+
+    if (sqlite3_prepare_v2(st->db, "SELECT id, topic, payload, qos, retain FROM outbox WHERE id > ? "
+                                   "ORDER BY id LIMIT ?",
+                           -1, &q, NULL) != SQLITE_OK)
+        return set_err(st, "reading the outbox");
+    sqlite3_bind_int64(q, 1, after_id);
+    sqlite3_bind_int(q, 2, max);
+    while (sqlite3_step(q) == SQLITE_ROW) {
+        struct store_outbox_row r;
+        r.id = sqlite3_column_int64(q, 0);
+        r.topic = (const char *)sqlite3_column_text(q, 1);
+        r.payload = (const char *)sqlite3_column_text(q, 2);
+        r.qos = sqlite3_column_int(q, 3);
+        r.retain = sqlite3_column_int(q, 4);
+        fn(ctx, &r);
+        n++;
+    }
+    sqlite3_finalize(q);
+    return n;
+}
+
+int store_outbox_delete(struct store *st, int64_t id)
+{
+    char sql[64];
+    snprintf(sql, sizeof(sql), "DELETE FROM outbox WHERE id = %lld", (long long)id);
+    return exec(st, sql) == SQLITE_OK ? 0 : -1;
+}
+
+int64_t store_outbox_count(struct store *st)
+{
+    return pragma_int(st, "SELECT count(*) FROM outbox");
+}
+
+int64_t store_outbox_trim(struct store *st, int64_t max_rows)
+{
+    int64_t n = store_outbox_count(st), drop = n - max_rows;
+    char sql[160];
+
+    if (drop <= 0)
+        return 0;
+    snprintf(sql, sizeof(sql),
+             "DELETE FROM outbox WHERE id IN (SELECT id FROM outbox ORDER BY qos, id LIMIT %lld)",
+             (long long)drop);
+    return exec(st, sql) == SQLITE_OK ? drop : 0;
 }
 
 void store_get_stats(struct store *st, struct store_stats *s)

@@ -82,6 +82,26 @@ int store_add_signal(struct store *st, int64_t session, int64_t mono_ns, const c
 int store_add_event(struct store *st, int64_t session, int64_t mono_ns, double utc_s,
                     const char *name, const char *detail);
 
+/* MQTT outbox (bounded; daemon/publish.c): a message queued with the next batch, so that it is
+ * committed with the data it describes and survives a crash until the broker acknowledges it. */
+int store_outbox_add(struct store *st, const char *topic, const char *payload, int qos, int retain);
+
+struct store_outbox_row {
+    int64_t id;
+    const char *topic, *payload; /* valid during the callback only */
+    int qos, retain;
+};
+/* Calls fn for up to max committed rows with id > after_id, oldest first. Returns the count,
+ * or -1. */
+int store_outbox_fetch(struct store *st, int64_t after_id, int max,
+                       void (*fn)(void *ctx, const struct store_outbox_row *r), void *ctx);
+/* Deletes an acknowledged row. */
+int store_outbox_delete(struct store *st, int64_t id);
+/* Rows waiting, and: drops the oldest QoS 0 rows, then the oldest rows, beyond max_rows;
+ * returns how many were dropped. */
+int64_t store_outbox_count(struct store *st);
+int64_t store_outbox_trim(struct store *st, int64_t max_rows);
+
 /* Writes the queue in one transaction. Returns 0; -1 if the batch could not be written even
  * after making room (its rows are then counted as dropped and the queue emptied, so the
  * archive stays consistent and the caller goes on). */

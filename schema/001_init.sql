@@ -101,7 +101,7 @@ CREATE INDEX events_session_time ON events(session, mono_ns);
 
 -- MQTT messages not yet acknowledged by the broker (bounded; see daemon/store.c).
 CREATE TABLE outbox (
-    id       INTEGER PRIMARY KEY,
+    id       INTEGER PRIMARY KEY AUTOINCREMENT, -- never reused: the publisher resumes after an id
     topic    TEXT NOT NULL,
     payload  BLOB NOT NULL,
     qos      INTEGER NOT NULL,

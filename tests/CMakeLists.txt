@@ -23,3 +23,8 @@ add_test(NAME cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli.sh $<TARGET_F
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/decoders/CMakeLists.txt)
   add_subdirectory(decoders)
 endif()
+
+# A real mosquitto broker on a free loopback port, stopped for 30 s mid-replay (about 65 s).
+add_test(NAME mqtt_broker_outage COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_mqtt.sh
+         $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+set_tests_properties(mqtt_broker_outage PROPERTIES TIMEOUT 300)

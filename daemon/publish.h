@@ -1,0 +1,68 @@
+/* publish: MQTT over libmosquitto, driven from our loop (mosquitto_socket, loop_read,
+ * loop_write, loop_misc; no thread of libmosquitto's).
+ *
+ * Topics under root (default evtelem/<vehicle id>):
+ *   status              retained "online"/"offline" (also the last will)
+ *   snapshot            one flat JSON object per published step, QoS 1, via the outbox
+ *   state/<name>        retained plain values, measured (QoS 0, latest only)
+ *   model/<name>        retained plain values, predicted
+ *   event/<name>        QoS 1 via the outbox, not retained
+ *   session/current     retained session id; session/<id>/summary QoS 1 via the outbox
+ *   health              frames, errors, outbox backlog and drops (QoS 0)
+ *
+ * Delivery: every QoS 1 message is first a row of the archive's outbox, committed with the
+ * batch it belongs to; it is handed to libmosquitto (at most max_inflight at a time) and its row
+ * deleted when the broker acknowledges it (on_publish, by message id). libmosquitto resends
+ * what is in flight after a reconnect; a return of MOSQ_ERR_NO_CONN is not a loss (field
+ * notes) and never causes a second publish. Rows left after a crash are sent on the next start:
+ * at least once, never lost, bounded by outbox_max (oldest dropped first, counted).
+ * Ownership: the publisher borrows the store; strings passed in are copied. */
+#ifndef EVTELEM_PUBLISH_H
+#define EVTELEM_PUBLISH_H
+
+#include <stdint.h>
+
+#include "store.h"
+
+struct publish_opts {
+    const char *host;          /* broker */
+    int port;                  /* 1883 */
+    const char *root;          /* topic root; NULL = evtelem/<vehicle_id> */
+    const char *vehicle_id;    /* used in the default root and client id */
+    const char *username, *password; /* NULL = none */
+    const char *cafile;        /* TLS when set */
+    int keepalive_s;           /* 30 */
+    int max_inflight;          /* QoS 1 messages handed over unacknowledged: 100 */
+    int64_t outbox_max;        /* rows kept while the broker is away: 100000 */
+};
+
+struct publisher;
+
+/* Creates the client and tries to connect (failure to connect is not an error: it retries
+ * with backoff from publish_service). Returns 0, or -1 with a message in err. */
+int publish_create(struct publisher **out, struct store *st, const struct publish_opts *o,
+                   char *err, size_t len);
+
+/* Publishes "offline", flushes what it can within drain_ms and disconnects. NULL ignored. */
+void publish_destroy(struct publisher *p, int drain_ms);
+
+/* Queues a QoS 1 message through the outbox (topic relative to the root). */
+int publish_reliable(struct publisher *p, const char *subtopic, const char *payload, int retain);
+
+/* Publishes a QoS 0 message now if connected (retained state, health); dropped otherwise. */
+int publish_now(struct publisher *p, const char *subtopic, const char *payload, int retain);
+
+/* Does the network work: reconnects with backoff, hands outbox rows over, reads acks.
+ * Waits at most timeout_ms for the socket. Call it often (every loop turn). */
+void publish_service(struct publisher *p, int timeout_ms);
+
+/* Waits until the outbox is empty or timeout_ms passes; returns the rows still waiting. */
+int64_t publish_drain(struct publisher *p, int timeout_ms);
+
+struct publish_stats {
+    int64_t sent, acked, reconnects, dropped, backlog;
+    int connected;
+};
+void publish_get_stats(struct publisher *p, struct publish_stats *s);
+
+#endif

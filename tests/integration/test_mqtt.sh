@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# test_mqtt: a real mosquitto broker on a free loopback port, stopped for 30 s in the middle of
+# a paced replay: every snapshot must arrive at QoS 1 (none lost), the archive must hold each
+# aligned sample once, and the outbox must be empty at the end.
+# Usage: test_mqtt.sh PATH/TO/evtelem SOURCE_DIR
+set -u
+bin=$1
+src=$2
+if ! command -v mosquitto >/dev/null || ! command -v mosquitto_sub >/dev/null; then
+  echo "SKIPPED test_mqtt: mosquitto and mosquitto-clients are not installed (.ci/deps installs them)"
+  exit 0
+fi
+tmp=$(mktemp -d)
+broker=
+sub=
+cleanup() { [ -n "$broker" ] && kill "$broker" 2>/dev/null; [ -n "$sub" ] && kill "$sub" 2>/dev/null; rm -rf "$tmp"; }
+trap cleanup EXIT
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+cat >"$tmp/m.conf" <<CONF
+listener $port 127.0.0.1
+allow_anonymous true
+persistence true
+persistence_location $tmp/
+max_queued_messages 0
+CONF
+start_broker() { mosquitto -c "$tmp/m.conf" >>"$tmp/broker.log" 2>&1 & broker=$!; sleep 0.5; }
+start_broker
+mosquitto_sub -h 127.0.0.1 -p "$port" -q 1 -c -i evtelem-test-sub -t 'evtelem/+/snapshot' >"$tmp/sub.txt" 2>/dev/null &
+sub=$!
+sleep 0.5
+
+"$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed 9 \
+  --duration 600 --bundle "$tmp/b" >/dev/null || { echo "FAIL: synth"; exit 1; }
+"$bin" ingest "$tmp/b" --db "$tmp/a.db" --mqtt "127.0.0.1:$port" --vehicle-id t --speed 10 \
+  --no-progress >"$tmp/ingest.txt" 2>&1 &
+ingest=$!
+sleep 10
+kill "$broker"; wait "$broker" 2>/dev/null; broker=
+echo "broker stopped for 30 s"
+sleep 30
+start_broker
+wait "$ingest"; rc=$?
+sleep 3
+kill "$sub"; wait "$sub" 2>/dev/null; sub=
+cat "$tmp/ingest.txt"
+fail=0
+[ "$rc" -eq 0 ] || { echo "FAIL: ingest exit $rc"; fail=1; }
+python3 - "$tmp/sub.txt" "$tmp/a.db" <<'PY' || fail=1
+import json, sqlite3, sys
+ts = [json.loads(l)["ts"] for l in open(sys.argv[1]) if l.strip()]
+uniq = sorted(set(ts))
+db = sqlite3.connect(sys.argv[2])
+samples = db.execute("SELECT count(*), count(DISTINCT mono_ns) FROM samples").fetchone()
+outbox = db.execute("SELECT count(*) FROM outbox").fetchone()[0]
+print(f"snapshots received {len(ts)}, distinct {len(uniq)}; archive samples {samples}; outbox {outbox}")
+ok = len(uniq) == 601 and samples[0] == samples[1] == 6001 and outbox == 0
+gaps = [b - a for a, b in zip(uniq, uniq[1:]) if b - a > 1.5]
+if gaps: print("gaps:", gaps[:5])
+print("mqtt outage:", "1 passed, 0 failed" if ok and not gaps else "0 passed, 1 failed")
+sys.exit(0 if ok and not gaps else 1)
+PY
+exit $fail
