@@ -11,6 +11,7 @@ struct stream {
     double t[ALIGN_RING], v[ALIGN_RING];
     size_t head, count; /* ring: oldest at head */
     double last_t;
+    int ended;
 };
 
 struct aligner {
@@ -44,6 +45,12 @@ void align_destroy(struct aligner *a)
     free(a);
 }
 
+void align_end(struct aligner *a, int k)
+{
+    if (k >= 0 && k < a->n)
+        a->s[k].ended = 1;
+}
+
 long align_rejected(const struct aligner *a)
 {
     return a->rejected;
@@ -63,9 +70,10 @@ int align_push(struct aligner *a, int k, double t_s, double value)
         return -1;
     }
     s = &a->s[k];
-    if (s->count == ALIGN_RING) { /* full: the oldest goes (it is far behind the grid) */
+    if (s->count == ALIGN_RING) { /* full: the oldest goes, counted as a loss */
         s->head = (s->head + 1) % ALIGN_RING;
         s->count--;
+        a->rejected++;
     }
     s->t[(s->head + s->count) % ALIGN_RING] = t_s;
     s->v[(s->head + s->count) % ALIGN_RING] = value;
@@ -139,7 +147,7 @@ int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *
     for (int k = 0; k < a->n; k++) {
         const struct stream *s = &a->s[k];
         /* decided: a sample at or after t has come, or none within the limit can come */
-        if (!(s->last_t >= t) && !(watermark_s - t >= a->def[k].stale_s))
+        if (!s->ended && !(s->last_t >= t) && !(watermark_s - t >= a->def[k].stale_s))
             return 0;
     }
     for (int k = 0; k < a->n; k++) {

@@ -47,6 +47,12 @@ int align_push(struct aligner *a, int k, double t_s, double value);
  * the next point is not decided yet. */
 int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values);
 
+/* Marks signal k's stream as ended: no more samples will come, so it holds no grid point back
+ * (a channel the bundle does not have is ended from the start). */
+void align_end(struct aligner *a, int k);
+
+/* Samples rejected (not finite, back in time, or pushed out of a full ring while the grid still
+ * needed them). */
 long align_rejected(const struct aligner *a);
 
 #endif

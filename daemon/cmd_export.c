@@ -63,6 +63,10 @@ int cmd_export(int argc, char **argv)
               stderr);
         return 2;
     }
+    if (export_exists(db, session, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem export: %s\n", err);
+        return 1;
+    }
     if (strcmp(fmt, "xlsx") == 0) {
         if (!out) {
             fputs("evtelem export: xlsx needs -o FILE.xlsx\n", stderr);

@@ -180,15 +180,29 @@ int cmd_ingest(int argc, char **argv)
            sum.energy_measured_kwh, sum.energy_model_kwh, sum.energy_error_pct);
     printf("  SOC %.1f %% -> %.1f %% (ch. 3 estimate from the measured current); model %.1f %%\n",
            sum.soc_start_pct, sum.soc_end_pct, sum.model_soc_end_pct);
-    printf("  GPS clock offset %+.2f s (%s%s)\n", sum.gps_offset_s,
-           sum.gps_offset_estimated ? "estimated" : "from bundle.ini",
-           sum.gps_offset_estimated ? "" : "");
-    if (sum.gps_offset_estimated)
-        printf("    correlation %.3f\n", sum.gps_offset_corr);
+    if (sum.gps_offset_rejected)
+        printf("  GPS clock offset not applied: the best match (correlation %.3f) is not "
+               "trustworthy; give gps_offset_s in bundle.ini\n", sum.gps_offset_corr);
+    else if (sum.gps_offset_estimated)
+        printf("  GPS clock offset %+.2f s (estimated, correlation %.3f)\n", sum.gps_offset_s,
+               sum.gps_offset_corr);
+    else if (sum.gps_offset_s != 0.0)
+        printf("  GPS clock offset %+.2f s (from bundle.ini)\n", sum.gps_offset_s);
+    else
+        printf("  GPS clock offset: none (no GPS and motor speed to compare)\n");
+    if (sum.clock_steps || sum.out_of_window)
+        printf("  %ld backward clock steps in the logs; %ld samples a day or more away dropped\n",
+               sum.clock_steps, sum.out_of_window);
     printf("  inputs: %ld CAN frames (%ld decoded), %ld GPS fixes, %ld wind samples\n",
            sum.can_frames, sum.can_decoded, sum.gps_fixes, sum.wind_samples);
     if (sum.parse_errors)
         printf("  %ld bad input lines skipped; the first: %s\n", sum.parse_errors, sum.first_error);
+    if (sum.rows_dropped > 0) {
+        fprintf(stderr, "evtelem ingest: the archive could not take %ld rows (%ld batches): it is "
+                        "full and no closed session is left to make room\n", sum.rows_dropped,
+                sum.dropped_batches);
+        return 1;
+    }
     if (mq_acked >= 0)
         printf("  mqtt: %lld messages acknowledged by the broker, %lld dropped, %lld waiting\n",
                mq_acked, mq_dropped, mq_left);

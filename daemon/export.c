@@ -20,16 +20,26 @@ static const char *second_sql =
     "FROM samples s LEFT JOIN model m ON m.session = s.session AND m.mono_ns = s.mono_ns "
     "WHERE s.session = ?1 GROUP BY sec ORDER BY sec";
 
-static int session_exists(sqlite3 *db, int64_t session)
+/* 1 if the session exists, 0 if not, -1 on a database error (message in err). */
+static int session_check(sqlite3 *db, int64_t session, char *err, size_t len)
 {
     sqlite3_stmt *q;
-    int found = 0;
-    if (sqlite3_prepare_v2(db, "SELECT 1 FROM sessions WHERE id = ?", -1, &q, NULL) != SQLITE_OK)
-        return 0;
+    int rc;
+    if (sqlite3_prepare_v2(db, "SELECT 1 FROM sessions WHERE id = ?", -1, &q, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s", sqlite3_errmsg(db));
+        return -1;
+    }
     sqlite3_bind_int64(q, 1, session);
-    found = sqlite3_step(q) == SQLITE_ROW;
+    rc = sqlite3_step(q);
     sqlite3_finalize(q);
-    return found;
+    if (rc == SQLITE_ROW)
+        return 1;
+    if (rc == SQLITE_DONE) {
+        snprintf(err, len, "no session %lld in the archive", (long long)session);
+        return 0;
+    }
+    snprintf(err, len, "%s", sqlite3_errmsg(db));
+    return -1;
 }
 
 static double col(sqlite3_stmt *q, int i)
@@ -52,10 +62,8 @@ static int each_second(sqlite3 *db, int64_t session, second_fn fn, void *ctx, ch
     struct second last = {0};
     int rc;
 
-    if (!session_exists(db, session)) {
-        snprintf(err, len, "no session %lld in the archive", (long long)session);
+    if (session_check(db, session, err, len) != 1)
         return -1;
-    }
     if (sqlite3_prepare_v2(db, second_sql, -1, &q, NULL) != SQLITE_OK) {
         snprintf(err, len, "%s", sqlite3_errmsg(db));
         return -1;
@@ -76,7 +84,7 @@ static int each_second(sqlite3 *db, int64_t session, second_fn fn, void *ctx, ch
         s.lon = col(q, 10);
         s.utc_s = col(q, 11);
         if (!isfinite(s.speed_mps))
-            s.speed_mps = isfinite(last.speed_mps) ? last.speed_mps : 0.0;
+            s.speed_mps = 0.0; /* not measured: no driving is made up across a gap */
         if (!isfinite(s.elev_m))
             s.elev_m = last.elev_m;
         last = s;
@@ -146,10 +154,8 @@ static int write_csv(sqlite3 *db, int64_t session, FILE *f, char *err, size_t le
     sqlite3_stmt *q;
     int rc, cols;
 
-    if (!session_exists(db, session)) {
-        snprintf(err, len, "no session %lld in the archive", (long long)session);
+    if (session_check(db, session, err, len) != 1)
         return -1;
-    }
     if (sqlite3_prepare_v2(db,
                            "SELECT s.*, m.power_kw AS model_power_kw, m.current_a AS model_current_a, "
                            "m.energy_kwh AS model_energy_kwh, m.soc_pct AS model_soc_pct, "
@@ -173,7 +179,7 @@ static int write_csv(sqlite3 *db, int64_t session, FILE *f, char *err, size_t le
             if (sqlite3_column_type(q, i) == SQLITE_INTEGER)
                 fprintf(f, "%lld", (long long)sqlite3_column_int64(q, i));
             else if (sqlite3_column_type(q, i) != SQLITE_NULL)
-                fprintf(f, "%.10g", sqlite3_column_double(q, i));
+                fprintf(f, "%.15g", sqlite3_column_double(q, i));
         }
         fputc('\n', f);
     }
@@ -185,6 +191,20 @@ static int write_csv(sqlite3 *db, int64_t session, FILE *f, char *err, size_t le
     return 0;
 }
 
+int export_exists(const char *db_path, int64_t session, char *err, size_t len)
+{
+    sqlite3 *db;
+    int rc;
+    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return -1;
+    }
+    rc = session_check(db, session, err, len);
+    sqlite3_close(db);
+    return rc == 1 ? 0 : -1;
+}
+
 int export_session(const char *db_path, int64_t session, enum export_format fmt, FILE *f,
                    char *err, size_t len)
 {
@@ -193,6 +213,10 @@ int export_session(const char *db_path, int64_t session, enum export_format fmt,
 
     if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
         snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return -1;
+    }
+    if (session_check(db, session, err, len) != 1) {
         sqlite3_close(db);
         return -1;
     }
@@ -271,8 +295,7 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
         sqlite3_close(db);
         return -1;
     }
-    if (!session_exists(db, session)) {
-        snprintf(err, len, "no session %lld in the archive", (long long)session);
+    if (session_check(db, session, err, len) != 1) {
         sqlite3_close(db);
         return -1;
     }

@@ -11,6 +11,10 @@ enum export_format {
     EXPORT_GPX,        /* the track, 1 Hz */
 };
 
+/* 0 if the archive has the session, else -1 with the reason in err (checked before an output
+ * file is created). */
+int export_exists(const char *db_path, int64_t session, char *err, size_t len);
+
 /* Writes session of the archive at db_path to f. Returns 0, or -1 with a message in err. */
 int export_session(const char *db_path, int64_t session, enum export_format fmt, FILE *f,
                    char *err, size_t len);

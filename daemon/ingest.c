@@ -206,15 +206,21 @@ static int read_can(const char *path, const dbc_db *db, const sigmap *map, struc
         free(text);
         return -1;
     }
-    for (p = text; *p; p = nl ? nl + 1 : p + strlen(p)) {
+    for (p = text; p < text + len; p = nl ? nl + 1 : text + len) {
         cd_line l;
         const dbc_message *m;
         double inputs[SIGMAP_N_INPUTS];
         bool have[SIGMAP_N_INPUTS] = {0};
         cd_status cs;
-        nl = strchr(p, '\n');
+        size_t ll;
+        nl = memchr(p, '\n', (size_t)(text + len - p));
+        ll = nl ? (size_t)(nl - p) : (size_t)(text + len - p);
         line++;
-        cs = cd_parse_line(p, nl ? (size_t)(nl - p) : strlen(p), &l);
+        if (memchr(p, '\0', ll)) { /* a power cut's zero-filled tail, or binary junk */
+            note_error(in->sum, path, line, "NUL bytes in the line");
+            continue;
+        }
+        cs = cd_parse_line(p, ll, &l);
         if (cs == CD_SKIP)
             continue;
         if (cs != CD_OK) {
@@ -222,10 +228,15 @@ static int read_can(const char *path, const dbc_db *db, const sigmap *map, struc
             continue;
         }
         in->sum->can_frames++;
-        if (keep_raw)
+        if (keep_raw) {
+            unsigned flags = (l.frame.rtr ? 1u : 0u) | (l.frame.fd ? 2u : 0u) |
+                             (l.frame.error ? 4u : 0u) | ((unsigned)l.frame.fd_flags << 4);
             store_add_frame(st, session, cd_time_ns(&l), l.iface,
-                            l.frame.id | (l.frame.extended ? 0x80000000u : 0), 0, l.frame.data,
+                            l.frame.id | (l.frame.extended ? 0x80000000u : 0), flags, l.frame.data,
                             l.frame.len);
+            if (in->sum->can_frames % 1000 == 0 && store_flush(st) != 0)
+                in->sum->dropped_batches++;
+        }
         if (l.frame.error) {
             store_add_event(st, session, cd_time_ns(&l), NAN, "bus_error", l.iface);
             continue;
@@ -258,20 +269,24 @@ static int read_nmea(const char *path, int wind, struct inputs *in)
     size_t len;
     char *text = read_whole(path, &len), *p, *nl;
     nmea_utc date = {0};
-    double alt = NAN;
+    double last_utc = NAN;
     int line = 0;
 
     if (!text)
         return errno == ENOENT ? 0 : -1;
-    for (p = text; *p; p = nl ? nl + 1 : p + strlen(p)) {
+    for (p = text; p < text + len; p = nl ? nl + 1 : text + len) {
         const char *s;
         double t;
         nmea_msg m;
         nmea_status ns;
         size_t sl;
-        nl = strchr(p, '\n');
+        nl = memchr(p, '\n', (size_t)(text + len - p));
         line++;
-        sl = nl ? (size_t)(nl - p) : strlen(p);
+        sl = nl ? (size_t)(nl - p) : (size_t)(text + len - p);
+        if (memchr(p, '\0', sl)) {
+            note_error(in->sum, path, line, "NUL bytes in the line");
+            continue;
+        }
         if (sl && p[sl - 1] == '\r')
             sl--;
         if (sl == 0 || p[0] == '#') {
@@ -303,6 +318,21 @@ static int read_nmea(const char *path, int wind, struct inputs *in)
             if (r->utc.has_date)
                 date = r->utc;
             utc = utc_epoch(&r->utc, &date);
+            /* no date in the sentence: a time of day that falls back by over 12 h is midnight */
+            if (!r->utc.has_date && isfinite(utc) && isfinite(last_utc) && utc < last_utc - 43200.0) {
+                int64_t days = days_from_civil(date.year, date.month, date.day) + 1;
+                int64_t z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
+                unsigned doe = (unsigned)(z - era * 146097);
+                unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+                unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+                unsigned mp = (5 * doy + 2) / 153;
+                date.day = (uint8_t)(doy - (153 * mp + 2) / 5 + 1);
+                date.month = (uint8_t)(mp < 10 ? mp + 3 : mp - 9);
+                date.year = (uint16_t)((int64_t)yoe + era * 400 + (date.month <= 2));
+                utc = utc_epoch(&r->utc, &date);
+            }
+            if (isfinite(utc))
+                last_utc = utc;
             if (isnan(t))
                 t = utc;
             if (!r->valid || isnan(t))
@@ -314,13 +344,15 @@ static int read_nmea(const char *path, int wind, struct inputs *in)
                 series_push(&in->ch[CH_COURSE], t, r->course_deg);
             if (isfinite(utc))
                 series_push(&in->ch[CH_UTC], t, utc);
-            if (isfinite(alt))
-                series_push(&in->ch[CH_ALT], t, alt);
             in->sum->gps_fixes++;
         } else if (!wind && m.kind == NMEA_GGA) {
-            alt = m.u.gga.quality > 0 ? m.u.gga.alt_msl_m : (double)NAN;
-        } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid && !isnan(t)) {
-            /* apparent (R) angles are stored negative-offset by 1000 to tell them apart */
+            double tg = isnan(t) ? utc_epoch(&m.u.gga.utc, &date) : t;
+            if (m.u.gga.quality > 0 && isfinite(tg) && isfinite(m.u.gga.alt_msl_m))
+                series_push(&in->ch[CH_ALT], tg, m.u.gga.alt_msl_m); /* at its own time */
+        } else if (wind && isnan(t)) {
+            note_error(in->sum, path, line, "no receive time (an anemometer line carries no UTC)");
+        } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid) {
+            /* apparent (R) wind is marked by a negative speed, made true after alignment */
             series_push(&in->ch[CH_WIND_ANGLE], t, m.u.mwv.angle_deg);
             series_push(&in->ch[CH_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
                                                                       : m.u.mwv.speed_mps);
@@ -396,6 +428,55 @@ double ingest_xcorr_offset(const double *ta, const double *va, size_t na, const 
     free(b);
     *corr = best;
     return best_lag;
+}
+
+struct pair {
+    double t, v;
+    size_t i;
+};
+
+static int pair_cmp(const void *a, const void *b)
+{
+    const struct pair *x = a, *y = b;
+    if (x->t != y->t)
+        return x->t < y->t ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i;
+}
+
+/* Puts a series in time order (stably) and drops samples a day or more from its median: one
+ * corrupt time stamp must not stretch the session over years. Returns the backward steps of
+ * over a second that were found (clock steps), or -1 without memory. */
+static long tidy(struct series *s, struct ingest_summary *sum)
+{
+    struct pair *p;
+    long steps = 0;
+    size_t k = 0;
+    double mid;
+
+    for (size_t i = 1; i < s->n; i++)
+        if (s->t[i] < s->t[i - 1] - 1.0)
+            steps++;
+    if (s->n < 2)
+        return steps;
+    p = malloc(s->n * sizeof(*p));
+    if (!p)
+        return -1;
+    for (size_t i = 0; i < s->n; i++)
+        p[i] = (struct pair){s->t[i], s->v[i], i};
+    qsort(p, s->n, sizeof(*p), pair_cmp);
+    mid = p[s->n / 2].t;
+    for (size_t i = 0; i < s->n; i++) {
+        if (fabs(p[i].t - mid) >= 86400.0) {
+            sum->out_of_window++;
+            continue;
+        }
+        s->t[k] = p[i].t;
+        s->v[k] = p[i].v;
+        k++;
+    }
+    s->n = k;
+    free(p);
+    return steps;
 }
 
 static void shift(struct series *s, double by)
@@ -654,6 +735,21 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         goto out;
     }
 
+    for (int ch = 0; ch < CH_COUNT; ch++) {
+        long steps = tidy(&in.ch[ch], sum);
+        if (steps < 0) {
+            snprintf(err, len, "out of memory");
+            goto out;
+        }
+        if (steps > 0 && (ch == CH_PACK_V || ch == CH_SPEED || ch == CH_WIND_SPEED)) {
+            char d[96];
+            snprintf(d, sizeof(d), "{\"source\": \"%s\", \"steps\": %ld}",
+                     ch == CH_PACK_V ? "can" : ch == CH_SPEED ? "gps" : "wind", steps);
+            store_add_event(st, sum->session, 0, NAN, "clock_step", d);
+            sum->clock_steps += steps;
+        }
+    }
+
     /* The GPS clock against the CAN clock: GPS speed against the speed the rpm implies. */
     sum->gps_offset_s = 0.0;
     if (isfinite(c.gps_offset_s)) {
@@ -668,8 +764,12 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                                                 &sum->gps_offset_corr);
         sum->gps_offset_estimated = 1;
         series_free(&v_rpm);
-        if (!isfinite(sum->gps_offset_s))
+        /* not trusted at the edge of the search or with a weak correlation: then 0, said so */
+        if (!isfinite(sum->gps_offset_s) || fabs(sum->gps_offset_s) >= 29.5 ||
+            !(sum->gps_offset_corr >= 0.7)) {
+            sum->gps_offset_rejected = 1;
             sum->gps_offset_s = 0.0;
+        }
     }
     for (int ch = CH_SPEED; ch <= CH_UTC; ch++)
         shift(&in.ch[ch], sum->gps_offset_s);
@@ -715,11 +815,14 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         step_in.accessory_w = veh.accessory_w;
         step_in.air_density_kg_m3 = veh.env.air_density_kg_m3;
         for (double target = t_start; target <= t_end + 20.0; target += 1.0) {
-            for (int ch = 0; ch < CH_COUNT; ch++)
+            for (int ch = 0; ch < CH_COUNT; ch++) {
                 while (idx[ch] < in.ch[ch].n && in.ch[ch].t[idx[ch]] <= target) {
                     align_push(al, ch, in.ch[ch].t[idx[ch]], in.ch[ch].v[idx[ch]]);
                     idx[ch]++;
                 }
+                if (idx[ch] == in.ch[ch].n)
+                    align_end(al, ch); /* nothing more: it holds the grid back no longer */
+            }
             while (align_next(al, target >= t_end ? HUGE_VAL : target, &tg, vals)) {
                 struct store_sample smp;
                 struct store_model mdl;
@@ -817,7 +920,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                                      ? fmod(vals[CH_COURSE] + wind_from * 180.0 / EV_PI + 720.0, 360.0)
                                      : (double)NAN);
                 if (++step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0) {
-                    store_flush(st); /* one transaction per second of data */
+                    if (store_flush(st) != 0) /* one transaction per second of data */
+                        sum->dropped_batches++;
                     if (o->speed > 0.0)
                         pace(o, wall0, tg - t_start);
                     else if (o->pub)
@@ -836,6 +940,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         }
         if (o->progress)
             fputs("\n", stderr);
+        if (store_flush(st) != 0)
+            sum->dropped_batches++;
         sum->duration_s = t_end - t_start;
         if (store_session_set_start(st, sum->session, (int64_t)llround(t_start * 1e9), utc0) != 0) {
             snprintf(err, len, "%s", store_error(st));
@@ -850,14 +956,18 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         sum->model_soc_end_pct = s.soc * 100.0;
     }
     {
-        char js[1024];
+        char js[1024], eerr[32];
+        if (isfinite(sum->energy_error_pct))
+            snprintf(eerr, sizeof(eerr), "%.2f", sum->energy_error_pct);
+        else
+            snprintf(eerr, sizeof(eerr), "null");
         snprintf(js, sizeof(js),
                  "{\"duration_s\": %.1f, \"distance_km\": %.3f, \"energy_measured_kwh\": %.4f, "
-                 "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %.2f, \"soc_start_pct\": %.2f, "
+                 "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %s, \"soc_start_pct\": %.2f, "
                  "\"soc_end_pct\": %.2f, \"gps_offset_s\": %.2f, \"samples\": %ld, "
                  "\"parse_errors\": %ld}",
                  sum->duration_s, sum->distance_km, sum->energy_measured_kwh,
-                 sum->energy_model_kwh, isfinite(sum->energy_error_pct) ? sum->energy_error_pct : 0.0,
+                 sum->energy_model_kwh, eerr,
                  sum->soc_start_pct, sum->soc_end_pct, sum->gps_offset_s, sum->samples,
                  sum->parse_errors);
         if (o->pub) {
@@ -873,8 +983,19 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
             goto out;
         }
     }
+    {
+        struct store_stats ss2;
+        store_get_stats(st, &ss2);
+        sum->rows_dropped = (long)ss2.dropped_rows;
+    }
     rc = 0;
 out:
+    if (rc != 0 && sum->session > 0) {
+        /* closed, so that retention can delete it; its summary says why it is short */
+        char js[400];
+        snprintf(js, sizeof(js), "{\"error\": \"ingest failed\"}");
+        store_session_end(st, sum->session, 0, NAN, js);
+    }
     free(text);
     for (int i = 0; i < c.n_sets; i++)
         free(c.sets[i]);

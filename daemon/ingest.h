@@ -25,7 +25,7 @@ struct ingest_opts {
     const char *bundle;        /* folder */
     const char *vehicle;       /* overrides bundle.ini's vehicle, may be NULL */
     double grid_hz;            /* 10 */
-    int keep_raw;              /* store raw frames and lines */
+    int keep_raw;              /* store the raw CAN frames too */
     int progress;              /* draw a progress bar on stderr */
     struct publisher *pub;     /* MQTT, or NULL (borrowed) */
     double speed;              /* 0: as fast as possible; 1: real time; X: X times */
@@ -43,6 +43,11 @@ struct ingest_summary {
     double gps_offset_corr;                 /* correlation at the estimate */
     long can_frames, can_decoded, gps_fixes, wind_samples, samples;
     long parse_errors;
+    long dropped_batches;                   /* batches the archive could not take */
+    long rows_dropped;                      /* their rows */
+    long out_of_window;                     /* samples a day or more from the rest, dropped */
+    long clock_steps;                       /* backward time steps found in the logs */
+    int gps_offset_rejected;                /* the estimate was not trusted (see the summary) */
     char first_error[256];                  /* "file:line: why" of the first bad input */
 };
 

@@ -27,7 +27,7 @@ CREATE TABLE frames (
     mono_ns  INTEGER NOT NULL,
     iface    TEXT NOT NULL,
     can_id   INTEGER NOT NULL,           -- with CAN_EFF_FLAG (bit 31) for 29-bit ids
-    flags    INTEGER NOT NULL DEFAULT 0, -- FD, RTR, error frame
+    flags    INTEGER NOT NULL DEFAULT 0, -- 1 RTR, 2 FD, 4 error frame, FD BRS/ESI << 4
     data     BLOB NOT NULL
 );
 CREATE INDEX frames_session_time ON frames(session, mono_ns);

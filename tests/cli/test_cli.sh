@@ -184,5 +184,28 @@ expect 2 "csv, xlsx, comparison or gpx" -- "$bin" export --db "$tmp/s.db" --sess
 "$bin" residual --vehicle vw-beetle $sets --db "$tmp/s.db" --session 1 --json >"$tmp/sr.json" &&
 python3 -c "import json,sys; d=json.load(open('$tmp/sr.json')); i=d['identified']; sys.exit(0 if i and i['effect']=='accessory' and abs(i['value']-1.5)<0.375 and abs(d['after']['energy_error_pct'])<=max(abs(d['before']['energy_error_pct'])/3,1) else 1)" && ok || bad "residual --db: $(cat "$tmp/sr.json")"
 
+# Review findings kept as tests: a corrupt future time stamp, NUL bytes and an untrusted offset
+"$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed 22 --duration 900 --bundle "$tmp/adv" >/dev/null 2>&1
+python3 - "$tmp/adv/can.log" <<'PY'
+import sys
+p = sys.argv[1]; lines = open(p, "rb").read().split(b"\n")
+lines.insert(5000, b"(1800000000.000000) can0 18FF10EF#DB05000000004B00")
+lines.insert(7000, b"\0" * 100)
+open(p, "wb").write(b"\n".join(lines))
+PY
+if "$bin" ingest "$tmp/adv" --db "$tmp/adv.db" >"$tmp/adv.txt" 2>&1; then
+  python3 - "$tmp/adv.txt" "$tmp/adv/bundle.ini" <<'PY' && ok || bad "adversarial ingest: $(cat "$tmp/adv.txt")"
+import re, sys
+out = open(sys.argv[1]).read(); ini = open(sys.argv[2]).read()
+truth = float(re.search(r"energy_kwh = ([0-9.]+)", ini).group(1))
+e = float(re.search(r"energy measured ([0-9.]+) kWh", out).group(1))
+assert abs(e - truth) / truth < 0.02, (e, truth)
+assert "1 samples a day or more away dropped" in out or "samples a day or more away dropped" in out, out
+assert re.search(r"can.log:\d+: NUL bytes", out) or "bad input lines" in out, out
+PY
+else bad "adversarial ingest failed: $(cat "$tmp/adv.txt")"; fi
+expect 1 "no session 7" -- "$bin" export --db "$tmp/adv.db" --session 7 --format csv -o "$tmp/none.csv"
+[ ! -e "$tmp/none.csv" ] && ok || bad "export created a file for a missing session"
+
 echo "cli: $pass passed, $failc failed"
 [ "$failc" -eq 0 ]
