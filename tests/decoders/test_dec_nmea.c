@@ -50,7 +50,8 @@ static void test_gpsd_captures(void **state)
     static const char *const logs[] = {
         "ait250", "april6_2019", "bu353s4", "garmin15x", "humminbird-M37",
         "mt3339", "neo-m8n", "nl551e", "nmea-fuzzy-cases", "quectel-L70", "saab-r4",
-        "tcp-test", "hemi"};
+        "tcp-test", "hemi", "sirfstarv-nmea",
+        "skytraq-PX1172RH_DS", "st-teseo-liv3f", "ublox-zed-f9p-nmea", "nmea-rtk"};
     size_t total_pos = 0, total_speed = 0, total_sentences = 0;
     for (size_t li = 0; li < sizeof logs / sizeof *logs; li++) {
         char path[512];
