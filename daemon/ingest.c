@@ -603,6 +603,33 @@ static void publish_step(struct publisher *pub, int64_t session, double ts, int 
     publish_now(pub, "model/range_km", val, 1);
 }
 
+/* health: QoS 0, not retained, every 10 s of data. In a replay the whole log is read before
+ * alignment, so frames_per_s is the bundle's mean CAN rate, not a live count. */
+static void publish_health(struct publisher *pub, struct store *st,
+                           const struct ingest_summary *sum, double ts, double span_s)
+{
+    struct publish_stats ps;
+    struct store_stats ss;
+    const char *q = sum->gps_offset_rejected ? "offset_rejected"
+                    : sum->gps_offset_estimated ? "offset_estimated" : "offset_configured";
+    char js[512];
+
+    publish_get_stats(pub, &ps);
+    store_get_stats(st, &ss);
+    snprintf(js, sizeof(js),
+             "{\"ts\": %.3f, \"session\": %lld, \"frames_per_s\": %.1f, \"can_frames\": %ld, "
+             "\"decoded\": %ld, \"parse_errors\": %ld, \"drops\": %lld, \"archive_rows_dropped\": "
+             "%lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, \"mqtt_connects\": %lld, "
+             "\"clock\": {\"source\": \"%s\", \"quality\": \"%s\", \"gps_offset_s\": %.2f}}",
+             ts, (long long)sum->session, span_s > 0.0 ? (double)sum->can_frames / span_s : 0.0,
+             sum->can_frames, sum->can_decoded, sum->parse_errors,
+             (long long)(ss.dropped_rows + ps.dropped), (long long)ss.dropped_rows,
+             (long long)ps.dropped, (long long)ps.backlog, (long long)ps.reconnects,
+             sum->gps_fixes > 0 ? "gps" : "monotonic", sum->gps_fixes > 0 ? q : "unsynced",
+             sum->gps_offset_s);
+    publish_now(pub, "health", js, 0);
+}
+
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len)
 {
@@ -919,6 +946,9 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                                  isfinite(wind_from) && isfinite(vals[CH_COURSE])
                                      ? fmod(vals[CH_COURSE] + wind_from * 180.0 / EV_PI + 720.0, 360.0)
                                      : (double)NAN);
+                if (o->pub && step % (10L * (long)(o->grid_hz > 0 ? o->grid_hz : 10)) == 0)
+                    publish_health(o->pub, st, sum, isfinite(smp.utc_s) ? smp.utc_s : tg,
+                                   t_end - t_start);
                 if (++step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0) {
                     if (store_flush(st) != 0) /* one transaction per second of data */
                         sum->dropped_batches++;

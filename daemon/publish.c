@@ -265,6 +265,7 @@ void publish_destroy(struct publisher *p, int drain_ms)
             mosquitto_publish(p->mosq, &mid, t, 7, "offline", 1, true);
             while (now_s() < end && mosquitto_want_write(p->mosq))
                 publish_service(p, 20);
+            p->connected = 0; /* a clean exit: on_disconnect must not report a loss */
             mosquitto_disconnect(p->mosq);
             mosquitto_loop_write(p->mosq, 1);
         }

@@ -8,7 +8,7 @@
  *   model/<name>        retained plain values, predicted
  *   event/<name>        QoS 1 via the outbox, not retained
  *   session/current     retained session id; session/<id>/summary QoS 1 via the outbox
- *   health              frames, errors, outbox backlog and drops (QoS 0)
+ *   health              frames/s, errors, drops, outbox backlog, clock (QoS 0, 10 s)
  *
  * Delivery: every QoS 1 message is first a row of the archive's outbox, committed with the
  * batch it belongs to; it is handed to libmosquitto (at most max_inflight at a time) and its row

@@ -13,7 +13,13 @@ fi
 tmp=$(mktemp -d)
 broker=
 sub=
-cleanup() { [ -n "$broker" ] && kill "$broker" 2>/dev/null; [ -n "$sub" ] && kill "$sub" 2>/dev/null; rm -rf "$tmp"; }
+hsub=
+cleanup() {
+  [ -n "$broker" ] && kill "$broker" 2>/dev/null
+  [ -n "$sub" ] && kill "$sub" 2>/dev/null
+  [ -n "$hsub" ] && kill "$hsub" 2>/dev/null
+  rm -rf "$tmp"
+}
 trap cleanup EXIT
 port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 cat >"$tmp/m.conf" <<CONF
@@ -27,6 +33,8 @@ start_broker() { mosquitto -c "$tmp/m.conf" >>"$tmp/broker.log" 2>&1 & broker=$!
 start_broker
 mosquitto_sub -h 127.0.0.1 -p "$port" -q 1 -c -i evtelem-test-sub -t 'evtelem/+/snapshot' >"$tmp/sub.txt" 2>/dev/null &
 sub=$!
+mosquitto_sub -h 127.0.0.1 -p "$port" -t 'evtelem/+/health' >"$tmp/health.txt" 2>/dev/null &
+hsub=$!
 sleep 0.5
 
 "$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed 9 \
@@ -42,6 +50,7 @@ start_broker
 wait "$ingest"; rc=$?
 sleep 3
 kill "$sub"; wait "$sub" 2>/dev/null; sub=
+kill "$hsub" 2>/dev/null; wait "$hsub" 2>/dev/null; hsub=
 cat "$tmp/ingest.txt"
 fail=0
 [ "$rc" -eq 0 ] || { echo "FAIL: ingest exit $rc"; fail=1; }
@@ -58,5 +67,21 @@ gaps = [b - a for a, b in zip(uniq, uniq[1:]) if b - a > 1.5]
 if gaps: print("gaps:", gaps[:5])
 print("mqtt outage:", "1 passed, 0 failed" if ok and not gaps else "0 passed, 1 failed")
 sys.exit(0 if ok and not gaps else 1)
+PY
+# health (QoS 0, every 10 s of data): what arrives outside the outage must be complete and
+# agree with the bundle counted independently here (frames per second of the CAN log).
+python3 - "$tmp/health.txt" "$tmp/b/can.log" <<'PY' || fail=1
+import json, sys
+msgs = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+t = [float(l.split()[0].strip("()")) for l in open(sys.argv[2]) if l.strip()]
+rate = len(t) / 600.0
+keys = {"ts", "session", "frames_per_s", "parse_errors", "drops", "outbox_backlog", "clock"}
+ok = len(msgs) >= 20 and all(keys <= m.keys() for m in msgs)
+ok = ok and all(abs(m["frames_per_s"] - rate) <= 0.01 * rate and m["parse_errors"] == 0
+                and m["drops"] == 0 and m["clock"]["source"] == "gps" for m in msgs)
+print(f"health messages {len(msgs)} (the outage eats about half), CAN rate {rate:.2f}/s:",
+      "1 passed, 0 failed" if ok else "0 passed, 1 failed")
+if not ok and msgs: print(msgs[0])
+sys.exit(0 if ok else 1)
 PY
 exit $fail
