@@ -21,7 +21,7 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelem ingest BUNDLE --db FILE [--vehicle PRESET|FILE] [--grid-hz HZ] [--raw]\n"
-"                   [--quota-mb MB] [--no-progress] [--mqtt HOST:PORT [--topic-root T]\n"
+"                   [--quota-mb MB] [--name NAME] [--no-progress] [--mqtt HOST:PORT [--topic-root T]\n"
 "                   [--vehicle-id ID] [--mqtt-user U --mqtt-password P] [--mqtt-cafile F]]\n"
 "                   [--realtime | --speed X]\n"
 "\n"
@@ -40,6 +40,7 @@ static void usage(FILE *f)
 "    --grid-hz HZ     alignment grid, 1 to 100 (default 10)\n"
 "    --raw            also store the raw frames\n"
 "    --quota-mb MB    cap the archive's size (oldest sessions make way); default: the disk\n"
+"    --name NAME      name the session (shown by evtelem sessions; default bundle.ini's name)\n"
 "    --no-progress    no progress bar (none is drawn unless stderr is a terminal)\n"
 "    --mqtt HOST:PORT publish as it goes (topics in docs/pipeline.md): a snapshot per second\n"
 "                     at QoS 1 through the archive's outbox (nothing lost while the broker is\n"
@@ -62,8 +63,9 @@ int cmd_ingest(int argc, char **argv)
         {"vehicle-id", required_argument, NULL, 'i'}, {"mqtt-user", required_argument, NULL, 'u'},
         {"mqtt-password", required_argument, NULL, 'p'}, {"mqtt-cafile", required_argument, NULL, 'c'},
         {"realtime", no_argument, NULL, 'R'},      {"speed", required_argument, NULL, 's'},
+        {"name", required_argument, NULL, 'N'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
-    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0};
+    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL};
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000};
     char host[256];
     int drain = 0;
@@ -118,6 +120,13 @@ int cmd_ingest(int argc, char **argv)
         case 'u': po.username = optarg; break;
         case 'p': po.password = optarg; break;
         case 'c': po.cafile = optarg; break;
+        case 'N':
+            if (!*optarg || strlen(optarg) > 200) {
+                fputs("evtelem ingest: --name: 1 to 200 characters\n", stderr);
+                return 2;
+            }
+            io.name = optarg;
+            break;
         case 'R': io.speed = 1.0; break;
         case 's':
             io.speed = strtod(optarg, &end);

@@ -75,7 +75,7 @@ static const struct align_def channels[CH_COUNT] = {
 };
 
 struct cfg {
-    char vehicle[512], dbc[512], map[512];
+    char vehicle[512], dbc[512], map[512], name[256];
     double gps_offset_s, wind_offset_s;
     char *sets[MAX_SETS];
     int n_sets;
@@ -94,6 +94,8 @@ static int cfg_key(void *ctx, int line, const char *section, const char *key, co
             snprintf(c->dbc, sizeof(c->dbc), "%s", value);
         else if (strcmp(key, "signal_map") == 0)
             snprintf(c->map, sizeof(c->map), "%s", value);
+        else if (strcmp(key, "name") == 0)
+            snprintf(c->name, sizeof(c->name), "%s", value);
         else if (strcmp(key, "gps_offset_s") == 0 || strcmp(key, "wind_offset_s") == 0) {
             double x = strtod(value, &end);
             if (end == value || *end || !isfinite(x) || fabs(x) > 86400.0) {
@@ -727,7 +729,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         text = NULL;
     }
 
-    ss = (struct store_session){NULL, veh.name, c.vehicle, o->bundle, NULL, 0, NAN};
+    ss = (struct store_session){o->name ? o->name : c.name[0] ? c.name : NULL, veh.name, c.vehicle,
+                                o->bundle, NULL, 0, NAN};
     {
         char src[1100];
         snprintf(src, sizeof(src), "bundle:%s", o->bundle);

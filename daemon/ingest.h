@@ -8,7 +8,8 @@
  *   wind.nmea   the anemometer's lines (MWV), same prefix rule
  *   bundle.ini  optional:
  *                 [bundle] vehicle = PRESET|FILE, dbc = FILE, signal_map = FILE,
- *                          gps_offset_s = S (GPS clock minus CAN clock), wind_offset_s = S
+ *                          name = TEXT, gps_offset_s = S (GPS clock minus CAN clock),
+ *                          wind_offset_s = S
  *                 [set]    section.key = value    profile overrides, as evtelem sim --set
  * Without bundle.ini: the NetGain DBC and its map, the vw-beetle profile, offsets estimated.
  * The GPS offset is estimated by cross-correlating GPS speed with the speed the motor rpm gives
@@ -29,6 +30,7 @@ struct ingest_opts {
     int progress;              /* draw a progress bar on stderr */
     struct publisher *pub;     /* MQTT, or NULL (borrowed) */
     double speed;              /* 0: as fast as possible; 1: real time; X: X times */
+    const char *name;          /* the session's name, or NULL (bundle.ini's name=, if any) */
 };
 
 struct ingest_summary {

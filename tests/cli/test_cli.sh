@@ -167,6 +167,14 @@ expect 1 "not a readable folder" -- "$bin" ingest "$tmp/nothere" --db "$tmp/p.db
 expect 2 "--db is required" -- "$bin" ingest "$tmp/bun"
 printf '[bundle]\nvehicle = vw-beetle\ncolour = red\n' >"$tmp/bun/bundle.ini"
 expect 1 "bundle.ini:3: \[bundle\] colour: unknown key" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db"
+# Session names: bundle.ini's name=, and --name over it
+printf '[bundle]\nname = from the ini\n' >"$tmp/bun/bundle.ini"
+expect 0 "" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --no-progress
+expect 0 "" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --no-progress --name "Lawrence loop"
+"$bin" sessions --db "$tmp/p.db" >"$tmp/sess.txt"
+grep -q "^2	.*	from the ini$" "$tmp/sess.txt" && grep -q "^3	.*	Lawrence loop$" "$tmp/sess.txt" &&
+  [ "$(wc -l <"$tmp/sess.txt")" -eq 3 ] && ok || bad "session names: $(cat "$tmp/sess.txt")"
+expect 2 "--name: 1 to 200 characters" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --name ""
 
 # Export, and the residual loop closed through the archive: the sample drive's generator hid
 # a 1.5 kW heater
