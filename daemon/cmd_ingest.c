@@ -21,8 +21,9 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelem ingest BUNDLE --db FILE [--vehicle PRESET|FILE] [--grid-hz HZ] [--raw]\n"
-"                   [--quota-mb MB] [--name NAME] [--no-progress] [--mqtt HOST:PORT [--topic-root T]\n"
-"                   [--vehicle-id ID] [--mqtt-user U --mqtt-password P] [--mqtt-cafile F]]\n"
+"                   [--quota-mb MB] [--name NAME] [--no-progress]\n"
+"                   [--mqtt HOST:PORT [--topic-root T] [--vehicle-id ID]\n"
+"                    [--mqtt-user U --mqtt-password P] [--mqtt-cafile F] [--ha-discovery[=PREFIX]]]\n"
 "                   [--realtime | --speed X]\n"
 "\n"
 "DESCRIPTION\n"
@@ -46,6 +47,9 @@ static void usage(FILE *f)
 "                     at QoS 1 through the archive's outbox (nothing lost while the broker is\n"
 "                     away), retained state/ and model/ values, events, the session summary\n"
 "    --topic-root T   default evtelem/<vehicle id>; --vehicle-id defaults to the profile's\n"
+"    --ha-discovery[=PREFIX]\n"
+"                     publish Home Assistant discovery configs (retained, on every connect)\n"
+"                     under PREFIX (default homeassistant) for the state/ and model/ values\n"
 "    --realtime       pace the replay at the recorded speed; --speed X at X times it\n"
 "\n"
 "EXIT STATUS\n"
@@ -63,10 +67,10 @@ int cmd_ingest(int argc, char **argv)
         {"vehicle-id", required_argument, NULL, 'i'}, {"mqtt-user", required_argument, NULL, 'u'},
         {"mqtt-password", required_argument, NULL, 'p'}, {"mqtt-cafile", required_argument, NULL, 'c'},
         {"realtime", no_argument, NULL, 'R'},      {"speed", required_argument, NULL, 's'},
-        {"name", required_argument, NULL, 'N'},
+        {"name", required_argument, NULL, 'N'},    {"ha-discovery", optional_argument, NULL, 'H'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL};
-    struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000};
+    struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
     int drain = 0;
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
@@ -126,6 +130,14 @@ int cmd_ingest(int argc, char **argv)
                 return 2;
             }
             io.name = optarg;
+            break;
+        case 'H':
+            if (optarg && (!*optarg || strlen(optarg) > 100 || strpbrk(optarg, "#+"))) {
+                fprintf(stderr, "evtelem ingest: --ha-discovery '%s': a topic prefix without "
+                                "wildcards\n", optarg);
+                return 2;
+            }
+            po.ha_prefix = optarg ? optarg : "homeassistant";
             break;
         case 'R': io.speed = 1.0; break;
         case 's':

@@ -1,4 +1,5 @@
 /* publish: MQTT with an outbox in the archive (see publish.h). */
+#include <ctype.h>
 #include <errno.h>
 #include <poll.h>
 #include <stdio.h>
@@ -24,6 +25,7 @@ struct publisher {
     struct store *st;
     char root[256];
     char host[256];
+    char ha_prefix[128], vid[64]; /* Home Assistant discovery when ha_prefix[0] */
     int port, keepalive_s, max_inflight;
     int connected;
     double next_try_s, backoff_s;
@@ -48,6 +50,48 @@ static void topic(const struct publisher *p, const char *sub, char *buf, size_t 
     snprintf(buf, len, "%s/%s", p->root, sub);
 }
 
+/* The retained plain values ingest publishes (state/ measured, model/ predicted) as Home
+ * Assistant sensors. Keep in step with publish_step() in ingest.c. */
+static const struct ha_sensor {
+    const char *sub, *name, *unit, *device_class;
+} ha_sensors[] = {
+    {"state/speed_mps", "Speed", "m/s", "speed"},
+    {"state/power_kw", "Battery power", "kW", "power"},
+    {"state/soc_pct", "State of charge", "%", "battery"},
+    {"model/power_kw", "Model battery power", "kW", "power"},
+    {"model/soc_pct", "Model state of charge", "%", "battery"},
+    {"model/range_km", "Model range", "km", "distance"},
+};
+
+/* Retained discovery configs, sent on every connect (a broker may have lost them); each sensor
+ * goes unavailable with the status topic and expires 60 s after its last value. */
+static void ha_discovery(struct publisher *p)
+{
+    char t[512], st[320], av[320], js[2048];
+    topic(p, "status", av, sizeof(av));
+    for (size_t i = 0; i < sizeof(ha_sensors) / sizeof(ha_sensors[0]); i++) {
+        const struct ha_sensor *s = &ha_sensors[i];
+        char obj[64];
+        size_t k = 0;
+        for (const char *c = s->sub; *c && k + 1 < sizeof(obj); c++) /* object id: [a-z0-9_] */
+            obj[k++] = *c == '/' ? '_' : *c;
+        obj[k] = 0;
+        topic(p, s->sub, st, sizeof(st));
+        snprintf(t, sizeof(t), "%s/sensor/evtelem_%s/%s/config", p->ha_prefix, p->vid, obj);
+        int n = snprintf(js, sizeof(js),
+                 "{\"name\": \"%s\", \"unique_id\": \"evtelem_%s_%s\", \"state_topic\": \"%s\", "
+                 "\"unit_of_measurement\": \"%s\", \"device_class\": \"%s\", "
+                 "\"state_class\": \"measurement\", \"expire_after\": 60, "
+                 "\"availability_topic\": \"%s\", \"payload_available\": \"online\", "
+                 "\"payload_not_available\": \"offline\", \"device\": {\"identifiers\": "
+                 "[\"evtelem_%s\"], \"name\": \"evtelem %s\", \"manufacturer\": \"evtelem\"}}",
+                 s->name, p->vid, obj, st, s->unit, s->device_class, av, p->vid, p->vid);
+        if (n < 0 || (size_t)n >= sizeof(js))
+            continue; /* cannot happen with the bounded root and id above */
+        mosquitto_publish(p->mosq, NULL, t, (int)strlen(js), js, 1, true);
+    }
+}
+
 static void on_connect(struct mosquitto *m, void *obj, int rc)
 {
     struct publisher *p = obj;
@@ -60,6 +104,8 @@ static void on_connect(struct mosquitto *m, void *obj, int rc)
     fprintf(stderr, "mqtt: connected to %s:%d\n", p->host, p->port);
     topic(p, "status", t, sizeof(t));
     mosquitto_publish(p->mosq, NULL, t, 6, "online", 1, true);
+    if (p->ha_prefix[0])
+        ha_discovery(p);
 }
 
 static void on_disconnect(struct mosquitto *m, void *obj, int rc)
@@ -154,6 +200,14 @@ int publish_create(struct publisher **out, struct store *st, const struct publis
         snprintf(p->root, sizeof(p->root), "evtelem/%s", o->vehicle_id ? o->vehicle_id : "car");
     snprintf(p->client_id, sizeof(p->client_id), "evtelem-%s", o->vehicle_id ? o->vehicle_id : "car");
     topic(p, "status", p->will, sizeof(p->will));
+    if (o->ha_prefix) {
+        size_t k = 0;
+        snprintf(p->ha_prefix, sizeof(p->ha_prefix), "%s", o->ha_prefix);
+        for (const char *c = o->vehicle_id ? o->vehicle_id : "car"; *c && k + 1 < sizeof(p->vid);
+             c++) /* Home Assistant ids take [a-zA-Z0-9_-] */
+            p->vid[k++] = (isalnum((unsigned char)*c) || *c == '-') ? *c : '_';
+        p->vid[k] = 0;
+    }
     if (o->username) {
         p->has_user = 1;
         snprintf(p->user, sizeof(p->user), "%s", o->username);

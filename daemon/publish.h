@@ -9,6 +9,8 @@
  *   event/<name>        QoS 1 via the outbox, not retained
  *   session/current     retained session id; session/<id>/summary QoS 1 via the outbox
  *   health              frames/s, errors, drops, outbox backlog, clock (QoS 0, 10 s)
+ *   <ha_prefix>/sensor/evtelem_<id>/<state|model>_<name>/config
+ *                       optional Home Assistant discovery, retained, on every connect
  *
  * Delivery: every QoS 1 message is first a row of the archive's outbox, committed with the
  * batch it belongs to; it is handed to libmosquitto (at most max_inflight at a time) and its row
@@ -34,6 +36,7 @@ struct publish_opts {
     int keepalive_s;           /* 30 */
     int max_inflight;          /* QoS 1 messages handed over unacknowledged: 100 */
     int64_t outbox_max;        /* rows kept while the broker is away: 100000 */
+    const char *ha_prefix;     /* Home Assistant discovery prefix ("homeassistant"); NULL = off */
 };
 
 struct publisher;

@@ -68,6 +68,28 @@ if gaps: print("gaps:", gaps[:5])
 print("mqtt outage:", "1 passed, 0 failed" if ok and not gaps else "0 passed, 1 failed")
 sys.exit(0 if ok and not gaps else 1)
 PY
+# Home Assistant discovery: a second (fast) ingest with --ha-discovery; every retained config
+# must name a state topic that holds a retained number and the status topic as availability.
+"$bin" ingest "$tmp/b" --db "$tmp/ha.db" --mqtt "127.0.0.1:$port" --vehicle-id "ha car" \
+  --ha-discovery --no-progress >/dev/null 2>&1 || { echo "FAIL: ingest --ha-discovery"; fail=1; }
+mosquitto_sub -h 127.0.0.1 -p "$port" -t 'homeassistant/#' -t 'evtelem/ha car/#' -F '%t	%p' --retained-only \
+  -W 2 >"$tmp/ha.txt" 2>/dev/null
+python3 - "$tmp/ha.txt" <<'PY' || fail=1
+import json, sys
+ret = {}
+for l in open(sys.argv[1]):
+    t, _, v = l.rstrip("\n").partition("\t")
+    ret[t] = v
+cfg = {t: json.loads(v) for t, v in ret.items() if t.startswith("homeassistant/sensor/")}
+ok = len(cfg) == 6 and ret.get("evtelem/ha car/status") == "offline"
+for t, c in cfg.items():
+    ok = ok and t.endswith("/config") and "evtelem_ha_car" in t and c["expire_after"] > 0
+    ok = ok and c["availability_topic"] == "evtelem/ha car/status"
+    try: float(ret[c["state_topic"]])
+    except (KeyError, ValueError): ok = False; print("no retained value for", c["state_topic"])
+print(f"discovery configs {len(cfg)}:", "1 passed, 0 failed" if ok else "0 passed, 1 failed")
+sys.exit(0 if ok else 1)
+PY
 # health (QoS 0, every 10 s of data): what arrives outside the outage must be complete and
 # agree with the bundle counted independently here (frames per second of the CAN log).
 python3 - "$tmp/health.txt" "$tmp/b/can.log" <<'PY' || fail=1
