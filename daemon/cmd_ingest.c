@@ -119,8 +119,16 @@ int cmd_ingest(int argc, char **argv)
             po.port = (int)port;
             break;
         }
-        case 't': po.root = optarg; break;
-        case 'i': po.vehicle_id = optarg; break;
+        case 't':
+        case 'i':
+            /* a publish topic takes no wildcards; quotes would break the JSON that names it */
+            if (!*optarg || strlen(optarg) > 200 || strpbrk(optarg, "#+\"\\")) {
+                fprintf(stderr, "evtelem ingest: --%s '%s': 1 to 200 characters, none of # + \" \\\n",
+                        c == 't' ? "topic-root" : "vehicle-id", optarg);
+                return 2;
+            }
+            *(c == 't' ? &po.root : &po.vehicle_id) = optarg;
+            break;
         case 'u': po.username = optarg; break;
         case 'p': po.password = optarg; break;
         case 'c': po.cafile = optarg; break;

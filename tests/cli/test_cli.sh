@@ -175,6 +175,8 @@ expect 0 "" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --no-progress --name "L
 grep -q "^2	.*	from the ini$" "$tmp/sess.txt" && grep -q "^3	.*	Lawrence loop$" "$tmp/sess.txt" &&
   [ "$(wc -l <"$tmp/sess.txt")" -eq 3 ] && ok || bad "session names: $(cat "$tmp/sess.txt")"
 expect 2 "--name: 1 to 200 characters" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --name ""
+expect 2 "--topic-root 'a/#'" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --mqtt localhost:1 --topic-root 'a/#'
+expect 2 "--vehicle-id 'x\"y'" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --mqtt localhost:1 --vehicle-id 'x"y'
 
 # Export, and the residual loop closed through the archive: the sample drive's generator hid
 # a 1.5 kW heater
