@@ -686,28 +686,27 @@ static int load_text(struct loader *ld, const char *text, size_t len, const char
     pl = ld->preset_line;
     ml = ld->map_line;
     kl = ld->pack_line;
-    if (preset[0] && load_ref(ld, PRESET_VEHICLE, preset, pl, "vehicle", "preset") != 0) {
-        rc = 1;
-        goto out;
-    }
-    ld->file = name;
-    ld->dir = dir;
-    if (map[0]) {
-        if (load_ref(ld, PRESET_MOTOR, map, ml, "motor", "map") != 0) {
-            rc = 1;
-            goto out;
+    {
+        /* the references, in layer order: base vehicle, then motor map, then pack */
+        const struct {
+            enum preset_kind kind;
+            const char *ref;
+            int line;
+            const char *section, *key;
+        } refs[] = {{PRESET_VEHICLE, preset, pl, "vehicle", "preset"},
+                    {PRESET_MOTOR, map, ml, "motor", "map"},
+                    {PRESET_PACK, pack, kl, "battery", "pack"}};
+        for (size_t i = 0; i < sizeof(refs) / sizeof(refs[0]); i++) {
+            if (refs[i].ref[0] &&
+                load_ref(ld, refs[i].kind, refs[i].ref, refs[i].line, refs[i].section,
+                         refs[i].key) != 0) {
+                rc = 1;
+                goto out;
+            }
+            ld->file = name; /* the nested load moved them */
+            ld->dir = dir;
         }
     }
-    ld->file = name;
-    ld->dir = dir;
-    if (pack[0]) {
-        if (load_ref(ld, PRESET_PACK, pack, kl, "battery", "pack") != 0) {
-            rc = 1;
-            goto out;
-        }
-    }
-    ld->file = name;
-    ld->dir = dir;
     ld->layer = ++ld->counter; /* this file's keys override everything it pulled in */
     if (map[0])
         ld->given[key_index("motor", "map")] = ld->layer;
