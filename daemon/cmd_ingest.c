@@ -9,6 +9,7 @@
 #include <sqlite3.h>
 
 #include "commands.h"
+#include "pipeline.h"
 #include "ingest.h"
 #include "publish.h"
 #include "store.h"
@@ -24,7 +25,7 @@ static void usage(FILE *f)
 "                   [--quota-mb MB] [--name NAME] [--no-progress]\n"
 "                   [--mqtt HOST:PORT [--topic-root T] [--vehicle-id ID]\n"
 "                    [--mqtt-user U --mqtt-password P] [--mqtt-cafile F] [--ha-discovery[=PREFIX]]]\n"
-"                   [--realtime | --speed X]\n"
+"                   [--realtime | --speed X] [--split [--start-after S] [--stop-after S]]\n"
 "\n"
 "DESCRIPTION\n"
 "    Decodes BUNDLE's can.log (candump -l, with the bundle's DBC and signal map, or the\n"
@@ -32,7 +33,8 @@ static void usage(FILE *f)
 "    CAN clock by cross-correlating GPS speed with the speed the motor rpm implies (unless\n"
 "    bundle.ini states it); aligns everything onto a grid (10 Hz); runs the vehicle model in\n"
 "    shadow mode beside the measurements; and stores samples, model outputs and events as one\n"
-"    new session of the SQLite archive FILE (created if absent). Prints the session summary.\n"
+"    new session of the SQLite archive FILE (created if absent), or with --split as one\n"
+"    session per drive found by the automatic start/stop rules. Prints each session's summary.\n"
 "    The bundle format is described in daemon/ingest.h and docs/pipeline.md.\n"
 "\n"
 "OPTIONS\n"
@@ -51,14 +53,40 @@ static void usage(FILE *f)
 "                     publish Home Assistant discovery configs (retained, on every connect)\n"
 "                     under PREFIX (default homeassistant) for the state/ and model/ values\n"
 "    --realtime       pace the replay at the recorded speed; --speed X at X times it\n"
+"    --split          apply the live daemon's session rules instead of one session: a session\n"
+"                     starts when the car has been active (moving above 0.5 m/s, or the\n"
+"                     controller on the CAN) for --start-after seconds (default 3) and ends\n"
+"                     when it has been inactive for --stop-after seconds (default 300); rows\n"
+"                     between sessions are not stored\n"
 "\n"
 "EXIT STATUS\n"
 "    0 ingested (bad lines are counted and reported with file:line), 1 failure, 2 usage.\n",
         f);
 }
 
+/* The sessions an ingest closed, printed after it (the progress bar owns the terminal). */
+struct closed {
+    struct pipeline_session *s;
+    size_t n, cap;
+};
+
+static void print_session(void *ctx, const struct pipeline_session *s)
+{
+    struct closed *c = ctx;
+    if (c->n == c->cap) {
+        size_t nc = c->cap ? 2 * c->cap : 8;
+        struct pipeline_session *a = realloc(c->s, nc * sizeof(*a));
+        if (!a)
+            return; /* only the printout is short; the archive has it */
+        c->s = a;
+        c->cap = nc;
+    }
+    c->s[c->n++] = *s;
+}
+
 int cmd_ingest(int argc, char **argv)
 {
+    struct closed closed = {NULL, 0, 0};
     static const struct option opts[] = {
         {"db", required_argument, NULL, 'd'},      {"vehicle", required_argument, NULL, 'v'},
         {"grid-hz", required_argument, NULL, 'g'}, {"raw", no_argument, NULL, 'r'},
@@ -68,8 +96,11 @@ int cmd_ingest(int argc, char **argv)
         {"mqtt-password", required_argument, NULL, 'p'}, {"mqtt-cafile", required_argument, NULL, 'c'},
         {"realtime", no_argument, NULL, 'R'},      {"speed", required_argument, NULL, 's'},
         {"name", required_argument, NULL, 'N'},    {"ha-discovery", optional_argument, NULL, 'H'},
+        {"split", no_argument, NULL, 'S'},         {"start-after", required_argument, NULL, 'A'},
+        {"stop-after", required_argument, NULL, 'B'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
-    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL};
+    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL, 0, 0.0, 0.0, print_session,
+                             NULL};
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
     int drain = 0;
@@ -147,6 +178,20 @@ int cmd_ingest(int argc, char **argv)
             }
             po.ha_prefix = optarg ? optarg : "homeassistant";
             break;
+        case 'S': io.split = 1; break;
+        case 'A':
+        case 'B': {
+            double x = strtod(optarg, &end);
+            if (end == optarg || *end || !(x >= 0.0 && x <= (c == 'A' ? 10.0 : 3600.0)) ||
+                (c == 'B' && x < 1.0)) {
+                fprintf(stderr, "evtelem ingest: --%s '%s': seconds, %s\n",
+                        c == 'A' ? "start-after" : "stop-after", optarg,
+                        c == 'A' ? "0 to 10" : "1 to 3600");
+                return 2;
+            }
+            *(c == 'A' ? &io.start_after_s : &io.stop_after_s) = c == 'A' && x == 0.0 ? 1e-9 : x;
+            break;
+        }
         case 'R': io.speed = 1.0; break;
         case 's':
             io.speed = strtod(optarg, &end);
@@ -168,6 +213,11 @@ int cmd_ingest(int argc, char **argv)
         return 2;
     }
     io.bundle = argv[optind];
+    io.ctx = &closed;
+    if ((io.start_after_s > 0.0 || io.stop_after_s > 0.0) && !io.split) {
+        fputs("evtelem ingest: --start-after and --stop-after go with --split\n", stderr);
+        return 2;
+    }
     io.progress = io.progress && isatty(2);
     if (access(io.bundle, R_OK | X_OK) != 0) {
         fprintf(stderr, "evtelem ingest: %s: not a readable folder\n", io.bundle);
@@ -199,16 +249,24 @@ int cmd_ingest(int argc, char **argv)
     (void)drain;
     store_close(st);
     if (rc != 0) {
+        free(closed.s);
         fprintf(stderr, "evtelem ingest: %s\n", err);
         return 1;
     }
-    printf("session %lld: %s\n", (long long)sum.session, io.bundle);
-    printf("  duration %.0f s, distance %.2f km (%.2f mi), %ld aligned samples\n", sum.duration_s,
-           sum.distance_km, sum.distance_km / 1.609344, sum.samples);
-    printf("  energy measured %.3f kWh, predicted %.3f kWh, error %+.2f %%\n",
-           sum.energy_measured_kwh, sum.energy_model_kwh, sum.energy_error_pct);
-    printf("  SOC %.1f %% -> %.1f %% (ch. 3 estimate from the measured current); model %.1f %%\n",
-           sum.soc_start_pct, sum.soc_end_pct, sum.model_soc_end_pct);
+    for (size_t k = 0; k < closed.n; k++) {
+        const struct pipeline_session *x = &closed.s[k];
+        printf("session %lld: %s\n", (long long)x->id, io.bundle);
+        printf("  duration %.0f s, distance %.2f km (%.2f mi), %ld aligned samples\n",
+               x->t_end_s - x->t_start_s, x->distance_km, x->distance_km / 1.609344, x->samples);
+        printf("  energy measured %.3f kWh, predicted %.3f kWh, error %+.2f %%\n",
+               x->energy_measured_kwh, x->energy_model_kwh, x->energy_error_pct);
+        printf("  SOC %.1f %% -> %.1f %% (ch. 3 estimate from the measured current); model %.1f %%\n",
+               x->soc_start_pct, x->soc_end_pct, x->model_soc_end_pct);
+    }
+    free(closed.s);
+    if (io.split)
+        printf("%ld sessions found by the start/stop rules in %ld aligned samples\n",
+               sum.sessions, sum.samples);
     if (sum.gps_offset_rejected)
         printf("  GPS clock offset not applied: the best match (correlation %.3f) is not "
                "trustworthy; give gps_offset_s in bundle.ini\n", sum.gps_offset_corr);

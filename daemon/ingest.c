@@ -15,6 +15,7 @@
 #include "ingest.h"
 #include "ini.h"
 #include "nmea.h"
+#include "pipeline.h"
 #include "powertrain.h"
 #include "profile.h"
 #include "sigmap.h"
@@ -24,7 +25,6 @@
 #include <time.h>
 
 #define MAX_SETS 64
-#define GRADE_WINDOW_M 150.0
 
 struct series {
     size_t n, cap;
@@ -57,22 +57,6 @@ static void series_free(struct series *s)
     free(s->v);
     memset(s, 0, sizeof(*s));
 }
-
-/* The aligned channels, in align order. */
-enum {
-    CH_SPEED, CH_LAT, CH_LON, CH_ALT, CH_COURSE, CH_UTC, CH_PACK_V, CH_PACK_A, CH_RPM,
-    CH_BATT_T, CH_SOC, CH_WIND_ANGLE, CH_WIND_SPEED, CH_COUNT
-};
-
-static const struct align_def channels[CH_COUNT] = {
-    {"gps speed", ALIGN_LINEAR, 2.0},  {"lat", ALIGN_LINEAR, 2.0},
-    {"lon", ALIGN_LINEAR, 2.0},        {"elevation", ALIGN_LINEAR, 5.0},
-    {"course", ALIGN_ANGLE, 2.0},      {"utc", ALIGN_LINEAR, 5.0},
-    {"pack voltage", ALIGN_LINEAR, 0.5}, {"pack current", ALIGN_LINEAR, 0.5},
-    {"motor rpm", ALIGN_LINEAR, 0.5},  {"battery temperature", ALIGN_LINEAR, 10.0},
-    {"soc", ALIGN_LINEAR, 10.0},       {"wind angle", ALIGN_ANGLE, 3.0},
-    {"wind speed", ALIGN_LINEAR, 3.0},
-};
 
 struct cfg {
     char vehicle[512], dbc[512], map[512], name[256];
@@ -138,8 +122,11 @@ static const struct embedded_file *embedded_dbc(const char *name)
 }
 
 struct inputs {
-    struct series ch[CH_COUNT];
+    struct series ch[PIPE_COUNT];
     struct series gps_utc_t;   /* time of fixes with their UTC, for the UTC channel */
+    struct series bus_err;     /* error frames: time, index into ifaces */
+    char ifaces[16][24];       /* interface names seen in error frames ("?" beyond 15) */
+    int n_ifaces;
     struct ingest_summary *sum;
 };
 
@@ -197,9 +184,9 @@ static int read_can(const char *path, const dbc_db *db, const sigmap *map, struc
     dbc_value *vals = NULL;
     int line = 0;
     static const int feed[SIGMAP_N_INPUTS] = {
-        [SIGMAP_PACK_VOLTAGE_V] = CH_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = CH_PACK_A + 1,
-        [SIGMAP_MOTOR_RPM] = CH_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = CH_BATT_T + 1,
-        [SIGMAP_SOC_PCT] = CH_SOC + 1};
+        [SIGMAP_PACK_VOLTAGE_V] = PIPE_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = PIPE_PACK_A + 1,
+        [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
+        [SIGMAP_SOC_PCT] = PIPE_SOC + 1};
 
     if (!text)
         return errno == ENOENT ? 0 : -1;
@@ -240,7 +227,16 @@ static int read_can(const char *path, const dbc_db *db, const sigmap *map, struc
                 in->sum->dropped_batches++;
         }
         if (l.frame.error) {
-            store_add_event(st, session, cd_time_ns(&l), NAN, "bus_error", l.iface);
+            int k = 0;
+            while (k < in->n_ifaces && strcmp(in->ifaces[k], l.iface) != 0)
+                k++;
+            if (k == in->n_ifaces && k < 15)
+                snprintf(in->ifaces[in->n_ifaces++], sizeof(in->ifaces[0]), "%s", l.iface);
+            else if (k == in->n_ifaces) {
+                k = 15;
+                snprintf(in->ifaces[15], sizeof(in->ifaces[0]), "?");
+            }
+            series_push(&in->bus_err, cd_time_s(&l), (double)k);
             continue;
         }
         m = dbc_find(db, l.frame.id, l.frame.extended);
@@ -339,24 +335,24 @@ static int read_nmea(const char *path, int wind, struct inputs *in)
                 t = utc;
             if (!r->valid || isnan(t))
                 continue;
-            series_push(&in->ch[CH_SPEED], t, r->speed_mps);
-            series_push(&in->ch[CH_LAT], t, r->lat_deg);
-            series_push(&in->ch[CH_LON], t, r->lon_deg);
+            series_push(&in->ch[PIPE_SPEED], t, r->speed_mps);
+            series_push(&in->ch[PIPE_LAT], t, r->lat_deg);
+            series_push(&in->ch[PIPE_LON], t, r->lon_deg);
             if (isfinite(r->course_deg))
-                series_push(&in->ch[CH_COURSE], t, r->course_deg);
+                series_push(&in->ch[PIPE_COURSE], t, r->course_deg);
             if (isfinite(utc))
-                series_push(&in->ch[CH_UTC], t, utc);
+                series_push(&in->ch[PIPE_UTC], t, utc);
             in->sum->gps_fixes++;
         } else if (!wind && m.kind == NMEA_GGA) {
             double tg = isnan(t) ? utc_epoch(&m.u.gga.utc, &date) : t;
             if (m.u.gga.quality > 0 && isfinite(tg) && isfinite(m.u.gga.alt_msl_m))
-                series_push(&in->ch[CH_ALT], tg, m.u.gga.alt_msl_m); /* at its own time */
+                series_push(&in->ch[PIPE_ALT], tg, m.u.gga.alt_msl_m); /* at its own time */
         } else if (wind && isnan(t)) {
             note_error(in->sum, path, line, "no receive time (an anemometer line carries no UTC)");
         } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid) {
             /* apparent (R) wind is marked by a negative speed, made true after alignment */
-            series_push(&in->ch[CH_WIND_ANGLE], t, m.u.mwv.angle_deg);
-            series_push(&in->ch[CH_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
+            series_push(&in->ch[PIPE_WIND_ANGLE], t, m.u.mwv.angle_deg);
+            series_push(&in->ch[PIPE_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
                                                                       : m.u.mwv.speed_mps);
             in->sum->wind_samples++;
         }
@@ -487,45 +483,6 @@ static void shift(struct series *s, double by)
         s->t[i] -= by;
 }
 
-/* Causal grade: least-squares slope of elevation over the last GRADE_WINDOW_M of travel. */
-struct grade {
-    double x[512], z[512];
-    size_t head, n;
-};
-
-static double grade_push(struct grade *g, double x, double z)
-{
-    double sx = 0, sz = 0, sxx = 0, sxz = 0, m, den;
-    if (!isfinite(z))
-        return NAN;
-    if (g->n == 512 || (g->n > 0 && x - g->x[g->head] > GRADE_WINDOW_M)) {
-        g->head = (g->head + 1) % 512;
-        g->n--;
-    }
-    while (g->n > 0 && x - g->x[g->head] > GRADE_WINDOW_M) {
-        g->head = (g->head + 1) % 512;
-        g->n--;
-    }
-    if (g->n > 0 && x - g->x[(g->head + g->n - 1) % 512] < 2.0)
-        goto fit; /* keep a sample every 2 m: standing still adds nothing */
-    g->x[(g->head + g->n) % 512] = x;
-    g->z[(g->head + g->n) % 512] = z;
-    g->n++;
-fit:
-    if (g->n < 5 || x - g->x[g->head] < 0.5 * GRADE_WINDOW_M)
-        return 0.0;
-    m = (double)g->n;
-    for (size_t i = 0; i < g->n; i++) {
-        double xi = g->x[(g->head + i) % 512], zi = g->z[(g->head + i) % 512];
-        sx += xi;
-        sz += zi;
-        sxx += xi * xi;
-        sxz += xi * zi;
-    }
-    den = sxx - sx * sx / m;
-    return den > 1e-9 ? (sxz - sx * sz / m) / den : 0.0;
-}
-
 static double mono_now_s(void)
 {
     struct timespec ts;
@@ -550,65 +507,11 @@ static void pace(const struct ingest_opts *o, double wall0, double drive_s)
     }
 }
 
-static void json_num(char **p, size_t *left, const char *key, double x)
-{
-    int n = isfinite(x) ? snprintf(*p, *left, ", \"%s\": %.6g", key, x)
-                        : snprintf(*p, *left, ", \"%s\": null", key);
-    if (n > 0 && (size_t)n < *left) {
-        *p += n;
-        *left -= (size_t)n;
-    }
-}
-
-/* The snapshot of issue 4's contract: one flat JSON object. */
-static void publish_step(struct publisher *pub, int64_t session, double ts, int utc_known,
-                         const struct store_sample *smp, const struct store_model *mdl,
-                         double wind_mps, double wind_dir_deg)
-{
-    char js[1024], *p = js, val[64];
-    size_t left = sizeof(js);
-    int n = snprintf(p, left, "{\"ts\": %.3f, \"session\": %lld", ts, (long long)session);
-    p += n;
-    left -= (size_t)n;
-    json_num(&p, &left, "speed_mps", smp->speed_mps);
-    json_num(&p, &left, "lat", smp->lat);
-    json_num(&p, &left, "lon", smp->lon);
-    json_num(&p, &left, "elevation_m", smp->elevation_m);
-    json_num(&p, &left, "heading_deg", smp->heading_deg);
-    json_num(&p, &left, "wind_mps", wind_mps);
-    json_num(&p, &left, "wind_dir_deg", wind_dir_deg);
-    json_num(&p, &left, "pack_v", smp->pack_v);
-    json_num(&p, &left, "pack_a", smp->pack_a);
-    json_num(&p, &left, "power_kw", smp->power_kw);
-    json_num(&p, &left, "energy_kwh", smp->energy_kwh);
-    json_num(&p, &left, "soc_pct", isfinite(smp->soc_pct) ? smp->soc_pct : mdl->soc_measured_current_pct);
-    json_num(&p, &left, "model_power_kw", mdl->power_kw);
-    json_num(&p, &left, "model_energy_kwh", mdl->energy_kwh);
-    json_num(&p, &left, "model_soc_pct", mdl->soc_pct);
-    json_num(&p, &left, "model_range_km", mdl->range_km);
-    json_num(&p, &left, "residual_kw", mdl->residual_kw);
-    snprintf(p, left, ", \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}}",
-             utc_known ? "gps" : "monotonic", utc_known ? "gps" : "unsynced");
-    publish_reliable(pub, "snapshot", js, 0);
-    /* retained plain values for dashboards that want one number per topic */
-    snprintf(val, sizeof(val), "%.3f", smp->speed_mps);
-    publish_now(pub, "state/speed_mps", val, 1);
-    snprintf(val, sizeof(val), "%.2f", smp->power_kw);
-    publish_now(pub, "state/power_kw", val, 1);
-    snprintf(val, sizeof(val), "%.2f", mdl->soc_measured_current_pct);
-    publish_now(pub, "state/soc_pct", val, 1);
-    snprintf(val, sizeof(val), "%.2f", mdl->power_kw);
-    publish_now(pub, "model/power_kw", val, 1);
-    snprintf(val, sizeof(val), "%.2f", mdl->soc_pct);
-    publish_now(pub, "model/soc_pct", val, 1);
-    snprintf(val, sizeof(val), "%.1f", mdl->range_km);
-    publish_now(pub, "model/range_km", val, 1);
-}
-
 /* health: QoS 0, not retained, every 10 s of data. In a replay the whole log is read before
  * alignment, so frames_per_s is the bundle's mean CAN rate, not a live count. */
 static void publish_health(struct publisher *pub, struct store *st,
-                           const struct ingest_summary *sum, double ts, double span_s)
+                           const struct ingest_summary *sum, int64_t session, double ts,
+                           double span_s)
 {
     struct publish_stats ps;
     struct store_stats ss;
@@ -623,7 +526,7 @@ static void publish_health(struct publisher *pub, struct store *st,
              "\"decoded\": %ld, \"parse_errors\": %ld, \"drops\": %lld, \"archive_rows_dropped\": "
              "%lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, \"mqtt_connects\": %lld, "
              "\"clock\": {\"source\": \"%s\", \"quality\": \"%s\", \"gps_offset_s\": %.2f}}",
-             ts, (long long)sum->session, span_s > 0.0 ? (double)sum->can_frames / span_s : 0.0,
+             ts, (long long)session, span_s > 0.0 ? (double)sum->can_frames / span_s : 0.0,
              sum->can_frames, sum->can_decoded, sum->parse_errors,
              (long long)(ss.dropped_rows + ps.dropped), (long long)ss.dropped_rows,
              (long long)ps.dropped, (long long)ps.backlog, (long long)ps.reconnects,
@@ -632,13 +535,69 @@ static void publish_health(struct publisher *pub, struct store *st,
     publish_now(pub, "health", js, 0);
 }
 
+/* What the pipeline's callbacks need. */
+struct run_ctx {
+    const struct ingest_opts *o;
+    struct store *st;
+    struct ingest_summary *sum;
+    double span_s, wall0, t_start;
+    long seconds;
+    double last_pct;
+    struct pipeline *pl;
+};
+
+/* After each second of data: pacing, MQTT, health every 10 s, the progress bar. */
+static void on_second(void *ctx, double t_s, double utc_s)
+{
+    struct run_ctx *r = ctx;
+    const struct ingest_opts *o = r->o;
+
+    if (o->pub && r->seconds % 10 == 0)
+        publish_health(o->pub, r->st, r->sum, pipeline_session(r->pl),
+                       isfinite(utc_s) ? utc_s : t_s, r->span_s);
+    r->seconds++;
+    if (o->speed > 0.0)
+        pace(o, r->wall0, t_s - r->t_start);
+    else if (o->pub)
+        publish_service(o->pub, 0);
+    if (o->progress && r->span_s > 0.0) {
+        double pct = floor(100.0 * (t_s - r->t_start) / r->span_s);
+        if (pct >= r->last_pct + 2) {
+            int bar = (int)(fmin(pct, 100.0) / 4);
+            fprintf(stderr, "\ringest [%.*s%*s] %3.0f%%", bar, "#########################",
+                    25 - bar, "", pct);
+            r->last_pct = pct;
+        }
+    }
+}
+
+static void on_session_end(void *ctx, const struct pipeline_session *s)
+{
+    struct run_ctx *r = ctx;
+    struct ingest_summary *sum = r->sum;
+
+    if (sum->session == 0 || r->o->split)
+        sum->session = s->id; /* with --split: the last one */
+    sum->duration_s = s->t_end_s - s->t_start_s;
+    sum->start_utc_s = s->start_utc_s;
+    sum->distance_km = s->distance_km;
+    sum->energy_measured_kwh = s->energy_measured_kwh;
+    sum->energy_model_kwh = s->energy_model_kwh;
+    sum->energy_error_pct = s->energy_error_pct;
+    sum->soc_start_pct = s->soc_start_pct;
+    sum->soc_end_pct = s->soc_end_pct;
+    sum->model_soc_end_pct = s->model_soc_end_pct;
+    if (r->o->on_session)
+        r->o->on_session(r->o->ctx, s);
+}
+
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len)
 {
     static struct ev_vehicle veh;
     struct cfg c;
     struct inputs in;
-    struct aligner *al = NULL;
+    struct pipeline *pl = NULL;
     dbc_db *db = NULL;
     sigmap map;
     sigmap_error mapl_err;
@@ -646,7 +605,9 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     char path[1024], *text = NULL;
     size_t tlen;
     int rc = -1;
-    struct store_session ss;
+    char src[1100], step_detail[3][96];
+    const char *sname;
+    int n_step_details = 0;
     double t_start = HUGE_VAL, t_end = -HUGE_VAL, period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
 
     memset(&c, 0, sizeof(c));
@@ -729,20 +690,18 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         text = NULL;
     }
 
-    ss = (struct store_session){o->name ? o->name : c.name[0] ? c.name : NULL, veh.name, c.vehicle,
-                                o->bundle, NULL, 0, NAN};
-    {
-        char src[1100];
-        snprintf(src, sizeof(src), "bundle:%s", o->bundle);
-        ss.source = src;
+    if (o->split && o->keep_raw) {
+        snprintf(err, len, "--raw with --split is not supported yet: the frames are stored as "
+                           "they are read, before the sessions are known");
+        goto out;
+    }
+    snprintf(src, sizeof(src), "bundle:%s", o->bundle);
+    sname = o->name ? o->name : c.name[0] ? c.name : NULL;
+    if (!o->split) { /* one session, begun now: the raw frames are stored into it as read */
+        struct store_session ss = {sname, veh.name, c.vehicle, src, NULL, 0, NAN};
         if (store_session_begin(st, &ss, &sum->session) != 0) {
             snprintf(err, len, "%s", store_error(st));
             goto out;
-        }
-        if (o->pub) {
-            char id[32];
-            snprintf(id, sizeof(id), "%lld", (long long)sum->session);
-            publish_reliable(o->pub, "session/current", id, 1);
         }
     }
     snprintf(path, sizeof(path), "%s/can.log", o->bundle);
@@ -760,22 +719,21 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         snprintf(err, len, "%s: %s", path, strerror(errno));
         goto out;
     }
-    if (in.ch[CH_PACK_V].n == 0 && in.ch[CH_SPEED].n == 0) {
+    if (in.ch[PIPE_PACK_V].n == 0 && in.ch[PIPE_SPEED].n == 0) {
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
         goto out;
     }
 
-    for (int ch = 0; ch < CH_COUNT; ch++) {
+    for (int ch = 0; ch < PIPE_COUNT; ch++) {
         long steps = tidy(&in.ch[ch], sum);
         if (steps < 0) {
             snprintf(err, len, "out of memory");
             goto out;
         }
-        if (steps > 0 && (ch == CH_PACK_V || ch == CH_SPEED || ch == CH_WIND_SPEED)) {
-            char d[96];
-            snprintf(d, sizeof(d), "{\"source\": \"%s\", \"steps\": %ld}",
-                     ch == CH_PACK_V ? "can" : ch == CH_SPEED ? "gps" : "wind", steps);
-            store_add_event(st, sum->session, 0, NAN, "clock_step", d);
+        if (steps > 0 && (ch == PIPE_PACK_V || ch == PIPE_SPEED || ch == PIPE_WIND_SPEED)) {
+            snprintf(step_detail[n_step_details++], sizeof(step_detail[0]),
+                     "{\"source\": \"%s\", \"steps\": %ld}",
+                     ch == PIPE_PACK_V ? "can" : ch == PIPE_SPEED ? "gps" : "wind", steps);
             sum->clock_steps += steps;
         }
     }
@@ -784,13 +742,13 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     sum->gps_offset_s = 0.0;
     if (isfinite(c.gps_offset_s)) {
         sum->gps_offset_s = c.gps_offset_s;
-    } else if (in.ch[CH_RPM].n > 10 && in.ch[CH_SPEED].n > 10) {
+    } else if (in.ch[PIPE_RPM].n > 10 && in.ch[PIPE_SPEED].n > 10) {
         struct series v_rpm = {0};
         double k = veh.body.tire_radius_m / ev_overall_ratio(&veh.drivetrain, 0) * EV_RPM_TO_RADPS;
-        for (size_t i = 0; i < in.ch[CH_RPM].n; i++)
-            series_push(&v_rpm, in.ch[CH_RPM].t[i], in.ch[CH_RPM].v[i] * k);
-        sum->gps_offset_s = ingest_xcorr_offset(v_rpm.t, v_rpm.v, v_rpm.n, in.ch[CH_SPEED].t,
-                                                in.ch[CH_SPEED].v, in.ch[CH_SPEED].n, 0.1, 30.0,
+        for (size_t i = 0; i < in.ch[PIPE_RPM].n; i++)
+            series_push(&v_rpm, in.ch[PIPE_RPM].t[i], in.ch[PIPE_RPM].v[i] * k);
+        sum->gps_offset_s = ingest_xcorr_offset(v_rpm.t, v_rpm.v, v_rpm.n, in.ch[PIPE_SPEED].t,
+                                                in.ch[PIPE_SPEED].v, in.ch[PIPE_SPEED].n, 0.1, 30.0,
                                                 &sum->gps_offset_corr);
         sum->gps_offset_estimated = 1;
         series_free(&v_rpm);
@@ -801,241 +759,95 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
             sum->gps_offset_s = 0.0;
         }
     }
-    for (int ch = CH_SPEED; ch <= CH_UTC; ch++)
+    for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
         shift(&in.ch[ch], sum->gps_offset_s);
-    shift(&in.ch[CH_WIND_ANGLE], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
-    shift(&in.ch[CH_WIND_SPEED], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
+    shift(&in.ch[PIPE_WIND_ANGLE], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
+    shift(&in.ch[PIPE_WIND_SPEED], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
 
-    for (int ch = 0; ch < CH_COUNT; ch++)
+    for (int ch = 0; ch < PIPE_COUNT; ch++)
         if (in.ch[ch].n) {
             t_start = fmin(t_start, in.ch[ch].t[0]);
             t_end = fmax(t_end, in.ch[ch].t[in.ch[ch].n - 1]);
         }
     t_start = ceil(t_start / period) * period;
-    al = align_create(channels, CH_COUNT, period, t_start);
-    if (!al) {
-        snprintf(err, len, "out of memory");
-        goto out;
-    }
 
     {
-        size_t idx[CH_COUNT] = {0};
-        double vals[CH_COUNT], tg, x_m = 0.0, e_meas = 0.0, e_model = 0.0, cr_meas, c_total;
-        double res_mean = 0.0, res_var = 0.0, v_prev = NAN, last_pct = -1, utc0 = NAN;
-        struct ev_derived d;
-        struct ev_state s;
-        struct ev_step_in step_in;
-        struct grade gr;
-        long steps_total = (long)((t_end - t_start) / period) + 1, step = 0;
-        double wall0 = mono_now_s();
-        int gps_up = -1;
+        struct pipeline_opts po;
+        struct run_ctx rc_ctx = {o, st, sum, t_end - t_start, mono_now_s(), t_start, 0, -1, NULL};
+        size_t idx[PIPE_COUNT] = {0}, ie = 0;
+        char extra[128];
 
-        memset(&gr, 0, sizeof(gr));
-        if (ev_derive(&veh, &d) != 0) {
-            snprintf(err, len, "%s: the vehicle cannot be simulated", c.vehicle);
+        snprintf(extra, sizeof(extra), "\"gps_offset_s\": %.2f, \"parse_errors\": %ld",
+                 sum->gps_offset_s, sum->parse_errors);
+        memset(&po, 0, sizeof(po));
+        po.veh = &veh;
+        po.profile = c.vehicle;
+        po.source = src;
+        po.name = sname;
+        po.grid_hz = o->grid_hz > 0 ? o->grid_hz : 10.0;
+        po.t_start_s = t_start;
+        po.st = st;
+        po.pub = o->pub;
+        po.auto_sessions = o->split;
+        po.start_after_s = o->start_after_s;
+        po.stop_after_s = o->stop_after_s;
+        po.session = sum->session;
+        po.summary_extra = extra;
+        po.on_second = on_second;
+        po.on_session_end = on_session_end;
+        po.ctx = &rc_ctx;
+        pl = pipeline_create(&po, err, len);
+        if (!pl)
             goto out;
-        }
-        ev_state_init(&veh, &d, &s);
-        c_total = d.c_total_ah;
-        cr_meas = (1.0 - veh.pack.initial_soc_pct / 100.0) * c_total;
-        sum->soc_start_pct = veh.pack.initial_soc_pct;
-        memset(&step_in, 0, sizeof(step_in));
-        step_in.dt_s = period;
-        step_in.mass_kg = d.mass_kg;
-        step_in.accessory_w = veh.accessory_w;
-        step_in.air_density_kg_m3 = veh.env.air_density_kg_m3;
+        rc_ctx.pl = pl;
+        for (int k = 0; k < n_step_details; k++)
+            pipeline_event(pl, t_start, NAN, "clock_step", step_detail[k]);
         for (double target = t_start; target <= t_end + 20.0; target += 1.0) {
-            for (int ch = 0; ch < CH_COUNT; ch++) {
+            for (int ch = 0; ch < PIPE_COUNT; ch++) {
                 while (idx[ch] < in.ch[ch].n && in.ch[ch].t[idx[ch]] <= target) {
-                    align_push(al, ch, in.ch[ch].t[idx[ch]], in.ch[ch].v[idx[ch]]);
+                    pipeline_push(pl, ch, in.ch[ch].t[idx[ch]], in.ch[ch].v[idx[ch]]);
                     idx[ch]++;
                 }
                 if (idx[ch] == in.ch[ch].n)
-                    align_end(al, ch); /* nothing more: it holds the grid back no longer */
+                    pipeline_end_channel(pl, ch); /* it holds the grid back no longer */
             }
-            while (align_next(al, target >= t_end ? HUGE_VAL : target, &tg, vals)) {
-                struct store_sample smp;
-                struct store_model mdl;
-                struct ev_step_out out;
-                double v_meas, theta, p_meas, i_meas, wind_from = NAN, wind_speed = NAN;
-                if (tg > t_end)
-                    break;
-                if (isnan(utc0) && isfinite(vals[CH_UTC]))
-                    utc0 = vals[CH_UTC] - (tg - t_start);
-                v_meas = isfinite(vals[CH_SPEED]) ? vals[CH_SPEED]
-                         : isfinite(vals[CH_RPM])
-                             ? vals[CH_RPM] * EV_RPM_TO_RADPS * veh.body.tire_radius_m /
-                                   ev_overall_ratio(&veh.drivetrain, 0)
-                             : (double)NAN;
-                if (isfinite(v_meas))
-                    x_m += 0.5 * (v_meas + (isfinite(v_prev) ? v_prev : v_meas)) * period;
-                v_prev = v_meas;
-                smp = (struct store_sample){(int64_t)llround(tg * 1e9), vals[CH_UTC], v_meas,
-                                            vals[CH_LAT], vals[CH_LON], vals[CH_ALT], NAN,
-                                            vals[CH_COURSE], NAN, NAN, NAN, NAN, vals[CH_PACK_V],
-                                            vals[CH_PACK_A], NAN, NAN, vals[CH_SOC], vals[CH_RPM],
-                                            vals[CH_BATT_T]};
-                smp.grade = grade_push(&gr, x_m, vals[CH_ALT]);
-                theta = isfinite(smp.grade) ? atan(smp.grade) : 0.0;
-                /* wind: MWV angle from the bow; apparent (negative speed here) made true */
-                if (isfinite(vals[CH_WIND_ANGLE]) && isfinite(vals[CH_WIND_SPEED])) {
-                    double w = fabs(vals[CH_WIND_SPEED]), a = vals[CH_WIND_ANGLE] * EV_PI / 180.0;
-                    if (vals[CH_WIND_SPEED] < 0.0 && isfinite(v_meas)) {
-                        double wx = v_meas - w * cos(a), wy = -w * sin(a);
-                        w = hypot(wx, wy);
-                        a = atan2(-wy, -wx);
-                    }
-                    wind_from = a;
-                    wind_speed = w;
-                    if (isfinite(vals[CH_COURSE])) {
-                        double to = vals[CH_COURSE] * EV_PI / 180.0 + a + EV_PI; /* blows toward */
-                        smp.wind_u_mps = w * sin(to);
-                        smp.wind_v_mps = w * cos(to);
-                    }
-                }
-                i_meas = vals[CH_PACK_A];
-                p_meas = vals[CH_PACK_V] * i_meas;
-                smp.power_kw = p_meas / 1000.0;
-                if (isfinite(p_meas))
-                    e_meas += p_meas * period / 3.6e6;
-                smp.energy_kwh = e_meas;
-                /* shadow mode: the model on the measured speed, grade and wind */
-                mdl = (struct store_model){smp.mono_ns, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
-                if (isfinite(v_meas)) {
-                    step_in.v_target_mps = v_meas;
-                    step_in.theta_rad = theta;
-                    step_in.wind_mps = isfinite(wind_speed) ? wind_speed : veh.env.wind_mps;
-                    step_in.wind_angle_rad = isfinite(wind_from) ? wind_from + EV_PI
-                                                             : veh.env.wind_angle_deg * EV_PI / 180.0;
-                    ev_step(&veh, &d, &s, &step_in, &out);
-                    e_model += out.p_batt_w * period / 3.6e6;
-                    mdl.power_kw = out.p_batt_w / 1000.0;
-                    mdl.current_a = out.i_batt_a;
-                    mdl.energy_kwh = e_model;
-                    mdl.soc_pct = s.soc * 100.0;
-                }
-                if (isfinite(i_meas))
-                    cr_meas += ev_pack_dcr_ah(&veh.pack, veh.battery_model, i_meas, period);
-                mdl.soc_measured_current_pct = 100.0 * (1.0 - cr_meas / c_total);
-                if (x_m > 1000.0 && e_meas > 0.0) /* range from the consumption so far */
-                    mdl.range_km = mdl.soc_measured_current_pct / 100.0 *
-                                   ev_pack_energy_kwh(&veh.pack) / (e_meas / (x_m / 1000.0));
-                if (isfinite(p_meas) && isfinite(mdl.power_kw)) {
-                    double r = p_meas / 1000.0 - mdl.power_kw, k = period / 60.0; /* 1 min */
-                    mdl.residual_kw = r;
-                    res_mean += k * (r - res_mean);
-                    res_var += k * ((r - res_mean) * (r - res_mean) - res_var);
-                    mdl.residual_mean_kw = res_mean;
-                    mdl.residual_sd_kw = sqrt(res_var);
-                }
-                store_add_sample(st, sum->session, &smp);
-                store_add_model(st, sum->session, &mdl);
-                sum->samples++;
-                if (gps_up != isfinite(vals[CH_SPEED])) { /* GPS lost / regained: an event */
-                    if (gps_up >= 0) {
-                        const char *ev = isfinite(vals[CH_SPEED]) ? "gps_regained" : "gps_lost";
-                        store_add_event(st, sum->session, smp.mono_ns, smp.utc_s, ev, NULL);
-                        if (o->pub)
-                            publish_reliable(o->pub, isfinite(vals[CH_SPEED]) ? "event/gps_regained"
-                                                                             : "event/gps_lost",
-                                             "{}", 0);
-                    }
-                    gps_up = isfinite(vals[CH_SPEED]);
-                }
-                if (o->pub && step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0)
-                    publish_step(o->pub, sum->session,
-                                 isfinite(smp.utc_s) ? smp.utc_s : tg, isfinite(smp.utc_s), &smp,
-                                 &mdl, wind_speed,
-                                 isfinite(wind_from) && isfinite(vals[CH_COURSE])
-                                     ? fmod(vals[CH_COURSE] + wind_from * 180.0 / EV_PI + 720.0, 360.0)
-                                     : (double)NAN);
-                if (o->pub && step % (10L * (long)(o->grid_hz > 0 ? o->grid_hz : 10)) == 0)
-                    publish_health(o->pub, st, sum, isfinite(smp.utc_s) ? smp.utc_s : tg,
-                                   t_end - t_start);
-                if (++step % (long)(o->grid_hz > 0 ? o->grid_hz : 10) == 0) {
-                    if (store_flush(st) != 0) /* one transaction per second of data */
-                        sum->dropped_batches++;
-                    if (o->speed > 0.0)
-                        pace(o, wall0, tg - t_start);
-                    else if (o->pub)
-                        publish_service(o->pub, 0);
-                }
-                if (o->progress && steps_total > 0) {
-                    double pct = floor(100.0 * (double)step / (double)steps_total);
-                    if (pct >= last_pct + 2) {
-                        int bar = (int)(pct / 4);
-                        fprintf(stderr, "\ringest [%.*s%*s] %3.0f%%", bar,
-                                "#########################", 25 - bar, "", pct);
-                        last_pct = pct;
-                    }
-                }
-            }
+            /* bus errors, in time order with the rows, so they land in their session */
+            for (; ie < in.bus_err.n && in.bus_err.t[ie] <= target; ie++)
+                pipeline_event(pl, in.bus_err.t[ie], NAN, "bus_error",
+                               in.ifaces[(int)in.bus_err.v[ie]]);
+            pipeline_run(pl, target >= t_end ? HUGE_VAL : target, t_end);
         }
         if (o->progress)
             fputs("\n", stderr);
-        if (store_flush(st) != 0)
-            sum->dropped_batches++;
-        sum->duration_s = t_end - t_start;
-        if (store_session_set_start(st, sum->session, (int64_t)llround(t_start * 1e9), utc0) != 0) {
+        if (pipeline_finish(pl) != 0) {
             snprintf(err, len, "%s", store_error(st));
             goto out;
         }
-        sum->start_utc_s = utc0;
-        sum->distance_km = x_m / 1000.0;
-        sum->energy_measured_kwh = e_meas;
-        sum->energy_model_kwh = e_model;
-        sum->energy_error_pct = e_meas > 0.0 ? (e_model - e_meas) / e_meas * 100.0 : (double)NAN;
-        sum->soc_end_pct = 100.0 * (1.0 - cr_meas / c_total);
-        sum->model_soc_end_pct = s.soc * 100.0;
-    }
-    {
-        char js[1024], eerr[32];
-        if (isfinite(sum->energy_error_pct))
-            snprintf(eerr, sizeof(eerr), "%.2f", sum->energy_error_pct);
-        else
-            snprintf(eerr, sizeof(eerr), "null");
-        snprintf(js, sizeof(js),
-                 "{\"duration_s\": %.1f, \"distance_km\": %.3f, \"energy_measured_kwh\": %.4f, "
-                 "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %s, \"soc_start_pct\": %.2f, "
-                 "\"soc_end_pct\": %.2f, \"gps_offset_s\": %.2f, \"samples\": %ld, "
-                 "\"parse_errors\": %ld}",
-                 sum->duration_s, sum->distance_km, sum->energy_measured_kwh,
-                 sum->energy_model_kwh, eerr,
-                 sum->soc_start_pct, sum->soc_end_pct, sum->gps_offset_s, sum->samples,
-                 sum->parse_errors);
-        if (o->pub) {
-            char t[64];
-            snprintf(t, sizeof(t), "session/%lld/summary", (long long)sum->session);
-            publish_reliable(o->pub, t, js, 0);
-        }
-        if (store_session_end(st, sum->session, (int64_t)llround(t_end * 1e9),
-                              isfinite(sum->start_utc_s) ? sum->start_utc_s + sum->duration_s
-                                                         : (double)NAN,
-                              js) != 0) {
-            snprintf(err, len, "%s", store_error(st));
-            goto out;
-        }
+        sum->samples = pipeline_steps(pl);
+        sum->sessions = pipeline_sessions_closed(pl);
     }
     {
         struct store_stats ss2;
         store_get_stats(st, &ss2);
         sum->rows_dropped = (long)ss2.dropped_rows;
+        sum->dropped_batches = (long)(ss2.dropped_rows > 0); /* the store counts rows */
     }
     rc = 0;
 out:
-    if (rc != 0 && sum->session > 0) {
+    if (rc != 0 && pl && pipeline_session(pl) > 0)
+        pipeline_finish(pl); /* closed, so that retention can delete it */
+    else if (rc != 0 && !pl && sum->session > 0) {
         /* closed, so that retention can delete it; its summary says why it is short */
-        char js[400];
-        snprintf(js, sizeof(js), "{\"error\": \"ingest failed\"}");
-        store_session_end(st, sum->session, 0, NAN, js);
+        store_session_end(st, sum->session, 0, NAN, "{\"error\": \"ingest failed\"}");
     }
+    pipeline_destroy(pl);
     free(text);
     for (int i = 0; i < c.n_sets; i++)
         free(c.sets[i]);
-    for (int ch = 0; ch < CH_COUNT; ch++)
+    for (int ch = 0; ch < PIPE_COUNT; ch++)
         series_free(&in.ch[ch]);
     series_free(&in.gps_utc_t);
-    align_destroy(al);
+    series_free(&in.bus_err);
     dbc_free(db);
     return rc;
 }

@@ -19,6 +19,7 @@
 
 #include <stdint.h>
 
+#include "pipeline.h"
 #include "publish.h"
 #include "store.h"
 
@@ -31,10 +32,18 @@ struct ingest_opts {
     struct publisher *pub;     /* MQTT, or NULL (borrowed) */
     double speed;              /* 0: as fast as possible; 1: real time; X: X times */
     const char *name;          /* the session's name, or NULL (bundle.ini's name=, if any) */
+    int split;                 /* sessions by the start/stop rules (pipeline.h), not one */
+    double start_after_s, stop_after_s; /* their hysteresis; 0 = defaults (3 s, 300 s) */
+    /* called for every session closed, or NULL */
+    void (*on_session)(void *ctx, const struct pipeline_session *s);
+    void *ctx;
 };
 
+/* Inputs and clocks of the whole bundle; the session fields are those of the last session
+ * closed (the only one without --split). */
 struct ingest_summary {
     int64_t session;
+    long sessions;                          /* closed by this ingest */
     double duration_s, distance_km;
     double start_utc_s;                     /* NAN when no GPS time */
     double energy_measured_kwh, energy_model_kwh, energy_error_pct;

@@ -384,7 +384,10 @@ static int write_row(struct store *st, const struct qrow *r)
         sqlite3_reset(s);
         return rc;
     }
-    sqlite3_bind_int64(s, i++, r->session);
+    if (r->session > 0)
+        sqlite3_bind_int64(s, i++, r->session);
+    else
+        sqlite3_bind_null(s, i++); /* an event outside every session (events.session NULL) */
     switch (r->kind) {
     case S_SAMPLE: {
         const struct store_sample *x = &r->u.sample;

@@ -79,6 +79,7 @@ int store_add_line(struct store *st, int64_t session, int64_t mono_ns, const cha
                    const char *line);
 int store_add_signal(struct store *st, int64_t session, int64_t mono_ns, const char *name,
                      double value);
+/* Events may belong to no session: session 0 is stored as NULL. */
 int store_add_event(struct store *st, int64_t session, int64_t mono_ns, double utc_s,
                     const char *name, const char *detail);
 

@@ -178,6 +178,59 @@ expect 2 "--name: 1 to 200 characters" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.
 expect 2 "--topic-root 'a/#'" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --mqtt localhost:1 --topic-root 'a/#'
 expect 2 "--vehicle-id 'x\"y'" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --mqtt localhost:1 --vehicle-id 'x"y'
 
+# --split: two drives 1600 s apart, the first with a 100 s hole (a stop shorter than the 300 s
+# hysteresis), must give two sessions, each with its own drive's distance; the same bundle
+# without --split is one session with the energy of both
+for sd in 31 32; do
+  "$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed $sd --duration 600 --bundle "$tmp/sp$sd" >/dev/null 2>&1 || bad "synth $sd"
+done
+mkdir -p "$tmp/two"
+python3 - "$tmp/sp31" "$tmp/sp32" "$tmp/two" <<'PY'
+import re, sys
+a, b, out = sys.argv[1:4]
+def shifted(path, fn):
+    res = []
+    for ln in open(path):
+        m = re.match(r"\(([0-9.]+)\)(.*)", ln)
+        if m:
+            res.append("(%.6f)%s\n" % (fn(float(m.group(1))), m.group(2)))
+    return res
+for f in ("can.log", "gps.nmea", "wind.nmea"):
+    la = shifted("%s/%s" % (a, f), lambda t: t + 100.0 if t > 1700000300.0 else t)
+    lb = shifted("%s/%s" % (b, f), lambda t: t + 1600.0)
+    open("%s/%s" % (out, f), "w").writelines(la + lb)
+open("%s/bundle.ini" % out, "w").write("[set]\nbattery.pack = calb-100\nbattery.series = 44\n")
+PY
+if "$bin" ingest "$tmp/two" --db "$tmp/two.db" --split >"$tmp/two.txt" 2>"$tmp/err" &&
+   "$bin" ingest "$tmp/two" --db "$tmp/one.db" >"$tmp/one.txt" 2>>"$tmp/err"; then
+  python3 - "$tmp/two.txt" "$tmp/one.txt" "$tmp/sp31/bundle.ini" "$tmp/sp32/bundle.ini" "$tmp/two.db" <<'PY' && ok || bad "ingest --split: $(cat "$tmp/two.txt")"
+import re, sys, sqlite3
+two, one = open(sys.argv[1]).read(), open(sys.argv[2]).read()
+truth = [dict(re.findall(r"(\w+) = ([-0-9.]+)", open(p).read().split("truth:")[1].split("\n")[0]))
+         for p in sys.argv[3:5]]
+assert "2 sessions found" in two, two
+km = [float(x) for x in re.findall(r"distance ([0-9.]+) km", two)]
+e2 = [float(x) for x in re.findall(r"energy measured ([0-9.]+) kWh", two)]
+dur = [float(x) for x in re.findall(r"duration ([0-9.]+) s", two)]
+for k, t in zip(km, truth):
+    assert abs(k - float(t["distance_km"])) / float(t["distance_km"]) < 0.01, (km, truth)
+assert abs(dur[0] - 700) < 5 and abs(dur[1] - 600) < 5, dur   # the hole stays in session 1
+e1 = float(re.search(r"energy measured ([0-9.]+) kWh", one).group(1))
+assert len(re.findall(r"^session ", one, re.M)) == 1 and abs(sum(e2) - e1) < 0.002 * e1, (e2, e1)
+db = sqlite3.connect(sys.argv[5])
+s = db.execute("SELECT id, start_mono_ns, end_mono_ns FROM sessions ORDER BY id").fetchall()
+assert [x[0] for x in s] == [1, 2] and s[1][1] - s[0][2] > 800e9, s
+n = db.execute("SELECT count(*) FROM samples WHERE mono_ns > ? AND mono_ns < ?", (s[0][2], s[1][1])).fetchone()[0]
+assert n == 0, n     # nothing stored between the drives
+for sid, a, b in s:
+    m = db.execute("SELECT min(mono_ns), max(mono_ns), count(*) FROM samples WHERE session = ?", (sid,)).fetchone()
+    assert m[0] == a and m[1] == b and m[2] == round((b - a) / 1e8) + 1, (sid, m, a, b)
+PY
+else bad "ingest --split failed: $(cat "$tmp/err")"; fi
+expect 2 "go with --split" -- "$bin" ingest "$tmp/two" --db "$tmp/x.db" --stop-after 60
+expect 2 "--stop-after '0'" -- "$bin" ingest "$tmp/two" --db "$tmp/x.db" --split --stop-after 0
+expect 1 "--raw with --split" -- "$bin" ingest "$tmp/two" --db "$tmp/x.db" --split --raw
+
 # Export, and the residual loop closed through the archive: the sample drive's generator hid
 # a 1.5 kW heater
 sets="--set battery.pack=calb-100 --set battery.series=44 --set environment.wind_mps=3 --set environment.wind_angle_deg=150"

@@ -1,0 +1,562 @@
+/* pipeline: alignment, shadow model, sessions, archive and MQTT after the source boundary. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "align.h"
+#include "battery.h"
+#include "pipeline.h"
+#include "powertrain.h"
+#include "sim.h"
+#include "units.h"
+
+#define GRADE_WINDOW_M 150.0
+#define GRADE_RING 512
+#define HOLD_MAX 36000 /* rows held at most: an hour at 10 Hz (10 MB) */
+
+static const struct align_def channels[PIPE_COUNT] = {
+    {"gps speed", ALIGN_LINEAR, 2.0},  {"lat", ALIGN_LINEAR, 2.0},
+    {"lon", ALIGN_LINEAR, 2.0},        {"elevation", ALIGN_LINEAR, 5.0},
+    {"course", ALIGN_ANGLE, 2.0},      {"utc", ALIGN_LINEAR, 5.0},
+    {"pack voltage", ALIGN_LINEAR, 0.5}, {"pack current", ALIGN_LINEAR, 0.5},
+    {"motor rpm", ALIGN_LINEAR, 0.5},  {"battery temperature", ALIGN_LINEAR, 10.0},
+    {"soc", ALIGN_LINEAR, 10.0},       {"wind angle", ALIGN_ANGLE, 3.0},
+    {"wind speed", ALIGN_LINEAR, 3.0},
+};
+
+/* Causal grade: least-squares slope of elevation over the last GRADE_WINDOW_M of travel. */
+struct grade {
+    double x[GRADE_RING], z[GRADE_RING];
+    size_t head, n;
+};
+
+/* One processed grid point, before the session's running sums are added. */
+struct row {
+    struct store_sample smp;
+    struct store_model mdl;
+    double dx_m, de_meas_kwh, de_model_kwh;
+    double wind_mps, wind_dir_deg;
+    int gps_up, active;
+};
+
+struct pipeline {
+    struct pipeline_opts o;
+    char *profile, *source, *name, *boot_id, *summary_extra;
+    struct aligner *al;
+    double period_s;
+    long steps, closed;
+    /* the model and the estimates that run across sessions */
+    struct ev_derived d;
+    struct ev_state s;
+    struct ev_step_in in;
+    struct grade gr;
+    double x_m, v_prev, cr_meas_ah, c_total_ah, res_mean, res_var;
+    /* the open session (cur.id > 0) */
+    struct pipeline_session cur;
+    long committed;         /* rows of the open session */
+    int gps_up;             /* -1 unknown */
+    long inactive_rows;
+    /* auto sessions: rows held back until the rules decide (see route_row) */
+    struct row *hold;
+    size_t hold_n, hold_cap, hold_max, pre_need, stop_rows;
+};
+
+static double grade_push(struct grade *g, double x, double z)
+{
+    double sx = 0, sz = 0, sxx = 0, sxz = 0, m, den;
+    if (!isfinite(z))
+        return NAN;
+    while (g->n > 0 && (g->n == GRADE_RING || x - g->x[g->head] > GRADE_WINDOW_M)) {
+        g->head = (g->head + 1) % GRADE_RING;
+        g->n--;
+    }
+    if (g->n == 0 || x - g->x[(g->head + g->n - 1) % GRADE_RING] >= 2.0) {
+        /* a point every 2 m: standing still adds nothing */
+        g->x[(g->head + g->n) % GRADE_RING] = x;
+        g->z[(g->head + g->n) % GRADE_RING] = z;
+        g->n++;
+    }
+    if (g->n < 5 || x - g->x[g->head] < 0.5 * GRADE_WINDOW_M)
+        return 0.0;
+    m = (double)g->n;
+    for (size_t i = 0; i < g->n; i++) {
+        double xi = g->x[(g->head + i) % GRADE_RING], zi = g->z[(g->head + i) % GRADE_RING];
+        sx += xi;
+        sz += zi;
+        sxx += xi * xi;
+        sxz += xi * zi;
+    }
+    den = sxx - sx * sx / m;
+    return den > 1e-9 ? (sxz - sx * sz / m) / den : 0.0;
+}
+
+static char *dup_or_null(const char *s)
+{
+    return s ? strdup(s) : NULL;
+}
+
+static void json_num(char **p, size_t *left, const char *key, double x)
+{
+    int n = isfinite(x) ? snprintf(*p, *left, ", \"%s\": %.6g", key, x)
+                        : snprintf(*p, *left, ", \"%s\": null", key);
+    if (n > 0 && (size_t)n < *left) {
+        *p += n;
+        *left -= (size_t)n;
+    }
+}
+
+/* The snapshot of issue 4's contract (one flat JSON object) and the retained plain values.
+ * Keep the state/ and model/ topics in step with publish.c's Home Assistant table. */
+static void publish_step(struct publisher *pub, int64_t session, const struct row *r)
+{
+    const struct store_sample *smp = &r->smp;
+    const struct store_model *mdl = &r->mdl;
+    int utc_known = isfinite(smp->utc_s);
+    char js[1024], *p = js, val[64];
+    size_t left = sizeof(js);
+    int n = snprintf(p, left, "{\"ts\": %.3f, \"session\": %lld",
+                     utc_known ? smp->utc_s : (double)smp->mono_ns / 1e9, (long long)session);
+    p += n;
+    left -= (size_t)n;
+    json_num(&p, &left, "speed_mps", smp->speed_mps);
+    json_num(&p, &left, "lat", smp->lat);
+    json_num(&p, &left, "lon", smp->lon);
+    json_num(&p, &left, "elevation_m", smp->elevation_m);
+    json_num(&p, &left, "heading_deg", smp->heading_deg);
+    json_num(&p, &left, "wind_mps", r->wind_mps);
+    json_num(&p, &left, "wind_dir_deg", r->wind_dir_deg);
+    json_num(&p, &left, "pack_v", smp->pack_v);
+    json_num(&p, &left, "pack_a", smp->pack_a);
+    json_num(&p, &left, "power_kw", smp->power_kw);
+    json_num(&p, &left, "energy_kwh", smp->energy_kwh);
+    json_num(&p, &left, "soc_pct", isfinite(smp->soc_pct) ? smp->soc_pct : mdl->soc_measured_current_pct);
+    json_num(&p, &left, "model_power_kw", mdl->power_kw);
+    json_num(&p, &left, "model_energy_kwh", mdl->energy_kwh);
+    json_num(&p, &left, "model_soc_pct", mdl->soc_pct);
+    json_num(&p, &left, "model_range_km", mdl->range_km);
+    json_num(&p, &left, "residual_kw", mdl->residual_kw);
+    snprintf(p, left, ", \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}}",
+             utc_known ? "gps" : "monotonic", utc_known ? "gps" : "unsynced");
+    publish_reliable(pub, "snapshot", js, 0);
+    snprintf(val, sizeof(val), "%.3f", smp->speed_mps);
+    publish_now(pub, "state/speed_mps", val, 1);
+    snprintf(val, sizeof(val), "%.2f", smp->power_kw);
+    publish_now(pub, "state/power_kw", val, 1);
+    snprintf(val, sizeof(val), "%.2f", mdl->soc_measured_current_pct);
+    publish_now(pub, "state/soc_pct", val, 1);
+    snprintf(val, sizeof(val), "%.2f", mdl->power_kw);
+    publish_now(pub, "model/power_kw", val, 1);
+    snprintf(val, sizeof(val), "%.2f", mdl->soc_pct);
+    publish_now(pub, "model/soc_pct", val, 1);
+    snprintf(val, sizeof(val), "%.1f", mdl->range_km);
+    publish_now(pub, "model/range_km", val, 1);
+}
+
+/* Makes id the open session, its first row at t_s. */
+static int session_adopt(struct pipeline *p, int64_t id, double t_s)
+{
+    memset(&p->cur, 0, sizeof(p->cur));
+    p->cur.id = id;
+    p->cur.t_start_s = p->cur.t_end_s = t_s;
+    p->cur.start_utc_s = NAN;
+    p->cur.energy_error_pct = NAN;
+    p->cur.soc_start_pct = p->cur.soc_end_pct = 100.0 * (1.0 - p->cr_meas_ah / p->c_total_ah);
+    p->cur.model_soc_end_pct = p->s.soc * 100.0;
+    p->committed = 0;
+    p->inactive_rows = 0;
+    if (p->o.pub) {
+        char v[32];
+        snprintf(v, sizeof(v), "%lld", (long long)p->cur.id);
+        publish_reliable(p->o.pub, "session/current", v, 1);
+    }
+    return 0;
+}
+
+static int session_begin(struct pipeline *p, double t_s)
+{
+    struct store_session ss = {p->name, p->o.veh->name, p->profile, p->source, p->boot_id,
+                               (int64_t)llround(t_s * 1e9), NAN};
+    int64_t id;
+    if (store_session_begin(p->o.st, &ss, &id) != 0)
+        return -1;
+    return session_adopt(p, id, t_s);
+}
+
+static int session_end(struct pipeline *p)
+{
+    struct pipeline_session *c = &p->cur;
+    char js[1024], eerr[32];
+    int rc = 0;
+
+    if (c->id <= 0)
+        return 0;
+    c->energy_error_pct = c->energy_measured_kwh > 0.0
+                              ? (c->energy_model_kwh - c->energy_measured_kwh) /
+                                    c->energy_measured_kwh * 100.0
+                              : (double)NAN;
+    if (isfinite(c->energy_error_pct))
+        snprintf(eerr, sizeof(eerr), "%.2f", c->energy_error_pct);
+    else
+        snprintf(eerr, sizeof(eerr), "null");
+    snprintf(js, sizeof(js),
+             "{\"duration_s\": %.1f, \"distance_km\": %.3f, \"energy_measured_kwh\": %.4f, "
+             "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %s, \"soc_start_pct\": %.2f, "
+             "\"soc_end_pct\": %.2f, \"samples\": %ld%s%s}",
+             c->t_end_s - c->t_start_s, c->distance_km, c->energy_measured_kwh,
+             c->energy_model_kwh, eerr, c->soc_start_pct, c->soc_end_pct, c->samples,
+             p->o.summary_extra ? ", " : "", p->o.summary_extra ? p->o.summary_extra : "");
+    if (p->o.pub) {
+        char t[64];
+        snprintf(t, sizeof(t), "session/%lld/summary", (long long)c->id);
+        publish_reliable(p->o.pub, t, js, 0);
+    }
+    if (store_session_set_start(p->o.st, c->id, (int64_t)llround(c->t_start_s * 1e9),
+                                c->start_utc_s) != 0 ||
+        store_session_end(p->o.st, c->id, (int64_t)llround(c->t_end_s * 1e9),
+                          isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s)
+                                                   : (double)NAN,
+                          js) != 0)
+        rc = -1;
+    p->closed++;
+    if (p->o.on_session_end)
+        p->o.on_session_end(p->o.ctx, c);
+    c->id = 0;
+    return rc;
+}
+
+/* Adds the session's running sums to a row and stores (and publishes) it. */
+static void commit(struct pipeline *p, struct row *r)
+{
+    struct pipeline_session *c = &p->cur;
+    double t = (double)r->smp.mono_ns / 1e9;
+
+    c->distance_km += r->dx_m / 1000.0;
+    c->energy_measured_kwh += r->de_meas_kwh;
+    c->energy_model_kwh += r->de_model_kwh;
+    r->smp.energy_kwh = c->energy_measured_kwh;
+    if (isfinite(r->mdl.power_kw))
+        r->mdl.energy_kwh = c->energy_model_kwh;
+    if (c->distance_km > 1.0 && c->energy_measured_kwh > 0.0) /* range from consumption so far */
+        r->mdl.range_km = r->mdl.soc_measured_current_pct / 100.0 *
+                          ev_pack_energy_kwh(&p->o.veh->pack) /
+                          (c->energy_measured_kwh / c->distance_km);
+    if (isnan(c->start_utc_s) && isfinite(r->smp.utc_s))
+        c->start_utc_s = r->smp.utc_s - (t - c->t_start_s);
+    c->t_end_s = t;
+    c->soc_end_pct = r->mdl.soc_measured_current_pct;
+    c->model_soc_end_pct = r->mdl.soc_pct;
+    c->samples++;
+    store_add_sample(p->o.st, c->id, &r->smp);
+    store_add_model(p->o.st, c->id, &r->mdl);
+    if (p->gps_up != r->gps_up) { /* GPS lost / regained: an event */
+        if (p->gps_up >= 0) {
+            const char *ev = r->gps_up ? "gps_regained" : "gps_lost";
+            store_add_event(p->o.st, c->id, r->smp.mono_ns, r->smp.utc_s, ev, NULL);
+            if (p->o.pub)
+                publish_reliable(p->o.pub, r->gps_up ? "event/gps_regained" : "event/gps_lost",
+                                 "{}", 0);
+        }
+        p->gps_up = r->gps_up;
+    }
+    if (p->o.pub && p->committed % (long)llround(p->o.grid_hz) == 0)
+        publish_step(p->o.pub, c->id, r);
+    p->committed++;
+}
+
+/* The measurement and the model at one grid point (the model runs whether or not a session
+ * is open, so that its SOC follows the pack). */
+static void compute(struct pipeline *p, double tg, const double *vals, struct row *r)
+{
+    const struct ev_vehicle *veh = p->o.veh;
+    double k_rpm = EV_RPM_TO_RADPS * veh->body.tire_radius_m / ev_overall_ratio(&veh->drivetrain, 0);
+    double v_meas = isfinite(vals[PIPE_SPEED]) ? vals[PIPE_SPEED]
+                    : isfinite(vals[PIPE_RPM]) ? vals[PIPE_RPM] * k_rpm
+                                               : (double)NAN;
+    double theta, p_meas, i_meas, wind_from = NAN, wind_speed = NAN;
+
+    memset(r, 0, sizeof(*r));
+    r->dx_m = 0.0;
+    if (isfinite(v_meas))
+        r->dx_m = 0.5 * (v_meas + (isfinite(p->v_prev) ? p->v_prev : v_meas)) * p->period_s;
+    p->x_m += r->dx_m;
+    p->v_prev = v_meas;
+    r->smp = (struct store_sample){(int64_t)llround(tg * 1e9), vals[PIPE_UTC], v_meas,
+                                   vals[PIPE_LAT], vals[PIPE_LON], vals[PIPE_ALT], NAN,
+                                   vals[PIPE_COURSE], NAN, NAN, NAN, NAN, vals[PIPE_PACK_V],
+                                   vals[PIPE_PACK_A], NAN, NAN, vals[PIPE_SOC], vals[PIPE_RPM],
+                                   vals[PIPE_BATT_T]};
+    r->smp.grade = grade_push(&p->gr, p->x_m, vals[PIPE_ALT]);
+    theta = isfinite(r->smp.grade) ? atan(r->smp.grade) : 0.0;
+    /* wind: MWV angle from the bow; apparent (negative speed here) made true */
+    if (isfinite(vals[PIPE_WIND_ANGLE]) && isfinite(vals[PIPE_WIND_SPEED])) {
+        double w = fabs(vals[PIPE_WIND_SPEED]), a = vals[PIPE_WIND_ANGLE] * EV_PI / 180.0;
+        if (vals[PIPE_WIND_SPEED] < 0.0 && isfinite(v_meas)) {
+            double wx = v_meas - w * cos(a), wy = -w * sin(a);
+            w = hypot(wx, wy);
+            a = atan2(-wy, -wx);
+        }
+        wind_from = a;
+        wind_speed = w;
+        if (isfinite(vals[PIPE_COURSE])) {
+            double to = vals[PIPE_COURSE] * EV_PI / 180.0 + a + EV_PI; /* blows toward */
+            r->smp.wind_u_mps = w * sin(to);
+            r->smp.wind_v_mps = w * cos(to);
+        }
+    }
+    r->wind_mps = wind_speed;
+    r->wind_dir_deg = isfinite(wind_from) && isfinite(vals[PIPE_COURSE])
+                          ? fmod(vals[PIPE_COURSE] + wind_from * 180.0 / EV_PI + 720.0, 360.0)
+                          : (double)NAN;
+    i_meas = vals[PIPE_PACK_A];
+    p_meas = vals[PIPE_PACK_V] * i_meas;
+    r->smp.power_kw = p_meas / 1000.0;
+    r->de_meas_kwh = isfinite(p_meas) ? p_meas * p->period_s / 3.6e6 : 0.0;
+    /* shadow mode: the model on the measured speed, grade and wind */
+    r->mdl = (struct store_model){r->smp.mono_ns, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
+    if (isfinite(v_meas)) {
+        struct ev_step_out out;
+        p->in.v_target_mps = v_meas;
+        p->in.theta_rad = theta;
+        p->in.wind_mps = isfinite(wind_speed) ? wind_speed : veh->env.wind_mps;
+        p->in.wind_angle_rad = isfinite(wind_from) ? wind_from + EV_PI
+                                                   : veh->env.wind_angle_deg * EV_PI / 180.0;
+        ev_step(veh, &p->d, &p->s, &p->in, &out);
+        r->de_model_kwh = out.p_batt_w * p->period_s / 3.6e6;
+        r->mdl.power_kw = out.p_batt_w / 1000.0;
+        r->mdl.current_a = out.i_batt_a;
+        r->mdl.soc_pct = p->s.soc * 100.0;
+    }
+    if (isfinite(i_meas))
+        p->cr_meas_ah += ev_pack_dcr_ah(&veh->pack, veh->battery_model, i_meas, p->period_s);
+    r->mdl.soc_measured_current_pct = 100.0 * (1.0 - p->cr_meas_ah / p->c_total_ah);
+    if (isfinite(p_meas) && isfinite(r->mdl.power_kw)) {
+        double res = p_meas / 1000.0 - r->mdl.power_kw, k = p->period_s / 60.0; /* 1 min */
+        r->mdl.residual_kw = res;
+        p->res_mean += k * (res - p->res_mean);
+        p->res_var += k * ((res - p->res_mean) * (res - p->res_mean) - p->res_var);
+        r->mdl.residual_mean_kw = p->res_mean;
+        r->mdl.residual_sd_kw = sqrt(p->res_var);
+    }
+    r->gps_up = isfinite(vals[PIPE_SPEED]);
+    r->active = (isfinite(v_meas) && v_meas > p->o.active_speed_mps) ||
+                isfinite(vals[PIPE_PACK_V]) || isfinite(vals[PIPE_PACK_A]) ||
+                isfinite(vals[PIPE_RPM]);
+}
+
+/* The held rows (a starting session's first rows, or an open session's inactive ones). */
+static int hold_push(struct pipeline *p, const struct row *r)
+{
+    if (p->hold_n == p->hold_cap) {
+        size_t nc = p->hold_cap ? 2 * p->hold_cap : 64;
+        struct row *a;
+        if (nc > p->hold_max)
+            nc = p->hold_max;
+        if (nc <= p->hold_cap || !(a = realloc(p->hold, nc * sizeof(*a))))
+            return -1;
+        p->hold = a;
+        p->hold_cap = nc;
+    }
+    p->hold[p->hold_n++] = *r;
+    return 0;
+}
+
+static void hold_commit(struct pipeline *p)
+{
+    for (size_t i = 0; i < p->hold_n; i++)
+        commit(p, &p->hold[i]);
+    p->hold_n = 0;
+}
+
+/* The session rules for one processed row. A session runs from its first active row to its
+ * last: an inactive stretch is held back and stored only if activity resumes within
+ * stop_after_s; a starting session's first start_after_s of active rows are held until the
+ * start is certain. */
+static void route_row(struct pipeline *p, struct row *r)
+{
+    if (!p->o.auto_sessions) {
+        if (p->cur.id > 0)
+            commit(p, r);
+        return;
+    }
+    if (p->cur.id > 0) {
+        if (r->active) {
+            hold_commit(p);
+            commit(p, r);
+        } else if (hold_push(p, r) != 0 || p->hold_n >= p->stop_rows) {
+            p->hold_n = 0; /* the car stopped at its last active row */
+            session_end(p);
+        }
+        return;
+    }
+    if (!r->active) {
+        p->hold_n = 0; /* rows outside sessions are not kept */
+        return;
+    }
+    if (hold_push(p, r) != 0)
+        p->hold_n = 0;
+    if (p->hold_n >= p->pre_need && session_begin(p, (double)p->hold[0].smp.mono_ns / 1e9) == 0)
+        hold_commit(p); /* (if the archive refused the session, try again on the next row) */
+}
+
+struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_t len)
+{
+    struct pipeline *p;
+
+    if (!o->veh || !o->st || !o->source || !(o->grid_hz >= 1.0 && o->grid_hz <= 100.0) ||
+        !isfinite(o->t_start_s)) {
+        snprintf(err, len, "pipeline: bad options");
+        return NULL;
+    }
+    p = calloc(1, sizeof(*p));
+    if (!p) {
+        snprintf(err, len, "out of memory");
+        return NULL;
+    }
+    p->o = *o;
+    if (p->o.auto_sessions) {
+        if (!(p->o.start_after_s >= 0.0))
+            p->o.start_after_s = 3.0;
+        if (!(p->o.stop_after_s > 0.0))
+            p->o.stop_after_s = 300.0;
+        if (!(p->o.active_speed_mps > 0.0))
+            p->o.active_speed_mps = 0.5;
+    }
+    p->period_s = 1.0 / o->grid_hz;
+    p->pre_need = (size_t)fmax(1.0, ceil(p->o.start_after_s * o->grid_hz));
+    p->stop_rows = (size_t)fmax(1.0, ceil(p->o.stop_after_s * o->grid_hz));
+    p->profile = dup_or_null(o->profile);
+    p->source = dup_or_null(o->source);
+    p->name = dup_or_null(o->name);
+    p->boot_id = dup_or_null(o->boot_id);
+    p->summary_extra = dup_or_null(o->summary_extra);
+    p->o.summary_extra = p->summary_extra;
+    p->al = align_create(channels, PIPE_COUNT, p->period_s, o->t_start_s);
+    p->hold_max = p->pre_need > p->stop_rows ? p->pre_need : p->stop_rows;
+    if (p->o.auto_sessions && p->hold_max > HOLD_MAX) {
+        snprintf(err, len, "session start/stop hysteresis: at most %.0f s at this grid",
+                 HOLD_MAX / o->grid_hz);
+        goto fail;
+    }
+    if (!p->al || (o->source && !p->source)) {
+        snprintf(err, len, "out of memory");
+        goto fail;
+    }
+    if (ev_derive(o->veh, &p->d) != 0) {
+        snprintf(err, len, "%s: the vehicle cannot be simulated", o->veh->name);
+        goto fail;
+    }
+    ev_state_init(o->veh, &p->d, &p->s);
+    p->c_total_ah = p->d.c_total_ah;
+    p->cr_meas_ah = (1.0 - o->veh->pack.initial_soc_pct / 100.0) * p->c_total_ah;
+    p->in.dt_s = p->period_s;
+    p->in.mass_kg = p->d.mass_kg;
+    p->in.accessory_w = o->veh->accessory_w;
+    p->in.air_density_kg_m3 = o->veh->env.air_density_kg_m3;
+    p->v_prev = NAN;
+    p->gps_up = -1;
+    if (!p->o.auto_sessions && o->session > 0) {
+        if (session_adopt(p, o->session, o->t_start_s) != 0)
+            goto fail;
+    } else if (!p->o.auto_sessions && session_begin(p, o->t_start_s) != 0) {
+        snprintf(err, len, "%s", store_error(o->st));
+        goto fail;
+    }
+    return p;
+fail:
+    pipeline_destroy(p);
+    return NULL;
+}
+
+int pipeline_finish(struct pipeline *p)
+{
+    int rc;
+    if (!p)
+        return 0;
+    if (store_flush(p->o.st) != 0)
+        (void)0; /* counted by the store as dropped rows */
+    rc = session_end(p);
+    return rc;
+}
+
+void pipeline_destroy(struct pipeline *p)
+{
+    if (!p)
+        return;
+    align_destroy(p->al);
+    free(p->hold);
+    free(p->profile);
+    free(p->source);
+    free(p->name);
+    free(p->boot_id);
+    free(p->summary_extra);
+    free(p);
+}
+
+int pipeline_push(struct pipeline *p, enum pipe_ch ch, double t_s, double value)
+{
+    return align_push(p->al, (int)ch, t_s, value);
+}
+
+void pipeline_end_channel(struct pipeline *p, enum pipe_ch ch)
+{
+    align_end(p->al, (int)ch);
+}
+
+long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)
+{
+    double vals[PIPE_COUNT], tg;
+    long n = 0;
+    long per_s = (long)llround(p->o.grid_hz);
+
+    while (align_next(p->al, watermark_s, &tg, vals)) {
+        struct row r;
+        if (tg > t_last_s)
+            break;
+        compute(p, tg, vals, &r);
+        route_row(p, &r);
+        n++;
+        if (++p->steps % per_s == 0) {
+            store_flush(p->o.st); /* one transaction per second of data */
+            if (p->o.on_second)
+                p->o.on_second(p->o.ctx, tg, r.smp.utc_s);
+        }
+    }
+    return n;
+}
+
+void pipeline_event(struct pipeline *p, double t_s, double utc_s, const char *name,
+                    const char *detail)
+{
+    store_add_event(p->o.st, p->cur.id, (int64_t)llround(t_s * 1e9), utc_s, name, detail);
+    if (p->o.pub && p->cur.id > 0) {
+        char topic[128];
+        snprintf(topic, sizeof(topic), "event/%s", name);
+        publish_reliable(p->o.pub, topic, detail ? detail : "{}", 0);
+    }
+}
+
+int64_t pipeline_session(const struct pipeline *p)
+{
+    return p->cur.id;
+}
+
+long pipeline_sessions_closed(const struct pipeline *p)
+{
+    return p->closed;
+}
+
+long pipeline_steps(const struct pipeline *p)
+{
+    return p->steps;
+}
+
+long pipeline_rejected(const struct pipeline *p)
+{
+    return align_rejected(p->al);
+}
+
+const struct pipeline_session *pipeline_current(const struct pipeline *p)
+{
+    return p->cur.id > 0 ? &p->cur : NULL;
+}
