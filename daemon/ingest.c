@@ -9,8 +9,7 @@
 #include "align.h"
 #include "battery.h"
 #include "candump.h"
-#include "dbc.h"
-#include "embedded.h"
+#include "feed.h"
 #include "fileio.h"
 #include "ingest.h"
 #include "ini.h"
@@ -18,7 +17,6 @@
 #include "pipeline.h"
 #include "powertrain.h"
 #include "profile.h"
-#include "sigmap.h"
 #include "sim.h"
 #include "units.h"
 
@@ -112,15 +110,6 @@ static char *read_whole(const char *path, size_t *len)
     return fileio_read(path, (size_t)4 << 30, len); /* a day of a busy bus fits */
 }
 
-static const struct embedded_file *embedded_dbc(const char *name)
-{
-    /* netgain.dbc and netgain.map share the base name: the map is the one in '#' comments */
-    for (const struct embedded_file *f = dbc_files; f->name; f++)
-        if (strcmp(f->name, name) == 0 && f->data[0] != '#')
-            return f;
-    return NULL;
-}
-
 struct inputs {
     struct series ch[PIPE_COUNT];
     struct series gps_utc_t;   /* time of fixes with their UTC, for the UTC channel */
@@ -176,32 +165,26 @@ static double line_prefix(const char *line, const char **rest)
     return t;
 }
 
-static int read_can(const char *path, const dbc_db *db, const sigmap *map, struct inputs *in,
+static void push_series(void *ctx, enum pipe_ch ch, double t_s, double value)
+{
+    struct inputs *in = ctx;
+    series_push(&in->ch[ch], t_s, value);
+}
+
+static int read_can(const char *path, const struct feed *fd, struct inputs *in,
                     struct store *st, int64_t session, int keep_raw)
 {
     size_t len;
     char *text = read_whole(path, &len), *p, *nl;
-    dbc_value *vals = NULL;
     int line = 0;
-    static const int feed[SIGMAP_N_INPUTS] = {
-        [SIGMAP_PACK_VOLTAGE_V] = PIPE_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = PIPE_PACK_A + 1,
-        [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
-        [SIGMAP_SOC_PCT] = PIPE_SOC + 1};
 
     if (!text)
         return errno == ENOENT ? 0 : -1;
-    vals = malloc(sizeof(dbc_value) * (dbc_max_signals(db) + 1));
-    if (!vals) {
-        free(text);
-        return -1;
-    }
     for (p = text; p < text + len; p = nl ? nl + 1 : text + len) {
         cd_line l;
-        const dbc_message *m;
-        double inputs[SIGMAP_N_INPUTS];
-        bool have[SIGMAP_N_INPUTS] = {0};
         cd_status cs;
         size_t ll;
+        char why[128];
         nl = memchr(p, '\n', (size_t)(text + len - p));
         ll = nl ? (size_t)(nl - p) : (size_t)(text + len - p);
         line++;
@@ -239,24 +222,12 @@ static int read_can(const char *path, const dbc_db *db, const sigmap *map, struc
             series_push(&in->bus_err, cd_time_s(&l), (double)k);
             continue;
         }
-        m = dbc_find(db, l.frame.id, l.frame.extended);
-        if (!m || l.frame.rtr)
-            continue;
-        if (dbc_decode(m, l.frame.data, l.frame.len, 0, vals) != DBC_OK) {
-            char why[96];
-            snprintf(why, sizeof(why), "frame %X (%s): %u bytes, the DBC says %u", l.frame.id,
-                     m->name, l.frame.len, m->length);
-            note_error(in->sum, path, line, why);
-            continue;
+        switch (feed_frame(fd, &l.frame, cd_time_s(&l), push_series, in, why, sizeof(why))) {
+        case 1: in->sum->can_decoded++; break;
+        case -1: note_error(in->sum, path, line, why); break;
+        default: break;
         }
-        in->sum->can_decoded++;
-        if (sigmap_apply(map, m, vals, inputs, have) == 0)
-            continue;
-        for (int k = 0; k < SIGMAP_N_INPUTS; k++)
-            if (have[k] && feed[k])
-                series_push(&in->ch[feed[k] - 1], cd_time_s(&l), inputs[k]);
     }
-    free(vals);
     free(text);
     return 0;
 }
@@ -598,10 +569,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     struct cfg c;
     struct inputs in;
     struct pipeline *pl = NULL;
-    dbc_db *db = NULL;
-    sigmap map;
-    sigmap_error mapl_err;
-    dbc_error derr;
+    struct feed fd;
+    int fd_open = 0;
     char path[1024], *text = NULL;
     size_t tlen;
     int rc = -1;
@@ -642,52 +611,12 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     }
     /* the DBC and its map: files of the bundle, or the NetGain pair compiled in */
     {
-        const struct embedded_file *ed = embedded_dbc("netgain");
-        const char *dname = "netgain.dbc";
-        size_t dl = 0;
-        if (c.dbc[0]) {
-            snprintf(path, sizeof(path), "%s/%s", o->bundle, c.dbc);
-            text = read_whole(path, &dl);
-            if (!text) {
-                snprintf(err, len, "%s: %s", path, strerror(errno));
-                goto out;
-            }
-            dname = path;
-        }
-        if (dbc_load(text ? text : ed->data, text ? dl : ed->len, dname, &db, &derr) != DBC_OK) {
-            snprintf(err, len, "%s", derr.text);
+        char dpath[1100], mpath[1100];
+        snprintf(dpath, sizeof(dpath), "%s/%s", o->bundle, c.dbc);
+        snprintf(mpath, sizeof(mpath), "%s/%s", o->bundle, c.map);
+        if (feed_open(&fd, c.dbc[0] ? dpath : NULL, c.map[0] ? mpath : NULL, err, len) != 0)
             goto out;
-        }
-        free(text);
-        text = NULL;
-    }
-    {
-        const struct embedded_file *em = NULL;
-        const char *mname = "netgain.map";
-        size_t ml = 0;
-        for (const struct embedded_file *f = dbc_files; f->name; f++)
-            if (strcmp(f->name, "netgain") == 0 && f->data[0] == '#')
-                em = f; /* the .map (the .dbc starts with VERSION or BU_) */
-        if (c.map[0]) {
-            snprintf(path, sizeof(path), "%s/%s", o->bundle, c.map);
-            text = read_whole(path, &ml);
-            if (!text) {
-                snprintf(err, len, "%s: %s", path, strerror(errno));
-                goto out;
-            }
-            mname = path;
-        }
-        if (!text && !em) {
-            snprintf(err, len, "no signal map");
-            goto out;
-        }
-        if (!sigmap_parse(text ? text : em->data, text ? ml : em->len, mname, &map, &mapl_err) ||
-            !sigmap_bind(&map, db, mname, &mapl_err)) {
-            snprintf(err, len, "%s", mapl_err.text);
-            goto out;
-        }
-        free(text);
-        text = NULL;
+        fd_open = 1;
     }
 
     if (o->split && o->keep_raw) {
@@ -705,7 +634,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         }
     }
     snprintf(path, sizeof(path), "%s/can.log", o->bundle);
-    if (read_can(path, db, &map, &in, st, sum->session, o->keep_raw) != 0) {
+    if (read_can(path, &fd, &in, st, sum->session, o->keep_raw) != 0) {
         snprintf(err, len, "%s: %s", path, strerror(errno));
         goto out;
     }
@@ -848,6 +777,7 @@ out:
         series_free(&in.ch[ch]);
     series_free(&in.gps_utc_t);
     series_free(&in.bus_err);
-    dbc_free(db);
+    if (fd_open)
+        feed_close(&fd);
     return rc;
 }

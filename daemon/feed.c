@@ -1,0 +1,126 @@
+/* feed: DBC + signal map -> pipeline channels. */
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "embedded.h"
+#include "feed.h"
+#include "fileio.h"
+
+/* netgain.dbc and netgain.map share the base name: the map is the one in '#' comments */
+static const struct embedded_file *embedded(const char *name, int want_map)
+{
+    for (const struct embedded_file *f = dbc_files; f->name; f++)
+        if (strcmp(f->name, name) == 0 && (f->data[0] == '#') == want_map)
+            return f;
+    return NULL;
+}
+
+int feed_open(struct feed *f, const char *dbc_path, const char *map_path, char *err, size_t len)
+{
+    const struct embedded_file *ed = embedded("netgain", 0), *em = embedded("netgain", 1);
+    char *text = NULL;
+    size_t tl = 0;
+    dbc_error derr;
+    sigmap_error merr;
+
+    memset(f, 0, sizeof(*f));
+    if (dbc_path && !(text = fileio_read(dbc_path, (size_t)64 << 20, &tl))) {
+        snprintf(err, len, "%s: %s", dbc_path, strerror(errno));
+        return -1;
+    }
+    if (!text && !ed) {
+        snprintf(err, len, "no DBC built in");
+        return -1;
+    }
+    if (dbc_load(text ? text : ed->data, text ? tl : ed->len, dbc_path ? dbc_path : "netgain.dbc",
+                 &f->db, &derr) != DBC_OK) {
+        snprintf(err, len, "%s", derr.text);
+        free(text);
+        return -1;
+    }
+    free(text);
+    text = NULL;
+    if (map_path && !(text = fileio_read(map_path, (size_t)1 << 20, &tl))) {
+        snprintf(err, len, "%s: %s", map_path, strerror(errno));
+        goto fail;
+    }
+    if (!text && !em) {
+        snprintf(err, len, "no signal map");
+        goto fail;
+    }
+    if (!sigmap_parse(text ? text : em->data, text ? tl : em->len,
+                      map_path ? map_path : "netgain.map", &f->map, &merr) ||
+        !sigmap_bind(&f->map, f->db, map_path ? map_path : "netgain.map", &merr)) {
+        snprintf(err, len, "%s", merr.text);
+        goto fail;
+    }
+    free(text);
+    f->vals = malloc(sizeof(dbc_value) * (dbc_max_signals(f->db) + 1));
+    if (!f->vals) {
+        snprintf(err, len, "out of memory");
+        feed_close(f);
+        return -1;
+    }
+    return 0;
+fail:
+    free(text);
+    feed_close(f);
+    return -1;
+}
+
+void feed_close(struct feed *f)
+{
+    dbc_free(f->db);
+    free(f->vals);
+    memset(f, 0, sizeof(*f));
+}
+
+int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_fn push,
+               void *ctx, char *why, size_t len)
+{
+    static const int chan[SIGMAP_N_INPUTS] = {
+        [SIGMAP_PACK_VOLTAGE_V] = PIPE_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = PIPE_PACK_A + 1,
+        [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
+        [SIGMAP_SOC_PCT] = PIPE_SOC + 1};
+    double inputs[SIGMAP_N_INPUTS];
+    bool have[SIGMAP_N_INPUTS] = {0};
+    const dbc_message *m;
+
+    if (fr->error || fr->rtr)
+        return 0;
+    m = dbc_find(f->db, fr->id, fr->extended);
+    if (!m)
+        return 0;
+    if (dbc_decode(m, fr->data, fr->len, 0, f->vals) != DBC_OK) {
+        snprintf(why, len, "frame %X (%s): %u bytes, the DBC says %u", fr->id, m->name, fr->len,
+                 m->length);
+        return -1;
+    }
+    if (sigmap_apply(&f->map, m, f->vals, inputs, have) == 0)
+        return 1;
+    for (int k = 0; k < SIGMAP_N_INPUTS; k++)
+        if (have[k] && chan[k])
+            push(ctx, (enum pipe_ch)(chan[k] - 1), t_s, inputs[k]);
+    return 1;
+}
+
+size_t feed_ids(const struct feed *f, uint32_t *ids, int *extended, size_t max)
+{
+    size_t n = 0;
+    for (size_t i = 0; i < f->map.n; i++) {
+        const dbc_message *m = f->map.e[i].msg;
+        size_t k = 0;
+        if (!m)
+            continue;
+        while (k < n && !(ids[k] == m->id && extended[k] == (int)m->extended))
+            k++;
+        if (k == n && n < max) {
+            ids[n] = m->id;
+            extended[n] = m->extended;
+            n++;
+        }
+    }
+    return n;
+}
