@@ -1,4 +1,4 @@
-# daemon: the only code that does I/O. The evtelem command line tool (and, later, evtelemd).
+# daemon: the only code that does I/O. The evtelem command line tool and the evtelemd daemon.
 file(GLOB vehicle_presets ${PROJECT_SOURCE_DIR}/data/vehicles/*.ini)
 file(GLOB motor_presets   ${PROJECT_SOURCE_DIR}/data/motors/*.ini)
 file(GLOB pack_presets    ${PROJECT_SOURCE_DIR}/data/packs/*.ini)
@@ -15,7 +15,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c pipeline.c feed.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c
+  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c pipeline.c feed.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c cmd_replay.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
@@ -34,3 +34,12 @@ target_link_libraries(evtelem PRIVATE evtelem_cli)
 set_target_properties(evtelem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 install(TARGETS evtelem RUNTIME DESTINATION bin)
 target_compile_definitions(evtelem PRIVATE EVTELEM_VERSION="${PROJECT_VERSION}")
+
+# evtelemd: the live daemon (SocketCAN, gpsd through libgps, serial), sharing the pipeline.
+pkg_check_modules(LIBGPS REQUIRED IMPORTED_TARGET libgps)
+add_library(evtelemd_core STATIC dconf.c notify.c src_can.c src_gpsd.c src_serial.c)
+target_link_libraries(evtelemd_core PUBLIC evtelem_cli PkgConfig::LIBGPS)
+add_executable(evtelemd evtelemd.c)
+target_link_libraries(evtelemd PRIVATE evtelemd_core)
+set_target_properties(evtelemd PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+install(TARGETS evtelemd RUNTIME DESTINATION sbin)

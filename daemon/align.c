@@ -18,7 +18,7 @@ struct aligner {
     struct align_def def[ALIGN_MAX_SIGNALS];
     struct stream s[ALIGN_MAX_SIGNALS];
     int n;
-    double period_s, start_s;
+    double period_s, start_s, max_wait_s;
     long next_index, rejected;
 };
 
@@ -35,9 +35,15 @@ struct aligner *align_create(const struct align_def *defs, int n, double period_
     a->n = n;
     a->period_s = period_s;
     a->start_s = start_s;
+    a->max_wait_s = HUGE_VAL;
     for (int k = 0; k < n; k++)
         a->s[k].last_t = -HUGE_VAL;
     return a;
+}
+
+void align_set_max_wait(struct aligner *a, double max_wait_s)
+{
+    a->max_wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
 }
 
 void align_destroy(struct aligner *a)
@@ -147,7 +153,8 @@ int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *
     for (int k = 0; k < a->n; k++) {
         const struct stream *s = &a->s[k];
         /* decided: a sample at or after t has come, or none within the limit can come */
-        if (!s->ended && !(s->last_t >= t) && !(watermark_s - t >= a->def[k].stale_s))
+        if (!s->ended && !(s->last_t >= t) &&
+            !(watermark_s - t >= fmin(a->def[k].stale_s, a->max_wait_s)))
             return 0;
     }
     for (int k = 0; k < a->n; k++) {

@@ -38,6 +38,11 @@ struct aligner;
 struct aligner *align_create(const struct align_def *defs, int n, double period_s, double start_s);
 void align_destroy(struct aligner *a);
 
+/* Live use: a grid point is decided at most max_wait_s after it (by the watermark) even if a
+ * signal has not reached it yet; that signal then gives its last sample within the limit
+ * instead of an interpolation (a gap's edge rule). Default: no limit (offline, exact). */
+void align_set_max_wait(struct aligner *a, double max_wait_s);
+
 /* Feeds one sample of signal k. Returns 0; -1 if it is not finite or goes back in time for its
  * signal (counted in align_rejected, never used). */
 int align_push(struct aligner *a, int k, double t_s, double value);

@@ -38,7 +38,7 @@ static void usage(FILE *f)
 "                            drag_area (m^2), drivetrain, regen, capacity (fractions);\n"
 "                            default none\n"
 "    --seed N                default 1\n"
-"    --duration S            seconds, 600 to 86400, default 3600\n"
+"    --duration S            seconds, 60 to 86400, default 3600 (the residual loop wants 600 or more)\n"
 "    --speed-noise MPS       1-sigma GPS speed noise, default 0.05\n"
 "    --lowspeed-load W       an effect outside the vocabulary: a load running below 12 m/s\n"
 "    -o FILE                 output (default standard output)\n"
@@ -91,8 +91,8 @@ int cmd_synth(int argc, char **argv)
             break;
         case 'd':
             duration = strtol(optarg, &end, 10);
-            if (!*optarg || *end || duration < 600 || duration > 86400) {
-                fprintf(stderr, "evtelem synth: --duration '%s': 600 to 86400 s\n", optarg);
+            if (!*optarg || *end || duration < 60 || duration > 86400) {
+                fprintf(stderr, "evtelem synth: --duration '%s': 60 to 86400 s\n", optarg);
                 return 2;
             }
             break;

@@ -432,6 +432,8 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
     p->summary_extra = dup_or_null(o->summary_extra);
     p->o.summary_extra = p->summary_extra;
     p->al = align_create(channels, PIPE_COUNT, p->period_s, o->t_start_s);
+    if (p->al && o->max_wait_s > 0.0)
+        align_set_max_wait(p->al, o->max_wait_s);
     p->hold_max = p->pre_need > p->stop_rows ? p->pre_need : p->stop_rows;
     if (p->o.auto_sessions && p->hold_max > HOLD_MAX) {
         snprintf(err, len, "session start/stop hysteresis: at most %.0f s at this grid",

@@ -58,6 +58,8 @@ struct pipeline_opts {
     double start_after_s;          /* 3 (at most 10) */
     double stop_after_s;           /* 300 */
     double active_speed_mps;       /* 0.5 */
+    double max_wait_s;             /* live: decide a grid point at most this late (align.h);
+                                      0 = offline, wait for every signal */
     int64_t session;               /* auto_sessions 0: an open session to use (its start is
                                       set at the close), or 0 to begin one */
     const char *summary_extra;     /* JSON members appended to every session summary, or NULL */

@@ -271,6 +271,11 @@ void publish_service(struct publisher *p, int timeout_ms)
     }
 }
 
+int publish_socket(struct publisher *p)
+{
+    return p->connected ? mosquitto_socket(p->mosq) : -1;
+}
+
 int publish_reliable(struct publisher *p, const char *subtopic, const char *payload, int retain)
 {
     return store_outbox_add(p->st, subtopic, payload, 1, retain);

@@ -59,6 +59,10 @@ int publish_now(struct publisher *p, const char *subtopic, const char *payload, 
  * Waits at most timeout_ms for the socket. Call it often (every loop turn). */
 void publish_service(struct publisher *p, int timeout_ms);
 
+/* The broker connection's socket while connected, else -1: a loop that watches it calls
+ * publish_service(p, 0) when it is readable (and every turn anyway). */
+int publish_socket(struct publisher *p);
+
 /* Waits until the outbox is empty or timeout_ms passes; returns the rows still waiting. */
 int64_t publish_drain(struct publisher *p, int timeout_ms);
 

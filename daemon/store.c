@@ -642,3 +642,15 @@ void store_get_stats(struct store *st, struct store_stats *s)
 {
     *s = st->stats;
 }
+
+int store_close_orphans(struct store *st)
+{
+    int n;
+    if (exec(st, "UPDATE sessions SET end_mono_ns = coalesce((SELECT max(mono_ns) FROM samples "
+                 "WHERE session = sessions.id), start_mono_ns), summary = coalesce(summary, "
+                 "'{\"closed\": \"at the next start (the daemon stopped without closing it)\"}') "
+                 "WHERE end_mono_ns IS NULL") != SQLITE_OK)
+        return set_err(st, "closing sessions left open");
+    n = sqlite3_changes(st->db);
+    return n;
+}

@@ -55,6 +55,10 @@ int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns,
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json);
 
+/* Closes the sessions a crash or power cut left open (end = their last sample). Returns how
+ * many, or -1. */
+int store_close_orphans(struct store *st);
+
 /* One aligned sample: NAN for a value that is not measured or stale (stored as NULL). */
 struct store_sample {
     int64_t mono_ns;

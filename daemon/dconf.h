@@ -1,0 +1,41 @@
+/* dconf: evtelemd's configuration file (INI; every key in docs/evtelemd.conf.md).
+ * Errors read "file:line: [section] key: why". */
+#ifndef EVTELEM_DCONF_H
+#define EVTELEM_DCONF_H
+
+#include <stddef.h>
+
+#define DCONF_MAX_CAN 8
+#define DCONF_MAX_SETS 64
+
+struct dconf {
+    /* [daemon] */
+    char database[512], vehicle[512], vehicle_id[128];
+    double grid_hz, max_wait_s, quota_mb;
+    /* [session] */
+    double start_after_s, stop_after_s, active_speed_mps;
+    /* [can] */
+    char can_if[DCONF_MAX_CAN][16];
+    int n_can, rcvbuf_kb;
+    char dbc[512], signal_map[512];
+    /* [gpsd] */
+    int gpsd_enabled;
+    char gpsd_host[128], gpsd_port[16];
+    /* [serial] (the anemometer) */
+    char serial_path[256];
+    int serial_baud;
+    /* [mqtt] */
+    char mqtt_host[256], topic_root[256], mqtt_user[128], mqtt_password[128], mqtt_cafile[512];
+    char ha_prefix[128];
+    int mqtt_port, mqtt_keepalive_s;
+    long outbox_max;
+    /* [set] profile overrides, "section.key=value" */
+    char *sets[DCONF_MAX_SETS];
+    int n_sets;
+};
+
+/* Defaults, then the file. Returns 0, or -1 with the message in err. */
+int dconf_load(struct dconf *c, const char *path, char *err, size_t len);
+void dconf_free(struct dconf *c);
+
+#endif

@@ -1,0 +1,584 @@
+/* evtelemd: the live daemon (issue 5). One thread, one epoll loop: signalfd for SIGTERM,
+ * SIGINT and SIGHUP; a 100 ms timerfd that reopens lost sources, runs the pipeline up to now
+ * and pings the watchdog; a CLOCK_REALTIME timerfd with TFD_TIMER_CANCEL_ON_SET that reports
+ * clock steps; the sources' fds (daemon/source.h) and the MQTT socket.
+ *
+ * Everything after the sources is daemon/pipeline.c, as in `evtelem ingest`. Times are
+ * CLOCK_MONOTONIC (stored with the boot id); UTC comes from the GPS after 3 consecutive 3D
+ * fixes, else from CLOCK_REALTIME once the kernel says it is synchronized (NTP), else none. */
+#define _GNU_SOURCE /* Linux interfaces: epoll, signalfd, timerfd, SocketCAN, cfmakeraw */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/epoll.h>
+#include <sys/signalfd.h>
+#include <sys/timerfd.h>
+#include <sys/timex.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "dconf.h"
+#include "feed.h"
+#include "fileio.h"
+#include "notify.h"
+#include "pipeline.h"
+#include "profile.h"
+#include "publish.h"
+#include "source.h"
+#include "store.h"
+
+#define MAX_SOURCES (DCONF_MAX_CAN + 2)
+#define TAG_SIGNAL 1u
+#define TAG_TICK 2u
+#define TAG_CLOCK 3u
+#define TAG_MQTT 4u
+#define TAG_SOURCE 100u
+
+struct daemon {
+    const char *conf_path;
+    struct dconf cf;
+    struct ev_vehicle veh;
+    struct feed feed;
+    int feed_open;
+    struct store *st;
+    struct publisher *pub;
+    struct pipeline *pl;
+    struct source *src[MAX_SOURCES];
+    int n_src;
+    int ep, sfd, tfd, cfd, mqtt_fd;
+    char boot_id[40];
+    double last_gps_utc_s;     /* monotonic time of the last trusted GPS UTC */
+    double real_minus_mono;    /* to tell a clock step's size */
+    double wd_interval_s, wd_last_s, next_health_s, next_utc_s;
+    long wd_steps, rejected;
+    int64_t health_frames;     /* CAN frames at the last health message */
+    int stop, verbose;
+};
+
+static void logmsg(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    fputs("evtelemd: ", stderr);
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
+}
+
+/* --- the sink the sources push into ------------------------------------------------------ */
+
+static void sink_push(void *ctx, enum pipe_ch ch, double t_s, double v)
+{
+    struct daemon *d = ctx;
+    if (pipeline_push(d->pl, ch, t_s, v) != 0)
+        d->rejected++;
+}
+
+static void sink_event(void *ctx, double t_s, const char *name, const char *detail)
+{
+    struct daemon *d = ctx;
+    pipeline_event(d->pl, t_s, NAN, name, detail);
+    if (d->verbose)
+        logmsg("event %s %s", name, detail ? detail : "");
+}
+
+static void sink_utc(void *ctx, double t_s, double utc_s)
+{
+    struct daemon *d = ctx;
+    if (isfinite(utc_s) && pipeline_push(d->pl, PIPE_UTC, t_s, utc_s) == 0)
+        d->last_gps_utc_s = t_s;
+}
+
+/* --- sources ------------------------------------------------------------------------------ */
+
+static void epoll_watch(struct daemon *d, int fd, uint32_t tag)
+{
+    struct epoll_event ev = {.events = EPOLLIN, .data.u32 = tag};
+    if (epoll_ctl(d->ep, EPOLL_CTL_ADD, fd, &ev) != 0)
+        logmsg("epoll_ctl: %s", strerror(errno));
+}
+
+static void source_lost(struct daemon *d, int i, double now)
+{
+    struct source *s = d->src[i];
+    char det[512], why[220];
+    size_t k = 0;
+    for (const char *q = s->last_error; *q && k + 1 < sizeof(why); q++) /* JSON-safe */
+        why[k++] = (*q == '"' || *q == '\\' || (unsigned char)*q < 0x20) ? '?' : *q;
+    why[k] = '\0';
+    if (s->fd >= 0)
+        epoll_ctl(d->ep, EPOLL_CTL_DEL, s->fd, NULL);
+    s->ops->close(s);
+    s->fd = -1;
+    s->backoff_s = s->backoff_s > 0.0 ? fmin(2.0 * s->backoff_s, s->backoff_max_s) : 0.25;
+    s->retry_at_s = now + s->backoff_s;
+    snprintf(det, sizeof(det), "{\"source\": \"%s\", \"error\": \"%s\"}", s->name, why);
+    sink_event(d, now, "source_lost", det);
+    logmsg("%s lost: %s; retrying", s->name, s->last_error);
+}
+
+static void source_try_open(struct daemon *d, int i, double now)
+{
+    struct source *s = d->src[i];
+    char err[200];
+    int fd = s->ops->open(s, err, sizeof(err));
+    if (fd < 0) {
+        if (strcmp(err, s->last_error) != 0) { /* say it once, not at every retry */
+            logmsg("%s: %s (retrying)", s->name, err);
+            snprintf(s->last_error, sizeof(s->last_error), "%s", err);
+        }
+        s->backoff_s = s->backoff_s > 0.0 ? fmin(2.0 * s->backoff_s, s->backoff_max_s) : 0.25;
+        s->retry_at_s = now + s->backoff_s;
+        return;
+    }
+    s->st.reopens++;
+    s->backoff_s = 0.0;
+    s->last_error[0] = '\0';
+    epoll_watch(d, fd, TAG_SOURCE + (uint32_t)i);
+    {
+        char det[120];
+        snprintf(det, sizeof(det), "{\"source\": \"%s\"}", s->name);
+        sink_event(d, now, "source_open", det);
+    }
+}
+
+static int make_sources(struct daemon *d)
+{
+    struct sink k = {sink_push, sink_event, NULL, sink_utc, d};
+    for (int i = 0; i < d->cf.n_can; i++)
+        if (!(d->src[d->n_src] = src_can_create(d->cf.can_if[i], &d->feed,
+                                                d->cf.rcvbuf_kb * 1024, &k)))
+            return -1;
+        else
+            d->n_src++;
+    if (d->cf.gpsd_enabled) {
+        if (!(d->src[d->n_src] = src_gpsd_create(d->cf.gpsd_host, d->cf.gpsd_port, &k)))
+            return -1;
+        d->n_src++;
+    }
+    if (d->cf.serial_path[0]) {
+        if (!(d->src[d->n_src] = src_serial_create(d->cf.serial_path, d->cf.serial_baud, &k)))
+            return -1;
+        d->n_src++;
+    }
+    return 0;
+}
+
+static void destroy_sources(struct daemon *d)
+{
+    for (int i = 0; i < d->n_src; i++) {
+        if (d->src[i]->fd >= 0) {
+            epoll_ctl(d->ep, EPOLL_CTL_DEL, d->src[i]->fd, NULL);
+            d->src[i]->ops->close(d->src[i]);
+        }
+        d->src[i]->ops->destroy(d->src[i]);
+        d->src[i] = NULL;
+    }
+    d->n_src = 0;
+}
+
+/* --- the clock ---------------------------------------------------------------------------- */
+
+static int clock_synced(void)
+{
+    struct timex tx;
+    memset(&tx, 0, sizeof(tx));
+    return adjtimex(&tx) >= 0 && !(tx.status & STA_UNSYNC);
+}
+
+/* Arms a CLOCK_REALTIME timer far ahead that is cancelled when the clock is set. */
+static int arm_clock_watch(struct daemon *d)
+{
+    struct itimerspec its = {{0, 0}, {0, 0}};
+    struct timespec now;
+    clock_gettime(CLOCK_REALTIME, &now);
+    its.it_value.tv_sec = now.tv_sec + 10L * 366 * 86400;
+    d->real_minus_mono = source_real_s() - source_mono_s();
+    return timerfd_settime(d->cfd, TFD_TIMER_ABSTIME | TFD_TIMER_CANCEL_ON_SET, &its, NULL);
+}
+
+static void clock_event(struct daemon *d)
+{
+    uint64_t x;
+    double before = d->real_minus_mono, now = source_mono_s();
+    char det[96];
+    if (read(d->cfd, &x, sizeof(x)) < 0 && errno != ECANCELED)
+        return;
+    arm_clock_watch(d);
+    snprintf(det, sizeof(det), "{\"step_s\": %.3f}", d->real_minus_mono - before);
+    sink_event(d, now, "clock_step", det); /* the aligned rows run on CLOCK_MONOTONIC */
+}
+
+/* --- health, watchdog --------------------------------------------------------------------- */
+
+static void publish_health(struct daemon *d, double now)
+{
+    struct source_stats tot = {0};
+    struct publish_stats ps = {0};
+    struct store_stats ss;
+    char js[2048], *p = js;
+    size_t left = sizeof(js);
+    int n, utc = now - d->last_gps_utc_s < 5.0;
+
+    for (int i = 0; i < d->n_src; i++) {
+        const struct source_stats *s = &d->src[i]->st;
+        if (strcmp(d->src[i]->ops->kind, "can") == 0) {
+            tot.frames += s->frames;
+            tot.decoded += s->decoded;
+            tot.drops += s->drops;
+        }
+        tot.errors += s->errors;
+    }
+    if (!d->pub)
+        return;
+    publish_get_stats(d->pub, &ps);
+    store_get_stats(d->st, &ss);
+    n = snprintf(p, left,
+                 "{\"ts\": %.3f, \"session\": %lld, \"frames_per_s\": %.1f, \"can_frames\": %lld, "
+                 "\"decoded\": %lld, \"parse_errors\": %lld, \"drops\": %lld, \"can_drops\": %lld, "
+                 "\"archive_rows_dropped\": %lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, "
+                 "\"mqtt_connects\": %lld, \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}, "
+                 "\"sources\": [",
+                 utc || clock_synced() ? source_real_s() : now, (long long)pipeline_session(d->pl),
+                 (double)(tot.frames - d->health_frames) / 10.0, (long long)tot.frames,
+                 (long long)tot.decoded, (long long)tot.errors,
+                 (long long)(tot.drops + ss.dropped_rows + ps.dropped), (long long)tot.drops,
+                 (long long)ss.dropped_rows, (long long)ps.dropped, (long long)ps.backlog,
+                 (long long)ps.reconnects, utc ? "gps" : clock_synced() ? "system" : "monotonic",
+                 utc ? "gps" : clock_synced() ? "ntp" : "unsynced");
+    d->health_frames = tot.frames;
+    p += n;
+    left -= (size_t)n;
+    for (int i = 0; i < d->n_src && left > 200; i++) {
+        const struct source *s = d->src[i];
+        n = snprintf(p, left,
+                     "%s{\"name\": \"%s\", \"open\": %s, \"frames\": %lld, \"errors\": %lld, "
+                     "\"drops\": %lld, \"opens\": %lld}",
+                     i ? ", " : "", s->name, s->fd >= 0 ? "true" : "false",
+                     (long long)s->st.frames, (long long)s->st.errors, (long long)s->st.drops,
+                     (long long)s->st.reopens);
+        if (n < 0 || (size_t)n >= left)
+            break;
+        p += n;
+        left -= (size_t)n;
+    }
+    snprintf(p, left, "]}");
+    publish_now(d->pub, "health", js, 0);
+}
+
+static void tick(struct daemon *d)
+{
+    uint64_t x;
+    double now = source_mono_s();
+    long steps;
+
+    if (read(d->tfd, &x, sizeof(x)) < 0)
+        return;
+    for (int i = 0; i < d->n_src; i++) {
+        struct source *s = d->src[i];
+        if (s->fd < 0 && now >= s->retry_at_s)
+            source_try_open(d, i, now);
+        else if (s->fd >= 0 && s->ops->tick && s->ops->tick(s, now) != 0)
+            source_lost(d, i, now);
+    }
+    /* UTC from the system clock when the GPS has none and NTP has set the clock */
+    if (now >= d->next_utc_s) {
+        d->next_utc_s = now + 1.0;
+        if (now - d->last_gps_utc_s > 5.0 && clock_synced())
+            pipeline_push(d->pl, PIPE_UTC, now, source_real_s());
+    }
+    pipeline_run(d->pl, now, HUGE_VAL);
+    if (now >= d->next_health_s) {
+        d->next_health_s = now + 10.0;
+        publish_health(d, now);
+    }
+    /* the watchdog is pinged only when the pipeline has made progress since the last ping */
+    steps = pipeline_steps(d->pl);
+    if (d->wd_interval_s > 0.0 && now - d->wd_last_s >= d->wd_interval_s / 2.0 &&
+        steps > d->wd_steps) {
+        notify_send("WATCHDOG=1");
+        d->wd_last_s = now;
+        d->wd_steps = steps;
+    }
+}
+
+/* --- setup -------------------------------------------------------------------------------- */
+
+static void usage(FILE *f)
+{
+    fputs(
+"NAME\n"
+"    evtelemd - the evtelem telemetry daemon: CAN, GPS and wind into SQLite and MQTT\n"
+"\n"
+"SYNOPSIS\n"
+"    evtelemd [-c FILE] [-n] [-v]\n"
+"\n"
+"DESCRIPTION\n"
+"    Reads the CAN bus (SocketCAN), gpsd and the anemometer's serial port, aligns them onto\n"
+"    one grid (10 Hz), runs the vehicle model in shadow mode beside the measurements, stores\n"
+"    sessions in the SQLite archive and publishes over MQTT, exactly as `evtelem ingest` does\n"
+"    for a recorded drive. Sessions start and stop by themselves (docs/pipeline.md). Lost\n"
+"    devices (CAN interface down or removed, gpsd restarted, USB serial unplugged) are\n"
+"    reopened with backoff; the broker being away loses nothing (the archive's outbox).\n"
+"    Under systemd (Type=notify) READY=1 is sent once the archive is open and the sources are\n"
+"    armed, and the watchdog is pinged only while the pipeline makes progress.\n"
+"\n"
+"OPTIONS\n"
+"    -c FILE   configuration (default /etc/evtelem/evtelemd.conf); keys: docs/evtelemd.conf.md\n"
+"    -n        check the configuration (profile, DBC, map, values) and exit\n"
+"    -v        log every event to stderr\n"
+"\n"
+"SIGNALS\n"
+"    SIGTERM, SIGINT  close the open session, flush, publish \"offline\", exit 0\n"
+"    SIGHUP           re-read the configuration: the sources ([can], [gpsd], [serial]) are\n"
+"                     rebuilt from it; the other sections need a restart (said in the log)\n"
+"\n"
+"EXIT STATUS\n"
+"    0 clean stop or a good configuration, 1 failure, 2 usage.\n",
+        f);
+}
+
+static int load(struct daemon *d, char *err, size_t len)
+{
+    char perr[640];
+    if (dconf_load(&d->cf, d->conf_path, err, len) != 0)
+        return -1;
+    if (profile_load(&d->veh, d->cf.vehicle, (const char *const *)d->cf.sets, d->cf.n_sets, perr,
+                     sizeof(perr)) != 0) {
+        snprintf(err, len, "%s: [daemon] vehicle: %s", d->conf_path, perr);
+        return -1;
+    }
+    if (feed_open(&d->feed, d->cf.dbc[0] ? d->cf.dbc : NULL,
+                  d->cf.signal_map[0] ? d->cf.signal_map : NULL, err, len) != 0)
+        return -1;
+    d->feed_open = 1;
+    return 0;
+}
+
+static void reload(struct daemon *d)
+{
+    struct dconf nc;
+    char err[1024];
+    if (dconf_load(&nc, d->conf_path, err, sizeof(err)) != 0) {
+        logmsg("SIGHUP: %s; keeping the running configuration", err);
+        return;
+    }
+    if (strcmp(nc.database, d->cf.database) || strcmp(nc.vehicle, d->cf.vehicle) ||
+        nc.grid_hz != d->cf.grid_hz || strcmp(nc.mqtt_host, d->cf.mqtt_host) ||
+        strcmp(nc.dbc, d->cf.dbc) || strcmp(nc.signal_map, d->cf.signal_map))
+        logmsg("SIGHUP: [daemon], [mqtt] and the DBC change only at a restart");
+    destroy_sources(d);
+    d->cf.n_can = nc.n_can;
+    memcpy(d->cf.can_if, nc.can_if, sizeof(nc.can_if));
+    d->cf.rcvbuf_kb = nc.rcvbuf_kb;
+    d->cf.gpsd_enabled = nc.gpsd_enabled;
+    memcpy(d->cf.gpsd_host, nc.gpsd_host, sizeof(nc.gpsd_host));
+    memcpy(d->cf.gpsd_port, nc.gpsd_port, sizeof(nc.gpsd_port));
+    memcpy(d->cf.serial_path, nc.serial_path, sizeof(nc.serial_path));
+    d->cf.serial_baud = nc.serial_baud;
+    dconf_free(&nc);
+    if (make_sources(d) != 0)
+        logmsg("SIGHUP: out of memory building the sources");
+    logmsg("SIGHUP: %d sources from %s", d->n_src, d->conf_path);
+}
+
+static void read_boot_id(char *out, size_t len)
+{
+    size_t n;
+    char *t = fileio_read("/proc/sys/kernel/random/boot_id", 4096, &n);
+    snprintf(out, len, "%.36s", t ? t : "unknown");
+    free(t);
+}
+
+int main(int argc, char **argv)
+{
+    static struct daemon d;
+    char err[1024];
+    int c, check = 0, rc = 1;
+    sigset_t mask;
+
+    d.conf_path = "/etc/evtelem/evtelemd.conf";
+    d.ep = d.sfd = d.tfd = d.cfd = d.mqtt_fd = -1;
+    d.last_gps_utc_s = -HUGE_VAL;
+    while ((c = getopt(argc, argv, "c:nvh")) != -1) {
+        switch (c) {
+        case 'c': d.conf_path = optarg; break;
+        case 'n': check = 1; break;
+        case 'v': d.verbose = 1; break;
+        case 'h': usage(stdout); return 0;
+        default: usage(stderr); return 2;
+        }
+    }
+    if (optind != argc) {
+        fprintf(stderr, "evtelemd: unexpected '%s'\n", argv[optind]);
+        return 2;
+    }
+    if (load(&d, err, sizeof(err)) != 0) {
+        logmsg("%s", err);
+        goto out;
+    }
+    if (check) {
+        printf("%s: ok (vehicle %s; %d CAN interfaces; gpsd %s; serial %s; mqtt %s)\n",
+               d.conf_path, d.veh.name, d.cf.n_can, d.cf.gpsd_enabled ? "on" : "off",
+               d.cf.serial_path[0] ? d.cf.serial_path : "off",
+               d.cf.mqtt_host[0] ? d.cf.mqtt_host : "off");
+        rc = 0;
+        goto out;
+    }
+
+    sigemptyset(&mask);
+    sigaddset(&mask, SIGTERM);
+    sigaddset(&mask, SIGINT);
+    sigaddset(&mask, SIGHUP);
+    sigprocmask(SIG_BLOCK, &mask, NULL);
+    signal(SIGPIPE, SIG_IGN);
+    d.ep = epoll_create1(EPOLL_CLOEXEC);
+    d.sfd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
+    d.tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    d.cfd = timerfd_create(CLOCK_REALTIME, TFD_NONBLOCK | TFD_CLOEXEC);
+    if (d.ep < 0 || d.sfd < 0 || d.tfd < 0 || d.cfd < 0) {
+        logmsg("epoll/signalfd/timerfd: %s", strerror(errno));
+        goto out;
+    }
+    {
+        struct store_opts so = {d.cf.database, (int64_t)(d.cf.quota_mb * 1048576.0), 0};
+        int n;
+        if (store_open(&d.st, &so, err, sizeof(err)) != 0) {
+            logmsg("%s", err);
+            goto out;
+        }
+        n = store_close_orphans(d.st);
+        if (n > 0)
+            logmsg("%d sessions left open by an earlier run closed at their last sample", n);
+    }
+    if (d.cf.mqtt_host[0]) {
+        struct publish_opts po = {d.cf.mqtt_host, d.cf.mqtt_port,
+                                  d.cf.topic_root[0] ? d.cf.topic_root : NULL, d.cf.vehicle_id,
+                                  d.cf.mqtt_user[0] ? d.cf.mqtt_user : NULL,
+                                  d.cf.mqtt_password[0] ? d.cf.mqtt_password : NULL,
+                                  d.cf.mqtt_cafile[0] ? d.cf.mqtt_cafile : NULL,
+                                  d.cf.mqtt_keepalive_s, 100, d.cf.outbox_max,
+                                  d.cf.ha_prefix[0] ? d.cf.ha_prefix : NULL};
+        if (publish_create(&d.pub, d.st, &po, err, sizeof(err)) != 0) {
+            logmsg("%s", err);
+            goto out;
+        }
+    }
+    read_boot_id(d.boot_id, sizeof(d.boot_id));
+    {
+        struct pipeline_opts po;
+        double now = source_mono_s();
+        memset(&po, 0, sizeof(po));
+        po.veh = &d.veh;
+        po.profile = d.cf.vehicle;
+        po.source = "live";
+        po.boot_id = d.boot_id;
+        po.grid_hz = d.cf.grid_hz;
+        po.t_start_s = ceil(now * d.cf.grid_hz) / d.cf.grid_hz;
+        po.st = d.st;
+        po.pub = d.pub;
+        po.auto_sessions = 1;
+        po.start_after_s = d.cf.start_after_s > 0.0 ? d.cf.start_after_s : 1e-9;
+        po.stop_after_s = d.cf.stop_after_s;
+        po.active_speed_mps = d.cf.active_speed_mps;
+        po.max_wait_s = d.cf.max_wait_s > 0.0 ? d.cf.max_wait_s : 1e-6;
+        d.pl = pipeline_create(&po, err, sizeof(err));
+        if (!d.pl) {
+            logmsg("%s", err);
+            goto out;
+        }
+    }
+    if (make_sources(&d) != 0) {
+        logmsg("out of memory");
+        goto out;
+    }
+    {
+        struct itimerspec its = {{0, 100000000L}, {0, 100000000L}};
+        timerfd_settime(d.tfd, 0, &its, NULL);
+        arm_clock_watch(&d);
+        epoll_watch(&d, d.sfd, TAG_SIGNAL);
+        epoll_watch(&d, d.tfd, TAG_TICK);
+        epoll_watch(&d, d.cfd, TAG_CLOCK);
+    }
+    for (int i = 0; i < d.n_src; i++)
+        source_try_open(&d, i, source_mono_s());
+    d.wd_interval_s = notify_watchdog_s();
+    notify_send("READY=1\nSTATUS=archive open, sources armed");
+    logmsg("running: %s, %d sources, archive %s", d.veh.name, d.n_src, d.cf.database);
+
+    while (!d.stop) {
+        struct epoll_event ev[16];
+        int n = epoll_wait(d.ep, ev, 16, 100);
+        if (n < 0 && errno != EINTR) {
+            logmsg("epoll_wait: %s", strerror(errno));
+            break;
+        }
+        for (int i = 0; i < n; i++) {
+            uint32_t tag = ev[i].data.u32;
+            if (tag == TAG_SIGNAL) {
+                struct signalfd_siginfo si;
+                while (read(d.sfd, &si, sizeof(si)) == (ssize_t)sizeof(si)) {
+                    if (si.ssi_signo == SIGHUP)
+                        reload(&d);
+                    else
+                        d.stop = 1;
+                }
+            } else if (tag == TAG_TICK) {
+                tick(&d);
+            } else if (tag == TAG_CLOCK) {
+                clock_event(&d);
+            } else if (tag >= TAG_SOURCE && tag < TAG_SOURCE + (uint32_t)d.n_src) {
+                int k = (int)(tag - TAG_SOURCE);
+                struct source *s = d.src[k];
+                if (s->fd >= 0 && s->ops->ready(s, ev[i].events) != 0)
+                    source_lost(&d, k, source_mono_s());
+            }
+        }
+        if (d.pub) {
+            int fd;
+            publish_service(d.pub, 0);
+            fd = publish_socket(d.pub);
+            if (fd != d.mqtt_fd) { /* a new connection: watch its socket */
+                int reused = 0; /* the old number may be a source's by now */
+                for (int k = 0; k < d.n_src; k++)
+                    reused |= d.src[k]->fd == d.mqtt_fd;
+                if (d.mqtt_fd >= 0 && !reused)
+                    epoll_ctl(d.ep, EPOLL_CTL_DEL, d.mqtt_fd, NULL);
+                if (fd >= 0)
+                    epoll_watch(&d, fd, TAG_MQTT);
+                d.mqtt_fd = fd;
+            }
+        }
+    }
+    notify_send("STOPPING=1");
+    logmsg("stopping");
+    pipeline_run(d.pl, source_mono_s(), HUGE_VAL);
+    if (pipeline_finish(d.pl) != 0)
+        logmsg("closing the session: %s", store_error(d.st));
+    rc = 0;
+out:
+    destroy_sources(&d);
+    if (d.pub) {
+        publish_drain(d.pub, 2000);
+        publish_destroy(d.pub, 500);
+    }
+    pipeline_destroy(d.pl);
+    store_close(d.st);
+    if (d.feed_open)
+        feed_close(&d.feed);
+    dconf_free(&d.cf);
+    if (d.ep >= 0)
+        close(d.ep);
+    if (d.sfd >= 0)
+        close(d.sfd);
+    if (d.tfd >= 0)
+        close(d.tfd);
+    if (d.cfd >= 0)
+        close(d.cfd);
+    return rc;
+}

@@ -1,0 +1,72 @@
+/* source: the live inputs of evtelemd behind one ops table (SocketCAN, gpsd, serial).
+ *
+ * The daemon's loop owns the sources. Each has at most one file descriptor in the loop's epoll
+ * set; the loop calls open() when the source is closed and its retry time has come, ready()
+ * when its fd is readable (or in error), tick() every 100 ms, and close() when ready() or
+ * tick() says the device is gone (-1), then retries open() with a doubling backoff capped at
+ * backoff_max_s. Sources push samples through the sink: times are CLOCK_MONOTONIC seconds.
+ * Nothing here blocks for long: opens are non-blocking or local. */
+#ifndef EVTELEM_SOURCE_H
+#define EVTELEM_SOURCE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "pipeline.h"
+
+struct sink {
+    void (*push)(void *ctx, enum pipe_ch ch, double t_s, double value);
+    void (*event)(void *ctx, double t_s, const char *name, const char *detail);
+    /* a raw CAN frame as a candump -l line without its time, or an NMEA line, for recording
+     * (kind "can" or "gps" or "wind"); may be NULL */
+    void (*raw)(void *ctx, const char *kind, double t_s, const char *text);
+    /* UTC (epoch seconds) trusted at monotonic time t_s, from the GPS */
+    void (*utc)(void *ctx, double t_s, double utc_s);
+    void *ctx;
+};
+
+struct source;
+
+struct source_ops {
+    const char *kind;
+    /* Returns an fd to watch, or -1 with a reason in err (retried after the backoff). */
+    int (*open)(struct source *s, char *err, size_t len);
+    /* The fd is readable or in error. Returns 0, or -1 when the device is gone. */
+    int (*ready)(struct source *s, uint32_t epoll_events);
+    /* Every 100 ms while open (may be NULL). Returns 0, or -1 when the device is gone. */
+    int (*tick)(struct source *s, double now_s);
+    void (*close)(struct source *s);
+    void (*destroy)(struct source *s);
+};
+
+struct source_stats {
+    int64_t frames;       /* CAN frames, gpsd reports or serial lines received */
+    int64_t decoded;      /* of those, used */
+    int64_t errors;       /* bad lines, checksums, unknown lengths: counted, never stored */
+    int64_t drops;        /* frames the kernel dropped (SO_RXQ_OVFL) */
+    int64_t reopens;
+};
+
+struct source {
+    const struct source_ops *ops;
+    char name[80];              /* "can:can0", "gpsd:localhost:2947", "serial:/dev/ttyUSB0" */
+    int fd;                     /* -1 while closed */
+    double retry_at_s, backoff_s, backoff_max_s;
+    struct sink sink;
+    struct source_stats st;
+    char last_error[320];
+    void *priv;
+};
+
+/* Constructors (daemon/src_*.c). They only allocate; the loop opens. NULL on no memory. */
+struct feed;
+struct source *src_can_create(const char *iface, const struct feed *fd, int rcvbuf_bytes,
+                              const struct sink *k);
+struct source *src_gpsd_create(const char *host, const char *port, const struct sink *k);
+struct source *src_serial_create(const char *path, int baud, const struct sink *k);
+
+/* CLOCK_MONOTONIC and CLOCK_REALTIME in seconds. */
+double source_mono_s(void);
+double source_real_s(void);
+
+#endif
