@@ -42,4 +42,19 @@ target_link_libraries(evtelemd_core PUBLIC evtelem_cli PkgConfig::LIBGPS)
 add_executable(evtelemd evtelemd.c)
 target_link_libraries(evtelemd PRIVATE evtelemd_core)
 set_target_properties(evtelemd PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
-install(TARGETS evtelemd RUNTIME DESTINATION sbin)
+include(GNUInstallDirs)
+target_compile_definitions(evtelemd PRIVATE
+  EVTELEMD_CONF="${CMAKE_INSTALL_FULL_SYSCONFDIR}/evtelem/evtelemd.conf")
+install(TARGETS evtelemd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
+configure_file(${PROJECT_SOURCE_DIR}/systemd/evtelemd.service.in
+               ${CMAKE_CURRENT_BINARY_DIR}/evtelemd.service @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/evtelemd.service
+              ${PROJECT_SOURCE_DIR}/systemd/evtelem-vcan.service
+        DESTINATION lib/systemd/system)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/80-can0.network
+        DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+install(FILES ${PROJECT_SOURCE_DIR}/data/evtelemd.conf
+        DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/evtelem)
+install(FILES ${dbc_defaults} DESTINATION ${CMAKE_INSTALL_DATADIR}/evtelem/dbc)
+file(GLOB doc_pages ${PROJECT_SOURCE_DIR}/docs/*.md)
+install(FILES ${doc_pages} ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -86,7 +86,9 @@ static void usage(FILE *f)
 "    --quiet          no summary\n"
 "\n"
 "EXIT STATUS\n"
-"    0 played, 1 failure (an interface or file that cannot be used), 2 usage.\n",
+"    0 played, 1 failure (an interface or file that cannot be used at the start), 2 usage.\n"
+"    Frames that cannot be sent (transmit queue full, link down) are counted, not retried; an\n"
+"    interface removed and added again is bound again by name.\n",
         f);
 }
 
@@ -349,7 +351,7 @@ int cmd_replay(int argc, char **argv)
             if (e->kind == 0) {
                 cd_line l;
                 struct canfd_frame f;
-                const struct replay_if *m = NULL;
+                struct replay_if *m = NULL;
                 if (cd_parse_line(line, e->len, &l) != CD_OK)
                     continue;
                 for (int k = 0; k < n_map && !m; k++)
@@ -363,10 +365,22 @@ int cmd_replay(int argc, char **argv)
                 f.len = l.frame.len;
                 f.flags = l.frame.fd ? l.frame.fd_flags : 0;
                 memcpy(f.data, l.frame.data, l.frame.len);
-                if (write(m->fd, &f, l.frame.fd ? CANFD_MTU : CAN_MTU) < 0)
-                    send_err++; /* a full transmit queue (ENOBUFS): counted, not retried */
-                else
+                if (m->fd >= 0 && write(m->fd, &f, l.frame.fd ? CANFD_MTU : CAN_MTU) >= 0) {
                     sent++;
+                } else {
+                    /* a full queue (ENOBUFS) or the link down: counted, not retried; the
+                     * interface removed and added again: bind a new socket by name */
+                    send_err++;
+                    if (m->fd < 0 || errno == ENODEV || errno == ENXIO) {
+                        if (m->fd >= 0)
+                            close(m->fd);
+                        m->fd = -1;
+                        if (open_can(m, err, sizeof(err)) != 0 && m->fd >= 0) {
+                            close(m->fd);
+                            m->fd = -1;
+                        }
+                    }
+                }
             } else {
                 const char *s = memchr(line, ')', e->len);
                 size_t off = s ? (size_t)(s - line) + 1 : 0, n;

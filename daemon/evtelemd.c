@@ -32,6 +32,9 @@
 #include "source.h"
 #include "store.h"
 
+#ifndef EVTELEMD_CONF
+#define EVTELEMD_CONF "/etc/evtelem/evtelemd.conf"
+#endif
 #define MAX_SOURCES (DCONF_MAX_CAN + 2)
 #define TAG_SIGNAL 1u
 #define TAG_TICK 2u
@@ -329,7 +332,7 @@ static void usage(FILE *f)
 "    armed, and the watchdog is pinged only while the pipeline makes progress.\n"
 "\n"
 "OPTIONS\n"
-"    -c FILE   configuration (default /etc/evtelem/evtelemd.conf); keys: docs/evtelemd.conf.md\n"
+"    -c FILE   configuration (default " EVTELEMD_CONF "); keys: docs/evtelemd.conf.md\n"
 "    -n        check the configuration (profile, DBC, map, values) and exit\n"
 "    -v        log every event to stderr\n"
 "\n"
@@ -402,7 +405,7 @@ int main(int argc, char **argv)
     int c, check = 0, rc = 1;
     sigset_t mask;
 
-    d.conf_path = "/etc/evtelem/evtelemd.conf";
+    d.conf_path = EVTELEMD_CONF;
     d.ep = d.sfd = d.tfd = d.cfd = d.mqtt_fd = -1;
     d.last_gps_utc_s = -HUGE_VAL;
     while ((c = getopt(argc, argv, "c:nvh")) != -1) {

@@ -136,6 +136,13 @@ static void publish_step(struct publisher *pub, int64_t session, const struct ro
     json_num(&p, &left, "model_soc_pct", mdl->soc_pct);
     json_num(&p, &left, "model_range_km", mdl->range_km);
     json_num(&p, &left, "residual_kw", mdl->residual_kw);
+    /* an extension: the grid time on the session's monotonic clock (with the session, a key
+     * that names the archive row, so a consumer can drop the duplicates of at-least-once) */
+    n = snprintf(p, left, ", \"mono_s\": %.3f", (double)smp->mono_ns / 1e9);
+    if (n > 0 && (size_t)n < left) {
+        p += n;
+        left -= (size_t)n;
+    }
     snprintf(p, left, ", \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}}",
              utc_known ? "gps" : "monotonic", utc_known ? "gps" : "unsynced");
     publish_reliable(pub, "snapshot", js, 0);

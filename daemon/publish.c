@@ -141,7 +141,10 @@ static void try_connect(struct publisher *p)
         return;
     if (p->lost && new_client(p) != 0)
         return;
-    rc = mosquitto_connect(p->mosq, p->host, p->port, p->keepalive_s);
+    /* non-blocking connect: an unreachable broker (a car out of coverage) must not stall the
+     * loop for the TCP timeout; the loop writes CONNECT when the socket becomes writable.
+     * (A host name is still resolved with a blocking getaddrinfo: give an address on the car.) */
+    rc = mosquitto_connect_async(p->mosq, p->host, p->port, p->keepalive_s);
     if (rc != MOSQ_ERR_SUCCESS) {
         p->next_try_s = now_s() + p->backoff_s;
         p->backoff_s = p->backoff_s * 2.0 > 30.0 ? 30.0 : p->backoff_s * 2.0;

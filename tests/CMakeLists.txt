@@ -28,3 +28,30 @@ endif()
 add_test(NAME mqtt_broker_outage COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_mqtt.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
 set_tests_properties(mqtt_broker_outage PROPERTIES TIMEOUT 300)
+
+# systemd-analyze verify on the units.
+add_test(NAME systemd_verify COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/verify.sh
+         ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(systemd_verify PROPERTIES SKIP_RETURN_CODE 77)
+
+# evtelemd on the host without CAN (gpsd and serial through ptys, a private broker; ~25 s):
+# in both builds, so the daemon's loop and sources also run under ASan and UBSan.
+add_test(NAME daemon_host COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_daemon_host.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(daemon_host PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# The UML tests (about 3 and 4 min) run in the plain build only: the sanitizer build runs the
+# daemon on the host (daemon_host) instead, and CI time stays under its limit.
+if(NOT ENABLE_SANITIZERS)
+  # The live daemon on a real kernel: User-Mode Linux with vcan0, mosquitto, gpsd on a pty,
+  # evtelemd and evtelem replay; the archive must match an offline ingest (about 3 min).
+  # Skipped (77, with a loud message) only where UML cannot start.
+  add_test(NAME live_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_live_uml.sh
+           ${CMAKE_BINARY_DIR})
+  set_tests_properties(live_uml PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
+
+  # The faults of a car against the running daemon, in UML (about 4 min; see the script).
+  add_test(NAME faults_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_faults_uml.sh
+           ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(faults_uml PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77)
+endif()
