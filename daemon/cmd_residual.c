@@ -29,7 +29,8 @@ static void usage(FILE *f)
 "    evtelem residual - find what the model lacks on a measured drive\n"
 "\n"
 "SYNOPSIS\n"
-"    evtelem residual --vehicle PRESET|FILE (--comparison FILE | --db FILE --session N)\n"
+"    evtelem residual (--vehicle PRESET|FILE --comparison FILE | [--vehicle ...] --db FILE\n"
+"                     --session N)\n"
 "                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
 "                     [--set SECTION.KEY=VALUE]...\n"
 "\n"
@@ -44,13 +45,16 @@ static void usage(FILE *f)
 "    residual about equally are both reported. See docs/residual.md.\n"
 "\n"
 "OPTIONS\n"
-"    --vehicle PRESET|FILE   the declared vehicle (profile contract: docs/profile.md)\n"
+"    --vehicle PRESET|FILE   the declared vehicle (profile contract: docs/profile.md); with\n"
+"                            --db it defaults to the profile the session ran with, and the\n"
+"                            session's profile overrides apply first (then --set's)\n"
 "    --comparison FILE       the thesis's comparison file (ch. 5 section 3.2): 1 Hz rows of\n"
 "                            speed mph, elevation m, distance mi, SOC %, voltage V,\n"
 "                            current A, power kW, energy kWh; discharge current and power\n"
 "                            negative; whitespace, tab or comma separated; header optional.\n"
 "                            A constant SOC or current column counts as not measured.\n"
-"    --db FILE --session N   a session of the evtelem archive (evtelem ingest), read at 1 Hz\n"
+"    --db FILE --session N   a session of the evtelem archive (evtelem ingest, evtelemd),\n"
+"                            read at 1 Hz\n"
 "    --json                  one JSON object with exactly the keys identified, before,\n"
 "                            after, evaluation, candidates (docs/residual.md)\n"
 "    --json-extended         the same with uncertainties, SOC errors, BIC, ambiguous_with,\n"
@@ -398,7 +402,8 @@ int cmd_residual(int argc, char **argv)
     struct ev_residual_report rep;
     struct ev_drive d;
     double *power = NULL, *soc = NULL, *curr = NULL;
-    char err[640], evaluation[160];
+    char err[640], evaluation[160], session_profile[512];
+    char *session_sets_buf = NULL;
 
     memset(&route, 0, sizeof(route));
     optind = 1;
@@ -437,24 +442,57 @@ int cmd_residual(int argc, char **argv)
             return 2;
         }
     }
-    if (optind < argc || !vehicle || (!comparison == !db)) {
+    if (optind < argc || (!vehicle && !db) || (!comparison == !db)) {
         fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
                 optind < argc ? "unexpected argument"
-                : !vehicle    ? "--vehicle is required"
-                              : "give exactly one of --comparison and --db");
+                : !comparison == !db ? "give exactly one of --comparison and --db"
+                                     : "--vehicle is required with --comparison");
         return 2;
     }
     if (db && session < 1) {
         fputs("evtelem residual: --db needs --session N\n", stderr);
         return 2;
     }
+    if (db) {
+        /* the vehicle the session ran with: its profile and overrides (archive schema 2), unless
+         * --vehicle names another; the --set options apply on top */
+        char *st_text = NULL;
+        int k;
+        if (export_session_profile(db, session, session_profile, sizeof(session_profile),
+                                   &st_text, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem residual: %s\n", err);
+            return 1;
+        }
+        if (!vehicle && !session_profile[0]) {
+            free(st_text);
+            fprintf(stderr, "evtelem residual: %s session %lld: no profile recorded; give "
+                            "--vehicle\n", db, session);
+            return 2;
+        }
+        if (!vehicle || strcmp(vehicle, session_profile) == 0) {
+            const char *tmp[MAX_SETS];
+            k = profile_sets_split(st_text, &session_sets_buf, tmp, MAX_SETS);
+            if (k + n_sets > MAX_SETS) {
+                free(st_text);
+                fprintf(stderr, "evtelem residual: more than %d overrides\n", MAX_SETS);
+                return 2;
+            }
+            memmove(sets + k, sets, (size_t)n_sets * sizeof(sets[0]));
+            memcpy(sets, tmp, (size_t)k * sizeof(sets[0]));
+            n_sets += k;
+            if (!vehicle)
+                vehicle = session_profile;
+        }
+        free(st_text);
+    }
     if (plot && !ends_with(plot, ".svg") && !ends_with(plot, ".png")) {
         fprintf(stderr, "evtelem residual: --plot %s: the name must end in .svg or .png\n", plot);
-        return 2;
+        rc = 2;
+        goto out;
     }
     if (profile_load(&veh, vehicle, sets, n_sets, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
-        return 1;
+        goto out;
     }
     if (db) {
         /* the session as the thesis's comparison file, in memory */
@@ -465,20 +503,20 @@ int cmd_residual(int argc, char **argv)
         snprintf(source, sizeof(source), "%.500s session %lld", db, session);
         if (!mf) {
             fprintf(stderr, "evtelem residual: %s\n", strerror(errno));
-            return 1;
+            goto out;
         }
         erc = export_session(db, session, EXPORT_COMPARISON, mf, err, sizeof(err));
         fclose(mf);
         if (erc != 0 || route_parse(buf, blen, source, &route, err, sizeof(err)) != 0) {
             fprintf(stderr, "evtelem residual: %s\n", err);
             free(buf);
-            return 1;
+            goto out;
         }
         free(buf);
         comparison = source;
     } else if (route_load_file(comparison, &route, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
-        return 1;
+        goto out;
     }
     if (!route.has_comparison) {
         if (route.bad_cmp_line)
@@ -540,5 +578,6 @@ out:
     free(soc);
     free(curr);
     route_free(&route);
+    free(session_sets_buf);
     return rc;
 }

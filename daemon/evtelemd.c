@@ -476,9 +476,11 @@ int main(int argc, char **argv)
     {
         struct pipeline_opts po;
         double now = source_mono_s();
+        char *sets_text = profile_sets_join((const char *const *)d.cf.sets, d.cf.n_sets);
         memset(&po, 0, sizeof(po));
         po.veh = &d.veh;
         po.profile = d.cf.vehicle;
+        po.profile_sets = sets_text;
         po.source = "live";
         po.boot_id = d.boot_id;
         po.grid_hz = d.cf.grid_hz;
@@ -491,6 +493,7 @@ int main(int argc, char **argv)
         po.active_speed_mps = d.cf.active_speed_mps;
         po.max_wait_s = d.cf.max_wait_s > 0.0 ? d.cf.max_wait_s : 1e-6;
         d.pl = pipeline_create(&po, err, sizeof(err));
+        free(sets_text);
         if (!d.pl) {
             logmsg("%s", err);
             goto out;

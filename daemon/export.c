@@ -205,6 +205,50 @@ int export_exists(const char *db_path, int64_t session, char *err, size_t len)
     return rc == 1 ? 0 : -1;
 }
 
+int export_session_profile(const char *db_path, int64_t session, char *profile, size_t plen,
+                           char **sets_text, char *err, size_t len)
+{
+    sqlite3 *db;
+    sqlite3_stmt *q = NULL;
+    int rc = -1, has_sets;
+
+    *sets_text = NULL;
+    profile[0] = '\0';
+    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return -1;
+    }
+    if (session_check(db, session, err, len) != 1)
+        goto out;
+    /* profile_sets arrived with schema version 2 */
+    has_sets = sqlite3_prepare_v2(db, "SELECT profile_sets FROM sessions LIMIT 0", -1, &q, NULL) ==
+               SQLITE_OK;
+    sqlite3_finalize(q);
+    q = NULL;
+    if (sqlite3_prepare_v2(db, has_sets ? "SELECT profile, profile_sets FROM sessions WHERE id = ?"
+                                        : "SELECT profile, NULL FROM sessions WHERE id = ?",
+                           -1, &q, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+        goto out;
+    }
+    sqlite3_bind_int64(q, 1, session);
+    if (sqlite3_step(q) == SQLITE_ROW) {
+        const unsigned char *pr = sqlite3_column_text(q, 0), *st = sqlite3_column_text(q, 1);
+        snprintf(profile, plen, "%s", pr ? (const char *)pr : "");
+        if (st && !(*sets_text = strdup((const char *)st))) {
+            snprintf(err, len, "out of memory");
+            goto out;
+        }
+        rc = 0;
+    } else
+        snprintf(err, len, "%s: no session %lld", db_path, (long long)session);
+out:
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return rc;
+}
+
 int export_session(const char *db_path, int64_t session, enum export_format fmt, FILE *f,
                    char *err, size_t len)
 {

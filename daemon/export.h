@@ -15,6 +15,12 @@ enum export_format {
  * file is created). */
 int export_exists(const char *db_path, int64_t session, char *err, size_t len);
 
+/* The profile spec a session ran with (profile, "" when unknown) and its overrides as
+ * "section.key=value" lines (*sets_text malloc'd, NULL when none or an archive older than
+ * schema 2). Returns 0, or -1 with a message in err. */
+int export_session_profile(const char *db_path, int64_t session, char *profile, size_t plen,
+                           char **sets_text, char *err, size_t len);
+
 /* Writes session of the archive at db_path to f. Returns 0, or -1 with a message in err. */
 int export_session(const char *db_path, int64_t session, enum export_format fmt, FILE *f,
                    char *err, size_t len);

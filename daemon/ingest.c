@@ -576,6 +576,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     int rc = -1;
     char src[1100], step_detail[3][96];
     const char *sname;
+    char *sets_text = NULL;
     int n_step_details = 0;
     double t_start = HUGE_VAL, t_end = -HUGE_VAL, period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
 
@@ -625,9 +626,10 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         goto out;
     }
     snprintf(src, sizeof(src), "bundle:%s", o->bundle);
+    sets_text = profile_sets_join((const char *const *)c.sets, c.n_sets);
     sname = o->name ? o->name : c.name[0] ? c.name : NULL;
     if (!o->split) { /* one session, begun now: the raw frames are stored into it as read */
-        struct store_session ss = {sname, veh.name, c.vehicle, src, NULL, 0, NAN};
+        struct store_session ss = {sname, veh.name, c.vehicle, src, NULL, sets_text, 0, NAN};
         if (store_session_begin(st, &ss, &sum->session) != 0) {
             snprintf(err, len, "%s", store_error(st));
             goto out;
@@ -711,6 +713,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         memset(&po, 0, sizeof(po));
         po.veh = &veh;
         po.profile = c.vehicle;
+        po.profile_sets = sets_text;
         po.source = src;
         po.name = sname;
         po.grid_hz = o->grid_hz > 0 ? o->grid_hz : 10.0;
@@ -770,6 +773,7 @@ out:
         store_session_end(st, sum->session, 0, NAN, "{\"error\": \"ingest failed\"}");
     }
     pipeline_destroy(pl);
+    free(sets_text);
     free(text);
     for (int i = 0; i < c.n_sets; i++)
         free(c.sets[i]);

@@ -42,7 +42,7 @@ struct row {
 
 struct pipeline {
     struct pipeline_opts o;
-    char *profile, *source, *name, *boot_id, *summary_extra;
+    char *profile, *source, *name, *boot_id, *summary_extra, *profile_sets;
     struct aligner *al;
     double period_s;
     long steps, closed;
@@ -183,7 +183,7 @@ static int session_adopt(struct pipeline *p, int64_t id, double t_s)
 static int session_begin(struct pipeline *p, double t_s)
 {
     struct store_session ss = {p->name, p->o.veh->name, p->profile, p->source, p->boot_id,
-                               (int64_t)llround(t_s * 1e9), NAN};
+                               p->profile_sets, (int64_t)llround(t_s * 1e9), NAN};
     int64_t id;
     if (store_session_begin(p->o.st, &ss, &id) != 0)
         return -1;
@@ -437,6 +437,7 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
     p->name = dup_or_null(o->name);
     p->boot_id = dup_or_null(o->boot_id);
     p->summary_extra = dup_or_null(o->summary_extra);
+    p->profile_sets = dup_or_null(o->profile_sets);
     p->o.summary_extra = p->summary_extra;
     p->al = align_create(channels, PIPE_COUNT, p->period_s, o->t_start_s);
     if (p->al && o->max_wait_s > 0.0)
@@ -499,6 +500,7 @@ void pipeline_destroy(struct pipeline *p)
     free(p->name);
     free(p->boot_id);
     free(p->summary_extra);
+    free(p->profile_sets);
     free(p);
 }
 

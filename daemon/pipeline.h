@@ -47,6 +47,7 @@ struct pipeline_session {
 struct pipeline_opts {
     const struct ev_vehicle *veh;  /* borrowed, must outlive the pipeline */
     const char *profile;           /* the profile spec, stored with the session */
+    const char *profile_sets;      /* its overrides, "section.key=value" lines, or NULL */
     const char *source;            /* "bundle:<dir>" or "live" */
     const char *name;              /* the session's name, or NULL */
     const char *boot_id;           /* NULL for recordings */

@@ -975,3 +975,39 @@ int profile_load(struct ev_vehicle *v, const char *spec, const char *const *sets
     free(text);
     return rc;
 }
+
+char *profile_sets_join(const char *const *sets, int n)
+{
+    size_t len = 1;
+    char *out, *p;
+    if (n <= 0)
+        return NULL;
+    for (int i = 0; i < n; i++)
+        len += strlen(sets[i]) + 1;
+    out = p = malloc(len);
+    if (!out)
+        return NULL;
+    for (int i = 0; i < n; i++) {
+        size_t k = strlen(sets[i]);
+        memcpy(p, sets[i], k);
+        p += k;
+        *p++ = i + 1 < n ? '\n' : '\0';
+    }
+    return out;
+}
+
+int profile_sets_split(const char *text, char **buf, const char **sets, int max)
+{
+    int n = 0;
+    *buf = NULL;
+    if (!text || !*text || !(*buf = strdup(text)))
+        return 0;
+    for (char *line = *buf, *nl; line && n < max; line = nl) {
+        nl = strchr(line, '\n');
+        if (nl)
+            *nl++ = '\0';
+        if (*line)
+            sets[n++] = line;
+    }
+    return n;
+}

@@ -47,6 +47,14 @@ int profile_load(struct ev_vehicle *v, const char *spec, const char *const *sets
 int profile_load_text(struct ev_vehicle *v, const char *text, const char *name,
                       const char *const *sets, int n_sets, char *err, size_t len);
 
+/* The overrides as one text, "section.key=value" per line (malloc'd; NULL when n is 0 or
+ * without memory), as the archive stores them with a session. */
+char *profile_sets_join(const char *const *sets, int n);
+
+/* Splits such a text into at most max pointers into buf (a copy the caller frees). Returns
+ * the count; *buf is NULL when text is NULL or empty. */
+int profile_sets_split(const char *text, char **buf, const char **sets, int max);
+
 /* Parses an ISO tire size "195/65R15" into a rolling radius [m]. Returns 0 or -1. */
 int profile_parse_tire(const char *s, double *radius_m);
 

@@ -516,7 +516,7 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
     for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
         if (sqlite3_prepare_v2(st->db,
                                "INSERT INTO sessions (name, vehicle, profile, source, boot_id, "
-                               "start_mono_ns, start_utc_s) VALUES (?,?,?,?,?,?,?)",
+                               "start_mono_ns, start_utc_s, profile_sets) VALUES (?,?,?,?,?,?,?,?)",
                                -1, &q, NULL) != SQLITE_OK)
             return set_err(st, "starting a session");
         sqlite3_bind_text(q, 1, s->name, -1, SQLITE_TRANSIENT);
@@ -526,6 +526,7 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
         sqlite3_bind_text(q, 5, s->boot_id, -1, SQLITE_TRANSIENT);
         sqlite3_bind_int64(q, 6, s->start_mono_ns);
         bind_real(q, 7, s->start_utc_s);
+        sqlite3_bind_text(q, 8, s->profile_sets, -1, SQLITE_TRANSIENT);
         rc = sqlite3_step(q);
         sqlite3_finalize(q);
         if (rc == SQLITE_DONE) {

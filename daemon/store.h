@@ -40,6 +40,7 @@ struct store_session {
     const char *profile;       /* may be NULL */
     const char *source;
     const char *boot_id;       /* may be NULL */
+    const char *profile_sets;  /* the profile overrides, "section.key=value" lines; may be NULL */
     int64_t start_mono_ns;
     double start_utc_s;        /* NAN = unknown */
 };

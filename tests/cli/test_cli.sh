@@ -247,6 +247,14 @@ expect 2 "csv, xlsx, comparison or gpx" -- "$bin" export --db "$tmp/s.db" --sess
 "$bin" residual --vehicle vw-beetle $sets --db "$tmp/s.db" --session 1 --json >"$tmp/sr.json" &&
 python3 -c "import json,sys; d=json.load(open('$tmp/sr.json')); i=d['identified']; sys.exit(0 if i and i['effect']=='accessory' and abs(i['value']-1.5)<0.375 and abs(d['after']['energy_error_pct'])<=max(abs(d['before']['energy_error_pct'])/3,1) else 1)" && ok || bad "residual --db: $(cat "$tmp/sr.json")"
 
+# The session remembers its vehicle: bundle.ini's [set] overrides (schema 2), so residual --db
+# needs no --vehicle and finds the same heater as with the overrides given by hand
+"$bin" residual --db "$tmp/s.db" --session 1 --json >"$tmp/sr2.json" &&
+python3 -c "import json,sys; a=json.load(open('$tmp/sr.json')); b=json.load(open('$tmp/sr2.json')); sys.exit(0 if a['identified']==b['identified'] and a['before']==b['before'] else 1)" && ok || bad "residual --db without --vehicle: $(cat "$tmp/sr2.json")"
+"$bin" residual --vehicle vw-beetle --db "$tmp/s.db" --session 1 --json >"$tmp/sr3.json" &&
+python3 -c "import json,sys; a=json.load(open('$tmp/sr.json')); b=json.load(open('$tmp/sr3.json')); sys.exit(0 if a['before']==b['before'] else 1)" && ok || bad "residual --db with the session's own --vehicle"
+expect 2 "--vehicle is required with --comparison" -- "$bin" residual --comparison "$2/comparison_sample.txt"
+
 # Review findings kept as tests: a corrupt future time stamp, NUL bytes and an untrusted offset
 "$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed 22 --duration 900 --bundle "$tmp/adv" >/dev/null 2>&1
 python3 - "$tmp/adv/can.log" <<'PY'

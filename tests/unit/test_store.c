@@ -148,7 +148,7 @@ static void sessions_and_batches(void **state)
 {
     char path[128];
     struct store *st;
-    struct store_session s = {"test drive", "Beetle", "vw-beetle", "bundle:x", NULL, 0, 1.7e9};
+    struct store_session s = {"test drive", "Beetle", "vw-beetle", "bundle:x", NULL, "battery.series=44", 0, 1.7e9};
     int64_t id;
     (void)state;
     snprintf(path, sizeof(path), "%s/s.db", dir);
@@ -181,7 +181,7 @@ static void quota_retention(void **state)
     snprintf(path, sizeof(path), "%s/q.db", dir);
     st = open_store(path, 512 * 1024);
     for (int k = 0; k < 40; k++) {
-        struct store_session s = {NULL, "car", NULL, "test", NULL, (int64_t)k * 1000000000000LL, (double)NAN};
+        struct store_session s = {NULL, "car", NULL, "test", NULL, NULL, (int64_t)k * 1000000000000LL, (double)NAN};
         assert_int_equal(store_session_begin(st, &s, &id), 0);
         for (int i = 0; i < 1000; i++) {
             struct store_sample x = sample_at(s.start_mono_ns + i * 100000000LL);
@@ -217,7 +217,7 @@ static void crash_consistency(void **state)
         if (pid == 0) {
             struct store *st;
             struct store_opts o = {path, 0, 0};
-            struct store_session s = {NULL, "car", NULL, "crash", NULL, (int64_t)run << 40, (double)NAN};
+            struct store_session s = {NULL, "car", NULL, "crash", NULL, NULL, (int64_t)run << 40, (double)NAN};
             char err[512];
             int64_t id;
             if (store_open(&st, &o, err, sizeof(err)) != 0 || store_session_begin(st, &s, &id) != 0)
@@ -279,7 +279,7 @@ static void full_disk(void **state)
         if (store_open(&st, &o, err, sizeof(err)) != 0)
             _exit(10);
         for (int k = 0; k < 30; k++) {
-            struct store_session s = {NULL, "car", NULL, "full", NULL, (int64_t)k << 40, (double)NAN};
+            struct store_session s = {NULL, "car", NULL, "full", NULL, NULL, (int64_t)k << 40, (double)NAN};
             int64_t id;
             if (store_session_begin(st, &s, &id) != 0)
                 _exit(11);
