@@ -17,6 +17,7 @@ extern char **environ;
 #include "plot.h"
 #include "profile.h"
 #include "residual.h"
+#include "residual_in.h"
 #include "route.h"
 #include "units.h"
 
@@ -72,17 +73,6 @@ static void usage(FILE *f)
 "    evtelem synth --vehicle gmc-jimmy --effect mass=300 --seed 4 -o drive.txt\n"
 "    evtelem residual --vehicle gmc-jimmy --comparison drive.txt\n",
         f);
-}
-
-/* Columns of a comparison file (1-based in the thesis's order). */
-enum { C_SPEED, C_ELEV, C_DIST, C_SOC, C_VOLT, C_CURR, C_POWER, C_ENERGY };
-
-static int constant(const double *x, size_t n)
-{
-    for (size_t i = 1; i < n; i++)
-        if (x[i] != x[0])
-            return 0;
-    return 1;
 }
 
 static void print_num(FILE *f, double x)
@@ -393,19 +383,17 @@ int cmd_residual(int argc, char **argv)
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *comparison = NULL, *db = NULL, *plot = NULL, *apply = NULL;
     long long session = 0;
-    char source[600];
+
     const char *sets[MAX_SETS];
     int n_sets = 0, json = 0, c, rc = 1;
     static struct ev_vehicle veh;
-    struct route_data route;
+    struct residual_in in;
     struct ev_residual_opts ro;
     struct ev_residual_report rep;
-    struct ev_drive d;
-    double *power = NULL, *soc = NULL, *curr = NULL;
     char err[640], evaluation[160], session_profile[512];
     char *session_sets_buf = NULL;
 
-    memset(&route, 0, sizeof(route));
+    memset(&in, 0, sizeof(in));
     optind = 1;
     opterr = 0;
     while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -494,65 +482,14 @@ int cmd_residual(int argc, char **argv)
         fprintf(stderr, "evtelem residual: %s\n", err);
         goto out;
     }
-    if (db) {
-        /* the session as the thesis's comparison file, in memory */
-        char *buf = NULL;
-        size_t blen = 0;
-        FILE *mf = open_memstream(&buf, &blen);
-        int erc;
-        snprintf(source, sizeof(source), "%.500s session %lld", db, session);
-        if (!mf) {
-            fprintf(stderr, "evtelem residual: %s\n", strerror(errno));
-            goto out;
-        }
-        erc = export_session(db, session, EXPORT_COMPARISON, mf, err, sizeof(err));
-        fclose(mf);
-        if (erc != 0 || route_parse(buf, blen, source, &route, err, sizeof(err)) != 0) {
-            fprintf(stderr, "evtelem residual: %s\n", err);
-            free(buf);
-            goto out;
-        }
-        free(buf);
-        comparison = source;
-    } else if (route_load_file(comparison, &route, err, sizeof(err)) != 0) {
+    if ((db ? residual_in_db(&in, db, session, err, sizeof(err))
+            : residual_in_file(&in, comparison, err, sizeof(err))) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
         goto out;
     }
-    if (!route.has_comparison) {
-        if (route.bad_cmp_line)
-            fprintf(stderr, "evtelem residual: %s:%d: column %d is not a number\n", comparison,
-                    route.bad_cmp_line, route.bad_cmp_col);
-        fprintf(stderr, "evtelem residual: %s: not a comparison file: every row needs the 8 "
-                        "columns speed mph, elevation m, distance mi, SOC %%, voltage V, current A, "
-                        "power kW, energy kWh\n", comparison);
-        goto out;
-    }
-    if (route.n < 120) {
-        fprintf(stderr, "evtelem residual: %s: %zu rows; the analysis needs at least 120 s\n",
-                comparison, route.n);
-        goto out;
-    }
-    power = malloc(route.n * sizeof(double));
-    soc = malloc(route.n * sizeof(double));
-    curr = malloc(route.n * sizeof(double));
-    if (!power || !soc || !curr) {
-        fputs("evtelem residual: out of memory\n", stderr);
-        goto out;
-    }
-    for (size_t i = 0; i < route.n; i++) {
-        power[i] = -route.cmp[C_POWER][i] * 1000.0; /* the file: discharge negative */
-        curr[i] = -route.cmp[C_CURR][i];
-        soc[i] = route.cmp[C_SOC][i] / 100.0;
-    }
-    d.n = route.n;
-    d.dt_s = 1.0;
-    d.speed_mps = route.speed_mps;
-    d.elevation_m = route.elevation_m;
-    d.power_w = power;
-    d.soc = constant(soc, route.n) ? NULL : soc;
-    d.current_a = constant(curr, route.n) ? NULL : curr;
+    comparison = in.source;
     ev_residual_defaults(&ro);
-    if (ev_residual_analyze(&veh, &d, &ro, &rep) != 0) {
+    if (ev_residual_analyze(&veh, &in.d, &ro, &rep) != 0) {
         fprintf(stderr, "evtelem residual: %s: the analysis failed (vehicle cannot be simulated)\n",
                 comparison);
         goto out;
@@ -564,7 +501,7 @@ int cmd_residual(int argc, char **argv)
         print_json(&rep, evaluation, json == 2);
     else
         print_text(&rep, comparison, evaluation);
-    if (plot && write_plot(plot, &veh, &d, &ro, &rep) != 0)
+    if (plot && write_plot(plot, &veh, &in.d, &ro, &rep) != 0)
         goto out;
     if (apply && write_apply(apply, vehicle, sets, n_sets, &veh, &rep, comparison) != 0)
         goto out;
@@ -574,10 +511,7 @@ int cmd_residual(int argc, char **argv)
     }
     rc = 0;
 out:
-    free(power);
-    free(soc);
-    free(curr);
-    route_free(&route);
+    residual_in_free(&in);
     free(session_sets_buf);
     return rc;
 }

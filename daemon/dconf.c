@@ -169,6 +169,10 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
             return fail(x, line, sec, key, "a topic prefix without wildcards (empty = off)");
         return str(x, line, sec, key, v, c->ha_prefix, sizeof(c->ha_prefix));
     }
+    if (IS("residual", "interval_s"))
+        return num(x, line, sec, key, v, 0, 86400, &c->residual_interval_s);
+    if (IS("residual", "min_session_s"))
+        return num(x, line, sec, key, v, 120, 86400, &c->residual_min_s);
 #undef IS
     if (!strcmp(sec, "set")) {
         size_t n = strlen(key) + strlen(v) + 2;
@@ -179,7 +183,8 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
     }
     return fail(x, line, sec, key,
                 strcmp(sec, "daemon") && strcmp(sec, "session") && strcmp(sec, "can") &&
-                        strcmp(sec, "gpsd") && strcmp(sec, "serial") && strcmp(sec, "mqtt")
+                        strcmp(sec, "gpsd") && strcmp(sec, "serial") && strcmp(sec, "mqtt") &&
+                        strcmp(sec, "residual")
                     ? "unknown section"
                     : "unknown key");
 }
@@ -208,6 +213,8 @@ int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
     c->mqtt_port = 1883;
     c->mqtt_keepalive_s = 30;
     c->outbox_max = 100000;
+    c->residual_interval_s = 300.0;
+    c->residual_min_s = 600.0;
     text = fileio_read(path, (size_t)1 << 20, &n);
     if (!text) {
         snprintf(err, len, "%s: %s", path, strerror(errno));

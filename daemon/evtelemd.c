@@ -29,6 +29,8 @@
 #include "pipeline.h"
 #include "profile.h"
 #include "publish.h"
+#include "residual.h"
+#include "residual_in.h"
 #include "source.h"
 #include "store.h"
 
@@ -56,8 +58,9 @@ struct daemon {
     int ep, sfd, tfd, cfd, mqtt_fd;
     char boot_id[40];
     double last_gps_utc_s;     /* monotonic time of the last trusted GPS UTC */
+    double gps_utc_s;          /* that UTC */
     double real_minus_mono;    /* to tell a clock step's size */
-    double wd_interval_s, wd_last_s, next_health_s, next_utc_s;
+    double wd_interval_s, wd_last_s, next_health_s, next_utc_s, next_residual_s;
     long wd_steps, rejected;
     int64_t health_frames;     /* CAN frames at the last health message */
     int stop, verbose;
@@ -93,8 +96,10 @@ static void sink_event(void *ctx, double t_s, const char *name, const char *deta
 static void sink_utc(void *ctx, double t_s, double utc_s)
 {
     struct daemon *d = ctx;
-    if (isfinite(utc_s) && pipeline_push(d->pl, PIPE_UTC, t_s, utc_s) == 0)
+    if (isfinite(utc_s) && pipeline_push(d->pl, PIPE_UTC, t_s, utc_s) == 0) {
         d->last_gps_utc_s = t_s;
+        d->gps_utc_s = utc_s;
+    }
 }
 
 /* --- sources ------------------------------------------------------------------------------ */
@@ -217,6 +222,15 @@ static void clock_event(struct daemon *d)
     sink_event(d, now, "clock_step", det); /* the aligned rows run on CLOCK_MONOTONIC */
 }
 
+/* UTC now: the GPS's (carried forward on the monotonic clock), else the system clock once NTP
+ * has set it, else NAN (a Pi without a real-time clock before either). */
+static double utc_now(const struct daemon *d, double now)
+{
+    if (now - d->last_gps_utc_s < 5.0)
+        return d->gps_utc_s + (now - d->last_gps_utc_s);
+    return clock_synced() ? source_real_s() : (double)NAN;
+}
+
 /* --- health, watchdog --------------------------------------------------------------------- */
 
 static void publish_health(struct daemon *d, double now)
@@ -247,7 +261,7 @@ static void publish_health(struct daemon *d, double now)
                  "\"archive_rows_dropped\": %lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, "
                  "\"mqtt_connects\": %lld, \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}, "
                  "\"sources\": [",
-                 utc || clock_synced() ? source_real_s() : now, (long long)pipeline_session(d->pl),
+                 isfinite(utc_now(d, now)) ? utc_now(d, now) : now, (long long)pipeline_session(d->pl),
                  (double)(tot.frames - d->health_frames) / 10.0, (long long)tot.frames,
                  (long long)tot.decoded, (long long)tot.errors,
                  (long long)(tot.drops + ss.dropped_rows + ps.dropped), (long long)tot.drops,
@@ -272,6 +286,64 @@ static void publish_health(struct daemon *d, double now)
     }
     snprintf(p, left, "]}");
     publish_now(d->pub, "health", js, 0);
+}
+
+/* --- the residual loop, live (issue 6) ---------------------------------------------------- */
+
+/* Runs the residual analysis on the open session's committed rows (1 Hz, as `evtelem residual
+ * --db`) and publishes what it finds as model/effect (retained) and an "effect" event. The
+ * analysis blocks the loop: about 0.2 s per hour of session here; the CAN receive buffer
+ * (1 MiB) holds seconds of a full bus. */
+static void live_effect(struct daemon *d, double now)
+{
+    const struct pipeline_session *cur = pipeline_current(d->pl);
+    double ts = isfinite(utc_now(d, now)) ? utc_now(d, now) : now;
+    struct residual_in in;
+    struct ev_residual_opts ro;
+    static struct ev_residual_report rep;
+    char err[700], js[768];
+    double t0 = source_mono_s();
+
+    if (!cur || cur->t_end_s - cur->t_start_s < d->cf.residual_min_s)
+        return;
+    store_flush(d->st);
+    if (residual_in_db(&in, d->cf.database, cur->id, err, sizeof(err)) != 0) {
+        logmsg("residual: %s", err);
+        residual_in_free(&in);
+        return;
+    }
+    ev_residual_defaults(&ro);
+    if (ev_residual_analyze(&d->veh, &in.d, &ro, &rep) != 0) {
+        logmsg("residual: session %lld: the analysis failed", (long long)cur->id);
+        residual_in_free(&in);
+        return;
+    }
+    if (rep.chosen >= 0) {
+        const struct ev_effect_info *e = ev_effect_info(rep.chosen);
+        snprintf(js, sizeof(js),
+                 "{\"ts\": %.3f, \"session\": %lld, \"effect\": \"%s\", \"value\": %.6g, "
+                 "\"unit\": \"%s\", \"ambiguous_with\": %s%s%s, ", ts, (long long)cur->id,
+                 e->name, rep.cand[rep.chosen].value, e->unit,
+                 rep.ambiguous_with >= 0 ? "\"" : "",
+                 rep.ambiguous_with >= 0 ? ev_effect_info(rep.ambiguous_with)->name : "null",
+                 rep.ambiguous_with >= 0 ? "\"" : "");
+    } else {
+        snprintf(js, sizeof(js), "{\"ts\": %.3f, \"session\": %lld, \"effect\": null, "
+                 "\"value\": null, \"unit\": null, \"ambiguous_with\": null, ", ts,
+                 (long long)cur->id);
+    }
+    snprintf(js + strlen(js), sizeof(js) - strlen(js),
+             "\"before\": {\"energy_error_pct\": %.3f, \"power_rmse_kw\": %.4f}, "
+             "\"after\": {\"energy_error_pct\": %.3f, \"power_rmse_kw\": %.4f}, "
+             "\"samples\": %zu, \"evaluation\": \"fit on the first 70 %%, scored on the last 30 %%\"}",
+             rep.before_energy_error_pct, rep.before_power_rmse_kw, rep.after_energy_error_pct,
+             rep.after_power_rmse_kw, rep.n);
+    if (d->pub)
+        publish_now(d->pub, "model/effect", js, 1);
+    pipeline_event(d->pl, now, NAN, "effect", js);
+    logmsg("residual: session %lld, %zu s: %s (%.2f s)", (long long)cur->id, rep.n,
+           rep.chosen >= 0 ? ev_effect_info(rep.chosen)->name : "none", source_mono_s() - t0);
+    residual_in_free(&in);
 }
 
 static void tick(struct daemon *d)
@@ -299,6 +371,10 @@ static void tick(struct daemon *d)
     if (now >= d->next_health_s) {
         d->next_health_s = now + 10.0;
         publish_health(d, now);
+    }
+    if (d->cf.residual_interval_s > 0.0 && now >= d->next_residual_s) {
+        d->next_residual_s = now + d->cf.residual_interval_s;
+        live_effect(d, now);
     }
     /* the watchdog is pinged only when the pipeline has made progress since the last ping */
     steps = pipeline_steps(d->pl);
@@ -514,6 +590,7 @@ int main(int argc, char **argv)
     for (int i = 0; i < d.n_src; i++)
         source_try_open(&d, i, source_mono_s());
     d.wd_interval_s = notify_watchdog_s();
+    d.next_residual_s = source_mono_s() + d.cf.residual_interval_s;
     notify_send("READY=1\nSTATUS=archive open, sources armed");
     logmsg("running: %s, %d sources, archive %s", d.veh.name, d.n_src, d.cf.database);
 

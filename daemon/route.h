@@ -15,12 +15,18 @@
 
 #define ROUTE_COMPARISON_COLS 8
 
+/* The comparison file's columns (ch. 5 section 3.2), in cmp[]: speed mph, elevation m,
+ * distance mi, SOC %, voltage V, current A, power kW, energy kWh. */
+enum { ROUTE_C_SPEED, ROUTE_C_ELEV, ROUTE_C_DIST, ROUTE_C_SOC, ROUTE_C_VOLT, ROUTE_C_CURR,
+       ROUTE_C_POWER, ROUTE_C_ENERGY };
+
 struct route_data {
     char name[256];          /* file path or cycle name, for messages */
     size_t n;                /* rows */
     double *speed_mps;       /* n values; owned, route_free() releases */
     double *elevation_m;     /* n values; owned */
-    double *cmp[ROUTE_COMPARISON_COLS]; /* comparison columns when has_comparison; owned */
+    double *cmp[ROUTE_COMPARISON_COLS]; /* comparison columns when has_comparison (index
+                                           with ROUTE_C_*); owned */
     int has_comparison;
     int bad_cmp_line, bad_cmp_col;     /* first row whose columns 3-8 were not all numbers */
 };

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The live path on a real kernel (issue 5): inside User-Mode Linux (the host kernel has no CAN;
 # see docs/daemon.md), vcan0, a mosquitto broker, a real gpsd reading a pty, evtelemd, and
-# `evtelem replay` of a generated bundle. The archive evtelemd writes must match an offline
+# `evtelem replay` of a generated bundle (with a hidden heater the live residual loop must name). The archive evtelemd writes must match an offline
 # `evtelem ingest` of the same bundle: one session, the same distance and energy, the same
 # aligned speed and power row by row within the timing tolerance of a live system.
 # Usage: test_live_uml.sh BUILD_DIR. Exit 77 (skip, said loudly) only where UML cannot start.
@@ -19,9 +19,10 @@ work=$(mktemp -d /tmp/evtelem-uml.XXXXXX)
 trap '[ -n "${KEEP:-}" ] || rm -rf "$work"' EXIT
 fail() { echo "FAIL: $*" >&2; [ -f "$work/guest.log" ] && tail -30 "$work/guest.log" >&2; exit 1; }
 
-# A two-minute drive (CAN 10 Hz, GPS 5 Hz, wind 1 Hz; the GPS logger's clock +2.5 s off)
+# A 200 s drive (CAN 10 Hz, GPS 5 Hz, wind 1 Hz; the GPS logger's clock +2.5 s off) with an
+# undeclared 1.5 kW heater, which the daemon's live residual loop must name (model/effect)
 "$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 --seed 7 \
-  --duration 150 --bundle "$work/bundle" >/dev/null 2>&1 || fail "synth"
+  --duration 200 --effect accessory=1.5 --bundle "$work/bundle" >/dev/null 2>&1 || fail "synth"
 "$bin" ingest "$work/bundle" --db "$work/offline.db" --no-progress >"$work/offline.txt" 2>&1 ||
   fail "offline ingest: $(cat "$work/offline.txt")"
 off=$(sed -n 's/.*GPS clock offset \([-+0-9.]*\) s.*/\1/p' "$work/offline.txt")
@@ -45,6 +46,9 @@ baud = 4800
 [mqtt]
 host = 127.0.0.1
 port = 1883
+[residual]
+interval_s = 185
+min_session_s = 120
 [set]
 battery.pack = calb-100
 battery.series = 44
@@ -137,5 +141,12 @@ assert any(m.startswith("evtelem/beetle/session/1/summary ") for m in msgs)
 st = [m.split(" ", 1)[1] for m in msgs if m.startswith("evtelem/beetle/status ")]
 assert st and st[0] == "online" and st[-1] == "offline", st
 print("mqtt: %d snapshots, status %s" % (len(snaps), st))
+# the live residual loop named the hidden heater
+eff = [json.loads(m.split(" ", 1)[1]) for m in msgs if m.startswith("evtelem/beetle/model/effect ")]
+print("model/effect:", eff)
+assert eff and eff[-1]["effect"] == "accessory" and abs(eff[-1]["value"] - 1.5) < 0.5, eff
+assert eff[-1]["after"]["power_rmse_kw"] < eff[-1]["before"]["power_rmse_kw"], eff
+ev = live.execute("SELECT count(*) FROM events WHERE name = 'effect'").fetchone()[0]
+assert ev >= 1, ev
 PY
 echo "live UML test: ok ($(grep -c ' ' "$work/mqtt.txt") MQTT messages; $(tail -1 "$work/replay.txt"))"
