@@ -171,164 +171,168 @@ static void push_series(void *ctx, enum pipe_ch ch, double t_s, double value)
     series_push(&in->ch[ch], t_s, value);
 }
 
+/* What a line reader needs (the state of read_can and read_nmea, line by line). */
+struct reader {
+    const char *path;
+    const struct feed *fd;
+    struct inputs *in;
+    struct store *st;
+    int64_t session;
+    int keep_raw, wind;
+    nmea_utc date;   /* NMEA: the last date seen (RMC, or gpsfake's "# Date:") */
+    double last_utc;
+};
+
+static int can_line(void *ctx, char *p, size_t ll, long line)
+{
+    struct reader *r = ctx;
+    struct inputs *in = r->in;
+    cd_line l;
+    cd_status cs;
+    char why[128];
+
+    if (memchr(p, '\0', ll)) { /* a power cut's zero-filled tail, or binary junk */
+        note_error(in->sum, r->path, (int)line, "NUL bytes in the line");
+        return 0;
+    }
+    cs = cd_parse_line(p, ll, &l);
+    if (cs == CD_SKIP)
+        return 0;
+    if (cs != CD_OK) {
+        note_error(in->sum, r->path, (int)line, "not a candump -l line");
+        return 0;
+    }
+    in->sum->can_frames++;
+    if (r->keep_raw) {
+        unsigned flags = (l.frame.rtr ? 1u : 0u) | (l.frame.fd ? 2u : 0u) |
+                         (l.frame.error ? 4u : 0u) | ((unsigned)l.frame.fd_flags << 4);
+        store_add_frame(r->st, r->session, cd_time_ns(&l), l.iface,
+                        l.frame.id | (l.frame.extended ? 0x80000000u : 0), flags, l.frame.data,
+                        l.frame.len);
+        if (in->sum->can_frames % 1000 == 0 && store_flush(r->st) != 0)
+            in->sum->dropped_batches++;
+    }
+    if (l.frame.error) {
+        int k = 0;
+        while (k < in->n_ifaces && strcmp(in->ifaces[k], l.iface) != 0)
+            k++;
+        if (k == in->n_ifaces && k < 15)
+            snprintf(in->ifaces[in->n_ifaces++], sizeof(in->ifaces[0]), "%s", l.iface);
+        else if (k == in->n_ifaces) {
+            k = 15;
+            snprintf(in->ifaces[15], sizeof(in->ifaces[0]), "?");
+        }
+        series_push(&in->bus_err, cd_time_s(&l), (double)k);
+        return 0;
+    }
+    switch (feed_frame(r->fd, &l.frame, cd_time_s(&l), push_series, in, why, sizeof(why))) {
+    case 1: in->sum->can_decoded++; break;
+    case -1: note_error(in->sum, r->path, (int)line, why); break;
+    default: break;
+    }
+    return 0;
+}
+
 static int read_can(const char *path, const struct feed *fd, struct inputs *in,
                     struct store *st, int64_t session, int keep_raw)
 {
-    size_t len;
-    char *text = read_whole(path, &len), *p, *nl;
-    int line = 0;
-
-    if (!text)
+    struct reader r = {path, fd, in, st, session, keep_raw, 0, {0}, NAN};
+    if (fileio_lines(path, can_line, &r) != 0)
         return errno == ENOENT ? 0 : -1;
-    for (p = text; p < text + len; p = nl ? nl + 1 : text + len) {
-        cd_line l;
-        cd_status cs;
-        size_t ll;
-        char why[128];
-        nl = memchr(p, '\n', (size_t)(text + len - p));
-        ll = nl ? (size_t)(nl - p) : (size_t)(text + len - p);
-        line++;
-        if (memchr(p, '\0', ll)) { /* a power cut's zero-filled tail, or binary junk */
-            note_error(in->sum, path, line, "NUL bytes in the line");
-            continue;
-        }
-        cs = cd_parse_line(p, ll, &l);
-        if (cs == CD_SKIP)
-            continue;
-        if (cs != CD_OK) {
-            note_error(in->sum, path, line, "not a candump -l line");
-            continue;
-        }
-        in->sum->can_frames++;
-        if (keep_raw) {
-            unsigned flags = (l.frame.rtr ? 1u : 0u) | (l.frame.fd ? 2u : 0u) |
-                             (l.frame.error ? 4u : 0u) | ((unsigned)l.frame.fd_flags << 4);
-            store_add_frame(st, session, cd_time_ns(&l), l.iface,
-                            l.frame.id | (l.frame.extended ? 0x80000000u : 0), flags, l.frame.data,
-                            l.frame.len);
-            if (in->sum->can_frames % 1000 == 0 && store_flush(st) != 0)
-                in->sum->dropped_batches++;
-        }
-        if (l.frame.error) {
-            int k = 0;
-            while (k < in->n_ifaces && strcmp(in->ifaces[k], l.iface) != 0)
-                k++;
-            if (k == in->n_ifaces && k < 15)
-                snprintf(in->ifaces[in->n_ifaces++], sizeof(in->ifaces[0]), "%s", l.iface);
-            else if (k == in->n_ifaces) {
-                k = 15;
-                snprintf(in->ifaces[15], sizeof(in->ifaces[0]), "?");
-            }
-            series_push(&in->bus_err, cd_time_s(&l), (double)k);
-            continue;
-        }
-        switch (feed_frame(fd, &l.frame, cd_time_s(&l), push_series, in, why, sizeof(why))) {
-        case 1: in->sum->can_decoded++; break;
-        case -1: note_error(in->sum, path, line, why); break;
-        default: break;
-        }
-    }
-    free(text);
     return 0;
 }
 
 /* GPS and wind lines: prefix time when present, else UTC from the sentences. */
+static int nmea_line(void *ctx, char *p, size_t sl, long line)
+{
+    struct reader *rd = ctx;
+    struct inputs *in = rd->in;
+    const char *s;
+    double t;
+    nmea_msg m;
+    nmea_status ns;
+    int wind = rd->wind;
+
+    if (memchr(p, '\0', sl)) {
+        note_error(in->sum, rd->path, (int)line, "NUL bytes in the line");
+        return 0;
+    }
+    if (sl && p[sl - 1] == '\r')
+        p[--sl] = '\0';
+    if (sl == 0 || p[0] == '#') {
+        if (!strncmp(p, "# Date:", 7)) { /* gpsfake's date comment */
+            unsigned y, mo, d;
+            if (sscanf(p + 7, " %u-%u-%u", &y, &mo, &d) == 3) {
+                rd->date.has_date = true;
+                rd->date.year = (uint16_t)y;
+                rd->date.month = (uint8_t)mo;
+                rd->date.day = (uint8_t)d;
+            }
+        }
+        return 0;
+    }
+    t = line_prefix(p, &s);
+    ns = nmea_decode(s, strlen(s), 0, &m);
+    if (ns != NMEA_OK) {
+        note_error(in->sum, rd->path, (int)line, nmea_strerror(ns));
+        return 0;
+    }
+    if (!wind && m.kind == NMEA_RMC) {
+        const nmea_rmc *r = &m.u.rmc;
+        double utc;
+        if (r->utc.has_date)
+            rd->date = r->utc;
+        utc = utc_epoch(&r->utc, &rd->date);
+        /* no date in the sentence: a time of day that falls back by over 12 h is midnight */
+        if (!r->utc.has_date && isfinite(utc) && isfinite(rd->last_utc) &&
+            utc < rd->last_utc - 43200.0) {
+            nmea_utc *date = &rd->date;
+            int64_t days = days_from_civil(date->year, date->month, date->day) + 1;
+            int64_t z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
+            unsigned doe = (unsigned)(z - era * 146097);
+            unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+            unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+            unsigned mp = (5 * doy + 2) / 153;
+            date->day = (uint8_t)(doy - (153 * mp + 2) / 5 + 1);
+            date->month = (uint8_t)(mp < 10 ? mp + 3 : mp - 9);
+            date->year = (uint16_t)((int64_t)yoe + era * 400 + (date->month <= 2));
+            utc = utc_epoch(&r->utc, &rd->date);
+        }
+        if (isfinite(utc))
+            rd->last_utc = utc;
+        if (isnan(t))
+            t = utc;
+        if (!r->valid || isnan(t))
+            return 0;
+        series_push(&in->ch[PIPE_SPEED], t, r->speed_mps);
+        series_push(&in->ch[PIPE_LAT], t, r->lat_deg);
+        series_push(&in->ch[PIPE_LON], t, r->lon_deg);
+        if (isfinite(r->course_deg))
+            series_push(&in->ch[PIPE_COURSE], t, r->course_deg);
+        if (isfinite(utc))
+            series_push(&in->ch[PIPE_UTC], t, utc);
+        in->sum->gps_fixes++;
+    } else if (!wind && m.kind == NMEA_GGA) {
+        double tg = isnan(t) ? utc_epoch(&m.u.gga.utc, &rd->date) : t;
+        if (m.u.gga.quality > 0 && isfinite(tg) && isfinite(m.u.gga.alt_msl_m))
+            series_push(&in->ch[PIPE_ALT], tg, m.u.gga.alt_msl_m); /* at its own time */
+    } else if (wind && isnan(t)) {
+        note_error(in->sum, rd->path, (int)line, "no receive time (an anemometer line carries no UTC)");
+    } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid) {
+        /* apparent (R) wind is marked by a negative speed, made true after alignment */
+        series_push(&in->ch[PIPE_WIND_ANGLE], t, m.u.mwv.angle_deg);
+        series_push(&in->ch[PIPE_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
+                                                                  : m.u.mwv.speed_mps);
+        in->sum->wind_samples++;
+    }
+    return 0;
+}
+
 static int read_nmea(const char *path, int wind, struct inputs *in)
 {
-    size_t len;
-    char *text = read_whole(path, &len), *p, *nl;
-    nmea_utc date = {0};
-    double last_utc = NAN;
-    int line = 0;
-
-    if (!text)
+    struct reader r = {path, NULL, in, NULL, 0, 0, wind, {0}, NAN};
+    if (fileio_lines(path, nmea_line, &r) != 0)
         return errno == ENOENT ? 0 : -1;
-    for (p = text; p < text + len; p = nl ? nl + 1 : text + len) {
-        const char *s;
-        double t;
-        nmea_msg m;
-        nmea_status ns;
-        size_t sl;
-        nl = memchr(p, '\n', (size_t)(text + len - p));
-        line++;
-        sl = nl ? (size_t)(nl - p) : (size_t)(text + len - p);
-        if (memchr(p, '\0', sl)) {
-            note_error(in->sum, path, line, "NUL bytes in the line");
-            continue;
-        }
-        if (sl && p[sl - 1] == '\r')
-            sl--;
-        if (sl == 0 || p[0] == '#') {
-            if (!strncmp(p, "# Date:", 7)) { /* gpsfake's date comment */
-                unsigned y, mo, d;
-                if (sscanf(p + 7, " %u-%u-%u", &y, &mo, &d) == 3) {
-                    date.has_date = true;
-                    date.year = (uint16_t)y;
-                    date.month = (uint8_t)mo;
-                    date.day = (uint8_t)d;
-                }
-            }
-            continue;
-        }
-        {
-            char save = p[sl];
-            p[sl] = '\0';
-            t = line_prefix(p, &s);
-            ns = nmea_decode(s, strlen(s), 0, &m);
-            p[sl] = save;
-        }
-        if (ns != NMEA_OK) {
-            note_error(in->sum, path, line, nmea_strerror(ns));
-            continue;
-        }
-        if (!wind && m.kind == NMEA_RMC) {
-            const nmea_rmc *r = &m.u.rmc;
-            double utc;
-            if (r->utc.has_date)
-                date = r->utc;
-            utc = utc_epoch(&r->utc, &date);
-            /* no date in the sentence: a time of day that falls back by over 12 h is midnight */
-            if (!r->utc.has_date && isfinite(utc) && isfinite(last_utc) && utc < last_utc - 43200.0) {
-                int64_t days = days_from_civil(date.year, date.month, date.day) + 1;
-                int64_t z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
-                unsigned doe = (unsigned)(z - era * 146097);
-                unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-                unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-                unsigned mp = (5 * doy + 2) / 153;
-                date.day = (uint8_t)(doy - (153 * mp + 2) / 5 + 1);
-                date.month = (uint8_t)(mp < 10 ? mp + 3 : mp - 9);
-                date.year = (uint16_t)((int64_t)yoe + era * 400 + (date.month <= 2));
-                utc = utc_epoch(&r->utc, &date);
-            }
-            if (isfinite(utc))
-                last_utc = utc;
-            if (isnan(t))
-                t = utc;
-            if (!r->valid || isnan(t))
-                continue;
-            series_push(&in->ch[PIPE_SPEED], t, r->speed_mps);
-            series_push(&in->ch[PIPE_LAT], t, r->lat_deg);
-            series_push(&in->ch[PIPE_LON], t, r->lon_deg);
-            if (isfinite(r->course_deg))
-                series_push(&in->ch[PIPE_COURSE], t, r->course_deg);
-            if (isfinite(utc))
-                series_push(&in->ch[PIPE_UTC], t, utc);
-            in->sum->gps_fixes++;
-        } else if (!wind && m.kind == NMEA_GGA) {
-            double tg = isnan(t) ? utc_epoch(&m.u.gga.utc, &date) : t;
-            if (m.u.gga.quality > 0 && isfinite(tg) && isfinite(m.u.gga.alt_msl_m))
-                series_push(&in->ch[PIPE_ALT], tg, m.u.gga.alt_msl_m); /* at its own time */
-        } else if (wind && isnan(t)) {
-            note_error(in->sum, path, line, "no receive time (an anemometer line carries no UTC)");
-        } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid) {
-            /* apparent (R) wind is marked by a negative speed, made true after alignment */
-            series_push(&in->ch[PIPE_WIND_ANGLE], t, m.u.mwv.angle_deg);
-            series_push(&in->ch[PIPE_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
-                                                                      : m.u.mwv.speed_mps);
-            in->sum->wind_samples++;
-        }
-    }
-    free(text);
     return 0;
 }
 
