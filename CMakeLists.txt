@@ -43,3 +43,20 @@ if(BUILD_TESTING)
   pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
   add_subdirectory(tests)
 endif()
+
+# A .deb of everything `cmake --install` puts in place (configure with
+# -DCMAKE_INSTALL_PREFIX=/usr for a package: the unit and the default configuration path are
+# fixed at configure time). `cpack -G DEB --config build/CPackConfig.cmake`.
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME evtelem)
+set(CPACK_PACKAGE_VENDOR "evtelem")
+set(CPACK_PACKAGE_CONTACT "evtelem developers <evtelem@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY
+    "telemetry logger and vehicle model for electric vehicles (CAN, GPS, wind; SQLite, MQTT)")
+set(CPACK_RESOURCE_FILE_LICENSE ${PROJECT_SOURCE_DIR}/LICENSE)
+set(CPACK_PACKAGING_INSTALL_PREFIX ${CMAKE_INSTALL_PREFIX})
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "gpsd, can-utils, mosquitto-clients")
+include(CPack)

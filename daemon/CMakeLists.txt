@@ -15,7 +15,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c pipeline.c feed.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c cmd_replay.c residual_in.c
+  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c pipeline.c feed.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c cmd_replay.c residual_in.c src_file.c nmea_out.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c
@@ -37,7 +37,7 @@ target_compile_definitions(evtelem PRIVATE EVTELEM_VERSION="${PROJECT_VERSION}")
 
 # evtelemd: the live daemon (SocketCAN, gpsd through libgps, serial), sharing the pipeline.
 pkg_check_modules(LIBGPS REQUIRED IMPORTED_TARGET libgps)
-add_library(evtelemd_core STATIC dconf.c notify.c src_can.c src_gpsd.c src_serial.c)
+add_library(evtelemd_core STATIC dconf.c notify.c record.c src_can.c src_gpsd.c src_serial.c)
 target_link_libraries(evtelemd_core PUBLIC evtelem_cli PkgConfig::LIBGPS)
 add_executable(evtelemd evtelemd.c)
 target_link_libraries(evtelemd PRIVATE evtelemd_core)
@@ -54,7 +54,10 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/evtelemd.service
 install(FILES ${PROJECT_SOURCE_DIR}/systemd/80-can0.network
         DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
 install(FILES ${PROJECT_SOURCE_DIR}/data/evtelemd.conf
-        DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/evtelem)
+        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/evtelem)
+# the configuration is a conffile: an upgrade keeps the user's edits
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/conffiles "${CMAKE_INSTALL_FULL_SYSCONFDIR}/evtelem/evtelemd.conf\n")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${CMAKE_CURRENT_BINARY_DIR}/conffiles PARENT_SCOPE)
 install(FILES ${dbc_defaults} DESTINATION ${CMAKE_INSTALL_DATADIR}/evtelem/dbc)
 file(GLOB doc_pages ${PROJECT_SOURCE_DIR}/docs/*.md)
 install(FILES ${doc_pages} ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})

@@ -169,6 +169,8 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
             return fail(x, line, sec, key, "a topic prefix without wildcards (empty = off)");
         return str(x, line, sec, key, v, c->ha_prefix, sizeof(c->ha_prefix));
     }
+    if (IS("record", "dir"))
+        return str(x, line, sec, key, v, c->record_dir, sizeof(c->record_dir));
     if (IS("residual", "interval_s"))
         return num(x, line, sec, key, v, 0, 86400, &c->residual_interval_s);
     if (IS("residual", "min_session_s"))
@@ -184,7 +186,7 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
     return fail(x, line, sec, key,
                 strcmp(sec, "daemon") && strcmp(sec, "session") && strcmp(sec, "can") &&
                         strcmp(sec, "gpsd") && strcmp(sec, "serial") && strcmp(sec, "mqtt") &&
-                        strcmp(sec, "residual")
+                        strcmp(sec, "residual") && strcmp(sec, "record")
                     ? "unknown section"
                     : "unknown key");
 }

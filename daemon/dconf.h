@@ -29,6 +29,8 @@ struct dconf {
     char ha_prefix[128];
     int mqtt_port, mqtt_keepalive_s;
     long outbox_max;
+    /* [record] the raw inputs as a bundle; "" = off */
+    char record_dir[512];
     /* [residual] the live effect (model/effect) */
     double residual_interval_s, residual_min_s;
     /* [set] profile overrides, "section.key=value" */

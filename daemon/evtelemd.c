@@ -29,6 +29,7 @@
 #include "pipeline.h"
 #include "profile.h"
 #include "publish.h"
+#include "record.h"
 #include "residual.h"
 #include "residual_in.h"
 #include "source.h"
@@ -53,6 +54,7 @@ struct daemon {
     struct store *st;
     struct publisher *pub;
     struct pipeline *pl;
+    struct recorder *rec;      /* [record] dir, or NULL */
     struct source *src[MAX_SOURCES];
     int n_src;
     int ep, sfd, tfd, cfd, mqtt_fd;
@@ -100,6 +102,18 @@ static void sink_utc(void *ctx, double t_s, double utc_s)
         d->last_gps_utc_s = t_s;
         d->gps_utc_s = utc_s;
     }
+}
+
+static void sink_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
+{
+    struct daemon *d = ctx;
+    record_frame(d->rec, t_s, iface, f);
+}
+
+static void sink_raw(void *ctx, const char *kind, double t_s, const char *line)
+{
+    struct daemon *d = ctx;
+    record_line(d->rec, kind, t_s, line);
 }
 
 /* --- sources ------------------------------------------------------------------------------ */
@@ -157,7 +171,8 @@ static void source_try_open(struct daemon *d, int i, double now)
 
 static int make_sources(struct daemon *d)
 {
-    struct sink k = {sink_push, sink_event, NULL, sink_utc, d};
+    struct sink k = {sink_push, sink_event, d->rec ? sink_frame : NULL, d->rec ? sink_raw : NULL,
+                     sink_utc, d};
     for (int i = 0; i < d->cf.n_can; i++)
         if (!(d->src[d->n_src] = src_can_create(d->cf.can_if[i], &d->feed,
                                                 d->cf.rcvbuf_kb * 1024, &k)))
@@ -364,6 +379,7 @@ static void tick(struct daemon *d)
     /* UTC from the system clock when the GPS has none and NTP has set the clock */
     if (now >= d->next_utc_s) {
         d->next_utc_s = now + 1.0;
+        record_flush(d->rec);
         if (now - d->last_gps_utc_s > 5.0 && clock_synced())
             pipeline_push(d->pl, PIPE_UTC, now, source_real_s());
     }
@@ -575,6 +591,17 @@ int main(int argc, char **argv)
             goto out;
         }
     }
+    if (d.cf.record_dir[0]) {
+        char name[64], *sets_text = profile_sets_join((const char *const *)d.cf.sets, d.cf.n_sets);
+        snprintf(name, sizeof(name), "%.8s-%.0f", d.boot_id, floor(source_mono_s()));
+        d.rec = record_open(d.cf.record_dir, name, d.cf.vehicle, sets_text, err, sizeof(err));
+        free(sets_text);
+        if (!d.rec) {
+            logmsg("%s", err);
+            goto out;
+        }
+        logmsg("recording the raw inputs to %s", record_path(d.rec));
+    }
     if (make_sources(&d) != 0) {
         logmsg("out of memory");
         goto out;
@@ -651,6 +678,7 @@ out:
         publish_destroy(d.pub, 500);
     }
     pipeline_destroy(d.pl);
+    record_close(d.rec);
     store_close(d.st);
     if (d.feed_open)
         feed_close(&d.feed);

@@ -4,6 +4,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <linux/can.h>
+#include <linux/can/error.h>
+
 #include "embedded.h"
 #include "feed.h"
 #include "fileio.h"
@@ -123,4 +126,15 @@ size_t feed_ids(const struct feed *f, uint32_t *ids, int *extended, size_t max)
         }
     }
     return n;
+}
+
+const char *feed_error_event(const cd_frame *fr, const char *iface, char *detail, size_t len)
+{
+    uint32_t cls = fr->id & CAN_ERR_MASK;
+    snprintf(detail, len, "{\"iface\": \"%s\", \"class\": \"0x%X\", \"data\": [%u, %u]}", iface,
+             (unsigned)cls, fr->len > 1 ? fr->data[1] : 0, fr->len > 2 ? fr->data[2] : 0);
+    return (cls & CAN_ERR_BUSOFF)      ? "bus_off"
+           : (cls & CAN_ERR_RESTARTED) ? "bus_restarted"
+           : (cls & CAN_ERR_CRTL)      ? "controller_problem"
+                                       : "bus_error";
 }

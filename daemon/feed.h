@@ -32,6 +32,10 @@ typedef void (*feed_push_fn)(void *ctx, enum pipe_ch ch, double t_s, double valu
 int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_fn push,
                void *ctx, char *why, size_t len);
 
+/* An error frame (fr->error) as an event: returns its name ("bus_off", "bus_restarted",
+ * "controller_problem", "bus_error") and writes the JSON detail {"iface", "class", "data"}. */
+const char *feed_error_event(const cd_frame *fr, const char *iface, char *detail, size_t len);
+
 /* The distinct CAN ids the map reads (for kernel filters): up to max, returns the count. */
 size_t feed_ids(const struct feed *f, uint32_t *ids, int *extended, size_t max);
 

@@ -54,53 +54,74 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
 #define CHUNK (1u << 20)
 #define MAX_LINE (64u << 10)
 
-int fileio_lines(const char *path, int (*fn)(void *ctx, char *line, size_t len, long lineno),
-                 void *ctx)
+int fileio_lines_open(struct fileio_lines *l, const char *path)
 {
-    FILE *f = fopen(path, "rb");
-    char *buf;
-    size_t have = 0;
-    long lineno = 0;
-    int rc = 0;
-
-    if (!f)
+    memset(l, 0, sizeof(*l));
+    l->f = fopen(path, "rb");
+    if (!l->f)
         return -1;
-    buf = malloc(CHUNK + MAX_LINE + 1);
-    if (!buf) {
-        fclose(f);
+    l->buf = malloc(CHUNK + MAX_LINE + 1);
+    if (!l->buf) {
+        fclose(l->f);
+        l->f = NULL;
         errno = ENOMEM;
         return -1;
     }
-    for (;;) {
-        size_t got = fread(buf + have, 1, CHUNK + MAX_LINE - have, f), start = 0;
-        char *nl;
-        have += got;
-        while ((nl = memchr(buf + start, '\n', have - start))) {
-            size_t len = (size_t)(nl - (buf + start));
-            *nl = '\0';
-            if ((rc = fn(ctx, buf + start, len, ++lineno)) != 0)
-                goto out;
-            start += len + 1;
-        }
-        if (got == 0 || have - start >= MAX_LINE) { /* the end, or a line too long: pass it */
-            if (have > start) {
-                buf[have] = '\0';
-                if ((rc = fn(ctx, buf + start, have - start, ++lineno)) != 0)
-                    goto out;
-            }
-            start = have;
-            if (got == 0)
-                break;
-        }
-        memmove(buf, buf + start, have - start);
-        have -= start;
-    }
-    if (ferror(f)) {
-        rc = -1;
+    return 0;
+}
+
+int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, size_t len, long lineno),
+                      void *ctx)
+{
+    char *buf = l->buf, *nl;
+    size_t got, start = 0;
+    int rc;
+
+    if (!l->f)
+        return 0;
+    got = fread(buf + l->have, 1, CHUNK + MAX_LINE - l->have, l->f);
+    if (got == 0 && ferror(l->f)) {
         errno = errno ? errno : EIO;
+        return -1;
     }
-out:
-    free(buf);
-    fclose(f);
+    l->have += got;
+    while ((nl = memchr(buf + start, '\n', l->have - start))) {
+        size_t len = (size_t)(nl - (buf + start));
+        *nl = '\0';
+        if ((rc = fn(ctx, buf + start, len, ++l->lineno)) != 0)
+            return rc;
+        start += len + 1;
+    }
+    if (got == 0 || l->have - start >= MAX_LINE) { /* the end, or a line too long: pass it */
+        if (l->have > start) {
+            buf[l->have] = '\0';
+            if ((rc = fn(ctx, buf + start, l->have - start, ++l->lineno)) != 0)
+                return rc;
+        }
+        start = l->have;
+    }
+    memmove(buf, buf + start, l->have - start);
+    l->have -= start;
+    return got == 0 ? 0 : 1;
+}
+
+void fileio_lines_close(struct fileio_lines *l)
+{
+    if (l->f)
+        fclose(l->f);
+    free(l->buf);
+    memset(l, 0, sizeof(*l));
+}
+
+int fileio_lines(const char *path, int (*fn)(void *ctx, char *line, size_t len, long lineno),
+                 void *ctx)
+{
+    struct fileio_lines l;
+    int rc;
+    if (fileio_lines_open(&l, path) != 0)
+        return -1;
+    while ((rc = fileio_lines_step(&l, fn, ctx)) == 1)
+        ;
+    fileio_lines_close(&l);
     return rc;
 }

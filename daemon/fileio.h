@@ -8,6 +8,21 @@
  * without the NUL. Files over max_bytes fail with EFBIG. Returns NULL with errno set. */
 char *fileio_read(const char *path, size_t max_bytes, size_t *len);
 
+/* The same, a chunk at a time (for sources that yield between chunks). */
+struct fileio_lines {
+    void *f;        /* FILE * */
+    char *buf;
+    size_t have;
+    long lineno;
+};
+/* Opens; returns 0, or -1 with errno set. */
+int fileio_lines_open(struct fileio_lines *l, const char *path);
+/* Passes the complete lines of the next 1 MiB to fn. Returns 1 while more may come, 0 at the
+ * end of the file, fn's nonzero value, or -1 with errno set. */
+int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, size_t len, long lineno),
+                      void *ctx);
+void fileio_lines_close(struct fileio_lines *l);
+
 /* Streams a file line by line, 1 MiB at a time (a day of a busy bus never sits in memory):
  * fn gets each line without its '\n', writable, NUL-terminated at line[len] (len counts any
  * NUL bytes inside), and its 1-based number. A line over 64 KiB is passed in pieces. fn

@@ -18,6 +18,7 @@
 #include "powertrain.h"
 #include "profile.h"
 #include "sim.h"
+#include "source.h"
 #include "units.h"
 
 #include <time.h>
@@ -110,230 +111,102 @@ static char *read_whole(const char *path, size_t *len)
     return fileio_read(path, (size_t)4 << 30, len); /* a day of a busy bus fits */
 }
 
-struct inputs {
-    struct series ch[PIPE_COUNT];
-    struct series gps_utc_t;   /* time of fixes with their UTC, for the UTC channel */
-    struct series bus_err;     /* error frames: time, index into ifaces */
-    char ifaces[16][24];       /* interface names seen in error frames ("?" beyond 15) */
-    int n_ifaces;
-    struct ingest_summary *sum;
+struct rec_event {
+    double t;
+    char name[24], detail[160];
 };
 
-static void note_error(struct ingest_summary *s, const char *file, int line, const char *why)
-{
-    s->parse_errors++;
-    if (!s->first_error[0])
-        snprintf(s->first_error, sizeof(s->first_error), "%.120s:%d: %.120s", file, line, why);
-}
-
-/* Days from 1970-01-01 to y-m-d (proleptic Gregorian). */
-static int64_t days_from_civil(int y, unsigned m, unsigned d)
-{
-    int64_t era;
-    unsigned yoe, doy, doe;
-    y -= m <= 2;
-    era = (y >= 0 ? y : y - 399) / 400;
-    yoe = (unsigned)(y - era * 400);
-    doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
-    doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    return era * 146097 + (int64_t)doe - 719468;
-}
-
-static double utc_epoch(const nmea_utc *u, const nmea_utc *date)
-{
-    if (!u->has_time || !date || !date->has_date)
-        return NAN;
-    return (double)days_from_civil(date->year, date->month, date->day) * 86400.0 +
-           u->hour * 3600.0 + u->minute * 60.0 + u->second;
-}
-
-/* "(1700000000.123456) rest": the prefix time, and the rest of the line. */
-static double line_prefix(const char *line, const char **rest)
-{
-    char *end;
-    double t;
-    *rest = line;
-    if (line[0] != '(')
-        return NAN;
-    t = strtod(line + 1, &end);
-    if (end == line + 1 || *end != ')')
-        return NAN;
-    end++;
-    while (*end == ' ')
-        end++;
-    *rest = end;
-    return t;
-}
+/* What the recordings' sources fill (through the sink above). */
+struct inputs {
+    struct series ch[PIPE_COUNT];
+    struct rec_event *ev;      /* error frames as events */
+    size_t n_ev, cap_ev;
+    struct ingest_summary *sum;
+    struct store *st;          /* --raw: where the frames go, else NULL */
+    int64_t session;
+    long raw_frames;
+    int oom;
+};
 
 static void push_series(void *ctx, enum pipe_ch ch, double t_s, double value)
 {
     struct inputs *in = ctx;
-    series_push(&in->ch[ch], t_s, value);
+    if (series_push(&in->ch[ch], t_s, value) != 0)
+        in->oom = 1;
 }
 
-/* What a line reader needs (the state of read_can and read_nmea, line by line). */
-struct reader {
-    const char *path;
-    const struct feed *fd;
-    struct inputs *in;
-    struct store *st;
-    int64_t session;
-    int keep_raw, wind;
-    nmea_utc date;   /* NMEA: the last date seen (RMC, or gpsfake's "# Date:") */
-    double last_utc;
-};
-
-static int can_line(void *ctx, char *p, size_t ll, long line)
+/* Events of the recordings (error frames), replayed into the pipeline in time order. */
+static void note_event(void *ctx, double t_s, const char *name, const char *detail)
 {
-    struct reader *r = ctx;
-    struct inputs *in = r->in;
-    cd_line l;
-    cd_status cs;
-    char why[128];
-
-    if (memchr(p, '\0', ll)) { /* a power cut's zero-filled tail, or binary junk */
-        note_error(in->sum, r->path, (int)line, "NUL bytes in the line");
-        return 0;
-    }
-    cs = cd_parse_line(p, ll, &l);
-    if (cs == CD_SKIP)
-        return 0;
-    if (cs != CD_OK) {
-        note_error(in->sum, r->path, (int)line, "not a candump -l line");
-        return 0;
-    }
-    in->sum->can_frames++;
-    if (r->keep_raw) {
-        unsigned flags = (l.frame.rtr ? 1u : 0u) | (l.frame.fd ? 2u : 0u) |
-                         (l.frame.error ? 4u : 0u) | ((unsigned)l.frame.fd_flags << 4);
-        store_add_frame(r->st, r->session, cd_time_ns(&l), l.iface,
-                        l.frame.id | (l.frame.extended ? 0x80000000u : 0), flags, l.frame.data,
-                        l.frame.len);
-        if (in->sum->can_frames % 1000 == 0 && store_flush(r->st) != 0)
-            in->sum->dropped_batches++;
-    }
-    if (l.frame.error) {
-        int k = 0;
-        while (k < in->n_ifaces && strcmp(in->ifaces[k], l.iface) != 0)
-            k++;
-        if (k == in->n_ifaces && k < 15)
-            snprintf(in->ifaces[in->n_ifaces++], sizeof(in->ifaces[0]), "%s", l.iface);
-        else if (k == in->n_ifaces) {
-            k = 15;
-            snprintf(in->ifaces[15], sizeof(in->ifaces[0]), "?");
+    struct inputs *in = ctx;
+    if (in->n_ev == in->cap_ev) {
+        size_t nc = in->cap_ev ? in->cap_ev * 2 : 64;
+        struct rec_event *e = realloc(in->ev, nc * sizeof(*e));
+        if (!e) {
+            in->oom = 1;
+            return;
         }
-        series_push(&in->bus_err, cd_time_s(&l), (double)k);
-        return 0;
+        in->ev = e;
+        in->cap_ev = nc;
     }
-    switch (feed_frame(r->fd, &l.frame, cd_time_s(&l), push_series, in, why, sizeof(why))) {
-    case 1: in->sum->can_decoded++; break;
-    case -1: note_error(in->sum, r->path, (int)line, why); break;
-    default: break;
-    }
-    return 0;
+    in->ev[in->n_ev].t = t_s;
+    snprintf(in->ev[in->n_ev].name, sizeof(in->ev[0].name), "%s", name);
+    snprintf(in->ev[in->n_ev].detail, sizeof(in->ev[0].detail), "%s", detail ? detail : "");
+    in->n_ev++;
 }
 
-static int read_can(const char *path, const struct feed *fd, struct inputs *in,
-                    struct store *st, int64_t session, int keep_raw)
+/* --raw: every frame into the session, flushed every 1000 */
+static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
 {
-    struct reader r = {path, fd, in, st, session, keep_raw, 0, {0}, NAN};
-    if (fileio_lines(path, can_line, &r) != 0)
-        return errno == ENOENT ? 0 : -1;
-    return 0;
+    struct inputs *in = ctx;
+    unsigned flags = (f->rtr ? 1u : 0u) | (f->fd ? 2u : 0u) | (f->error ? 4u : 0u) |
+                     ((unsigned)f->fd_flags << 4);
+    if (!in->st)
+        return;
+    store_add_frame(in->st, in->session, (int64_t)llround(t_s * 1e9), iface,
+                    f->id | (f->extended ? 0x80000000u : 0), flags, f->data, f->len);
+    if (++in->raw_frames % 1000 == 0 && store_flush(in->st) != 0)
+        in->sum->dropped_batches++;
 }
 
-/* GPS and wind lines: prefix time when present, else UTC from the sentences. */
-static int nmea_line(void *ctx, char *p, size_t sl, long line)
+static int ev_cmp(const void *a, const void *b)
 {
-    struct reader *rd = ctx;
-    struct inputs *in = rd->in;
-    const char *s;
-    double t;
-    nmea_msg m;
-    nmea_status ns;
-    int wind = rd->wind;
-
-    if (memchr(p, '\0', sl)) {
-        note_error(in->sum, rd->path, (int)line, "NUL bytes in the line");
-        return 0;
-    }
-    if (sl && p[sl - 1] == '\r')
-        p[--sl] = '\0';
-    if (sl == 0 || p[0] == '#') {
-        if (!strncmp(p, "# Date:", 7)) { /* gpsfake's date comment */
-            unsigned y, mo, d;
-            if (sscanf(p + 7, " %u-%u-%u", &y, &mo, &d) == 3) {
-                rd->date.has_date = true;
-                rd->date.year = (uint16_t)y;
-                rd->date.month = (uint8_t)mo;
-                rd->date.day = (uint8_t)d;
-            }
-        }
-        return 0;
-    }
-    t = line_prefix(p, &s);
-    ns = nmea_decode(s, strlen(s), 0, &m);
-    if (ns != NMEA_OK) {
-        note_error(in->sum, rd->path, (int)line, nmea_strerror(ns));
-        return 0;
-    }
-    if (!wind && m.kind == NMEA_RMC) {
-        const nmea_rmc *r = &m.u.rmc;
-        double utc;
-        if (r->utc.has_date)
-            rd->date = r->utc;
-        utc = utc_epoch(&r->utc, &rd->date);
-        /* no date in the sentence: a time of day that falls back by over 12 h is midnight */
-        if (!r->utc.has_date && isfinite(utc) && isfinite(rd->last_utc) &&
-            utc < rd->last_utc - 43200.0) {
-            nmea_utc *date = &rd->date;
-            int64_t days = days_from_civil(date->year, date->month, date->day) + 1;
-            int64_t z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
-            unsigned doe = (unsigned)(z - era * 146097);
-            unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-            unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-            unsigned mp = (5 * doy + 2) / 153;
-            date->day = (uint8_t)(doy - (153 * mp + 2) / 5 + 1);
-            date->month = (uint8_t)(mp < 10 ? mp + 3 : mp - 9);
-            date->year = (uint16_t)((int64_t)yoe + era * 400 + (date->month <= 2));
-            utc = utc_epoch(&r->utc, &rd->date);
-        }
-        if (isfinite(utc))
-            rd->last_utc = utc;
-        if (isnan(t))
-            t = utc;
-        if (!r->valid || isnan(t))
-            return 0;
-        series_push(&in->ch[PIPE_SPEED], t, r->speed_mps);
-        series_push(&in->ch[PIPE_LAT], t, r->lat_deg);
-        series_push(&in->ch[PIPE_LON], t, r->lon_deg);
-        if (isfinite(r->course_deg))
-            series_push(&in->ch[PIPE_COURSE], t, r->course_deg);
-        if (isfinite(utc))
-            series_push(&in->ch[PIPE_UTC], t, utc);
-        in->sum->gps_fixes++;
-    } else if (!wind && m.kind == NMEA_GGA) {
-        double tg = isnan(t) ? utc_epoch(&m.u.gga.utc, &rd->date) : t;
-        if (m.u.gga.quality > 0 && isfinite(tg) && isfinite(m.u.gga.alt_msl_m))
-            series_push(&in->ch[PIPE_ALT], tg, m.u.gga.alt_msl_m); /* at its own time */
-    } else if (wind && isnan(t)) {
-        note_error(in->sum, rd->path, (int)line, "no receive time (an anemometer line carries no UTC)");
-    } else if (wind && m.kind == NMEA_MWV && m.u.mwv.valid) {
-        /* apparent (R) wind is marked by a negative speed, made true after alignment */
-        series_push(&in->ch[PIPE_WIND_ANGLE], t, m.u.mwv.angle_deg);
-        series_push(&in->ch[PIPE_WIND_SPEED], t, m.u.mwv.relative ? -m.u.mwv.speed_mps
-                                                                  : m.u.mwv.speed_mps);
-        in->sum->wind_samples++;
-    }
-    return 0;
+    const struct rec_event *x = a, *y = b;
+    return x->t < y->t ? -1 : x->t > y->t;
 }
 
-static int read_nmea(const char *path, int wind, struct inputs *in)
+/* Reads one recording through its source (src_file.c) into the series. A missing file is no
+ * error (a bundle may lack the wind or the GPS). Returns 0, or -1 with errno. */
+static int read_log(struct inputs *in, const char *path, enum src_file_kind kind,
+                    const struct feed *fd, long *frames, long *decoded)
 {
-    struct reader r = {path, NULL, in, NULL, 0, 0, wind, {0}, NAN};
-    if (fileio_lines(path, nmea_line, &r) != 0)
-        return errno == ENOENT ? 0 : -1;
-    return 0;
+    struct sink k = {push_series, note_event, in->st ? keep_frame : NULL, NULL, NULL, in};
+    struct source *s = src_file_create(path, kind, fd, &k);
+    char err[300];
+    int rc = 0;
+
+    if (!s) {
+        errno = ENOMEM;
+        return -1;
+    }
+    if (s->ops->open(s, err, sizeof(err)) != 0) {
+        rc = errno == ENOENT ? 0 : -1;
+        s->ops->destroy(s);
+        return rc;
+    }
+    while (!s->ended && rc == 0 && !in->oom)
+        rc = s->ops->ready(s, 0);
+    *frames += (long)s->st.frames;
+    *decoded += (long)s->st.decoded;
+    in->sum->parse_errors += (long)s->st.errors;
+    if (!in->sum->first_error[0] && s->first_error[0])
+        snprintf(in->sum->first_error, sizeof(in->sum->first_error), "%.255s", s->first_error);
+    s->ops->destroy(s);
+    if (in->oom) {
+        errno = ENOMEM;
+        return -1;
+    }
+    return rc;
 }
 
 double ingest_xcorr_offset(const double *ta, const double *va, size_t na, const double *tb,
@@ -431,6 +304,13 @@ static long tidy(struct series *s, struct ingest_summary *sum)
             steps++;
     if (s->n < 2)
         return steps;
+    if (steps == 0 && fabs(s->t[s->n - 1] - s->t[0]) < 86400.0) {
+        size_t i = 1;
+        while (i < s->n && s->t[i] >= s->t[i - 1])
+            i++;
+        if (i == s->n)
+            return 0; /* in order and within a day: nothing to sort or drop (the usual case) */
+    }
     p = malloc(s->n * sizeof(*p));
     if (!p)
         return -1;
@@ -581,6 +461,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     char src[1100], step_detail[3][96];
     const char *sname;
     char *sets_text = NULL;
+    long gps_lines = 0, wind_lines = 0;
     int n_step_details = 0;
     double t_start = HUGE_VAL, t_end = -HUGE_VAL, period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
 
@@ -639,20 +520,24 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
             goto out;
         }
     }
-    snprintf(path, sizeof(path), "%s/can.log", o->bundle);
-    if (read_can(path, &fd, &in, st, sum->session, o->keep_raw) != 0) {
-        snprintf(err, len, "%s: %s", path, strerror(errno));
-        goto out;
+    if (o->keep_raw) {
+        in.st = st;
+        in.session = sum->session;
     }
-    snprintf(path, sizeof(path), "%s/gps.nmea", o->bundle);
-    if (read_nmea(path, 0, &in) != 0) {
-        snprintf(err, len, "%s: %s", path, strerror(errno));
-        goto out;
-    }
-    snprintf(path, sizeof(path), "%s/wind.nmea", o->bundle);
-    if (read_nmea(path, 1, &in) != 0) {
-        snprintf(err, len, "%s: %s", path, strerror(errno));
-        goto out;
+    {
+        static const char *const names[3] = {"can.log", "gps.nmea", "wind.nmea"};
+        static const enum src_file_kind kinds[3] = {SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND};
+        long *counts[3][2] = {{&sum->can_frames, &sum->can_decoded},
+                              {&gps_lines, &sum->gps_fixes},
+                              {&wind_lines, &sum->wind_samples}};
+        for (int k = 0; k < 3; k++) {
+            snprintf(path, sizeof(path), "%s/%s", o->bundle, names[k]);
+            if (read_log(&in, path, kinds[k], &fd, counts[k][0], counts[k][1]) != 0) {
+                snprintf(err, len, "%s: %s", path, strerror(errno));
+                goto out;
+            }
+        }
+        qsort(in.ev, in.n_ev, sizeof(in.ev[0]), ev_cmp);
     }
     if (in.ch[PIPE_PACK_V].n == 0 && in.ch[PIPE_SPEED].n == 0) {
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
@@ -747,10 +632,9 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                 if (idx[ch] == in.ch[ch].n)
                     pipeline_end_channel(pl, ch); /* it holds the grid back no longer */
             }
-            /* bus errors, in time order with the rows, so they land in their session */
-            for (; ie < in.bus_err.n && in.bus_err.t[ie] <= target; ie++)
-                pipeline_event(pl, in.bus_err.t[ie], NAN, "bus_error",
-                               in.ifaces[(int)in.bus_err.v[ie]]);
+            /* error frames, in time order with the rows, so they land in their session */
+            for (; ie < in.n_ev && in.ev[ie].t <= target; ie++)
+                pipeline_event(pl, in.ev[ie].t, NAN, in.ev[ie].name, in.ev[ie].detail);
             pipeline_run(pl, target >= t_end ? HUGE_VAL : target, t_end);
         }
         if (o->progress)
@@ -783,8 +667,7 @@ out:
         free(c.sets[i]);
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         series_free(&in.ch[ch]);
-    series_free(&in.gps_utc_t);
-    series_free(&in.bus_err);
+    free(in.ev);
     if (fd_open)
         feed_close(&fd);
     return rc;

@@ -12,13 +12,15 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "candump.h"
 #include "pipeline.h"
 
 struct sink {
     void (*push)(void *ctx, enum pipe_ch ch, double t_s, double value);
     void (*event)(void *ctx, double t_s, const char *name, const char *detail);
-    /* a raw CAN frame as a candump -l line without its time, or an NMEA line, for recording
-     * (kind "can" or "gps" or "wind"); may be NULL */
+    /* every CAN frame as received (for --raw storage and recording); may be NULL */
+    void (*frame)(void *ctx, double t_s, const char *iface, const cd_frame *f);
+    /* an NMEA line as received (kind "gps" or "wind"), for recording; may be NULL */
     void (*raw)(void *ctx, const char *kind, double t_s, const char *text);
     /* UTC (epoch seconds) trusted at monotonic time t_s, from the GPS */
     void (*utc)(void *ctx, double t_s, double utc_s);
@@ -55,6 +57,8 @@ struct source {
     struct sink sink;
     struct source_stats st;
     char last_error[320];
+    char first_error[320];      /* recordings: the first bad input, "file:line: why" */
+    int ended;                  /* recordings: the end of the file was reached */
     void *priv;
 };
 
@@ -64,6 +68,13 @@ struct source *src_can_create(const char *iface, const struct feed *fd, int rcvb
                               const struct sink *k);
 struct source *src_gpsd_create(const char *host, const char *port, const struct sink *k);
 struct source *src_serial_create(const char *path, int baud, const struct sink *k);
+
+/* Recordings (daemon/src_file.c): a candump -l log, or NMEA lines with optional "(seconds)"
+ * receive-time prefixes (GPS: else timed by the sentences' UTC; wind: the prefix is needed).
+ * The caller calls ready() until ended; times are the file's own. */
+enum src_file_kind { SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND };
+struct source *src_file_create(const char *path, enum src_file_kind kind, const struct feed *fd,
+                               const struct sink *k);
 
 /* CLOCK_MONOTONIC and CLOCK_REALTIME in seconds. */
 double source_mono_s(void);

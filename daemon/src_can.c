@@ -103,19 +103,6 @@ static int can_open(struct source *s, char *err, size_t len)
     return fd;
 }
 
-static void error_frame(struct source *s, double t, const struct can_frame *f)
-{
-    struct can_priv *c = s->priv;
-    char d[160];
-    const char *name = (f->can_id & CAN_ERR_BUSOFF)      ? "bus_off"
-                       : (f->can_id & CAN_ERR_RESTARTED) ? "bus_restarted"
-                       : (f->can_id & CAN_ERR_CRTL)      ? "controller_problem"
-                                                          : "bus_error";
-    snprintf(d, sizeof(d), "{\"iface\": \"%s\", \"class\": \"0x%X\", \"data\": [%u, %u]}", c->iface,
-             (unsigned)(f->can_id & CAN_ERR_MASK), f->data[1], f->data[2]);
-    s->sink.event(s->sink.ctx, t, name, d);
-}
-
 static int can_ready(struct source *s, uint32_t ev)
 {
     struct can_priv *c = s->priv;
@@ -190,27 +177,22 @@ static int can_ready(struct source *s, uint32_t ev)
             c->have_ovfl = 1;
         }
         s->st.frames++;
-        if (f.can_id & CAN_ERR_FLAG) {
-            error_frame(s, t, (const struct can_frame *)&f);
-            continue;
-        }
         memset(&fr, 0, sizeof(fr));
-        fr.extended = (f.can_id & CAN_EFF_FLAG) != 0;
-        fr.rtr = (f.can_id & CAN_RTR_FLAG) != 0;
-        fr.id = f.can_id & (fr.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
+        fr.error = (f.can_id & CAN_ERR_FLAG) != 0;
+        fr.extended = !fr.error && (f.can_id & CAN_EFF_FLAG) != 0;
+        fr.rtr = !fr.error && (f.can_id & CAN_RTR_FLAG) != 0;
+        fr.id = f.can_id & (fr.error ? CAN_ERR_MASK : fr.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
         fr.fd = n == CANFD_MTU;
+        fr.fd_flags = fr.fd ? (uint8_t)(f.flags & 0xF) : 0;
         fr.len = f.len > (fr.fd ? 64 : 8) ? (uint8_t)(fr.fd ? 64 : 8) : f.len;
         memcpy(fr.data, f.data, fr.len);
-        if (s->sink.raw) {
-            char line[64 + 3 * 64], *p = line;
-            p += snprintf(p, 48, "%s %0*X#", c->iface, fr.extended ? 8 : 3, fr.id);
-            if (fr.fd)
-                p += snprintf(p, 4, "#%X", f.flags & 0xF);
-            for (unsigned i = 0; i < fr.len; i++)
-                p += snprintf(p, 3, "%02X", fr.data[i]);
-            if (fr.rtr)
-                snprintf(line + strlen(line), 2, "R");
-            s->sink.raw(s->sink.ctx, "can", t, line);
+        if (s->sink.frame)
+            s->sink.frame(s->sink.ctx, t, c->iface, &fr);
+        if (fr.error) {
+            char d[160];
+            const char *name = feed_error_event(&fr, c->iface, d, sizeof(d));
+            s->sink.event(s->sink.ctx, t, name, d);
+            continue;
         }
         switch (feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
         case 1: s->st.decoded++; break;

@@ -15,6 +15,7 @@
 
 #include <gps.h>
 
+#include "nmea_out.h"
 #include "source.h"
 
 #if GPSD_API_MAJOR_VERSION < 9
@@ -68,6 +69,17 @@ static void report(struct source *s, double t)
         s->sink.push(s->sink.ctx, PIPE_COURSE, t, f->track);
     if (f->mode >= MODE_3D && (set & ALTITUDE_SET) && isfinite(f->altMSL))
         s->sink.push(s->sink.ctx, PIPE_ALT, t, f->altMSL);
+    if (s->sink.raw && (set & TIME_SET)) { /* recording: the fix as the NMEA a bundle holds */
+        char rmc[160], gga[160];
+        nmea_out_fix((double)f->time.tv_sec + (double)f->time.tv_nsec * 1e-9, f->latitude,
+                     f->longitude, (set & SPEED_SET) ? f->speed : (double)NAN,
+                     (set & TRACK_SET) ? f->track : (double)NAN,
+                     f->mode >= MODE_3D && (set & ALTITUDE_SET) ? f->altMSL : (double)NAN, rmc,
+                     sizeof(rmc), gga, sizeof(gga));
+        s->sink.raw(s->sink.ctx, "gps", t, rmc);
+        if (gga[0])
+            s->sink.raw(s->sink.ctx, "gps", t, gga);
+    }
     c->good_3d = f->mode >= MODE_3D && (set & TIME_SET) ? c->good_3d + 1 : 0;
     if (c->good_3d >= 3 && s->sink.utc)
         s->sink.utc(s->sink.ctx, t, (double)f->time.tv_sec + (double)f->time.tv_nsec * 1e-9);

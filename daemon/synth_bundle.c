@@ -8,6 +8,7 @@
 
 #include "nmea.h"
 #include "powertrain.h"
+#include "nmea_out.h"
 #include "synth_bundle.h"
 #include "units.h"
 
@@ -62,41 +63,6 @@ static void frame_line(FILE *f, double t, uint32_t id, const uint8_t *d)
     for (int i = 0; i < 8; i++)
         fprintf(f, "%02X", d[i]);
     fputc('\n', f);
-}
-
-/* "$GPRMC,...*CS" with a checksum. */
-static void nmea_line(FILE *f, double stamp, const char *body)
-{
-    fprintf(f, "(%.6f) $%s*%02X\n", stamp, body, nmea_checksum(body, strlen(body)));
-}
-
-static void utc_fields(double utc, char *hms, size_t hl, char *dmy, size_t dl)
-{
-    long long s = (long long)floor(utc);
-    double frac = utc - (double)s;
-    long long days = s / 86400, rem = s % 86400;
-    /* civil from days (1970-01-01 = 0) */
-    long long z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
-    unsigned doe = (unsigned)(z - era * 146097);
-    unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    long long y = (long long)yoe + era * 400;
-    unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    unsigned mp = (5 * doy + 2) / 153, d = doy - (153 * mp + 2) / 5 + 1;
-    unsigned m = mp < 10 ? mp + 3 : mp - 9;
-    y += m <= 2;
-    snprintf(hms, hl, "%02lld%02lld%05.2f", rem / 3600, rem / 60 % 60, (double)(rem % 60) + frac);
-    snprintf(dmy, dl, "%02u%02u%02lld", d, m, y % 100);
-}
-
-static void latlon(double deg, int is_lat, char *buf, size_t len)
-{
-    double a = fabs(deg);
-    int whole = (int)a;
-    double min = (a - whole) * 60.0;
-    if (is_lat)
-        snprintf(buf, len, "%02d%07.4f,%c", whole, min, deg >= 0 ? 'N' : 'S');
-    else
-        snprintf(buf, len, "%03d%07.4f,%c", whole, min, deg >= 0 ? 'E' : 'W');
 }
 
 int synth_write_bundle(const char *dir, const struct ev_vehicle *v, const char *vehicle_spec,
@@ -181,17 +147,11 @@ int synth_write_bundle(const char *dir, const struct ev_vehicle *v, const char *
         double vm = lerp(g->speed_mps, g->n, t), vt = lerp(g->true_speed_mps, g->n, t);
         double course = fmod(90.0 + 40.0 * sin(2.0 * EV_PI * t / 900.0) + 360.0, 360.0);
         double alt = floor(lerp(g->true_elev_m, g->n, t) * 10.0 + 0.5) / 10.0;
-        char hms[32], dmy[32], la[32], lo[32], body[200];
+        char rmc[200], gga[200];
         lat += vt * 0.2 * cos(course * EV_PI / 180.0) / 111320.0;
         lon += vt * 0.2 * sin(course * EV_PI / 180.0) / (111320.0 * cos(lat * EV_PI / 180.0));
-        utc_fields(utc, hms, sizeof(hms), dmy, sizeof(dmy));
-        latlon(lat, 1, la, sizeof(la));
-        latlon(lon, 0, lo, sizeof(lo));
-        snprintf(body, sizeof(body), "GPRMC,%s,A,%s,%s,%.2f,%.1f,%s,,,A", hms, la, lo,
-                 vm / 0.514444, course, dmy);
-        nmea_line(gps, stamp, body);
-        snprintf(body, sizeof(body), "GPGGA,%s,%s,%s,1,09,0.9,%.1f,M,-27.0,M,,", hms, la, lo, alt);
-        nmea_line(gps, stamp + 0.002, body);
+        nmea_out_fix(utc, lat, lon, vm, course, alt, rmc, sizeof(rmc), gga, sizeof(gga));
+        fprintf(gps, "(%.6f) %s\n(%.6f) %s\n", stamp, rmc, stamp + 0.002, gga);
     }
     /* Anemometer: the wind the drive was generated with (the profile's, along the travel),
      * as MWV true: the angle the wind comes from, clockwise from the bow */
@@ -200,7 +160,8 @@ int synth_write_bundle(const char *dir, const struct ev_vehicle *v, const char *
         double w = fmax(0.0, v->env.wind_mps + 0.1 * (rng_uniform(&r) - 0.5));
         char body[96];
         snprintf(body, sizeof(body), "WIMWV,%.1f,T,%.2f,M,A", from, w);
-        nmea_line(wind, T0 + (double)k + gps_offset_s + 0.05, body);
+        fprintf(wind, "(%.6f) $%s*%02X\n", T0 + (double)k + gps_offset_s + 0.05, body,
+                nmea_checksum(body, strlen(body)));
     }
     rc = 0;
 out:

@@ -55,3 +55,7 @@ if(NOT ENABLE_SANITIZERS)
            ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(faults_uml PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77)
 endif()
+
+# The .deb that CPack makes of this build.
+add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/deb.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(package_deb PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)

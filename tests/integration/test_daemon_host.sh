@@ -4,7 +4,8 @@
 # `evtelem replay`, MQTT to a private broker. Runs in the plain and the ASan/UBSan builds, so
 # the loop, the gpsd and serial sources and SIGHUP run under the sanitizers (the UML tests use
 # the plain build). Checks: READY=1 on a notify socket, a session with GPS and wind rows and
-# snapshots, SIGHUP reloads, a configuration error names file:line, SIGTERM exits 0.
+# snapshots, SIGHUP reloads, a configuration error names file:line, SIGTERM exits 0, and the
+# recorded bundle ([record] dir) ingests again to the same drive.
 # Usage: test_daemon_host.sh BUILD_DIR SOURCE_DIR
 set -u
 build=$(cd "$1" && pwd)
@@ -38,6 +39,8 @@ path = $tmp/wind
 [mqtt]
 host = 127.0.0.1
 port = $mport
+[record]
+dir = $tmp/rec
 [set]
 battery.pack = calb-100
 battery.series = 44
@@ -84,5 +87,19 @@ snaps = [json.loads(m.split(" ", 1)[1]) for m in msgs if m.startswith("evtelem/h
 assert len(snaps) >= n // 10 - 1 and all(x["session"] == 1 for x in snaps), len(snaps)
 assert any(m.startswith("evtelem/host/health ") for m in msgs)
 assert msgs and [m for m in msgs if m.startswith("evtelem/host/status ")][-1].endswith("offline")
+PY
+# the recording is a bundle: ingested again offline it gives the live session's drive
+rec=$(ls -d "$tmp"/rec/*/ 2>/dev/null | head -1)
+[ -n "$rec" ] && [ -s "$rec/gps.nmea" ] && [ -s "$rec/wind.nmea" ] && [ -f "$rec/bundle.ini" ] ||
+  fail "no recording in $tmp/rec"
+"$build/evtelem" ingest "$rec" --db "$tmp/rec.db" --split --no-progress >"$tmp/rec.txt" 2>&1 ||
+  fail "the recording does not ingest: $(cat "$tmp/rec.txt")"
+python3 - "$tmp" <<'PY' || fail "the recording's drive differs from the live one: $(cat "$tmp/rec.txt")"
+import json, sqlite3, sys
+t = sys.argv[1]
+live = json.loads(sqlite3.connect(t + "/live.db").execute("SELECT summary FROM sessions").fetchone()[0])
+rec = [json.loads(r[0]) for r in sqlite3.connect(t + "/rec.db").execute("SELECT summary FROM sessions")]
+print("live distance %.3f km; recording re-ingested: %s" % (live["distance_km"], [r["distance_km"] for r in rec]))
+assert len(rec) == 1 and abs(rec[0]["distance_km"] - live["distance_km"]) <= 0.03 * live["distance_km"] + 0.005
 PY
 echo "daemon on the host: ok"

@@ -1,0 +1,263 @@
+/* src_file: recorded logs behind the same ops table as the live sources (source.h): a candump
+ * -l log, GPS NMEA and the anemometer's NMEA, streamed 1 MiB at a time. Bad lines are counted
+ * with the first kept as "file:line: why"; NUL bytes (the zero-filled tail of a log cut by a
+ * power loss) make a line bad. Times are the file's own (the receive-time prefix, or for GPS
+ * lines without one the sentences' UTC with the RMC date or gpsfake's "# Date:" comment). */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "feed.h"
+#include "fileio.h"
+#include "nmea.h"
+#include "source.h"
+
+struct file_priv {
+    char path[1024];
+    enum src_file_kind kind;
+    const struct feed *fd;
+    struct fileio_lines lines;
+    int is_open;
+    nmea_utc date;   /* NMEA: the last date seen */
+    double last_utc;
+};
+
+static void bad(struct source *s, long line, const char *why)
+{
+    struct file_priv *c = s->priv;
+    s->st.errors++;
+    if (!s->first_error[0])
+        snprintf(s->first_error, sizeof(s->first_error), "%.200s:%ld: %.100s", c->path, line, why);
+}
+
+/* Days from 1970-01-01 to y-m-d (proleptic Gregorian). */
+static int64_t days_from_civil(int y, unsigned m, unsigned d)
+{
+    int64_t era;
+    unsigned yoe, doy, doe;
+    y -= m <= 2;
+    era = (y >= 0 ? y : y - 399) / 400;
+    yoe = (unsigned)(y - era * 400);
+    doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+    doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    return era * 146097 + (int64_t)doe - 719468;
+}
+
+static double utc_epoch(const nmea_utc *u, const nmea_utc *date)
+{
+    if (!u->has_time || !date || !date->has_date)
+        return NAN;
+    return (double)days_from_civil(date->year, date->month, date->day) * 86400.0 +
+           u->hour * 3600.0 + u->minute * 60.0 + u->second;
+}
+
+/* The day after date (a time of day that fell back by over 12 h crossed midnight). */
+static void next_day(nmea_utc *date)
+{
+    int64_t z = days_from_civil(date->year, date->month, date->day) + 1 + 719468;
+    int64_t era = (z >= 0 ? z : z - 146096) / 146097;
+    unsigned doe = (unsigned)(z - era * 146097);
+    unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    unsigned mp = (5 * doy + 2) / 153;
+    date->day = (uint8_t)(doy - (153 * mp + 2) / 5 + 1);
+    date->month = (uint8_t)(mp < 10 ? mp + 3 : mp - 9);
+    date->year = (uint16_t)((int64_t)yoe + era * 400 + (date->month <= 2));
+}
+
+/* "(1700000000.123456) rest": the prefix time, and the rest of the line. */
+static double line_prefix(const char *line, const char **rest)
+{
+    char *end;
+    double t;
+    *rest = line;
+    if (line[0] != '(')
+        return NAN;
+    t = strtod(line + 1, &end);
+    if (end == line + 1 || *end != ')')
+        return NAN;
+    end++;
+    while (*end == ' ')
+        end++;
+    *rest = end;
+    return t;
+}
+
+static int can_line(void *ctx, char *p, size_t ll, long line)
+{
+    struct source *s = ctx;
+    struct file_priv *c = s->priv;
+    cd_line l;
+    cd_status cs;
+    char why[128];
+
+    if (memchr(p, '\0', ll)) {
+        bad(s, line, "NUL bytes in the line");
+        return 0;
+    }
+    cs = cd_parse_line(p, ll, &l);
+    if (cs == CD_SKIP)
+        return 0;
+    if (cs != CD_OK) {
+        bad(s, line, "not a candump -l line");
+        return 0;
+    }
+    s->st.frames++;
+    if (s->sink.frame)
+        s->sink.frame(s->sink.ctx, cd_time_s(&l), l.iface, &l.frame);
+    if (l.frame.error) {
+        char d[160];
+        const char *name = feed_error_event(&l.frame, l.iface, d, sizeof(d));
+        s->sink.event(s->sink.ctx, cd_time_s(&l), name, d);
+        return 0;
+    }
+    switch (feed_frame(c->fd, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why, sizeof(why))) {
+    case 1: s->st.decoded++; break;
+    case -1: bad(s, line, why); break;
+    default: break;
+    }
+    return 0;
+}
+
+static int nmea_line(void *ctx, char *p, size_t sl, long line)
+{
+    struct source *s = ctx;
+    struct file_priv *c = s->priv;
+    const struct sink *k = &s->sink;
+    const char *rest;
+    double t;
+    nmea_msg m;
+    nmea_status ns;
+
+    if (memchr(p, '\0', sl)) {
+        bad(s, line, "NUL bytes in the line");
+        return 0;
+    }
+    if (sl && p[sl - 1] == '\r')
+        p[--sl] = '\0';
+    if (sl == 0 || p[0] == '#') {
+        unsigned y, mo, d;
+        if (!strncmp(p, "# Date:", 7) && sscanf(p + 7, " %u-%u-%u", &y, &mo, &d) == 3) {
+            c->date.has_date = true; /* gpsfake's date comment */
+            c->date.year = (uint16_t)y;
+            c->date.month = (uint8_t)mo;
+            c->date.day = (uint8_t)d;
+        }
+        return 0;
+    }
+    t = line_prefix(p, &rest);
+    ns = nmea_decode(rest, strlen(rest), 0, &m);
+    if (ns != NMEA_OK) {
+        bad(s, line, nmea_strerror(ns));
+        return 0;
+    }
+    s->st.frames++;
+    if (c->kind == SRC_FILE_GPS && m.kind == NMEA_RMC) {
+        const nmea_rmc *r = &m.u.rmc;
+        double utc;
+        if (r->utc.has_date)
+            c->date = r->utc;
+        utc = utc_epoch(&r->utc, &c->date);
+        if (!r->utc.has_date && isfinite(utc) && isfinite(c->last_utc) && utc < c->last_utc - 43200.0) {
+            next_day(&c->date);
+            utc = utc_epoch(&r->utc, &c->date);
+        }
+        if (isfinite(utc))
+            c->last_utc = utc;
+        if (isnan(t))
+            t = utc;
+        if (!r->valid || isnan(t))
+            return 0;
+        k->push(k->ctx, PIPE_SPEED, t, r->speed_mps);
+        k->push(k->ctx, PIPE_LAT, t, r->lat_deg);
+        k->push(k->ctx, PIPE_LON, t, r->lon_deg);
+        if (isfinite(r->course_deg))
+            k->push(k->ctx, PIPE_COURSE, t, r->course_deg);
+        if (isfinite(utc))
+            k->push(k->ctx, PIPE_UTC, t, utc);
+        s->st.decoded++;
+    } else if (c->kind == SRC_FILE_GPS && m.kind == NMEA_GGA) {
+        double tg = isnan(t) ? utc_epoch(&m.u.gga.utc, &c->date) : t;
+        if (m.u.gga.quality > 0 && isfinite(tg) && isfinite(m.u.gga.alt_msl_m))
+            k->push(k->ctx, PIPE_ALT, tg, m.u.gga.alt_msl_m); /* at its own time */
+    } else if (c->kind == SRC_FILE_WIND && isnan(t)) {
+        bad(s, line, "no receive time (an anemometer line carries no UTC)");
+    } else if (c->kind == SRC_FILE_WIND && m.kind == NMEA_MWV && m.u.mwv.valid) {
+        /* apparent (R) wind is marked by a negative speed, made true by the pipeline */
+        k->push(k->ctx, PIPE_WIND_ANGLE, t, m.u.mwv.angle_deg);
+        k->push(k->ctx, PIPE_WIND_SPEED, t, m.u.mwv.relative ? -m.u.mwv.speed_mps : m.u.mwv.speed_mps);
+        s->st.decoded++;
+    }
+    return 0;
+}
+
+static int file_open(struct source *s, char *err, size_t len)
+{
+    struct file_priv *c = s->priv;
+    if (fileio_lines_open(&c->lines, c->path) != 0) {
+        snprintf(err, len, "%s: %s", c->path, strerror(errno));
+        return -1;
+    }
+    c->is_open = 1;
+    c->date = (nmea_utc){0};
+    c->last_utc = NAN;
+    s->ended = 0;
+    s->fd = 0; /* a regular file: always ready, driven by the caller, not by epoll */
+    return 0;
+}
+
+/* One chunk of lines. Returns 0 (s->ended at the end of the file) or -1 on a read error. */
+static int file_ready(struct source *s, uint32_t ev)
+{
+    struct file_priv *c = s->priv;
+    int rc = fileio_lines_step(&c->lines, c->kind == SRC_FILE_CAN ? can_line : nmea_line, s);
+    (void)ev;
+    if (rc < 0) {
+        snprintf(s->last_error, sizeof(s->last_error), "%.200s: %s", c->path, strerror(errno));
+        return -1;
+    }
+    s->ended = rc == 0;
+    return 0;
+}
+
+static void file_close(struct source *s)
+{
+    struct file_priv *c = s->priv;
+    if (c->is_open)
+        fileio_lines_close(&c->lines);
+    c->is_open = 0;
+    s->fd = -1;
+}
+
+static void file_destroy(struct source *s)
+{
+    file_close(s);
+    free(s->priv);
+    free(s);
+}
+
+static const struct source_ops file_ops = {"file", file_open, file_ready, NULL, file_close,
+                                           file_destroy};
+
+struct source *src_file_create(const char *path, enum src_file_kind kind, const struct feed *fd,
+                               const struct sink *k)
+{
+    struct source *s = calloc(1, sizeof(*s));
+    struct file_priv *c = calloc(1, sizeof(*c));
+    if (!s || !c || strlen(path) >= sizeof(c->path) || (kind == SRC_FILE_CAN && !fd)) {
+        free(s);
+        free(c);
+        return NULL;
+    }
+    snprintf(c->path, sizeof(c->path), "%s", path);
+    c->kind = kind;
+    c->fd = fd;
+    s->ops = &file_ops;
+    snprintf(s->name, sizeof(s->name), "file:%.70s", path);
+    s->fd = -1;
+    s->sink = *k;
+    s->priv = c;
+    return s;
+}

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The .deb (CPack) of this build: it must hold the binaries, the unit, the configuration as a
+# conffile, the DBC and the docs, and depend on the shared libraries the binaries link.
+# Usage: deb.sh BUILD_DIR. Skips (77) without cpack or dpkg-deb.
+set -u
+build=$(cd "$1" && pwd)
+command -v cpack >/dev/null && command -v dpkg-deb >/dev/null && command -v dpkg-shlibdeps >/dev/null ||
+  { echo "SKIP (loud): cpack, dpkg-deb or dpkg-shlibdeps missing" >&2; exit 77; }
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+(cd "$tmp" && cpack -G DEB --config "$build/CPackConfig.cmake" -B "$tmp" >"$tmp/cpack.log" 2>&1) ||
+  { cat "$tmp/cpack.log"; exit 1; }
+deb=$(ls "$tmp"/*.deb 2>/dev/null | head -1)
+[ -n "$deb" ] || { echo "no .deb made"; cat "$tmp/cpack.log"; exit 1; }
+dpkg-deb -c "$deb" >"$tmp/files.txt"
+dpkg-deb -I "$deb" >"$tmp/info.txt"
+bad=0
+for f in bin/evtelem sbin/evtelemd lib/systemd/system/evtelemd.service evtelem/evtelemd.conf \
+         share/evtelem/dbc/netgain.dbc share/doc/evtelem/daemon.md; do
+  grep -q "$f\$" "$tmp/files.txt" || { echo "missing from the package: $f"; bad=1; }
+done
+for d in libmosquitto libgps libsqlite3 libgsl; do
+  grep -q "Depends:.*$d" "$tmp/info.txt" || { echo "not in Depends: $d"; bad=1; }
+done
+dpkg-deb -e "$deb" "$tmp/ctl"
+grep -q "evtelem/evtelemd.conf" "$tmp/ctl/conffiles" 2>/dev/null || { echo "the configuration is not a conffile"; bad=1; }
+[ $bad -eq 0 ] || { cat "$tmp/info.txt"; exit 1; }
+echo "package ok: $(basename "$deb"), $(wc -l <"$tmp/files.txt") entries"
