@@ -17,8 +17,11 @@ option(BUILD_TESTING "Build the cmocka unit tests" ON)
 add_compile_options(-Wall -Wextra -Wshadow -Wstrict-prototypes -Wmissing-prototypes
                     -Wpointer-arith -Wcast-qual -Wwrite-strings -Wformat=2
                     -Wundef -Wvla -Wdouble-promotion)
-# POSIX interfaces (getline, strtok_r, clock_gettime) without GNU extensions.
-add_compile_definitions(_POSIX_C_SOURCE=200809L)
+# POSIX interfaces (getline, strtok_r, clock_gettime) without GNU extensions. 64-bit file
+# offsets on 32-bit systems (armhf Raspberry Pi OS): logs and archives over 2 GB, and readdir on
+# file systems with 64-bit inode numbers (it fails with EOVERFLOW otherwise). Not _TIME_BITS=64:
+# Debian 12's armhf libgps has a 32-bit time_t in its structs.
+add_compile_definitions(_POSIX_C_SOURCE=200809L _FILE_OFFSET_BITS=64)
 if(ENABLE_WERROR)
   add_compile_options(-Werror)
 endif()

@@ -607,8 +607,23 @@ int main(int argc, char **argv)
         goto out;
     }
     {
+        /* the tick: at 10 Hz or faster on the grid itself, max_wait after each grid point, so a
+         * point is processed (and its snapshot sent) the moment it is decided; slower grids
+         * tick every 100 ms */
+        double period = 1.0 / d.cf.grid_hz, now = source_mono_s();
         struct itimerspec its = {{0, 100000000L}, {0, 100000000L}};
-        timerfd_settime(d.tfd, 0, &its, NULL);
+        int flags = 0;
+        if (d.cf.grid_hz >= 10.0) {
+            double first = ceil(now * d.cf.grid_hz) / d.cf.grid_hz + d.cf.max_wait_s;
+            while (first <= now)
+                first += period;
+            its.it_interval.tv_sec = 0;
+            its.it_interval.tv_nsec = (long)llround(period * 1e9);
+            its.it_value.tv_sec = (time_t)floor(first);
+            its.it_value.tv_nsec = (long)((first - floor(first)) * 1e9);
+            flags = TFD_TIMER_ABSTIME;
+        }
+        timerfd_settime(d.tfd, flags, &its, NULL);
         arm_clock_watch(&d);
         epoll_watch(&d, d.sfd, TAG_SIGNAL);
         epoll_watch(&d, d.tfd, TAG_TICK);

@@ -59,3 +59,8 @@ endif()
 # The .deb that CPack makes of this build.
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/deb.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(package_deb PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# Under qemu-user (the Raspberry Pi cross builds, .ci/cross) the full-disk test cannot run.
+if(CMAKE_CROSSCOMPILING)
+  set_tests_properties(test_store PROPERTIES ENVIRONMENT EVTELEM_EMULATED=1)
+endif()

@@ -207,6 +207,12 @@ static void crash_consistency(void **state)
     char path[128];
     struct timespec ts;
     (void)state;
+    if (getenv("EVTELEM_EMULATED")) {
+        /* a child forked under qemu-user never gets to its first commit (it spins inside the
+         * emulator, as in full_disk); native builds run this test */
+        print_message("SKIPPED crash_consistency: forked children do not run under qemu-user\n");
+        skip();
+    }
     snprintf(path, sizeof(path), "%s/k.db", dir);
     clock_gettime(CLOCK_MONOTONIC, &ts);
     srand((unsigned)ts.tv_nsec);
@@ -260,6 +266,12 @@ static void full_disk(void **state)
     (void)state;
     if (geteuid() != 0) {
         print_message("SKIPPED full_disk: needs root for a private tmpfs (unshare -m)\n");
+        skip();
+    }
+    if (getenv("EVTELEM_EMULATED")) {
+        /* under qemu-user a forked child spins without a system call (qemu 7.2, aarch64:
+         * fork of the multithreaded emulator); it runs on every native build */
+        print_message("SKIPPED full_disk: under qemu-user emulation (see the comment)\n");
         skip();
     }
     pid = fork();
