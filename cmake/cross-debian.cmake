@@ -13,9 +13,12 @@ endif()
 set(CMAKE_C_COMPILER ${EVTELEM_TRIPLET}-gcc)
 set(CMAKE_FIND_ROOT_PATH /usr/${EVTELEM_TRIPLET})
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
-set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)
+# BOTH: the multiarch libraries live in /usr/lib/<triplet> on the host root, and gsl.pc points
+# into the build tree
+set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY BOTH)
 set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE BOTH)
 # pkg-config: the target's .pc files only
-set(ENV{PKG_CONFIG_LIBDIR} /usr/lib/${EVTELEM_TRIPLET}/pkgconfig:/usr/share/pkgconfig)
+# (.ci/cross puts a gsl.pc for the target's GSL libraries in EVTELEM_CROSS_PKGCONFIG)
+set(ENV{PKG_CONFIG_LIBDIR} $ENV{EVTELEM_CROSS_PKGCONFIG}:/usr/lib/${EVTELEM_TRIPLET}/pkgconfig:/usr/share/pkgconfig)
 set(ENV{PKG_CONFIG_SYSROOT_DIR} "")
 set(CMAKE_CROSSCOMPILING_EMULATOR ${_qemu};-L;/usr/${EVTELEM_TRIPLET})
