@@ -303,7 +303,7 @@ int cmd_replay(int argc, char **argv)
             if (!wanted[k])
                 continue;
             snprintf(path, sizeof(path), "%s/%s", bundle, names[k]);
-            text[k] = fileio_read(path, (size_t)4 << 30, &tlen[k]);
+            text[k] = fileio_read(path, SIZE_MAX / 2, &tlen[k]); /* all of it (4 GiB overflows a 32-bit size_t) */
             if (!text[k]) {
                 fprintf(stderr, "evtelem replay: %s: %s\n", path, strerror(errno));
                 goto out;

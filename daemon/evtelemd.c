@@ -26,6 +26,7 @@
 #include "feed.h"
 #include "fileio.h"
 #include "notify.h"
+#include "output.h"
 #include "pipeline.h"
 #include "profile.h"
 #include "publish.h"
@@ -128,18 +129,16 @@ static void epoll_watch(struct daemon *d, int fd, uint32_t tag)
 static void source_lost(struct daemon *d, int i, double now)
 {
     struct source *s = d->src[i];
-    char det[512], why[220];
-    size_t k = 0;
-    for (const char *q = s->last_error; *q && k + 1 < sizeof(why); q++) /* JSON-safe */
-        why[k++] = (*q == '"' || *q == '\\' || (unsigned char)*q < 0x20) ? '?' : *q;
-    why[k] = '\0';
+    char det[1200], why[640], name[480];
+    out_json_escape(why, sizeof(why), s->last_error);
+    out_json_escape(name, sizeof(name), s->name);
     if (s->fd >= 0)
         epoll_ctl(d->ep, EPOLL_CTL_DEL, s->fd, NULL);
     s->ops->close(s);
     s->fd = -1;
     s->backoff_s = s->backoff_s > 0.0 ? fmin(2.0 * s->backoff_s, s->backoff_max_s) : 0.25;
     s->retry_at_s = now + s->backoff_s;
-    snprintf(det, sizeof(det), "{\"source\": \"%s\", \"error\": \"%s\"}", s->name, why);
+    snprintf(det, sizeof(det), "{\"source\": \"%s\", \"error\": \"%s\"}", name, why);
     sink_event(d, now, "source_lost", det);
     logmsg("%s lost: %s; retrying", s->name, s->last_error);
 }
@@ -163,8 +162,9 @@ static void source_try_open(struct daemon *d, int i, double now)
     s->last_error[0] = '\0';
     epoll_watch(d, fd, TAG_SOURCE + (uint32_t)i);
     {
-        char det[120];
-        snprintf(det, sizeof(det), "{\"source\": \"%s\"}", s->name);
+        char det[520], name[480];
+        snprintf(det, sizeof(det), "{\"source\": \"%s\"}",
+                 out_json_escape(name, sizeof(name), s->name));
         sink_event(d, now, "source_open", det);
     }
 }
@@ -288,10 +288,12 @@ static void publish_health(struct daemon *d, double now)
     left -= (size_t)n;
     for (int i = 0; i < d->n_src && left > 200; i++) {
         const struct source *s = d->src[i];
+        char name[480];
+        out_json_escape(name, sizeof(name), s->name);
         n = snprintf(p, left,
                      "%s{\"name\": \"%s\", \"open\": %s, \"frames\": %lld, \"errors\": %lld, "
                      "\"drops\": %lld, \"opens\": %lld}",
-                     i ? ", " : "", s->name, s->fd >= 0 ? "true" : "false",
+                     i ? ", " : "", name, s->fd >= 0 ? "true" : "false",
                      (long long)s->st.frames, (long long)s->st.errors, (long long)s->st.drops,
                      (long long)s->st.reopens);
         if (n < 0 || (size_t)n >= left)
@@ -338,7 +340,7 @@ static void live_effect(struct daemon *d, double now)
         snprintf(js, sizeof(js),
                  "{\"ts\": %.3f, \"session\": %lld, \"effect\": \"%s\", \"value\": %.6g, "
                  "\"unit\": \"%s\", \"ambiguous_with\": %s%s%s, ", ts, (long long)cur->id,
-                 e->name, rep.cand[rep.chosen].value, e->unit,
+                 e->name, isfinite(rep.cand[rep.chosen].value) ? rep.cand[rep.chosen].value : 0.0, e->unit,
                  rep.ambiguous_with >= 0 ? "\"" : "",
                  rep.ambiguous_with >= 0 ? ev_effect_info(rep.ambiguous_with)->name : "null",
                  rep.ambiguous_with >= 0 ? "\"" : "");
@@ -347,12 +349,17 @@ static void live_effect(struct daemon *d, double now)
                  "\"value\": null, \"unit\": null, \"ambiguous_with\": null, ", ts,
                  (long long)cur->id);
     }
-    snprintf(js + strlen(js), sizeof(js) - strlen(js),
-             "\"before\": {\"energy_error_pct\": %.3f, \"power_rmse_kw\": %.4f}, "
-             "\"after\": {\"energy_error_pct\": %.3f, \"power_rmse_kw\": %.4f}, "
-             "\"samples\": %zu, \"evaluation\": \"fit on the first 70 %%, scored on the last 30 %%\"}",
-             rep.before_energy_error_pct, rep.before_power_rmse_kw, rep.after_energy_error_pct,
-             rep.after_power_rmse_kw, rep.n);
+    {
+        char b1[32], b2[32], a1[32], a2[32]; /* NaN (no energy, no held-out part) is null */
+        snprintf(js + strlen(js), sizeof(js) - strlen(js),
+                 "\"before\": {\"energy_error_pct\": %s, \"power_rmse_kw\": %s}, "
+                 "\"after\": {\"energy_error_pct\": %s, \"power_rmse_kw\": %s}, "
+                 "\"samples\": %zu, \"evaluation\": \"fit on the first 70 %%, scored on the last 30 %%\"}",
+                 out_json_fmt(b1, sizeof(b1), rep.before_energy_error_pct, 3),
+                 out_json_fmt(b2, sizeof(b2), rep.before_power_rmse_kw, 4),
+                 out_json_fmt(a1, sizeof(a1), rep.after_energy_error_pct, 3),
+                 out_json_fmt(a2, sizeof(a2), rep.after_power_rmse_kw, 4), rep.n);
+    }
     if (d->pub)
         publish_now(d->pub, "model/effect", js, 1);
     pipeline_event(d->pl, now, NAN, "effect", js);

@@ -10,6 +10,7 @@
 #include "embedded.h"
 #include "feed.h"
 #include "fileio.h"
+#include "output.h"
 
 /* netgain.dbc and netgain.map share the base name: the map is the one in '#' comments */
 static const struct embedded_file *embedded(const char *name, int want_map)
@@ -131,7 +132,10 @@ size_t feed_ids(const struct feed *f, uint32_t *ids, int *extended, size_t max)
 const char *feed_error_event(const cd_frame *fr, const char *iface, char *detail, size_t len)
 {
     uint32_t cls = fr->id & CAN_ERR_MASK;
-    snprintf(detail, len, "{\"iface\": \"%s\", \"class\": \"0x%X\", \"data\": [%u, %u]}", iface,
+    char name[3 * 17 * 6];
+    /* a log may name its interface anything printable: escaped for the JSON */
+    snprintf(detail, len, "{\"iface\": \"%s\", \"class\": \"0x%X\", \"data\": [%u, %u]}",
+             out_json_escape(name, sizeof(name), iface),
              (unsigned)cls, fr->len > 1 ? fr->data[1] : 0, fr->len > 2 ? fr->data[2] : 0);
     return (cls & CAN_ERR_BUSOFF)      ? "bus_off"
            : (cls & CAN_ERR_RESTARTED) ? "bus_restarted"

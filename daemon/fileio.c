@@ -85,6 +85,11 @@ int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, s
         return -1;
     }
     l->have += got;
+    if (l->skip) { /* the rest of a line too long to pass whole, already passed cut */
+        nl = memchr(buf, '\n', l->have);
+        start = nl ? (size_t)(nl - buf) + 1 : l->have;
+        l->skip = nl == NULL;
+    }
     while ((nl = memchr(buf + start, '\n', l->have - start))) {
         size_t len = (size_t)(nl - (buf + start));
         *nl = '\0';
@@ -92,11 +97,14 @@ int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, s
             return rc;
         start += len + 1;
     }
-    if (got == 0 || l->have - start >= MAX_LINE) { /* the end, or a line too long: pass it */
+    if (got == 0 || l->have - start >= MAX_LINE) {
+        /* the end without a final newline, or a line too long: pass what there is, and skip
+         * the rest of a long one (its number stays one line) */
         if (l->have > start) {
             buf[l->have] = '\0';
             if ((rc = fn(ctx, buf + start, l->have - start, ++l->lineno)) != 0)
                 return rc;
+            l->skip = got != 0;
         }
         start = l->have;
     }

@@ -14,6 +14,7 @@ struct fileio_lines {
     char *buf;
     size_t have;
     long lineno;
+    int skip;       /* inside a line too long for the buffer, already passed cut */
 };
 /* Opens; returns 0, or -1 with errno set. */
 int fileio_lines_open(struct fileio_lines *l, const char *path);
@@ -25,7 +26,8 @@ void fileio_lines_close(struct fileio_lines *l);
 
 /* Streams a file line by line, 1 MiB at a time (a day of a busy bus never sits in memory):
  * fn gets each line without its '\n', writable, NUL-terminated at line[len] (len counts any
- * NUL bytes inside), and its 1-based number. A line over 64 KiB is passed in pieces. fn
+ * NUL bytes inside), and its 1-based number. A line that does not fit the buffer (1 MiB + 64 KiB)
+ * is passed cut, the rest of it skipped; the numbers of the lines after it stay right. fn
  * returns 0 to go on. Returns 0, fn's nonzero value, or -1 with errno set (ENOENT: no file). */
 int fileio_lines(const char *path, int (*fn)(void *ctx, char *line, size_t len, long lineno),
                  void *ctx);

@@ -108,7 +108,7 @@ static int cfg_key(void *ctx, int line, const char *section, const char *key, co
 
 static char *read_whole(const char *path, size_t *len)
 {
-    return fileio_read(path, (size_t)4 << 30, len); /* a day of a busy bus fits */
+    return fileio_read(path, (size_t)1 << 20, len); /* bundle.ini */
 }
 
 struct rec_event {
@@ -583,6 +583,36 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         shift(&in.ch[ch], sum->gps_offset_s);
     shift(&in.ch[PIPE_WIND_ANGLE], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
     shift(&in.ch[PIPE_WIND_SPEED], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
+
+    /* One time window for all: a log on another clock (a day or more from the CAN log's, or the
+     * GPS's without CAN) is not used, said so; else the grid would span years of empty rows. */
+    {
+        const struct series *ref = in.ch[PIPE_PACK_V].n ? &in.ch[PIPE_PACK_V]
+                                   : in.ch[PIPE_RPM].n  ? &in.ch[PIPE_RPM]
+                                                        : &in.ch[PIPE_SPEED];
+        double lo = ref->t[0] - 86400.0, hi = ref->t[ref->n - 1] + 86400.0;
+        const char *flagged = NULL;
+        for (int ch = 0; ch < PIPE_COUNT; ch++) {
+            struct series *x = &in.ch[ch];
+            if (x->n && (x->t[x->n - 1] < lo || x->t[0] > hi)) {
+                const char *file = ch >= PIPE_WIND_ANGLE ? "wind.nmea"
+                                   : ch <= PIPE_UTC      ? "gps.nmea"
+                                                         : "can.log";
+                char why[200];
+                snprintf(why, sizeof(why), "%s/%s: its times are %.0f days from the %s's: not "
+                         "used (give its clock offset in bundle.ini)", o->bundle, file,
+                         fabs(x->t[0] - ref->t[0]) / 86400.0,
+                         ref == &in.ch[PIPE_SPEED] ? "GPS" : "CAN log");
+                sum->out_of_window += (long)x->n;
+                if (!sum->first_error[0])
+                    snprintf(sum->first_error, sizeof(sum->first_error), "%s", why);
+                if (flagged != file) /* one report per file, not per channel */
+                    sum->parse_errors++;
+                flagged = file;
+                x->n = 0;
+            }
+        }
+    }
 
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         if (in.ch[ch].n) {

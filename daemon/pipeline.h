@@ -10,8 +10,11 @@
  *                      moving faster than active_speed_mps, or controller traffic on the CAN:
  *                      pack voltage, current or rpm fresh), with those start_after_s of rows
  *                      kept; it stops once it has been inactive for stop_after_s (hysteresis:
- *                      a stop at a light is not the end of a drive). The inactive tail up to
- *                      the stop belongs to the session; rows outside sessions are not stored.
+ *                      a stop at a light is not the end of a drive). A session runs from its
+ *                      first active row to its last: inactive rows are held back (not stored,
+ *                      not published) until activity resumes, and dropped when the session
+ *                      stops; rows outside sessions are not stored. stop_after_s x grid_hz is
+ *                      at most 36000 rows (10 MB held).
  * The model's SOC and the chapter 3 estimate run on across sessions of one pipeline (the pack
  * is not recharged by parking); distance and energies start at 0 in every session.
  *

@@ -55,9 +55,9 @@ static int can_open(struct source *s, char *err, size_t len)
 {
     struct can_priv *c = s->priv;
     struct can_filter flt[MAX_FILTERS];
-    uint32_t ids[MAX_FILTERS];
-    int ext[MAX_FILTERS], one = 1, fd;
-    size_t n = feed_ids(c->fd, ids, ext, MAX_FILTERS);
+    uint32_t ids[MAX_FILTERS + 1];
+    int ext[MAX_FILTERS + 1], one = 1, fd;
+    size_t n = feed_ids(c->fd, ids, ext, MAX_FILTERS + 1);
     can_err_mask_t emask = CAN_ERR_MASK;
     struct sockaddr_can addr;
 
@@ -71,7 +71,10 @@ static int can_open(struct source *s, char *err, size_t len)
         snprintf(err, len, "%s: socket: %s", c->iface, strerror(errno));
         return -1;
     }
-    /* kernel filters: only the map's messages wake us (plus error frames) */
+    /* kernel filters: only the map's messages wake us (plus error frames); a map of more
+     * messages than MAX_FILTERS takes every frame (decoding drops the others) */
+    if (n > MAX_FILTERS)
+        n = 0;
     for (size_t i = 0; i < n; i++) {
         flt[i].can_id = ext[i] ? ids[i] | CAN_EFF_FLAG : ids[i];
         flt[i].can_mask = ext[i] ? (CAN_EFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG)
@@ -109,7 +112,10 @@ static int can_ready(struct source *s, uint32_t ev)
     (void)ev;
     for (int budget = 0; budget < 4096; budget++) {
         struct canfd_frame f;
-        char ctrl[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
+        union { /* aligned for struct cmsghdr */
+            char buf[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
+            struct cmsghdr align;
+        } ctrl;
         struct iovec iov = {&f, sizeof(f)};
         struct msghdr mh;
         struct cmsghdr *cm;
@@ -124,8 +130,8 @@ static int can_ready(struct source *s, uint32_t ev)
         memset(&mh, 0, sizeof(mh));
         mh.msg_iov = &iov;
         mh.msg_iovlen = 1;
-        mh.msg_control = ctrl;
-        mh.msg_controllen = sizeof(ctrl);
+        mh.msg_control = ctrl.buf;
+        mh.msg_controllen = sizeof(ctrl.buf);
         n = recvmsg(s->fd, &mh, 0);
         if (n < 0) {
             if (errno == EAGAIN || errno == EINTR)

@@ -197,7 +197,9 @@ static int file_open(struct source *s, char *err, size_t len)
 {
     struct file_priv *c = s->priv;
     if (fileio_lines_open(&c->lines, c->path) != 0) {
-        snprintf(err, len, "%s: %s", c->path, strerror(errno));
+        int e = errno;
+        snprintf(err, len, "%s: %s", c->path, strerror(e));
+        errno = e; /* the caller tells a missing file (ENOENT) from the rest */
         return -1;
     }
     c->is_open = 1;

@@ -92,6 +92,7 @@ static int serial_ready(struct source *s, uint32_t ev)
     char buf[512];
     for (;;) {
         ssize_t n = read(s->fd, buf, sizeof(buf));
+        int err = errno; /* before anything else can change it */
         double t = source_mono_s();
         if (n > 0) {
             for (ssize_t i = 0; i < n; i++) {
@@ -102,10 +103,10 @@ static int serial_ready(struct source *s, uint32_t ev)
             }
             continue;
         }
-        if (n < 0 && (errno == EAGAIN || errno == EINTR))
+        if (n < 0 && (err == EAGAIN || err == EINTR))
             return (ev & EPOLLHUP) ? -1 : 0;
         snprintf(s->last_error, sizeof(s->last_error), "%.200s: %s", c->path,
-                 n == 0 ? "closed (unplugged)" : strerror(errno));
+                 n == 0 ? "closed (unplugged)" : strerror(err));
         return -1; /* 0, EIO, ENXIO, ENODEV: unplugged */
     }
 }

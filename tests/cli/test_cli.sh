@@ -231,6 +231,17 @@ expect 2 "go with --split" -- "$bin" ingest "$tmp/two" --db "$tmp/x.db" --stop-a
 expect 2 "--stop-after '0'" -- "$bin" ingest "$tmp/two" --db "$tmp/x.db" --split --stop-after 0
 expect 1 "--raw with --split" -- "$bin" ingest "$tmp/two" --db "$tmp/x.db" --split --raw
 
+# Review finding kept as a test: a log on another clock (wind 13889 days off) is not used and
+# said so, instead of a grid over 38 years of empty rows
+mkdir -p "$tmp/offclock" && cp "$2/../../data/sample/beetle-drive/"* "$tmp/offclock/"
+sed -i 's/^(17000/(5000/' "$tmp/offclock/wind.nmea"
+expect 0 "wind.nmea: its times are 13889 days from the CAN log's: not used" -- "$bin" ingest "$tmp/offclock" --db "$tmp/offclock.db" --no-progress
+
+# ... and an interface name with a quote in an error frame still gives valid JSON events
+printf '(1700000100.000000) ca"n0 20000004#0004000000000000\n' >>"$tmp/offclock/can.log"
+"$bin" ingest "$tmp/offclock" --db "$tmp/quote.db" --no-progress >/dev/null 2>&1 &&
+python3 -c "import sqlite3,sys; d=sqlite3.connect('$tmp/quote.db'); r=d.execute(\"SELECT count(*), sum(json_valid(detail)) FROM events WHERE name = 'controller_problem'\").fetchone(); sys.exit(0 if r[0] == 1 and r[1] == 1 else 1)" && ok || bad "error frame event JSON with a quoted interface name"
+
 # Export, and the residual loop closed through the archive: the sample drive's generator hid
 # a 1.5 kW heater
 sets="--set battery.pack=calb-100 --set battery.series=44 --set environment.wind_mps=3 --set environment.wind_angle_deg=150"
