@@ -537,7 +537,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
                 goto out;
             }
         }
-        qsort(in.ev, in.n_ev, sizeof(in.ev[0]), ev_cmp);
+        if (in.n_ev > 1) /* (in.ev is NULL when there are none) */
+            qsort(in.ev, in.n_ev, sizeof(in.ev[0]), ev_cmp);
     }
     if (in.ch[PIPE_PACK_V].n == 0 && in.ch[PIPE_SPEED].n == 0) {
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
