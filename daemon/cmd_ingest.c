@@ -103,7 +103,6 @@ int cmd_ingest(int argc, char **argv)
                              NULL};
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
-    int drain = 0;
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
     struct store_opts so = {NULL, 0, 0};
     struct ingest_summary sum;
@@ -240,13 +239,11 @@ int cmd_ingest(int argc, char **argv)
         if (left > 0)
             fprintf(stderr, "evtelem ingest: %lld MQTT messages not yet acknowledged stay in the "
                             "outbox for the next run\n", (long long)left);
-        drain = (int)left;
         publish_destroy(io.pub, 0);
         mq_acked = ps.acked;
         mq_dropped = ps.dropped;
         mq_left = left;
     }
-    (void)drain;
     store_close(st);
     if (rc != 0) {
         free(closed.s);

@@ -8,6 +8,7 @@
 
 #include <sqlite3.h>
 
+#include "civil.h"
 #include "export.h"
 #include "units.h"
 
@@ -134,15 +135,11 @@ static int write_gpx(void *ctx, const struct second *s)
         fprintf(f, "<ele>%.1f</ele>", s->elev_m);
     if (isfinite(s->utc_s)) {
         long long t = llround(s->utc_s); /* the second's first fix, to the nearest second */
-        long long days = t / 86400, rem = t % 86400;
-        long long z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
-        unsigned doe = (unsigned)(z - era * 146097);
-        unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-        long long y = (long long)yoe + era * 400;
-        unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-        unsigned mp = (5 * doy + 2) / 153, d = doy - (153 * mp + 2) / 5 + 1;
-        unsigned m = mp < 10 ? mp + 3 : mp - 9;
-        fprintf(f, "<time>%04lld-%02u-%02uT%02lld:%02lld:%02lldZ</time>", y + (m <= 2), m, d,
+        long long rem = t % 86400;
+        int64_t y;
+        unsigned m, d;
+        civil_from_days(t / 86400, &y, &m, &d);
+        fprintf(f, "<time>%04lld-%02u-%02uT%02lld:%02lld:%02lldZ</time>", (long long)y, m, d,
                 rem / 3600, rem / 60 % 60, rem % 60);
     }
     fputs("</trkpt>\n", f);

@@ -3,6 +3,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "civil.h"
 #include "nmea.h"
 #include "nmea_out.h"
 
@@ -10,18 +11,12 @@ static void utc_fields(double utc, char *hms, size_t hl, char *dmy, size_t dl)
 {
     long long s = (long long)floor(utc);
     double frac = utc - (double)s;
-    long long days = s / 86400, rem = s % 86400;
-    /* civil from days (1970-01-01 = 0) */
-    long long z = days + 719468, era = (z >= 0 ? z : z - 146096) / 146097;
-    unsigned doe = (unsigned)(z - era * 146097);
-    unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    long long y = (long long)yoe + era * 400;
-    unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    unsigned mp = (5 * doy + 2) / 153, d = doy - (153 * mp + 2) / 5 + 1;
-    unsigned m = mp < 10 ? mp + 3 : mp - 9;
-    y += m <= 2;
+    long long rem = s % 86400;
+    int64_t y;
+    unsigned m, d;
+    civil_from_days(s / 86400, &y, &m, &d);
     snprintf(hms, hl, "%02lld%02lld%05.2f", rem / 3600, rem / 60 % 60, (double)(rem % 60) + frac);
-    snprintf(dmy, dl, "%02u%02u%02lld", d, m, y % 100);
+    snprintf(dmy, dl, "%02u%02u%02lld", d, m, (long long)(y % 100));
 }
 
 static void latlon(double deg, int is_lat, char *buf, size_t len)

@@ -483,8 +483,7 @@ int pipeline_finish(struct pipeline *p)
     int rc;
     if (!p)
         return 0;
-    if (store_flush(p->o.st) != 0)
-        (void)0; /* counted by the store as dropped rows */
+    store_flush(p->o.st); /* a failed batch is counted by the store as dropped rows */
     rc = session_end(p);
     return rc;
 }

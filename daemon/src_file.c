@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "civil.h"
 #include "feed.h"
 #include "fileio.h"
 #include "nmea.h"
@@ -32,39 +33,23 @@ static void bad(struct source *s, long line, const char *why)
         snprintf(s->first_error, sizeof(s->first_error), "%.200s:%ld: %.100s", c->path, line, why);
 }
 
-/* Days from 1970-01-01 to y-m-d (proleptic Gregorian). */
-static int64_t days_from_civil(int y, unsigned m, unsigned d)
-{
-    int64_t era;
-    unsigned yoe, doy, doe;
-    y -= m <= 2;
-    era = (y >= 0 ? y : y - 399) / 400;
-    yoe = (unsigned)(y - era * 400);
-    doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
-    doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
-    return era * 146097 + (int64_t)doe - 719468;
-}
-
 static double utc_epoch(const nmea_utc *u, const nmea_utc *date)
 {
     if (!u->has_time || !date || !date->has_date)
         return NAN;
-    return (double)days_from_civil(date->year, date->month, date->day) * 86400.0 +
+    return (double)civil_days(date->year, date->month, date->day) * 86400.0 +
            u->hour * 3600.0 + u->minute * 60.0 + u->second;
 }
 
 /* The day after date (a time of day that fell back by over 12 h crossed midnight). */
 static void next_day(nmea_utc *date)
 {
-    int64_t z = days_from_civil(date->year, date->month, date->day) + 1 + 719468;
-    int64_t era = (z >= 0 ? z : z - 146096) / 146097;
-    unsigned doe = (unsigned)(z - era * 146097);
-    unsigned yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
-    unsigned doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    unsigned mp = (5 * doy + 2) / 153;
-    date->day = (uint8_t)(doy - (153 * mp + 2) / 5 + 1);
-    date->month = (uint8_t)(mp < 10 ? mp + 3 : mp - 9);
-    date->year = (uint16_t)((int64_t)yoe + era * 400 + (date->month <= 2));
+    int64_t y;
+    unsigned m, d;
+    civil_from_days(civil_days(date->year, date->month, date->day) + 1, &y, &m, &d);
+    date->year = (uint16_t)y;
+    date->month = (uint8_t)m;
+    date->day = (uint8_t)d;
 }
 
 /* "(1700000000.123456) rest": the prefix time, and the rest of the line. */
