@@ -15,7 +15,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 # Everything but main.c, so that tests can link the daemon's code.
 add_library(evtelem_cli STATIC
-  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c pipeline.c feed.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c cmd_replay.c residual_in.c src_file.c nmea_out.c
+  fileio.c ini.c presets.c profile.c route.c cmd_sim.c cmd_decode.c cmd_residual.c cmd_synth.c cmd_fit.c plot.c output.c store.c align.c ingest.c pipeline.c feed.c cmd_ingest.c synth_bundle.c export.c cmd_export.c publish.c cmd_replay.c residual_in.c src_file.c nmea_out.c obdpoll.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_packs.c

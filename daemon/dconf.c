@@ -110,6 +110,48 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
         return str(x, line, sec, key, v, c->dbc, sizeof(c->dbc));
     if (IS("can", "signal_map"))
         return str(x, line, sec, key, v, c->signal_map, sizeof(c->signal_map));
+    if (IS("obd", "mode")) {
+        if (!strcmp(v, "off"))
+            c->obd.mode = OBDPOLL_OFF;
+        else if (!strcmp(v, "poll"))
+            c->obd.mode = OBDPOLL_POLL;
+        else if (!strcmp(v, "passive"))
+            c->obd.mode = OBDPOLL_PASSIVE;
+        else
+            return fail(x, line, sec, key, "off, poll or passive");
+        c->obd_line = line;
+        return 0;
+    }
+    if (IS("obd", "interface")) {
+        if (!*v || strlen(v) >= sizeof(c->obd_if) || strpbrk(v, " \t,"))
+            return fail(x, line, sec, key, "one interface name of at most 15 characters");
+        return str(x, line, sec, key, v, c->obd_if, sizeof(c->obd_if));
+    }
+    if (IS("obd", "pids")) {
+        char why[160];
+        if (obdpoll_parse_pids(&c->obd, v, why, sizeof(why)) != 0)
+            return fail(x, line, sec, key, why);
+        return 0;
+    }
+    if (IS("obd", "request_id")) {
+        char *end;
+        unsigned long id = strtoul(v, &end, 16);
+        if (end == v || *end || id > 0x1FFFFFFF)
+            return fail(x, line, sec, key, "a hex CAN id: 7DF, 7E0..7E7, or 29-bit 18DB33F1");
+        c->obd.request_id = (uint32_t)id;
+        c->obd.request_extended = id > 0x7FF || end - v > 3;
+        return 0;
+    }
+    if (IS("obd", "timeout_ms")) {
+        if (num(x, line, sec, key, v, 10, 5000, &d))
+            return 1;
+        c->obd.timeout_s = d / 1000.0;
+        return 0;
+    }
+    if (IS("obd", "backoff_max_s"))
+        return num(x, line, sec, key, v, 1, 3600, &c->obd.backoff_max_s);
+    if (IS("obd", "yield_s"))
+        return num(x, line, sec, key, v, 0, 3600, &c->obd.yield_s);
     if (IS("gpsd", "enabled"))
         return yesno(x, line, sec, key, v, &c->gpsd_enabled);
     if (IS("gpsd", "host"))
@@ -186,7 +228,7 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
     return fail(x, line, sec, key,
                 strcmp(sec, "daemon") && strcmp(sec, "session") && strcmp(sec, "can") &&
                         strcmp(sec, "gpsd") && strcmp(sec, "serial") && strcmp(sec, "mqtt") &&
-                        strcmp(sec, "residual") && strcmp(sec, "record")
+                        strcmp(sec, "residual") && strcmp(sec, "record") && strcmp(sec, "obd")
                     ? "unknown section"
                     : "unknown key");
 }
@@ -217,6 +259,7 @@ int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
     c->outbox_max = 100000;
     c->residual_interval_s = 300.0;
     c->residual_min_s = 600.0;
+    obdpoll_cfg_default(&c->obd);
     text = fileio_read(path, (size_t)1 << 20, &n);
     if (!text) {
         snprintf(err, len, "%s: %s", path, strerror(errno));
@@ -226,6 +269,22 @@ int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
     free(text);
     if (rc == -1)
         snprintf(err, len, "%s:%d: not a section, key = value, or comment", path, bad);
+    if (rc == 0 && c->obd.mode != OBDPOLL_OFF) {
+        int k = 0;
+        if (!c->obd_if[0] && c->n_can > 0)
+            snprintf(c->obd_if, sizeof(c->obd_if), "%s", c->can_if[0]);
+        while (k < c->n_can && strcmp(c->can_if[k], c->obd_if) != 0)
+            k++;
+        if (k == c->n_can) {
+            snprintf(err, len, "%s:%d: [obd] interface: '%s' is not one of [can] interfaces", path,
+                     c->obd_line, c->obd_if);
+            rc = 1;
+        } else if (c->obd.mode == OBDPOLL_POLL && c->obd.n_pids == 0) {
+            snprintf(err, len, "%s:%d: [obd] mode = poll needs pids (e.g. pids = 0C:10 0D:5)",
+                     path, c->obd_line);
+            rc = 1;
+        }
+    }
     if (rc != 0) {
         dconf_free(c);
         return -1;

@@ -5,6 +5,8 @@
 
 #include <stddef.h>
 
+#include "obdpoll.h"
+
 #define DCONF_MAX_CAN 8
 #define DCONF_MAX_SETS 64
 
@@ -18,6 +20,10 @@ struct dconf {
     char can_if[DCONF_MAX_CAN][16];
     int n_can, rcvbuf_kb;
     char dbc[512], signal_map[512];
+    /* [obd] the OBD-II poller (mode off, poll or passive) on obd_if ("" = the first [can]) */
+    struct obdpoll_cfg obd;
+    char obd_if[16];
+    int obd_line;         /* where mode was set, for the messages */
     /* [gpsd] */
     int gpsd_enabled;
     char gpsd_host[128], gpsd_port[16];

@@ -173,6 +173,9 @@ static int make_sources(struct daemon *d)
 {
     struct sink k = {sink_push, sink_event, d->rec ? sink_frame : NULL, d->rec ? sink_raw : NULL,
                      sink_utc, d};
+    d->feed.obd = d->cf.obd;
+    d->feed.obd.speed_to_pipeline = !d->cf.gpsd_enabled; /* else the GPS has the channel */
+    snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", d->cf.obd_if);
     for (int i = 0; i < d->cf.n_can; i++)
         if (!(d->src[d->n_src] = src_can_create(d->cf.can_if[i], &d->feed,
                                                 d->cf.rcvbuf_kb * 1024, &k)))
@@ -298,6 +301,16 @@ static void publish_health(struct daemon *d, double now)
                      (long long)s->st.reopens);
         if (n < 0 || (size_t)n >= left)
             break;
+        if (s->st.obd) { /* inside the source's object: its closing brace moves after */
+            int m = snprintf(p + n - 1, left - (size_t)n + 1,
+                             ", \"obd\": {\"requests\": %lld, \"replies\": %lld, "
+                             "\"timeouts\": %lld, \"yields\": %lld}}",
+                             (long long)s->st.obd_requests, (long long)s->st.obd_replies,
+                             (long long)s->st.obd_timeouts, (long long)s->st.obd_yields);
+            if (m < 0 || (size_t)m >= left - (size_t)n + 1)
+                break;
+            n += m - 1;
+        }
         p += n;
         left -= (size_t)n;
     }
@@ -419,6 +432,7 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelemd [-c FILE] [-n] [-v]\n"
+"    evtelemd --help\n"
 "\n"
 "DESCRIPTION\n"
 "    Reads the CAN bus (SocketCAN), gpsd and the anemometer's serial port, aligns them onto\n"
@@ -427,18 +441,24 @@ static void usage(FILE *f)
 "    for a recorded drive. Sessions start and stop by themselves (docs/pipeline.md). Lost\n"
 "    devices (CAN interface down or removed, gpsd restarted, USB serial unplugged) are\n"
 "    reopened with backoff; the broker being away loses nothing (the archive's outbox).\n"
+"    With [obd] mode = poll it asks the car's ECUs for OBD-II PIDs at their own rates\n"
+"    (backing off while nobody answers, pausing while another tester is on the bus); with\n"
+"    mode = passive it only decodes the answers to another tool's requests.\n"
 "    Under systemd (Type=notify) READY=1 is sent once the archive is open and the sources are\n"
 "    armed, and the watchdog is pinged only while the pipeline makes progress.\n"
 "\n"
 "OPTIONS\n"
-"    -c FILE   configuration (default " EVTELEMD_CONF "); keys: docs/evtelemd.conf.md\n"
-"    -n        check the configuration (profile, DBC, map, values) and exit\n"
-"    -v        log every event to stderr\n"
+"    -c, --config FILE\n"
+"              configuration (default " EVTELEMD_CONF "); keys: docs/evtelemd.conf.md\n"
+"    -n, --check\n"
+"              check the configuration (profile, DBC, map, values) and exit\n"
+"    -v, --verbose\n"
+"              log every event to stderr\n"
 "\n"
 "SIGNALS\n"
 "    SIGTERM, SIGINT  close the open session, flush, publish \"offline\", exit 0\n"
-"    SIGHUP           re-read the configuration: the sources ([can], [gpsd], [serial]) are\n"
-"                     rebuilt from it; the other sections need a restart (said in the log)\n"
+"    SIGHUP           re-read the configuration: the sources ([can], [obd], [gpsd], [serial])\n"
+"                     are rebuilt from it; the other sections need a restart (said in the log)\n"
 "\n"
 "EXIT STATUS\n"
 "    0 clean stop or a good configuration, 1 failure, 2 usage.\n",
@@ -483,6 +503,8 @@ static void reload(struct daemon *d)
     memcpy(d->cf.gpsd_port, nc.gpsd_port, sizeof(nc.gpsd_port));
     memcpy(d->cf.serial_path, nc.serial_path, sizeof(nc.serial_path));
     d->cf.serial_baud = nc.serial_baud;
+    d->cf.obd = nc.obd;
+    memcpy(d->cf.obd_if, nc.obd_if, sizeof(nc.obd_if));
     dconf_free(&nc);
     if (make_sources(d) != 0)
         logmsg("SIGHUP: out of memory building the sources");
@@ -507,7 +529,11 @@ int main(int argc, char **argv)
     d.conf_path = EVTELEMD_CONF;
     d.ep = d.sfd = d.tfd = d.cfd = d.mqtt_fd = -1;
     d.last_gps_utc_s = -HUGE_VAL;
-    while ((c = getopt(argc, argv, "c:nvh")) != -1) {
+    static const struct option longopts[] = {
+        {"config", required_argument, NULL, 'c'}, {"check", no_argument, NULL, 'n'},
+        {"verbose", no_argument, NULL, 'v'},      {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
+    while ((c = getopt_long(argc, argv, "c:nvh", longopts, NULL)) != -1) {
         switch (c) {
         case 'c': d.conf_path = optarg; break;
         case 'n': check = 1; break;

@@ -61,6 +61,8 @@ int feed_open(struct feed *f, const char *dbc_path, const char *map_path, char *
         goto fail;
     }
     free(text);
+    obdpoll_cfg_default(&f->obd);
+    f->obd.mode = OBDPOLL_PASSIVE;
     f->vals = malloc(sizeof(dbc_value) * (dbc_max_signals(f->db) + 1));
     if (!f->vals) {
         snprintf(err, len, "out of memory");

@@ -10,6 +10,7 @@
 
 #include "candump.h"
 #include "dbc.h"
+#include "obdpoll.h"
 #include "pipeline.h"
 #include "sigmap.h"
 
@@ -17,6 +18,10 @@ struct feed {
     dbc_db *db;
     sigmap map;
     dbc_value *vals;
+    /* OBD-II: how replies are decoded (and, live, polled) on interface obd_iface ("" = the
+     * first CAN interface). feed_open sets OBDPOLL_PASSIVE: recordings decode what they hold. */
+    struct obdpoll_cfg obd;
+    char obd_iface[16];
 };
 
 /* Loads a DBC and a signal map from files, or the NetGain pair compiled in for a NULL path.

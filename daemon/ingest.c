@@ -503,6 +503,9 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         if (feed_open(&fd, c.dbc[0] ? dpath : NULL, c.map[0] ? mpath : NULL, err, len) != 0)
             goto out;
         fd_open = 1;
+        /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log */
+        snprintf(path, sizeof(path), "%s/gps.nmea", o->bundle);
+        fd.obd.speed_to_pipeline = access(path, F_OK) != 0;
     }
 
     if (o->split && o->keep_raw) {

@@ -47,6 +47,8 @@ struct source_stats {
     int64_t errors;       /* bad lines, checksums, unknown lengths: counted, never stored */
     int64_t drops;        /* frames the kernel dropped (SO_RXQ_OVFL) */
     int64_t reopens;
+    int obd;              /* an OBD-II poller (or listener) runs on this source: */
+    int64_t obd_requests, obd_replies, obd_timeouts, obd_yields;
 };
 
 struct source {
@@ -75,6 +77,11 @@ struct source *src_serial_create(const char *path, int baud, const struct sink *
 enum src_file_kind { SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND };
 struct source *src_file_create(const char *path, enum src_file_kind kind, const struct feed *fd,
                                const struct sink *k);
+
+/* Hands the poller's decoded values and events (not its frames to send) to the sink.
+ * Returns the number of values. */
+struct obdpoll_out;
+int source_obd_apply(const struct sink *k, double t_s, const struct obdpoll_out *o);
 
 /* CLOCK_MONOTONIC and CLOCK_REALTIME in seconds. */
 double source_mono_s(void);

@@ -14,8 +14,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/epoll.h>
 #include <sys/socket.h>
 #include <sys/time.h>
+#include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -35,6 +37,10 @@ struct can_priv {
     uint32_t ovfl_last;        /* the kernel's cumulative drop count at the last frame */
     int have_ovfl, down;
     double next_check_s;
+    /* OBD-II on this interface: the poller's timer and the socket sit in an epoll set of
+     * their own, whose fd is the source's (one fd per source in the loop) */
+    struct obdpoll *obd;
+    int sock, timer;
 };
 
 double source_mono_s(void)
@@ -51,13 +57,67 @@ double source_real_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
+/* Sends the poller's frames; a full transmit queue (nobody acknowledges: the ECUs are off)
+ * counts as a miss, so the poller backs off instead of filling the queue. Sent frames are
+ * handed to the sink too, so a recording holds both sides of the exchange. */
+static void obd_send(struct source *s, const struct obdpoll_out *o, double t)
+{
+    struct can_priv *c = s->priv;
+    for (int i = 0; i < o->n_tx; i++) {
+        struct can_frame f;
+        memset(&f, 0, sizeof(f));
+        f.can_id = o->tx[i].extended ? o->tx[i].id | CAN_EFF_FLAG : o->tx[i].id;
+        f.len = o->tx[i].len;
+        memcpy(f.data, o->tx[i].data, 8);
+        if (write(c->sock, &f, CAN_MTU) != CAN_MTU) {
+            obdpoll_tx_failed(c->obd, t);
+            snprintf(s->last_error, sizeof(s->last_error), "%s: OBD-II request: %s", c->iface,
+                     strerror(errno));
+            continue;
+        }
+        if (s->sink.frame)
+            s->sink.frame(s->sink.ctx, t, c->iface, &o->tx[i]);
+    }
+}
+
+static void obd_stats(struct source *s);
+
+/* Misses and due requests at now; the timer set for the poller's next moment. */
+static void obd_service(struct source *s, double now)
+{
+    struct can_priv *c = s->priv;
+    struct obdpoll_out o;
+    struct itimerspec its;
+    double next = HUGE_VAL;
+
+    /* a failed send is a miss: another PID may be due at once (bounded: each fails once) */
+    for (int k = 0; k <= OBDPOLL_MAX_PIDS; k++) {
+        next = obdpoll_due(c->obd, now, &o);
+        source_obd_apply(&s->sink, now, &o);
+        obd_send(s, &o, now);
+        if (o.n_tx == 0 || c->obd->pending >= 0)
+            break;
+    }
+    memset(&its, 0, sizeof(its));
+    if (next < HUGE_VAL) {
+        /* CLOCK_MONOTONIC, absolute; 0 would disarm, so at least 1 ns */
+        double sec = floor(next);
+        its.it_value.tv_sec = (time_t)sec;
+        its.it_value.tv_nsec = (long)((next - sec) * 1e9);
+        if (its.it_value.tv_sec == 0 && its.it_value.tv_nsec == 0)
+            its.it_value.tv_nsec = 1;
+    }
+    timerfd_settime(c->timer, TFD_TIMER_ABSTIME, &its, NULL);
+    obd_stats(s);
+}
+
 static int can_open(struct source *s, char *err, size_t len)
 {
     struct can_priv *c = s->priv;
-    struct can_filter flt[MAX_FILTERS];
-    uint32_t ids[MAX_FILTERS + 1];
-    int ext[MAX_FILTERS + 1], one = 1, fd;
-    size_t n = feed_ids(c->fd, ids, ext, MAX_FILTERS + 1);
+    struct can_filter flt[MAX_FILTERS + 8];
+    uint32_t ids[MAX_FILTERS + 1], oid[8], omask[8];
+    int ext[MAX_FILTERS + 1], oext[8], one = 1, fd;
+    size_t n = feed_ids(c->fd, ids, ext, MAX_FILTERS + 1), no = 0;
     can_err_mask_t emask = CAN_ERR_MASK;
     struct sockaddr_can addr;
 
@@ -79,6 +139,12 @@ static int can_open(struct source *s, char *err, size_t len)
         flt[i].can_id = ext[i] ? ids[i] | CAN_EFF_FLAG : ids[i];
         flt[i].can_mask = ext[i] ? (CAN_EFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG)
                                  : (CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG);
+    }
+    if (c->obd && n > 0) /* and the OBD-II ids: requests (another tester) and responses */
+        no = obdpoll_filters(oid, omask, oext, 8);
+    for (size_t i = 0; i < no; i++, n++) {
+        flt[n].can_id = oext[i] ? oid[i] | CAN_EFF_FLAG : oid[i];
+        flt[n].can_mask = omask[i] | CAN_EFF_FLAG | CAN_RTR_FLAG;
     }
     if ((n > 0 && setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, flt, (socklen_t)(n * sizeof(flt[0]))) != 0) ||
         setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &emask, sizeof(emask)) != 0 ||
@@ -102,8 +168,28 @@ static int can_open(struct source *s, char *err, size_t len)
     c->have_ovfl = 0;
     c->down = 0;
     c->next_check_s = source_mono_s() + 0.5;
+    c->sock = fd;
     s->fd = fd;
-    return fd;
+    if (c->obd) {
+        struct epoll_event ev = {.events = EPOLLIN};
+        int ep = epoll_create1(EPOLL_CLOEXEC);
+        int tm = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+        if (ep < 0 || tm < 0 || epoll_ctl(ep, EPOLL_CTL_ADD, fd, &ev) != 0 ||
+            epoll_ctl(ep, EPOLL_CTL_ADD, tm, &ev) != 0) {
+            snprintf(err, len, "%s: OBD-II timer: %s", c->iface, strerror(errno));
+            if (ep >= 0)
+                close(ep);
+            if (tm >= 0)
+                close(tm);
+            close(fd);
+            c->sock = s->fd = -1;
+            return -1;
+        }
+        c->timer = tm;
+        s->fd = ep;
+        obd_service(s, source_mono_s()); /* the first requests, and the timer armed */
+    }
+    return s->fd;
 }
 
 static int can_ready(struct source *s, uint32_t ev)
@@ -132,15 +218,15 @@ static int can_ready(struct source *s, uint32_t ev)
         mh.msg_iovlen = 1;
         mh.msg_control = ctrl.buf;
         mh.msg_controllen = sizeof(ctrl.buf);
-        n = recvmsg(s->fd, &mh, 0);
+        n = recvmsg(c->sock, &mh, 0);
         if (n < 0) {
             if (errno == EAGAIN || errno == EINTR)
-                return 0;
+                break;
             if (errno == ENETDOWN) { /* the same socket works after `ip link set up` */
                 if (!c->down)
                     s->sink.event(s->sink.ctx, source_mono_s(), "can_down", NULL);
                 c->down = 1;
-                return 0;
+                break;
             }
             snprintf(s->last_error, sizeof(s->last_error), "%s: %s", c->iface, strerror(errno));
             return -1; /* ENODEV and the rest: re-create by name */
@@ -203,10 +289,34 @@ static int can_ready(struct source *s, uint32_t ev)
         switch (feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
         case 1: s->st.decoded++; break;
         case -1: s->st.errors++; snprintf(s->last_error, sizeof(s->last_error), "%s", why); break;
-        default: break;
+        default:
+            if (c->obd) {
+                struct obdpoll_out o;
+                obdpoll_frame(c->obd, &fr, t, &o);
+                if (source_obd_apply(&s->sink, t, &o) > 0)
+                    s->st.decoded++;
+                obd_send(s, &o, t);
+            }
+            break;
         }
     }
+    if (c->obd) { /* the timer (or an answer) may make the next request due */
+        uint64_t exp;
+        if (read(c->timer, &exp, sizeof(exp)) < 0 && errno != EAGAIN)
+            snprintf(s->last_error, sizeof(s->last_error), "%s: OBD-II timer: %s", c->iface,
+                     strerror(errno));
+        obd_service(s, source_mono_s());
+    }
     return 0;
+}
+
+static void obd_stats(struct source *s)
+{
+    const struct obdpoll_stats *o = &((struct can_priv *)s->priv)->obd->st;
+    s->st.obd_requests = o->requests;
+    s->st.obd_replies = o->replies;
+    s->st.obd_timeouts = o->timeouts;
+    s->st.obd_yields = o->yields;
 }
 
 /* An interface deleted and re-added has a new index: the old socket would stay silent. */
@@ -225,13 +335,19 @@ static int can_tick(struct source *s, double now)
 
 static void can_close(struct source *s)
 {
-    if (s->fd >= 0)
+    struct can_priv *c = s->priv;
+    if (c->sock >= 0)
+        close(c->sock);
+    if (c->obd && s->fd >= 0 && s->fd != c->sock)
         close(s->fd);
-    s->fd = -1;
+    if (c->timer >= 0)
+        close(c->timer);
+    c->sock = c->timer = s->fd = -1;
 }
 
 static void can_destroy(struct source *s)
 {
+    free(((struct can_priv *)s->priv)->obd);
     free(s->priv);
     free(s);
 }
@@ -252,6 +368,16 @@ struct source *src_can_create(const char *iface, const struct feed *fd, int rcvb
     snprintf(c->iface, sizeof(c->iface), "%s", iface);
     c->fd = fd;
     c->rcvbuf = rcvbuf_bytes;
+    c->sock = c->timer = -1;
+    if (fd->obd.mode != OBDPOLL_OFF && strcmp(fd->obd_iface, iface) == 0) {
+        if (!(c->obd = malloc(sizeof(*c->obd)))) {
+            free(s);
+            free(c);
+            return NULL;
+        }
+        obdpoll_init(c->obd, &fd->obd, source_mono_s());
+        s->st.obd = 1;
+    }
     s->ops = &can_ops;
     snprintf(s->name, sizeof(s->name), "can:%s", iface);
     s->fd = -1;

@@ -23,7 +23,17 @@ struct file_priv {
     int is_open;
     nmea_utc date;   /* NMEA: the last date seen */
     double last_utc;
+    struct obdpoll *obd; /* CAN: OBD-II replies decoded passively; NULL when off */
 };
+
+int source_obd_apply(const struct sink *k, double t_s, const struct obdpoll_out *o)
+{
+    for (int i = 0; i < o->n_push; i++)
+        k->push(k->ctx, o->push[i].ch, t_s, o->push[i].value);
+    for (int i = 0; i < o->n_events; i++)
+        k->event(k->ctx, t_s, o->ev[i].name, o->ev[i].detail);
+    return o->n_push;
+}
 
 static void bad(struct source *s, long line, const char *why)
 {
@@ -101,7 +111,14 @@ static int can_line(void *ctx, char *p, size_t ll, long line)
     switch (feed_frame(c->fd, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why, sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: bad(s, line, why); break;
-    default: break;
+    default:
+        if (c->obd) {
+            struct obdpoll_out o;
+            obdpoll_frame(c->obd, &l.frame, cd_time_s(&l), &o);
+            if (source_obd_apply(&s->sink, cd_time_s(&l), &o) > 0)
+                s->st.decoded++;
+        }
+        break;
     }
     return 0;
 }
@@ -190,6 +207,8 @@ static int file_open(struct source *s, char *err, size_t len)
     c->is_open = 1;
     c->date = (nmea_utc){0};
     c->last_utc = NAN;
+    if (c->obd)
+        obdpoll_init(c->obd, &c->fd->obd, 0.0);
     s->ended = 0;
     s->fd = 0; /* a regular file: always ready, driven by the caller, not by epoll */
     return 0;
@@ -221,6 +240,7 @@ static void file_close(struct source *s)
 static void file_destroy(struct source *s)
 {
     file_close(s);
+    free(((struct file_priv *)s->priv)->obd);
     free(s->priv);
     free(s);
 }
@@ -241,6 +261,14 @@ struct source *src_file_create(const char *path, enum src_file_kind kind, const 
     snprintf(c->path, sizeof(c->path), "%s", path);
     c->kind = kind;
     c->fd = fd;
+    if (kind == SRC_FILE_CAN && fd->obd.mode != OBDPOLL_OFF) {
+        if (!(c->obd = malloc(sizeof(*c->obd)))) {
+            free(s);
+            free(c);
+            return NULL;
+        }
+        obdpoll_init(c->obd, &fd->obd, 0.0);
+    }
     s->ops = &file_ops;
     snprintf(s->name, sizeof(s->name), "file:%.70s", path);
     s->fd = -1;
