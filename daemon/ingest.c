@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "align.h"
@@ -503,9 +504,13 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         if (feed_open(&fd, c.dbc[0] ? dpath : NULL, c.map[0] ? mpath : NULL, err, len) != 0)
             goto out;
         fd_open = 1;
-        /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log */
-        snprintf(path, sizeof(path), "%s/gps.nmea", o->bundle);
-        fd.obd.speed_to_pipeline = access(path, F_OK) != 0;
+        /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log
+         * (a recording made without gpsd has an empty one) */
+        {
+            struct stat sb;
+            snprintf(path, sizeof(path), "%s/gps.nmea", o->bundle);
+            fd.obd.speed_to_pipeline = stat(path, &sb) != 0 || sb.st_size == 0;
+        }
     }
 
     if (o->split && o->keep_raw) {
@@ -543,7 +548,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         if (in.n_ev > 1) /* (in.ev is NULL when there are none) */
             qsort(in.ev, in.n_ev, sizeof(in.ev[0]), ev_cmp);
     }
-    if (in.ch[PIPE_PACK_V].n == 0 && in.ch[PIPE_SPEED].n == 0) {
+    if (in.ch[PIPE_PACK_V].n == 0 && in.ch[PIPE_SPEED].n == 0 && in.ch[PIPE_RPM].n == 0) {
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
         goto out;
     }
@@ -566,7 +571,8 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     sum->gps_offset_s = 0.0;
     if (isfinite(c.gps_offset_s)) {
         sum->gps_offset_s = c.gps_offset_s;
-    } else if (in.ch[PIPE_RPM].n > 10 && in.ch[PIPE_SPEED].n > 10) {
+    } else if (in.ch[PIPE_RPM].n > 10 && in.ch[PIPE_SPEED].n > 10 &&
+               !(fd_open && fd.obd.speed_to_pipeline)) { /* OBD speed: on the CAN's clock */
         struct series v_rpm = {0};
         double k = veh.body.tire_radius_m / ev_overall_ratio(&veh.drivetrain, 0) * EV_RPM_TO_RADPS;
         for (size_t i = 0; i < in.ch[PIPE_RPM].n; i++)

@@ -54,6 +54,11 @@ if(NOT ENABLE_SANITIZERS)
   add_test(NAME faults_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_faults_uml.sh
            ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
   set_tests_properties(faults_uml PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77)
+
+  # The OBD-II poller against a simulated ECU on vcan0, in UML (about 100 s; see the script).
+  add_test(NAME obd_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_obd_uml.sh
+           ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+  set_tests_properties(obd_uml PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
 endif()
 
 # The .deb that CPack makes of this build.

@@ -49,6 +49,18 @@ CONF
 printf '[daemon]\nvehicle = vw-beetle\ngrid = 10\n' >"$tmp/bad.conf"
 out=$("$build/evtelemd" -n -c "$tmp/bad.conf" 2>&1); rc=$?
 [ $rc -eq 1 ] && echo "$out" | grep -q "bad.conf:3: \[daemon\] grid: unknown key" || fail "bad key: rc $rc, $out"
+# [obd]: each mistake named with its line
+badobd() { # badobd EXPECTED LINES...
+  local want=$1; shift; printf '%s\n' "$@" >"$tmp/obd.conf"
+  out=$("$build/evtelemd" -n -c "$tmp/obd.conf" 2>&1); rc=$?
+  [ $rc -eq 1 ] && echo "$out" | grep -qF "$want" || fail "[obd] check: want '$want', rc $rc: $out"; }
+badobd "obd.conf:4: [obd] mode = poll needs pids" '[can]' 'interfaces = can0' '[obd]' 'mode = poll'
+badobd "obd.conf:4: [obd] interface: 'can1' is not one of [can] interfaces" '[can]' 'interfaces = can0' '[obd]' 'mode = passive' 'interface = can1'
+badobd "obd.conf:4: [obd] pids: PID 00: not one evtelem decodes" '[can]' 'interfaces = can0' '[obd]' 'pids = 00:1'
+badobd "obd.conf:4: [obd] pids: '0C': no rate" '[can]' 'interfaces = can0' '[obd]' 'pids = 0C'
+badobd "obd.conf:4: [obd] mode: off, poll or passive" '[can]' 'interfaces = can0' '[obd]' 'mode = active'
+printf '[can]\ninterfaces = can0 can1\n[obd]\nmode = poll\ninterface = can1\npids = 0C:10 0D:5\n[gpsd]\nenabled = no\n' >"$tmp/obd.conf"
+"$build/evtelemd" -n -c "$tmp/obd.conf" >/dev/null || fail "a good [obd] rejected"
 
 "$build/evtelem" replay "$src/data/sample/beetle-drive" --gps-pty "$tmp/gps" --wind-pty "$tmp/wind" \
   --gps-offset 2.5 --start-delay 2 >"$tmp/replay.txt" 2>&1 & rp=$!; pids+=($rp)
