@@ -61,6 +61,11 @@ if(NOT ENABLE_SANITIZERS)
   set_tests_properties(obd_uml PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
 endif()
 
+# The man pages format cleanly and name every configuration key, command and option.
+add_test(NAME man_pages COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/man/check.sh ${PROJECT_SOURCE_DIR}
+         ${CMAKE_BINARY_DIR})
+set_tests_properties(man_pages PROPERTIES SKIP_RETURN_CODE 77)
+
 # The .deb that CPack makes of this build.
 add_test(NAME package_deb COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/deb.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(package_deb PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)

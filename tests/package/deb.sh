@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The .deb (CPack) of this build: it must hold the binaries, the unit, the configuration as a
-# conffile, the DBC and the docs, and depend on the shared libraries the binaries link.
+# conffile, the DBC, the docs and the man pages, and depend on the shared libraries the binaries link.
 # Usage: deb.sh BUILD_DIR. Skips (77) without cpack or dpkg-deb.
 set -u
 build=$(cd "$1" && pwd)
@@ -16,7 +16,8 @@ dpkg-deb -c "$deb" >"$tmp/files.txt"
 dpkg-deb -I "$deb" >"$tmp/info.txt"
 bad=0
 for f in bin/evtelem sbin/evtelemd lib/systemd/system/evtelemd.service evtelem/evtelemd.conf \
-         share/evtelem/dbc/netgain.dbc share/doc/evtelem/daemon.md; do
+         share/evtelem/dbc/netgain.dbc share/doc/evtelem/daemon.md share/man/man1/evtelem.1 \
+         share/man/man5/evtelemd.conf.5 share/man/man8/evtelemd.8; do
   grep -q "$f\$" "$tmp/files.txt" || { echo "missing from the package: $f"; bad=1; }
 done
 for d in libmosquitto libgps libsqlite3 libgsl; do

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The man pages: they format without warnings, and they keep up with the code: every key
+# daemon/dconf.c reads is in evtelemd.conf(5) under its section and in docs/evtelemd.conf.md,
+# every evtelem command in evtelem(1), every evtelemd option in evtelemd(8).
+# Usage: check.sh SOURCE_DIR BUILD_DIR. Skips (77) without groff.
+set -u
+src=$(cd "$1" && pwd)
+build=$(cd "$2" && pwd)
+man=$src/docs/man
+command -v groff >/dev/null || { echo "SKIP (loud): groff not installed" >&2; exit 77; }
+bad=0
+for p in "$man"/evtelem.1 "$man"/evtelemd.conf.5 "$man"/evtelemd.8; do
+  w=$(groff -man -Tutf8 -ww -z "$p" 2>&1)
+  [ -z "$w" ] || { echo "$p: groff warns: $w"; bad=1; }
+done
+keys=$(grep -o 'IS("[a-z]*", "[a-z_]*")' "$src/daemon/dconf.c" | sed 's/IS("\([a-z]*\)", "\([a-z_]*\)")/\1 \2/')
+[ "$(echo "$keys" | wc -l)" -ge 30 ] || { echo "could not read the keys from dconf.c"; exit 1; }
+while read -r sec key; do
+  block=$(awk -v s=".SH [$sec]" '$0 == s {on = 1; next} /^\.SH / {on = 0} on' "$man/evtelemd.conf.5")
+  echo "$block" | grep -qw -- "$key" || { echo "evtelemd.conf(5): [$sec] $key missing"; bad=1; }
+  grep -q "^| $sec | .*\`$key\`" "$src/docs/evtelemd.conf.md" ||
+    { echo "docs/evtelemd.conf.md: [$sec] $key missing"; bad=1; }
+done <<<"$keys"
+for c in $("$build/evtelem" --help | awk '/^Commands:/ {on = 1; next} on && /^  [a-z]/ {print $1}'); do
+  grep -q "^\.B $c\$" "$man/evtelem.1" || { echo "evtelem(1): command $c missing"; bad=1; }
+done
+for o in config check verbose help; do
+  "$build/evtelemd" --help | grep -q -- "--$o" || { echo "evtelemd --help: --$o missing"; bad=1; }
+  grep -q -- "\\\\-\\\\-$o" "$man/evtelemd.8" || { echo "evtelemd(8): --$o missing"; bad=1; }
+done
+[ $bad -eq 0 ] && echo "man pages ok: $(echo "$keys" | wc -l) configuration keys"
+exit $bad
