@@ -12,6 +12,7 @@ struct stream {
     size_t head, count; /* ring: oldest at head */
     double last_t;
     int ended;
+    int absent;         /* no source provides it now (live; may come back) */
 };
 
 struct aligner {
@@ -55,6 +56,12 @@ void align_end(struct aligner *a, int k)
 {
     if (k >= 0 && k < a->n)
         a->s[k].ended = 1;
+}
+
+void align_set_absent(struct aligner *a, int k, int absent)
+{
+    if (k >= 0 && k < a->n)
+        a->s[k].absent = absent != 0;
 }
 
 long align_rejected(const struct aligner *a)
@@ -153,7 +160,7 @@ int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *
     for (int k = 0; k < a->n; k++) {
         const struct stream *s = &a->s[k];
         /* decided: a sample at or after t has come, or none within the limit can come */
-        if (!s->ended && !(s->last_t >= t) &&
+        if (!s->ended && !s->absent && !(s->last_t >= t) &&
             !(watermark_s - t >= fmin(a->def[k].stale_s, a->max_wait_s)))
             return 0;
     }

@@ -56,6 +56,10 @@ int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *
  * (a channel the bundle does not have is ended from the start). */
 void align_end(struct aligner *a, int k);
 
+/* Live: signal k has no source at the moment (none configured), so grid points do not wait for
+ * it; unlike align_end this can be undone when a source appears (SIGHUP). */
+void align_set_absent(struct aligner *a, int k, int absent);
+
 /* Samples rejected (not finite, back in time, or pushed out of a full ring while the grid still
  * needed them). */
 long align_rejected(const struct aligner *a);

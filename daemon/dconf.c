@@ -200,6 +200,10 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
         c->mqtt_keepalive_s = (int)d;
         return 0;
     }
+    if (IS("mqtt", "snapshot_hz")) {
+        c->snapshot_line = line;
+        return num(x, line, sec, key, v, 0.01, 100, &c->snapshot_hz);
+    }
     if (IS("mqtt", "outbox_max")) {
         if (num(x, line, sec, key, v, 100, 1e8, &d))
             return 1;
@@ -257,6 +261,7 @@ int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
     c->mqtt_port = 1883;
     c->mqtt_keepalive_s = 30;
     c->outbox_max = 100000;
+    c->snapshot_hz = 1.0;
     c->residual_interval_s = 300.0;
     c->residual_min_s = 600.0;
     obdpoll_cfg_default(&c->obd);
@@ -284,6 +289,11 @@ int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
                      path, c->obd_line);
             rc = 1;
         }
+    }
+    if (rc == 0 && c->snapshot_hz > c->grid_hz) {
+        snprintf(err, len, "%s:%d: [mqtt] snapshot_hz: %g is more than [daemon] grid_hz %g", path,
+                 c->snapshot_line, c->snapshot_hz, c->grid_hz);
+        rc = 1;
     }
     if (rc != 0) {
         dconf_free(c);

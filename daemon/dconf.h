@@ -24,6 +24,7 @@ struct dconf {
     struct obdpoll_cfg obd;
     char obd_if[16];
     int obd_line;         /* where mode was set, for the messages */
+    int snapshot_line;
     /* [gpsd] */
     int gpsd_enabled;
     char gpsd_host[128], gpsd_port[16];
@@ -34,6 +35,7 @@ struct dconf {
     char mqtt_host[256], topic_root[256], mqtt_user[128], mqtt_password[128], mqtt_cafile[512];
     char ha_prefix[128];
     int mqtt_port, mqtt_keepalive_s;
+    double snapshot_hz;
     long outbox_max;
     /* [record] the raw inputs as a bundle; "" = off */
     char record_dir[512];

@@ -173,9 +173,27 @@ static int make_sources(struct daemon *d)
 {
     struct sink k = {sink_push, sink_event, d->rec ? sink_frame : NULL, d->rec ? sink_raw : NULL,
                      sink_utc, d};
+    int have[PIPE_COUNT] = {0};
     d->feed.obd = d->cf.obd;
     d->feed.obd.speed_to_pipeline = !d->cf.gpsd_enabled; /* else the GPS has the channel */
     snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", d->cf.obd_if);
+    /* grid points wait (up to max_wait) only for channels a configured source provides */
+    if (d->cf.n_can > 0)
+        feed_channels(&d->feed, have);
+    for (int i = 0; d->cf.n_can > 0 && d->cf.obd.mode == OBDPOLL_POLL && i < d->cf.obd.n_pids;
+         i++) { /* passive: another tool's PIDs are not known, so nothing waits for them */
+        uint8_t pid = d->cf.obd.pid[i];
+        have[PIPE_RPM] |= pid == 0x0C;
+        have[PIPE_SOC] |= pid == 0x5B;
+        have[PIPE_SPEED] |= pid == 0x0D && d->feed.obd.speed_to_pipeline;
+    }
+    if (d->cf.gpsd_enabled)
+        for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
+            have[ch] = 1;
+    if (d->cf.serial_path[0])
+        have[PIPE_WIND_ANGLE] = have[PIPE_WIND_SPEED] = 1;
+    for (int ch = 0; ch < PIPE_COUNT; ch++)
+        pipeline_channel_absent(d->pl, (enum pipe_ch)ch, !have[ch]);
     for (int i = 0; i < d->cf.n_can; i++)
         if (!(d->src[d->n_src] = src_can_create(d->cf.can_if[i], &d->feed,
                                                 d->cf.rcvbuf_kb * 1024, &k)))
@@ -400,8 +418,9 @@ static void tick(struct daemon *d)
     if (now >= d->next_utc_s) {
         d->next_utc_s = now + 1.0;
         record_flush(d->rec);
-        if (now - d->last_gps_utc_s > 5.0 && clock_synced())
-            pipeline_push(d->pl, PIPE_UTC, now, source_real_s());
+        pipeline_set_utc_offset(d->pl, now - d->last_gps_utc_s > 5.0 && clock_synced()
+                                           ? source_real_s() - source_mono_s()
+                                           : (double)NAN);
     }
     pipeline_run(d->pl, now, HUGE_VAL);
     if (now >= d->next_health_s) {
@@ -617,6 +636,7 @@ int main(int argc, char **argv)
         po.stop_after_s = d.cf.stop_after_s;
         po.active_speed_mps = d.cf.active_speed_mps;
         po.max_wait_s = d.cf.max_wait_s > 0.0 ? d.cf.max_wait_s : 1e-6;
+        po.snapshot_hz = d.cf.snapshot_hz;
         d.pl = pipeline_create(&po, err, sizeof(err));
         free(sets_text);
         if (!d.pl) {
@@ -695,6 +715,8 @@ int main(int argc, char **argv)
                 struct source *s = d.src[k];
                 if (s->fd >= 0 && s->ops->ready(s, ev[i].events) != 0)
                     source_lost(&d, k, source_mono_s());
+                /* rows whose every channel has arrived go out now, not at the next tick */
+                pipeline_run(d.pl, source_mono_s(), HUGE_VAL);
             }
         }
         if (d.pub) {
@@ -715,6 +737,12 @@ int main(int argc, char **argv)
     }
     notify_send("STOPPING=1");
     logmsg("stopping");
+    for (int k = 0; k < d.n_src; k++) { /* the run's counts, for the operator (and bench/) */
+        const struct source_stats *t = &d.src[k]->st;
+        logmsg("%s: %lld frames, %lld decoded, %lld errors, %lld drops, %lld reopens",
+               d.src[k]->name, (long long)t->frames, (long long)t->decoded, (long long)t->errors,
+               (long long)t->drops, (long long)t->reopens);
+    }
     pipeline_run(d.pl, source_mono_s(), HUGE_VAL);
     if (pipeline_finish(d.pl) != 0)
         logmsg("closing the session: %s", store_error(d.st));

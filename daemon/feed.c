@@ -83,13 +83,22 @@ void feed_close(struct feed *f)
     memset(f, 0, sizeof(*f));
 }
 
+/* the map's inputs that are pipeline channels (+1; 0 = not a channel) */
+static const int chan[SIGMAP_N_INPUTS] = {
+    [SIGMAP_PACK_VOLTAGE_V] = PIPE_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = PIPE_PACK_A + 1,
+    [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
+    [SIGMAP_SOC_PCT] = PIPE_SOC + 1};
+
+void feed_channels(const struct feed *f, int have[PIPE_COUNT])
+{
+    for (size_t i = 0; i < f->map.n; i++)
+        if (f->map.e[i].msg && chan[f->map.e[i].input])
+            have[chan[f->map.e[i].input] - 1] = 1;
+}
+
 int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_fn push,
                void *ctx, char *why, size_t len)
 {
-    static const int chan[SIGMAP_N_INPUTS] = {
-        [SIGMAP_PACK_VOLTAGE_V] = PIPE_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = PIPE_PACK_A + 1,
-        [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
-        [SIGMAP_SOC_PCT] = PIPE_SOC + 1};
     double inputs[SIGMAP_N_INPUTS];
     bool have[SIGMAP_N_INPUTS] = {0};
     const dbc_message *m;

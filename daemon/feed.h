@@ -41,6 +41,9 @@ int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_f
  * "controller_problem", "bus_error") and writes the JSON detail {"iface", "class", "data"}. */
 const char *feed_error_event(const cd_frame *fr, const char *iface, char *detail, size_t len);
 
+/* Sets have[ch] for the pipeline channels the map feeds. */
+void feed_channels(const struct feed *f, int have[PIPE_COUNT]);
+
 /* The distinct CAN ids the map reads (for kernel filters): up to max, returns the count. */
 size_t feed_ids(const struct feed *f, uint32_t *ids, int *extended, size_t max);
 

@@ -211,8 +211,9 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
         return;
     st = isotp_rx_frame(&p->rx, f->id, f->extended, f->data, f->len,
                         (int64_t)llround(t_s * 1e9), &m);
-    if (st == ISOTP_NONE && p->cfg.mode == OBDPOLL_POLL && p->pending >= 0 && f->len > 0 &&
-        (f->data[0] >> 4) == 1 && isotp_classify(f->id, f->extended, NULL) == ISOTP_ID_RESPONSE) {
+    if ((st == ISOTP_NONE || st == ISOTP_EABORTED) && p->cfg.mode == OBDPOLL_POLL &&
+        p->pending >= 0 && f->len > 0 && (f->data[0] >> 4) == 1 &&
+        isotp_classify(f->id, f->extended, NULL) == ISOTP_ID_RESPONSE) {
         /* a first frame answering us: the ECU waits for our flow control (send all, no gap) */
         cd_frame *fc = &o->tx[o->n_tx++];
         memset(fc, 0, sizeof(*fc));
@@ -222,9 +223,7 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
         p->st.flow_controls++;
         return;
     }
-    if (st != ISOTP_DONE && st != ISOTP_EABORTED)
-        return;
-    if (st == ISOTP_EABORTED) /* the new message was taken; it completes later */
+    if (st != ISOTP_DONE) /* in progress, flow control, or not OBD-II */
         return;
     if (m.kind == ISOTP_ID_REQUEST) {
         p->st.foreign++;

@@ -45,6 +45,8 @@ struct pipeline {
     char *profile, *source, *name, *boot_id, *summary_extra, *profile_sets;
     struct aligner *al;
     double period_s;
+    long snapshot_every;    /* publish every this many rows */
+    double utc_offset_s;    /* live, without GPS time: CLOCK_REALTIME - CLOCK_MONOTONIC, or NAN */
     long steps, closed;
     /* the model and the estimates that run across sessions */
     struct ev_derived d;
@@ -266,7 +268,7 @@ static void commit(struct pipeline *p, struct row *r)
         }
         p->gps_up = r->gps_up;
     }
-    if (p->o.pub && p->committed % (long)llround(p->o.grid_hz) == 0)
+    if (p->o.pub && p->committed % p->snapshot_every == 0)
         publish_step(p->o.pub, c->id, r);
     p->committed++;
 }
@@ -288,7 +290,11 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
         r->dx_m = 0.5 * (v_meas + (isfinite(p->v_prev) ? p->v_prev : v_meas)) * p->period_s;
     p->x_m += r->dx_m;
     p->v_prev = v_meas;
-    r->smp = (struct store_sample){(int64_t)llround(tg * 1e9), vals[PIPE_UTC], v_meas,
+    r->smp = (struct store_sample){(int64_t)llround(tg * 1e9),
+                                   isfinite(vals[PIPE_UTC])       ? vals[PIPE_UTC]
+                                   : isfinite(p->utc_offset_s) ? tg + p->utc_offset_s
+                                                               : (double)NAN,
+                                   v_meas,
                                    vals[PIPE_LAT], vals[PIPE_LON], vals[PIPE_ALT], NAN,
                                    vals[PIPE_COURSE], NAN, NAN, NAN, NAN, vals[PIPE_PACK_V],
                                    vals[PIPE_PACK_A], NAN, NAN, vals[PIPE_SOC], vals[PIPE_RPM],
@@ -464,6 +470,10 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
     p->in.accessory_w = o->veh->accessory_w;
     p->in.air_density_kg_m3 = o->veh->env.air_density_kg_m3;
     p->v_prev = NAN;
+    p->utc_offset_s = NAN;
+    p->snapshot_every = (long)llround(o->grid_hz / (o->snapshot_hz > 0.0 ? o->snapshot_hz : 1.0));
+    if (p->snapshot_every < 1)
+        p->snapshot_every = 1;
     p->gps_up = -1;
     if (!p->o.auto_sessions && o->session > 0) {
         if (session_adopt(p, o->session, o->t_start_s) != 0)
@@ -511,6 +521,16 @@ int pipeline_push(struct pipeline *p, enum pipe_ch ch, double t_s, double value)
 void pipeline_end_channel(struct pipeline *p, enum pipe_ch ch)
 {
     align_end(p->al, (int)ch);
+}
+
+void pipeline_channel_absent(struct pipeline *p, enum pipe_ch ch, int absent)
+{
+    align_set_absent(p->al, (int)ch, absent);
+}
+
+void pipeline_set_utc_offset(struct pipeline *p, double real_minus_mono_s)
+{
+    p->utc_offset_s = real_minus_mono_s;
 }
 
 long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)

@@ -62,6 +62,7 @@ struct pipeline_opts {
     double start_after_s;          /* 3 (at most 10) */
     double stop_after_s;           /* 300 */
     double active_speed_mps;       /* 0.5 */
+    double snapshot_hz;            /* MQTT snapshots per second (0 = 1; at most grid_hz) */
     double max_wait_s;             /* live: decide a grid point at most this late (align.h);
                                       0 = offline, wait for every signal */
     int64_t session;               /* auto_sessions 0: an open session to use (its start is
@@ -89,6 +90,13 @@ void pipeline_destroy(struct pipeline *p);
 int pipeline_push(struct pipeline *p, enum pipe_ch ch, double t_s, double value);
 /* No more samples of ch will come (a channel the source does not have: at once). */
 void pipeline_end_channel(struct pipeline *p, enum pipe_ch ch);
+
+/* Live: no source provides ch for now (grid points do not wait for it); 0 undoes it. */
+void pipeline_channel_absent(struct pipeline *p, enum pipe_ch ch, int absent);
+
+/* Live: UTC for rows without a GPS time, as CLOCK_REALTIME - CLOCK_MONOTONIC (the system
+ * clock once NTP has set it); NAN = none. Rows with a GPS time keep it. */
+void pipeline_set_utc_offset(struct pipeline *p, double real_minus_mono_s);
 
 /* Processes the grid points decided at watermark_s (HUGE_VAL: the input has ended), up to
  * t_last_s (HUGE_VAL: no limit). Returns the number processed. */

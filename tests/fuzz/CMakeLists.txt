@@ -11,7 +11,7 @@ endforeach()
 
 # The daemon's text parsers (INI reader, route files, vehicle profiles with the embedded
 # presets): evtelem_cli brings the model, the decoders and GSL.
-set(DAEMON_FUZZ_TARGETS ini route profile)
+set(DAEMON_FUZZ_TARGETS ini route profile obdpoll)
 foreach(t IN LISTS DAEMON_FUZZ_TARGETS)
   add_executable(daemon_fuzz_replay_${t} replay.c fuzz_${t}.c)
   target_include_directories(daemon_fuzz_replay_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

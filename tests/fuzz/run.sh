@@ -10,7 +10,7 @@
 # FUZZ_JOBS is not used (one core per target).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-targets=${FUZZ_TARGETS:-"dbc frame isotp nmea candump ini route profile"}
+targets=${FUZZ_TARGETS:-"dbc frame isotp nmea candump ini route profile obdpoll"}
 out=${FUZZ_BUILD_DIR:-build-fuzz}
 cc=${FUZZ_CC:-clang}
 mkdir -p "$out/artifacts"
@@ -63,6 +63,8 @@ srcs_for() {
       srcs=(daemon/fileio.c daemon/ini.c daemon/presets.c daemon/profile.c daemon/route.c model/*.c
             "${embeds[@]}")
       libs=("${gsl_libs[@]}" -lm); extra=(-Idaemon -Imodel "${gsl_cflags[@]}") ;;
+    obdpoll)
+      srcs=("${dec_srcs[@]}" daemon/obdpoll.c); libs=(-lm); extra=(-Idaemon -Imodel) ;;
     *)
       srcs=("${dec_srcs[@]}"); libs=(-lm); extra=() ;;
   esac
@@ -70,7 +72,7 @@ srcs_for() {
 
 secs_for() {
   local var="FUZZ_SECONDS_$1" def=60
-  case "$1" in ini | route | profile) def=30 ;; esac
+  case "$1" in ini | route | profile | obdpoll) def=30 ;; esac
   echo "${!var:-${FUZZ_SECONDS:-$def}}"
 }
 

@@ -279,7 +279,9 @@ static void flow_control(void **state)
 {
     struct obdpoll *p;
     struct obdpoll_out o;
-    uint8_t ff[8] = {0x10, 0x0A, 0x41, 0x0C, 0x1A, 0xF8, 0x0D, 0x32};
+    /* 8 bytes: 41 0C 1A F8 | 0D 32 | 5B 66: three PIDs in one reply */
+    uint8_t ff[8] = {0x10, 0x08, 0x41, 0x0C, 0x1A, 0xF8, 0x0D, 0x32};
+    uint8_t cf[8] = {0x21, 0x5B, 0x66};
     cd_frame f = frame(0x7E8, ff, 8);
     (void)state;
     p = poller("0C:1", OBDPOLL_POLL);
@@ -291,10 +293,18 @@ static void flow_control(void **state)
     assert_int_equal(o.tx[0].data[0], 0x30);
     assert_int_equal(o.tx[0].data[1], 0);
     assert_int_equal(o.tx[0].data[2], 0);
-    isotp_rx_init(&p->rx, 0);
-    f.id = 0x18DAF110;
-    f.extended = true;
+    f = frame(0x7E8, cf, 8); /* the rest: rpm and SOC reach the pipeline (speed: the GPS's) */
     obdpoll_frame(p, &f, 0.02, &o);
+    assert_int_equal(o.n_push, 2);
+    assert_int_equal(o.push[0].ch, PIPE_RPM);
+    assert_near(o.push[0].value, 1726.0, 1e-9);
+    assert_int_equal(o.push[1].ch, PIPE_SOC);
+    assert_near(o.push[1].value, 102.0 * 100.0 / 255.0, 1e-9);
+    obdpoll_due(p, 1.0, &o); /* the next request (1 Hz), answered on a 29-bit id */
+    assert_int_equal(o.n_tx, 1);
+    f = frame(0x18DAF110, ff, 8);
+    f.extended = true;
+    obdpoll_frame(p, &f, 1.01, &o);
     assert_int_equal(o.n_tx, 1);
     assert_true(o.tx[0].extended);
     assert_int_equal(o.tx[0].id, 0x18DA10F1);
