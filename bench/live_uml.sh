@@ -40,8 +40,8 @@ t0 = float(open(w + "/gpsb/can.log").readline().split()[0][1:-1])
 def status(k):  # NETGAIN_STATUS: pack V 100.0 + 0.1 k, 50.0 A, 2000 rpm, 25 degC
     b = (1000 + k).to_bytes(2, "little") + (500).to_bytes(2, "little") + \
         (2000).to_bytes(2, "little") + bytes([65, 0])
-    return "18FF50EF#" + b.hex().upper()
-motor = "18FF51EF#000000000000" + "4100"  # NETGAIN_MOTOR: battery 25 degC
+    return "18FF10EF#" + b.hex().upper()
+motor = "18FF11EF#000000000000" + "4100"  # NETGAIN_MOTOR: battery 25 degC
 def bundle(name, lines):
     d = os.path.join(w, name)
     os.makedirs(d)
@@ -52,11 +52,12 @@ for r in rates:  # A: the two messages alternating, r frames/s for 5 s
     n = 5 * r
     bundle("rate%d" % r, ["(%.6f) vcan0 %s\n" % (t0 + 1 + i / r, status(i // 2 % 60000) if i % 2 == 0 else motor)
                           for i in range(n)])
-# B: 10 Hz, status then motor 1 ms later, at a phase of 37 ms from the grid, for 100 s; with
-# the synthetic drive's GPS (its log on the same clock) for the second run
+# B: 10 Hz, status then motor 1 ms later, for 100 s; the period is 100.1 ms so that the
+# frames' phase against the daemon's grid sweeps one whole period (the latency depends on it);
+# with the synthetic drive's GPS (its log on the same clock) for the second run
 lines = []
 for k in range(1000):
-    t = t0 + 2 + k * 0.1 + 0.037
+    t = t0 + 2 + k * 0.1001
     lines += ["(%.6f) vcan0 %s\n" % (t, status(k)), "(%.6f) vcan0 %s\n" % (t + 0.001, motor)]
 bundle("lat", lines)
 shutil.copy(w + "/gpsb/gps.nmea", w + "/lat/gps.nmea")
@@ -85,7 +86,9 @@ CONF
 conf rate no 1 ""
 conf lat_can no 10 127.0.0.1
 conf lat_gps yes 10 127.0.0.1
-printf 'listener 1883 127.0.0.1\nallow_anonymous true\n' >"$work/mosquitto.conf"
+# the broker forwards to the subscriber without Nagle too (set_tcp_nodelay): the latency
+# measured is then evtelemd's, not the test subscriber's link
+printf 'listener 1883 127.0.0.1\nallow_anonymous true\nset_tcp_nodelay true\n' >"$work/mosquitto.conf"
 
 cat >"$work/guest.sh" <<GUEST
 #!/bin/bash
@@ -105,11 +108,20 @@ for r in $rates; do
   sleep 1.5
   kill -TERM \$dp; wait \$dp
 done
+# a burst as fast as cangen sends (then one frame: a drop count arrives with the next frame)
+$daemon -c "$work/rate.conf" >"$work/burst.log" 2>&1 & dp=\$!
+sleep 1.5
+read -r t0 _ </proc/uptime
+cangen vcan0 -g 0 -n 100000 -e -I 18FF10EF -L 8 -D i
+read -r t1 _ </proc/uptime
+echo "\$t0 \$t1" >"$work/burst.txt"
+sleep 0.5; cansend vcan0 18FF10EF#0000000000000000; sleep 1
+kill -TERM \$dp; wait \$dp
 mosquitto -c "$work/mosquitto.conf" >"$work/mosquitto.log" 2>&1 & bp=\$!
 sleep 0.5
 for v in lat_can lat_gps; do
   mosquitto_sub -h 127.0.0.1 -t 'evtelem/bench/snapshot' -F '%U %p' >"$work/\$v.snap" 2>&1 & sp=\$!
-  candump -L vcan0,18FF50EF:1FFFFFFF >"$work/\$v.frames" 2>&1 & cp=\$!
+  candump -L vcan0,18FF10EF:1FFFFFFF >"$work/\$v.frames" 2>&1 & cp=\$!
   if [ \$v = lat_gps ]; then
     $bin replay "$work/lat" --can vcan0 --gps-pty "$work/gps" --start-delay 3 >"$work/replay_\$v.txt" 2>&1 & rp=\$!
     sleep 0.5; gpsd -N -n -S 2947 "$work/gps" >"$work/gpsd.log" 2>&1 & gp=\$!
@@ -136,9 +148,9 @@ timeout 1200 linux.uml mem=768M root=/dev/root rootfstype=hostfs rootflags=/ rw 
 python3 - "$work" "$rates" <<'PY'
 import json, re, sys
 w, rates = sys.argv[1], [int(r) for r in sys.argv[2].split()]
-print("A. sustained rate at the production receive buffer (1 MiB), UML, 5 s per rate")
-print("   %8s %10s %10s %8s %10s" % ("offered", "sent", "received", "drops", "zero-drop"))
-best = 0
+print("A. sustained rate at the production receive buffer (1 MiB), UML, 5 s of log per rate")
+print("   %8s %9s %10s %10s %8s %10s" % ("offered", "sent/s", "sent", "received", "drops", "zero-drop"))
+best = 0.0
 for r in rates:
     log = open("%s/rate%d.log" % (w, r)).read()
     m = re.search(r"can:vcan0: (\d+) frames, \d+ decoded, \d+ errors, (\d+) drops", log)
@@ -147,18 +159,26 @@ for r in rates:
     ns = re.search(r"(\d+) frames not sent", rep)
     sent = int(ms.group(1)) - (int(ns.group(1)) if ns else 0) if ms else 0
     got, drops = (int(m.group(1)), int(m.group(2))) if m else (0, -1)
+    secs = float(ms.group(2)) if ms else float("nan")
     ok = drops == 0 and got == sent and sent == 5 * r
     if ok:
-        best = r
-    secs = float(ms.group(2)) if ms else float("nan")
-    print("   %8d %10d %10d %8d %10s   (sent over %.2f s)" % (r, sent, got, drops, "yes" if ok else "no", secs))
-print("   highest zero-drop rate: %d frames/s; the bus maximum at 1 Mbit/s: ~7,700 (8-byte 29-bit "
-      "frames, ~130 bits each), ratio %.1f" % (best, best / 7700.0))
+        best = max(best, sent / secs)
+    print("   %8d %9.0f %10d %10d %8d %10s" % (r, sent / secs, sent, got, drops, "yes" if ok else "no"))
+print("   highest zero-drop rate: %.0f frames/s sustained (the sender, one process on UML's one "
+      "CPU, sends no faster); the bus maximum at 1 Mbit/s: ~7,700 (8-byte 29-bit frames, ~130 "
+      "bits each), ratio %.2f" % (best, best / 7700.0))
+b = open(w + "/burst.txt").read().split()
+got = re.search(r"can:vcan0: (\d+) frames, \d+ decoded, \d+ errors, (\d+) drops", open(w + "/burst.log").read())
+if got and len(b) >= 2:
+    n, secs = 100000, float(b[1]) - float(b[0])
+    print("   burst (cangen -g 0): %d frames in %.2f s = %.0f frames/s: received %s, drops %s, "
+          "received + drops = %d" % (n, secs, n / secs, got.group(1), got.group(2),
+                                       int(got.group(1)) + int(got.group(2))))
 
 def latency(v):
     frames = []
     for line in open("%s/%s.frames" % (w, v)):
-        m = re.match(r"\((\d+\.\d+)\) vcan0 18FF50EF#([0-9A-F]{4})", line)
+        m = re.match(r"\((\d+\.\d+)\) vcan0 18FF10EF#([0-9A-F]{4})", line)
         if m:
             raw = int(m.group(2)[2:4] + m.group(2)[0:2], 16)
             frames.append((raw - 1000, float(m.group(1))))

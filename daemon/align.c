@@ -13,13 +13,14 @@ struct stream {
     double last_t;
     int ended;
     int absent;         /* no source provides it now (live; may come back) */
+    double wait_s;      /* live: the longest a grid point waits for this signal */
 };
 
 struct aligner {
     struct align_def def[ALIGN_MAX_SIGNALS];
     struct stream s[ALIGN_MAX_SIGNALS];
     int n;
-    double period_s, start_s, max_wait_s;
+    double period_s, start_s;
     long next_index, rejected;
 };
 
@@ -36,15 +37,23 @@ struct aligner *align_create(const struct align_def *defs, int n, double period_
     a->n = n;
     a->period_s = period_s;
     a->start_s = start_s;
-    a->max_wait_s = HUGE_VAL;
-    for (int k = 0; k < n; k++)
+    for (int k = 0; k < n; k++) {
         a->s[k].last_t = -HUGE_VAL;
+        a->s[k].wait_s = HUGE_VAL;
+    }
     return a;
 }
 
 void align_set_max_wait(struct aligner *a, double max_wait_s)
 {
-    a->max_wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
+    for (int k = 0; k < a->n; k++)
+        a->s[k].wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
+}
+
+void align_set_signal_max_wait(struct aligner *a, int k, double max_wait_s)
+{
+    if (k >= 0 && k < a->n)
+        a->s[k].wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
 }
 
 void align_destroy(struct aligner *a)
@@ -159,9 +168,10 @@ int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *
 
     for (int k = 0; k < a->n; k++) {
         const struct stream *s = &a->s[k];
-        /* decided: a sample at or after t has come, or none within the limit can come */
+        /* decided: a sample at or after t has come, or none within the limit can come
+         * (1 ns of slack: a tick scheduled on the limit must not miss it by rounding) */
         if (!s->ended && !s->absent && !(s->last_t >= t) &&
-            !(watermark_s - t >= fmin(a->def[k].stale_s, a->max_wait_s)))
+            !(watermark_s - t + 1e-9 >= fmin(a->def[k].stale_s, s->wait_s)))
             return 0;
     }
     for (int k = 0; k < a->n; k++) {

@@ -42,6 +42,8 @@ void align_destroy(struct aligner *a);
  * signal has not reached it yet; that signal then gives its last sample within the limit
  * instead of an interpolation (a gap's edge rule). Default: no limit (offline, exact). */
 void align_set_max_wait(struct aligner *a, double max_wait_s);
+/* The same for signal k alone (after align_set_max_wait, which sets every signal's). */
+void align_set_signal_max_wait(struct aligner *a, int k, double max_wait_s);
 
 /* Feeds one sample of signal k. Returns 0; -1 if it is not finite or goes back in time for its
  * signal (counted in align_rejected, never used). */

@@ -169,6 +169,9 @@ static int new_client(struct publisher *p)
     mosquitto_disconnect_callback_set(p->mosq, on_disconnect);
     mosquitto_publish_callback_set(p->mosq, on_publish);
     mosquitto_will_set(p->mosq, p->will, 7, "offline", 1, true);
+    /* small messages in bursts (a snapshot, then its retained values): with Nagle's
+     * algorithm each burst waited for the broker's delayed ACK, ~40 ms (bench/live_uml.sh) */
+    mosquitto_int_option(p->mosq, MOSQ_OPT_TCP_NODELAY, 1);
     if (p->has_user && mosquitto_username_pw_set(p->mosq, p->user, p->pass) != MOSQ_ERR_SUCCESS)
         return -1;
     if (p->cafile[0] && mosquitto_tls_set(p->mosq, p->cafile, NULL, NULL, NULL, NULL) != MOSQ_ERR_SUCCESS)

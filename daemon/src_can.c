@@ -29,6 +29,17 @@
 #include "source.h"
 
 #define MAX_FILTERS 64
+#define RX_BATCH 64
+
+struct can_rx { /* recvmmsg buffers */
+    struct canfd_frame f[RX_BATCH];
+    struct iovec iov[RX_BATCH];
+    struct mmsghdr mh[RX_BATCH];
+    union { /* aligned for struct cmsghdr */
+        char buf[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
+        struct cmsghdr align;
+    } ctrl[RX_BATCH];
+};
 
 struct can_priv {
     char iface[IFNAMSIZ];
@@ -41,6 +52,7 @@ struct can_priv {
      * their own, whose fd is the source's (one fd per source in the loop) */
     struct obdpoll *obd;
     int sock, timer;
+    struct can_rx rx;
 };
 
 double source_mono_s(void)
@@ -192,33 +204,93 @@ static int can_open(struct source *s, char *err, size_t len)
     return s->fd;
 }
 
+/* One received frame: drop counts, the sink, error events, decoding and the poller. */
+static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t n,
+                         const struct timeval *tv, const uint32_t *ovfl, double now_m,
+                         double now_r)
+{
+    struct can_priv *c = s->priv;
+    double t = now_m;
+    cd_frame fr;
+    char why[128];
+
+    if (n != CAN_MTU && n != CANFD_MTU) {
+        s->st.errors++;
+        return;
+    }
+    if (tv->tv_sec > 0) {
+        double age = now_r - ((double)tv->tv_sec + (double)tv->tv_usec * 1e-6);
+        if (age >= 0.0 && age < 1.0) /* else the clock was stepped in between */
+            t = now_m - age;
+    }
+    if (ovfl) {
+        if (c->have_ovfl && *ovfl != c->ovfl_last) {
+            char d[96];
+            uint32_t lost = *ovfl - c->ovfl_last;
+            s->st.drops += lost;
+            snprintf(d, sizeof(d), "{\"iface\": \"%s\", \"frames\": %u}", c->iface, lost);
+            s->sink.event(s->sink.ctx, t, "drop", d);
+        } else if (!c->have_ovfl && *ovfl > 0) {
+            s->st.drops += *ovfl; /* lost before our first frame */
+        }
+        c->ovfl_last = *ovfl;
+        c->have_ovfl = 1;
+    }
+    s->st.frames++;
+    memset(&fr, 0, sizeof(fr));
+    fr.error = (f->can_id & CAN_ERR_FLAG) != 0;
+    fr.extended = !fr.error && (f->can_id & CAN_EFF_FLAG) != 0;
+    fr.rtr = !fr.error && (f->can_id & CAN_RTR_FLAG) != 0;
+    fr.id = f->can_id & (fr.error ? CAN_ERR_MASK : fr.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
+    fr.fd = n == CANFD_MTU;
+    fr.fd_flags = fr.fd ? (uint8_t)(f->flags & 0xF) : 0;
+    fr.len = f->len > (fr.fd ? 64 : 8) ? (uint8_t)(fr.fd ? 64 : 8) : f->len;
+    memcpy(fr.data, f->data, fr.len);
+    if (s->sink.frame)
+        s->sink.frame(s->sink.ctx, t, c->iface, &fr);
+    if (fr.error) {
+        char d[160];
+        const char *name = feed_error_event(&fr, c->iface, d, sizeof(d));
+        s->sink.event(s->sink.ctx, t, name, d);
+        return;
+    }
+    switch (feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
+    case 1: s->st.decoded++; break;
+    case -1: s->st.errors++; snprintf(s->last_error, sizeof(s->last_error), "%s", why); break;
+    default:
+        if (c->obd) {
+            struct obdpoll_out o;
+            obdpoll_frame(c->obd, &fr, t, &o);
+            if (source_obd_apply(&s->sink, t, &o) > 0)
+                s->st.decoded++;
+            obd_send(s, &o, t);
+        }
+        break;
+    }
+}
+
+/* Frames come RX_BATCH at a time (recvmmsg): on a busy bus the syscalls, not the decoding,
+ * are the cost (bench/live_uml.sh). The clocks are read once per batch; each frame keeps its
+ * own kernel time stamp. */
 static int can_ready(struct source *s, uint32_t ev)
 {
     struct can_priv *c = s->priv;
+    struct can_rx *b = &c->rx;
     (void)ev;
-    for (int budget = 0; budget < 4096; budget++) {
-        struct canfd_frame f;
-        union { /* aligned for struct cmsghdr */
-            char buf[CMSG_SPACE(sizeof(struct timeval)) + CMSG_SPACE(sizeof(uint32_t))];
-            struct cmsghdr align;
-        } ctrl;
-        struct iovec iov = {&f, sizeof(f)};
-        struct msghdr mh;
-        struct cmsghdr *cm;
-        struct timeval tv = {0, 0};
-        uint32_t ovfl = 0;
-        int got_ovfl = 0;
-        double now_m, now_r, t;
-        ssize_t n;
-        cd_frame fr;
-        char why[128];
+    for (int budget = 0; budget < 4096 / RX_BATCH; budget++) {
+        double now_m, now_r;
+        int n;
 
-        memset(&mh, 0, sizeof(mh));
-        mh.msg_iov = &iov;
-        mh.msg_iovlen = 1;
-        mh.msg_control = ctrl.buf;
-        mh.msg_controllen = sizeof(ctrl.buf);
-        n = recvmsg(c->sock, &mh, 0);
+        for (int i = 0; i < RX_BATCH; i++) {
+            b->iov[i].iov_base = &b->f[i];
+            b->iov[i].iov_len = sizeof(b->f[i]);
+            memset(&b->mh[i], 0, sizeof(b->mh[i]));
+            b->mh[i].msg_hdr.msg_iov = &b->iov[i];
+            b->mh[i].msg_hdr.msg_iovlen = 1;
+            b->mh[i].msg_hdr.msg_control = b->ctrl[i].buf;
+            b->mh[i].msg_hdr.msg_controllen = sizeof(b->ctrl[i].buf);
+        }
+        n = recvmmsg(c->sock, b->mh, RX_BATCH, MSG_DONTWAIT, NULL);
         if (n < 0) {
             if (errno == EAGAIN || errno == EINTR)
                 break;
@@ -231,74 +303,30 @@ static int can_ready(struct source *s, uint32_t ev)
             snprintf(s->last_error, sizeof(s->last_error), "%s: %s", c->iface, strerror(errno));
             return -1; /* ENODEV and the rest: re-create by name */
         }
-        if (c->down) {
-            c->down = 0;
-            s->sink.event(s->sink.ctx, source_mono_s(), "can_up", NULL);
-        }
-        if (n != CAN_MTU && n != CANFD_MTU) {
-            s->st.errors++;
-            continue;
-        }
-        for (cm = CMSG_FIRSTHDR(&mh); cm; cm = CMSG_NXTHDR(&mh, cm)) {
-            if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SCM_TIMESTAMP)
-                memcpy(&tv, CMSG_DATA(cm), sizeof(tv));
-            else if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SO_RXQ_OVFL) {
-                memcpy(&ovfl, CMSG_DATA(cm), sizeof(ovfl));
-                got_ovfl = 1;
-            }
-        }
         now_m = source_mono_s();
         now_r = source_real_s();
-        t = now_m;
-        if (tv.tv_sec > 0) {
-            double age = now_r - ((double)tv.tv_sec + (double)tv.tv_usec * 1e-6);
-            if (age >= 0.0 && age < 1.0) /* else the clock was stepped in between */
-                t = now_m - age;
+        if (c->down && n > 0) {
+            c->down = 0;
+            s->sink.event(s->sink.ctx, now_m, "can_up", NULL);
         }
-        if (got_ovfl) {
-            if (c->have_ovfl && ovfl != c->ovfl_last) {
-                char d[96];
-                uint32_t lost = ovfl - c->ovfl_last;
-                s->st.drops += lost;
-                snprintf(d, sizeof(d), "{\"iface\": \"%s\", \"frames\": %u}", c->iface, lost);
-                s->sink.event(s->sink.ctx, t, "drop", d);
-            } else if (!c->have_ovfl && ovfl > 0) {
-                s->st.drops += ovfl; /* lost before our first frame */
+        for (int i = 0; i < n; i++) {
+            struct msghdr *mh = &b->mh[i].msg_hdr;
+            struct timeval tv = {0, 0};
+            uint32_t ovfl = 0;
+            int got_ovfl = 0;
+            for (struct cmsghdr *cm = CMSG_FIRSTHDR(mh); cm; cm = CMSG_NXTHDR(mh, cm)) {
+                if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SCM_TIMESTAMP)
+                    memcpy(&tv, CMSG_DATA(cm), sizeof(tv));
+                else if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SO_RXQ_OVFL) {
+                    memcpy(&ovfl, CMSG_DATA(cm), sizeof(ovfl));
+                    got_ovfl = 1;
+                }
             }
-            c->ovfl_last = ovfl;
-            c->have_ovfl = 1;
+            can_frame_in(s, &b->f[i], (ssize_t)b->mh[i].msg_len, &tv, got_ovfl ? &ovfl : NULL,
+                         now_m, now_r);
         }
-        s->st.frames++;
-        memset(&fr, 0, sizeof(fr));
-        fr.error = (f.can_id & CAN_ERR_FLAG) != 0;
-        fr.extended = !fr.error && (f.can_id & CAN_EFF_FLAG) != 0;
-        fr.rtr = !fr.error && (f.can_id & CAN_RTR_FLAG) != 0;
-        fr.id = f.can_id & (fr.error ? CAN_ERR_MASK : fr.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
-        fr.fd = n == CANFD_MTU;
-        fr.fd_flags = fr.fd ? (uint8_t)(f.flags & 0xF) : 0;
-        fr.len = f.len > (fr.fd ? 64 : 8) ? (uint8_t)(fr.fd ? 64 : 8) : f.len;
-        memcpy(fr.data, f.data, fr.len);
-        if (s->sink.frame)
-            s->sink.frame(s->sink.ctx, t, c->iface, &fr);
-        if (fr.error) {
-            char d[160];
-            const char *name = feed_error_event(&fr, c->iface, d, sizeof(d));
-            s->sink.event(s->sink.ctx, t, name, d);
-            continue;
-        }
-        switch (feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
-        case 1: s->st.decoded++; break;
-        case -1: s->st.errors++; snprintf(s->last_error, sizeof(s->last_error), "%s", why); break;
-        default:
-            if (c->obd) {
-                struct obdpoll_out o;
-                obdpoll_frame(c->obd, &fr, t, &o);
-                if (source_obd_apply(&s->sink, t, &o) > 0)
-                    s->st.decoded++;
-                obd_send(s, &o, t);
-            }
+        if (n < RX_BATCH)
             break;
-        }
     }
     if (c->obd) { /* the timer (or an answer) may make the next request due */
         uint64_t exp;

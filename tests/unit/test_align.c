@@ -144,6 +144,44 @@ static void streaming_decisions(void **state)
     align_destroy(a);
 }
 
+/* Live: a fast signal waits 0.15 s for its next sample, a slow one 0.05 s; an absent signal
+ * holds nothing back, and can come back. Values by hand. */
+static void per_signal_wait_and_absent(void **state)
+{
+    struct align_def d[2] = {{"fast", ALIGN_LINEAR, 0.5}, {"slow", ALIGN_LINEAR, 2.0}};
+    struct aligner *a = align_create(d, 2, 0.1, 0.0);
+    double t, v[2];
+    (void)state;
+    assert_non_null(a);
+    align_set_max_wait(a, 0.05);
+    align_set_signal_max_wait(a, 0, 0.15);
+    align_push(a, 0, 0.0, 1.0);
+    align_push(a, 1, 0.0, 5.0);
+    assert_int_equal(align_next(a, 0.0, &t, v), 1); /* t = 0: both have a sample at it */
+    /* t = 0.1 at watermark 0.16: the slow one has waited enough (0.06 >= 0.05), the fast
+     * one not (0.06 < 0.15) */
+    assert_int_equal(align_next(a, 0.16, &t, v), 0);
+    align_push(a, 0, 0.18, 2.8);
+    assert_int_equal(align_next(a, 0.18, &t, v), 1);
+    assert_near(t, 0.1, 1e-12);
+    assert_near(v[0], 1.0 + 1.8 * 0.1 / 0.18, 1e-12); /* 2.0: interpolated, not held */
+    assert_near(v[1], 5.0, 1e-12);                     /* held within its staleness */
+    /* t = 0.2: without a fast sample after it, decided at watermark 0.35 (0.15 later) */
+    assert_int_equal(align_next(a, 0.34, &t, v), 0);
+    assert_int_equal(align_next(a, 0.35, &t, v), 1);
+    assert_near(v[0], 2.8, 1e-12);
+    /* the slow signal absent: t = 0.3 goes as soon as the fast one passes it */
+    align_set_absent(a, 1, 1);
+    align_push(a, 0, 0.31, 3.1);
+    assert_int_equal(align_next(a, 0.31, &t, v), 1);
+    assert_near(t, 0.3, 1e-12);
+    align_set_absent(a, 1, 0); /* back: t = 0.4 waits for it again (0.05) */
+    align_push(a, 0, 0.41, 4.1);
+    assert_int_equal(align_next(a, 0.42, &t, v), 0);
+    assert_int_equal(align_next(a, 0.45, &t, v), 1);
+    align_destroy(a);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -151,6 +189,7 @@ int main(void)
         cmocka_unit_test(never_outside_neighbours),
         cmocka_unit_test(hold_and_angles),
         cmocka_unit_test(streaming_decisions),
+        cmocka_unit_test(per_signal_wait_and_absent),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
