@@ -134,12 +134,15 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
         return 0;
     }
     if (IS("obd", "request_id")) {
+        /* hex, with or without 0x; 29-bit when over 7FF or written with 8 digits */
+        const char *h = (v[0] == '0' && (v[1] == 'x' || v[1] == 'X')) ? v + 2 : v;
         char *end;
-        unsigned long id = strtoul(v, &end, 16);
-        if (end == v || *end || id > 0x1FFFFFFF)
+        unsigned long id = strtoul(h, &end, 16);
+        if (end == h || *end || strspn(h, "0123456789abcdefABCDEF") != strlen(h) ||
+            id > 0x1FFFFFFF)
             return fail(x, line, sec, key, "a hex CAN id: 7DF, 7E0..7E7, or 29-bit 18DB33F1");
         c->obd.request_id = (uint32_t)id;
-        c->obd.request_extended = id > 0x7FF || end - v > 3;
+        c->obd.request_extended = id > 0x7FF || strlen(h) == 8;
         return 0;
     }
     if (IS("obd", "timeout_ms")) {

@@ -317,7 +317,7 @@ static void publish_health(struct daemon *d, double now)
                      i ? ", " : "", name, s->fd >= 0 ? "true" : "false",
                      (long long)s->st.frames, (long long)s->st.errors, (long long)s->st.drops,
                      (long long)s->st.reopens);
-        if (n < 0 || (size_t)n >= left)
+        if (n < 0 || (size_t)n >= left - 2) /* keep room for the closing "]}" */
             break;
         if (s->st.obd) { /* inside the source's object: its closing brace moves after */
             int m = snprintf(p + n - 1, left - (size_t)n + 1,
@@ -325,7 +325,7 @@ static void publish_health(struct daemon *d, double now)
                              "\"timeouts\": %lld, \"yields\": %lld}}",
                              (long long)s->st.obd_requests, (long long)s->st.obd_replies,
                              (long long)s->st.obd_timeouts, (long long)s->st.obd_yields);
-            if (m < 0 || (size_t)m >= left - (size_t)n + 1)
+            if (m < 0 || (size_t)m >= left - (size_t)n + 1 - 2)
                 break;
             n += m - 1;
         }
@@ -511,7 +511,8 @@ static void reload(struct daemon *d)
     }
     if (strcmp(nc.database, d->cf.database) || strcmp(nc.vehicle, d->cf.vehicle) ||
         nc.grid_hz != d->cf.grid_hz || strcmp(nc.mqtt_host, d->cf.mqtt_host) ||
-        strcmp(nc.dbc, d->cf.dbc) || strcmp(nc.signal_map, d->cf.signal_map))
+        strcmp(nc.dbc, d->cf.dbc) || strcmp(nc.signal_map, d->cf.signal_map) ||
+        nc.snapshot_hz != d->cf.snapshot_hz || nc.max_wait_s != d->cf.max_wait_s)
         logmsg("SIGHUP: [daemon], [mqtt] and the DBC change only at a restart");
     destroy_sources(d);
     d->cf.n_can = nc.n_can;

@@ -18,8 +18,9 @@ struct feed {
     dbc_db *db;
     sigmap map;
     dbc_value *vals;
-    /* OBD-II: how replies are decoded (and, live, polled) on interface obd_iface ("" = the
-     * first CAN interface). feed_open sets OBDPOLL_PASSIVE: recordings decode what they hold. */
+    /* OBD-II: how replies are decoded (and, live, polled) on the interface named obd_iface
+     * (dconf fills in the first CAN interface). feed_open sets OBDPOLL_PASSIVE: recordings
+     * decode what they hold. */
     struct obdpoll_cfg obd;
     char obd_iface[16];
 };

@@ -85,6 +85,8 @@ void obdpoll_init(struct obdpoll *p, const struct obdpoll_cfg *c, double now_s)
     p->cfg = *c;
     p->pending = -1;
     p->yield_until_s = -HUGE_VAL;
+    for (int k = 0; k < PIPE_COUNT; k++)
+        p->map_at[k] = -HUGE_VAL;
     for (int i = 0; i < c->n_pids; i++) {
         p->p[i].due_s = now_s;
         p->p[i].interval_s = c->period_s[i];
@@ -128,7 +130,13 @@ static void missed(struct obdpoll *p, double now_s, struct obdpoll_out *o)
     int i = p->pending;
     struct obdpoll_pid *q = &p->p[i];
     p->pending = -1;
-    p->st.timeouts++;
+    if (q->refused) { /* "not supported", and no ECU said otherwise before the timeout */
+        q->refused = false;
+        q->disabled = true;
+        event(o, "obd_unsupported", "{\"pid\": \"%02X\", \"nrc\": \"%02X\"}", p->cfg.pid[i],
+              q->nrc);
+        return;
+    }
     q->misses++;
     q->interval_s = fmin(p->cfg.backoff_max_s,
                          p->cfg.period_s[i] * ldexp(1.0, q->misses > 30 ? 30 : q->misses));
@@ -139,9 +147,9 @@ static void missed(struct obdpoll *p, double now_s, struct obdpoll_out *o)
         q->due_s = now_s;
     if (q->misses == SILENT_AFTER && !q->silent) {
         q->silent = true;
-        if (o)
-            event(o, "obd_silent", "{\"pid\": \"%02X\", \"misses\": %u}", p->cfg.pid[i],
-                  (unsigned)q->misses);
+        p->ecu_of[p->cfg.pid[i]] = 0; /* whichever ECU answers next is the one */
+        event(o, "obd_silent", "{\"pid\": \"%02X\", \"misses\": %u}", p->cfg.pid[i],
+              (unsigned)q->misses);
     }
 }
 
@@ -152,6 +160,8 @@ static void answered(struct obdpoll *p, int i, double t_s, struct obdpoll_out *o
         event(o, "obd_answering", "{\"pid\": \"%02X\", \"misses\": %u}", p->cfg.pid[i],
               (unsigned)q->misses);
     q->silent = false;
+    q->refused = false;
+    q->disabled = false;
     q->misses = 0;
     if (q->interval_s != p->cfg.period_s[i]) { /* back from a backoff: the configured rate */
         q->interval_s = p->cfg.period_s[i];
@@ -170,7 +180,7 @@ static uint32_t physical_request_id(uint32_t resp, bool ext)
     return ext ? (0x18DA00F1u | ((resp & 0xFF) << 8)) : resp - 8;
 }
 
-static void take_value(struct obdpoll *p, const isotp_msg *m, const obd_value *v,
+static void take_value(struct obdpoll *p, const isotp_msg *m, const obd_value *v, double t_s,
                        struct obdpoll_out *o)
 {
     enum pipe_ch ch;
@@ -191,6 +201,8 @@ static void take_value(struct obdpoll *p, const isotp_msg *m, const obd_value *v
         break;
     default: return;
     }
+    if (t_s - p->map_at[ch] < 1.0)
+        return;
     if (o->n_push < (int)(sizeof(o->push) / sizeof(o->push[0]))) {
         o->push[o->n_push].ch = ch;
         o->push[o->n_push].value = x;
@@ -241,14 +253,13 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
     os = obd_decode_reply(m.data, m.len, v, 6, &n);
     if (os == OBD_ENEGATIVE) {
         p->st.negatives++;
-        /* 7F 01 NRC: which PID is not said; it is the pending one if we asked */
+        /* 7F 01 NRC: which PID is not said; it is the pending one if we asked. On a
+         * functional request another ECU may still answer it, so the PID stops only if none
+         * has by the timeout (missed) */
         if (p->cfg.mode == OBDPOLL_POLL && p->pending >= 0 && m.len >= 3 && m.data[1] == 0x01 &&
             (m.data[2] == 0x12 || m.data[2] == 0x31)) {
-            int i = p->pending;
-            p->p[i].disabled = true;
-            p->pending = -1;
-            event(o, "obd_unsupported", "{\"pid\": \"%02X\", \"nrc\": \"%02X\"}", p->cfg.pid[i],
-                  m.data[2]);
+            p->p[p->pending].refused = true;
+            p->p[p->pending].nrc = m.data[2];
         }
         return;
     }
@@ -257,7 +268,7 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
     p->st.replies++;
     for (size_t k = 0; k < n; k++) {
         int i = pid_index(p, v[k].pid);
-        take_value(p, &m, &v[k], o);
+        take_value(p, &m, &v[k], t_s, o);
         if (i >= 0 && p->cfg.mode == OBDPOLL_POLL)
             answered(p, i, t_s, o);
     }
@@ -277,6 +288,7 @@ double obdpoll_due(struct obdpoll *p, double now_s, struct obdpoll_out *o)
     if (p->pending >= 0) {
         if (now_s < p->sent_s + p->cfg.timeout_s)
             return p->sent_s + p->cfg.timeout_s;
+        p->st.timeouts++;
         missed(p, now_s, o);
     }
     for (int i = 0; i < p->cfg.n_pids; i++)
@@ -300,11 +312,18 @@ double obdpoll_due(struct obdpoll *p, double now_s, struct obdpoll_out *o)
     return next;
 }
 
-void obdpoll_tx_failed(struct obdpoll *p, double now_s)
+void obdpoll_tx_failed(struct obdpoll *p, double now_s, struct obdpoll_out *out)
 {
+    memset(out, 0, sizeof(*out));
     p->st.tx_errors++;
     if (p->pending >= 0)
-        missed(p, now_s, NULL);
+        missed(p, now_s, out);
+}
+
+void obdpoll_note_channel(struct obdpoll *p, enum pipe_ch ch, double t_s)
+{
+    if ((int)ch >= 0 && ch < PIPE_COUNT)
+        p->map_at[ch] = t_s;
 }
 
 size_t obdpoll_filters(uint32_t *ids, uint32_t *masks, int *extended, size_t max)

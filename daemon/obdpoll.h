@@ -7,7 +7,8 @@
  * a positive reply for its PID arrives from any ECU; after timeout_s without one it has missed.
  * Each PID has its own period; every miss doubles that PID's interval up to backoff_max_s, so a
  * car with the ignition off sees one request per PID every backoff_max_s, and the first answer
- * restores the configured rate. A negative reply 7F 01 12/31 (not supported) stops that PID.
+ * restores the configured rate. A negative reply 7F 01 12/31 (not supported) stops that PID,
+ * unless another ECU answers it before the timeout (a functional request reaches them all).
  * When another tester's request is seen on the bus, the poller pauses for yield_s (two testers
  * on one bus get each other's answers); OBDPOLL_PASSIVE never transmits and only decodes what
  * another tool asks for.
@@ -15,8 +16,10 @@
  * Channels: PID 0C (engine speed: on a conversion, the motor) feeds PIPE_RPM, 5B (hybrid/EV
  * battery pack remaining) PIPE_SOC, and 0D (vehicle speed) PIPE_SPEED when speed_to_pipeline
  * is set (no GPS: two sources in one channel would interleave). Per PID, values are taken from
- * the first ECU that answered it, so two ECUs reporting one PID do not alternate. Other PIDs are
- * decoded and counted, not stored.
+ * the first ECU that answered it (until the PID goes silent), so two ECUs reporting one PID do
+ * not alternate; a channel the CAN signal map fed within the last second (obdpoll_note_channel)
+ * is left to the map (two sources in one channel would interleave).
+ * Other PIDs are decoded and counted, not stored.
  *
  * Ownership: caller-owned storage (an isotp_rx inside: about 66 kB). */
 #ifndef EVTELEM_OBDPOLL_H
@@ -57,6 +60,8 @@ struct obdpoll_pid {
     double due_s, interval_s;
     int misses;
     bool disabled, silent;
+    bool refused;             /* a negative reply to the pending request: stop at its timeout */
+    uint8_t nrc;
 };
 
 struct obdpoll_stats {
@@ -69,6 +74,7 @@ struct obdpoll {
     int pending;              /* index of the PID asked, -1 */
     double sent_s, yield_until_s;
     struct obdpoll_stats st;
+    double map_at[PIPE_COUNT]; /* when the signal map last fed each channel */
     uint32_t ecu_of[256];     /* per PID: the response id its values come from (bit 31: 29-bit) */
     isotp_rx rx;
 };
@@ -93,8 +99,11 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
 double obdpoll_due(struct obdpoll *p, double now_s, struct obdpoll_out *out);
 
 /* The last request could not be sent (a full transmit queue: nobody acknowledges on the bus).
- * Counted as a miss at once. */
-void obdpoll_tx_failed(struct obdpoll *p, double now_s);
+ * Counted as a miss at once (in tx_errors, not timeouts); out (cleared first) gets its events. */
+void obdpoll_tx_failed(struct obdpoll *p, double now_s, struct obdpoll_out *out);
+
+/* The CAN signal map fed channel ch at t_s: OBD-II values stay out of it for 1 s. */
+void obdpoll_note_channel(struct obdpoll *p, enum pipe_ch ch, double t_s);
 
 /* The ids a socket must receive: OBD responses and requests, 11- and 29-bit. */
 size_t obdpoll_filters(uint32_t *ids, uint32_t *masks, int *extended, size_t max);

@@ -82,7 +82,9 @@ static void obd_send(struct source *s, const struct obdpoll_out *o, double t)
         f.len = o->tx[i].len;
         memcpy(f.data, o->tx[i].data, 8);
         if (write(c->sock, &f, CAN_MTU) != CAN_MTU) {
-            obdpoll_tx_failed(c->obd, t);
+            struct obdpoll_out ev;
+            obdpoll_tx_failed(c->obd, t, &ev);
+            source_obd_apply(&s->sink, t, &ev);
             snprintf(s->last_error, sizeof(s->last_error), "%s: OBD-II request: %s", c->iface,
                      strerror(errno));
             continue;
@@ -204,6 +206,15 @@ static int can_open(struct source *s, char *err, size_t len)
     return s->fd;
 }
 
+/* The signal map's values, noted for the poller (it keeps OBD-II out of a channel the
+ * controller feeds). ctx is the source. */
+static void map_push(void *ctx, enum pipe_ch ch, double t_s, double value)
+{
+    struct source *s = ctx;
+    obdpoll_note_channel(((struct can_priv *)s->priv)->obd, ch, t_s);
+    s->sink.push(s->sink.ctx, ch, t_s, value);
+}
+
 /* One received frame: drop counts, the sink, error events, decoding and the poller. */
 static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t n,
                          const struct timeval *tv, const uint32_t *ovfl, double now_m,
@@ -254,7 +265,8 @@ static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t 
         s->sink.event(s->sink.ctx, t, name, d);
         return;
     }
-    switch (feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
+    switch (c->obd ? feed_frame(c->fd, &fr, t, map_push, s, why, sizeof(why))
+                   : feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: s->st.errors++; snprintf(s->last_error, sizeof(s->last_error), "%s", why); break;
     default:

@@ -80,6 +80,14 @@ static double line_prefix(const char *line, const char **rest)
     return t;
 }
 
+/* The signal map's values, noted for the OBD-II decoder (see src_can.c). ctx is the source. */
+static void map_push(void *ctx, enum pipe_ch ch, double t_s, double value)
+{
+    struct source *s = ctx;
+    obdpoll_note_channel(((struct file_priv *)s->priv)->obd, ch, t_s);
+    s->sink.push(s->sink.ctx, ch, t_s, value);
+}
+
 static int can_line(void *ctx, char *p, size_t ll, long line)
 {
     struct source *s = ctx;
@@ -108,7 +116,9 @@ static int can_line(void *ctx, char *p, size_t ll, long line)
         s->sink.event(s->sink.ctx, cd_time_s(&l), name, d);
         return 0;
     }
-    switch (feed_frame(c->fd, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why, sizeof(why))) {
+    switch (c->obd ? feed_frame(c->fd, &l.frame, cd_time_s(&l), map_push, s, why, sizeof(why))
+                   : feed_frame(c->fd, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why,
+                                sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: bad(s, line, why); break;
     default:

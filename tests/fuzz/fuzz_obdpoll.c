@@ -63,8 +63,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         obdpoll_frame(&p, &f, t, &o);
         check(&o);
-        if (sel == 0xFF)
-            obdpoll_tx_failed(&p, t);
+        if (sel == 0xFF) {
+            obdpoll_tx_failed(&p, t, &o);
+            check(&o);
+        }
     }
     /* a PID list from the input's bytes: errors, never a crash */
     {

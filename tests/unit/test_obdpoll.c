@@ -273,6 +273,46 @@ static void unsupported_pid_stops(void **state)
     free(s.p);
 }
 
+/* A functional request: a gateway (7E9) says "not supported" before the engine ECU (7E8)
+ * answers. The PID stays polled; a refusal nobody contradicts stops it at the timeout. */
+static void refusal_then_answer(void **state)
+{
+    struct obdpoll *p;
+    struct obdpoll_out o;
+    uint8_t nb[8] = {3, 0x7F, 0x01, 0x12};
+    cd_frame neg = frame(0x7E9, nb, 8), rep = reply(0x0C);
+    (void)state;
+    p = poller("0C:10", OBDPOLL_POLL);
+    obdpoll_due(p, 0.0, &o);
+    obdpoll_frame(p, &neg, 0.005, &o);
+    obdpoll_frame(p, &rep, 0.008, &o);
+    assert_int_equal(o.n_push, 1);
+    obdpoll_due(p, 0.1, &o);
+    assert_int_equal(o.n_tx, 1); /* still asked */
+    obdpoll_frame(p, &neg, 0.105, &o);
+    assert_near(obdpoll_due(p, 0.15, &o), 0.2, 1e-12); /* the timeout, then: */
+    assert_true(obdpoll_due(p, 0.2, &o) == HUGE_VAL); /* stopped, nothing else to ask */
+    assert_int_equal(o.n_events, 1);
+    assert_string_equal(o.ev[0].name, "obd_unsupported");
+    free(p);
+}
+
+/* A channel the CAN map fed within the last second is left to it. */
+static void map_channel_wins(void **state)
+{
+    struct obdpoll *p;
+    struct obdpoll_out o;
+    cd_frame rep = reply(0x0C);
+    (void)state;
+    p = poller("", OBDPOLL_PASSIVE);
+    obdpoll_note_channel(p, PIPE_RPM, 1.0);
+    obdpoll_frame(p, &rep, 1.5, &o);
+    assert_int_equal(o.n_push, 0); /* the controller's rpm is live */
+    obdpoll_frame(p, &rep, 2.1, &o);
+    assert_int_equal(o.n_push, 1); /* silent for over 1 s: OBD-II's */
+    free(p);
+}
+
 /* A first frame answering our request gets a flow control on the ECU's physical id:
  * 7E8 -> 7E0; 29-bit 18DAF110 -> 18DA10F1. */
 static void flow_control(void **state)
@@ -319,8 +359,9 @@ static void tx_failure_is_a_miss(void **state)
     p = poller("0C:10", OBDPOLL_POLL);
     obdpoll_due(p, 0.0, &o);
     assert_int_equal(o.n_tx, 1);
-    obdpoll_tx_failed(p, 0.0);
-    assert_int_equal(p->st.timeouts, 1);
+    obdpoll_tx_failed(p, 0.0, &o);
+    assert_int_equal(p->st.timeouts, 0); /* a send error, counted as one */
+    assert_int_equal(p->st.tx_errors, 1);
     /* the next try after 0.2 s, not at once (a bus nobody acknowledges fills the queue) */
     assert_near(obdpoll_due(p, 0.0, &o), 0.2, 1e-12);
     assert_int_equal(o.n_tx, 0);
@@ -348,6 +389,7 @@ int main(void)
         cmocka_unit_test(yields_to_another_tester), cmocka_unit_test(passive_only_listens),
         cmocka_unit_test(unsupported_pid_stops), cmocka_unit_test(flow_control),
         cmocka_unit_test(tx_failure_is_a_miss),  cmocka_unit_test(off_does_nothing),
+        cmocka_unit_test(refusal_then_answer),   cmocka_unit_test(map_channel_wins),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
