@@ -571,8 +571,11 @@ int main(int argc, char **argv)
         goto out;
     }
     if (check) {
-        printf("%s: ok (vehicle %s; %d CAN interfaces; gpsd %s; serial %s; mqtt %s)\n",
-               d.conf_path, d.veh.name, d.cf.n_can, d.cf.gpsd_enabled ? "on" : "off",
+        static const char *const obd_mode[] = {"off", "poll", "passive"};
+        printf("%s: ok (vehicle %s; %d CAN interfaces; obd %s%s%s; gpsd %s; serial %s; mqtt %s)\n",
+               d.conf_path, d.veh.name, d.cf.n_can, obd_mode[d.cf.obd.mode],
+               d.cf.obd.mode != OBDPOLL_OFF ? " on " : "",
+               d.cf.obd.mode != OBDPOLL_OFF ? d.cf.obd_if : "", d.cf.gpsd_enabled ? "on" : "off",
                d.cf.serial_path[0] ? d.cf.serial_path : "off",
                d.cf.mqtt_host[0] ? d.cf.mqtt_host : "off");
         rc = 0;
