@@ -183,12 +183,13 @@ static uint32_t physical_request_id(uint32_t resp, bool ext)
 static void take_value(struct obdpoll *p, const isotp_msg *m, const obd_value *v, double t_s,
                        struct obdpoll_out *o)
 {
+    uint32_t ecu = m->id | (m->extended ? 0x80000000u : 0);
     enum pipe_ch ch;
     double x = v->value;
 
     if (p->ecu_of[v->pid] == 0)
-        p->ecu_of[v->pid] = m->id | (m->extended ? 0x80000000u : 0);
-    else if (p->ecu_of[v->pid] != (m->id | (m->extended ? 0x80000000u : 0)))
+        p->ecu_of[v->pid] = ecu;
+    else if (p->ecu_of[v->pid] != ecu)
         return;
     switch (v->pid) {
     case 0x0C: ch = PIPE_RPM; break;
@@ -240,11 +241,11 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
     if (m.kind == ISOTP_ID_REQUEST) {
         p->st.foreign++;
         if (p->cfg.mode == OBDPOLL_POLL) {
-            if (t_s >= p->yield_until_s)
+            if (t_s >= p->yield_until_s) { /* a new yield, not one extended */
+                p->st.yields++;
                 event(o, "obd_yield", "{\"request_id\": \"%X\", \"seconds\": %u}", m.id,
                       (unsigned)llround(p->cfg.yield_s));
-            if (t_s >= p->yield_until_s)
-                p->st.yields++;
+            }
             p->yield_until_s = t_s + p->cfg.yield_s;
             p->pending = -1; /* whatever answers now may be the other tester's */
         }
