@@ -35,9 +35,14 @@ find_package(PkgConfig REQUIRED)
 
 include(cmake/embed.cmake)
 
-# Dependency rule: model and decoders link nothing of ours; daemon links both.
+# One library target per folder, each with its own include path, so that the dependency rule is
+# enforced by the build: model and decoders link nothing of ours; pipeline links them; replay
+# links pipeline; cli and daemon link pipeline and replay; nothing links upward.
 add_subdirectory(model)
 add_subdirectory(decoders)
+add_subdirectory(pipeline)
+add_subdirectory(replay)
+add_subdirectory(cli)
 add_subdirectory(daemon)
 add_subdirectory(bench)
 

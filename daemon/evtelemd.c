@@ -1,9 +1,9 @@
 /* evtelemd: the live daemon (issue 5). One thread, one epoll loop: signalfd for SIGTERM,
  * SIGINT and SIGHUP; a 100 ms timerfd that reopens lost sources, runs the pipeline up to now
  * and pings the watchdog; a CLOCK_REALTIME timerfd with TFD_TIMER_CANCEL_ON_SET that reports
- * clock steps; the sources' fds (daemon/source.h) and the MQTT socket.
+ * clock steps; the sources' fds (pipeline/source.h) and the MQTT socket.
  *
- * Everything after the sources is daemon/pipeline.c, as in `evtelem ingest`. Times are
+ * Everything after the sources is pipeline/pipeline.c, as in `evtelem ingest`. Times are
  * CLOCK_MONOTONIC (stored with the boot id); UTC comes from the GPS after 3 consecutive 3D
  * fixes, else from CLOCK_REALTIME once the kernel says it is synchronized (NTP), else none. */
 #define _GNU_SOURCE /* Linux interfaces: epoll, signalfd, timerfd, SocketCAN, cfmakeraw */
@@ -33,7 +33,7 @@
 #include "record.h"
 #include "residual.h"
 #include "residual_in.h"
-#include "source.h"
+#include "live.h"
 #include "store.h"
 
 #ifndef EVTELEMD_CONF

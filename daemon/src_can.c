@@ -26,7 +26,7 @@
 #include <linux/can/raw.h>
 
 #include "feed.h"
-#include "source.h"
+#include "live.h"
 
 #define MAX_FILTERS 64
 #define RX_BATCH 64

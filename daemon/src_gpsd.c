@@ -16,7 +16,7 @@
 #include <gps.h>
 
 #include "nmea_out.h"
-#include "source.h"
+#include "live.h"
 
 #if GPSD_API_MAJOR_VERSION < 9
 #error "libgps API 9 or later (gpsd 3.20+) is needed: gps_read with a buffer, timespec fix times"

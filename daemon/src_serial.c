@@ -15,7 +15,7 @@
 #include <unistd.h>
 
 #include "nmea.h"
-#include "source.h"
+#include "live.h"
 
 struct serial_priv {
     char path[256];

@@ -3,7 +3,6 @@ set(EVTELEM_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
 function(evtelem_test name)
   add_executable(${name} unit/${name}.c)
   target_link_libraries(${name} PRIVATE evtelem_cli PkgConfig::CMOCKA m)
-  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/daemon)
   target_compile_definitions(${name} PRIVATE TEST_DATA_DIR="${EVTELEM_TEST_DATA}"
                              SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_test(NAME ${name} COMMAND ${name})
@@ -74,3 +73,6 @@ set_tests_properties(package_deb PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 if(CMAKE_CROSSCOMPILING)
   set_tests_properties(test_store PROPERTIES ENVIRONMENT EVTELEM_EMULATED=1)
 endif()
+
+# The folder rule (includes point down, no folder over 25 C files): tests/layout/check.sh.
+add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJECT_SOURCE_DIR})

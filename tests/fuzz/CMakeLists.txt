@@ -10,12 +10,12 @@ foreach(t IN LISTS DEC_FUZZ_TARGETS)
 endforeach()
 
 # The daemon's text parsers (INI reader, route files, vehicle profiles with the embedded
-# presets): evtelem_cli brings the model, the decoders and GSL.
+# presets): evtelem_pipeline brings the model, the decoders and GSL.
 set(DAEMON_FUZZ_TARGETS ini route profile obdpoll)
 foreach(t IN LISTS DAEMON_FUZZ_TARGETS)
   add_executable(daemon_fuzz_replay_${t} replay.c fuzz_${t}.c)
   target_include_directories(daemon_fuzz_replay_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_link_libraries(daemon_fuzz_replay_${t} PRIVATE evtelem_cli m)
+  target_link_libraries(daemon_fuzz_replay_${t} PRIVATE evtelem_pipeline m)
   add_test(NAME daemon_fuzz_corpus_${t}
            COMMAND daemon_fuzz_replay_${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
 endforeach()

@@ -22,7 +22,7 @@ dec_srcs=(decoders/dbc.c decoders/candump.c decoders/nmea.c decoders/isotp.c dec
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 
-# The daemon parsers need the embedded preset tables that daemon/CMakeLists.txt generates:
+# The daemon parsers need the embedded preset tables that pipeline/CMakeLists.txt generates:
 # the same cmake/embed_run.cmake script, run by hand into $out/gen.
 gen="$out/gen"
 embedded=0
@@ -57,14 +57,14 @@ fi
 srcs_for() {
   case "$1" in
     ini)
-      srcs=(daemon/ini.c); libs=(-lm); extra=(-Idaemon) ;;
+      srcs=(pipeline/ini.c); libs=(-lm); extra=(-Ipipeline) ;;
     route | profile)
       [ "$embedded" = 1 ] || embed_all
-      srcs=(daemon/fileio.c daemon/ini.c daemon/presets.c daemon/profile.c daemon/route.c model/*.c
+      srcs=(pipeline/fileio.c pipeline/ini.c pipeline/presets.c pipeline/profile.c pipeline/route.c model/*.c
             "${embeds[@]}")
-      libs=("${gsl_libs[@]}" -lm); extra=(-Idaemon -Imodel "${gsl_cflags[@]}") ;;
+      libs=("${gsl_libs[@]}" -lm); extra=(-Ipipeline -Imodel "${gsl_cflags[@]}") ;;
     obdpoll)
-      srcs=("${dec_srcs[@]}" daemon/obdpoll.c); libs=(-lm); extra=(-Idaemon -Imodel) ;;
+      srcs=("${dec_srcs[@]}" pipeline/obdpoll.c); libs=(-lm); extra=(-Ipipeline -Imodel) ;;
     *)
       srcs=("${dec_srcs[@]}"); libs=(-lm); extra=() ;;
   esac

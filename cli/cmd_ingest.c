@@ -35,7 +35,7 @@ static void usage(FILE *f)
 "    shadow mode beside the measurements; and stores samples, model outputs and events as one\n"
 "    new session of the SQLite archive FILE (created if absent), or with --split as one\n"
 "    session per drive found by the automatic start/stop rules. Prints each session's summary.\n"
-"    The bundle format is described in daemon/ingest.h and docs/pipeline.md.\n"
+"    The bundle format is described in pipeline/ingest.h and docs/pipeline.md.\n"
 "\n"
 "OPTIONS\n"
 "    --db FILE        the archive\n"

@@ -88,7 +88,7 @@ int store_add_signal(struct store *st, int64_t session, int64_t mono_ns, const c
 int store_add_event(struct store *st, int64_t session, int64_t mono_ns, double utc_s,
                     const char *name, const char *detail);
 
-/* MQTT outbox (bounded; daemon/publish.c): a message queued with the next batch, so that it is
+/* MQTT outbox (bounded; pipeline/publish.c): a message queued with the next batch, so that it is
  * committed with the data it describes and survives a crash until the broker acknowledges it. */
 int store_outbox_add(struct store *st, const char *topic, const char *payload, int qos, int retain);
 

@@ -21,7 +21,7 @@
 #include <linux/can/raw.h>
 
 #include "candump.h"
-#include "commands.h"
+#include "replay.h"
 #include "fileio.h"
 #include "ini.h"
 

@@ -4,6 +4,8 @@
 #ifndef EVTELEM_COMMANDS_H
 #define EVTELEM_COMMANDS_H
 
+#include "replay.h" /* cmd_replay: the replayer lives in replay/ */
+
 int cmd_sim(int argc, char **argv);
 int cmd_decode(int argc, char **argv);
 int cmd_residual(int argc, char **argv);
@@ -12,6 +14,5 @@ int cmd_fit(int argc, char **argv);
 int cmd_ingest(int argc, char **argv);
 int cmd_sessions(int argc, char **argv);
 int cmd_export(int argc, char **argv);
-int cmd_replay(int argc, char **argv);
 
 #endif

@@ -1,4 +1,5 @@
-/* source: the live inputs of evtelemd behind one ops table (SocketCAN, gpsd, serial).
+/* source: every input behind one ops table: evtelemd's live sources (SocketCAN, gpsd, serial;
+ * their constructors in daemon/live.h) and the recordings `evtelem ingest` reads (below).
  *
  * The daemon's loop owns the sources. Each has at most one file descriptor in the loop's epoll
  * set; the loop calls open() when the source is closed and its retry time has come, ready()
@@ -64,14 +65,9 @@ struct source {
     void *priv;
 };
 
-/* Constructors (daemon/src_*.c). They only allocate; the loop opens. NULL on no memory. */
 struct feed;
-struct source *src_can_create(const char *iface, const struct feed *fd, int rcvbuf_bytes,
-                              const struct sink *k);
-struct source *src_gpsd_create(const char *host, const char *port, const struct sink *k);
-struct source *src_serial_create(const char *path, int baud, const struct sink *k);
 
-/* Recordings (daemon/src_file.c): a candump -l log, or NMEA lines with optional "(seconds)"
+/* Recordings (pipeline/src_file.c): a candump -l log, or NMEA lines with optional "(seconds)"
  * receive-time prefixes (GPS: else timed by the sentences' UTC; wind: the prefix is needed).
  * The caller calls ready() until ended; times are the file's own. */
 enum src_file_kind { SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND };

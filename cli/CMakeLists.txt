@@ -1,0 +1,15 @@
+# cli: the `evtelem` command, its subcommands, their text/JSON output and the plots.
+# Uses pipeline and replay (and below); nothing includes cli/ but cli itself.
+# Everything but main.c is a library, so that tests can link the subcommands.
+add_library(evtelem_cli STATIC
+  cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_residual.c cmd_sim.c cmd_synth.c plot.c)
+target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(evtelem_cli PUBLIC evtelem_pipeline evtelem_replay)
+
+add_executable(evtelem main.c)
+target_link_libraries(evtelem PRIVATE evtelem_cli)
+set_target_properties(evtelem PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+target_compile_definitions(evtelem PRIVATE EVTELEM_VERSION="${PROJECT_VERSION}")
+include(GNUInstallDirs)
+install(TARGETS evtelem RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES ${PROJECT_SOURCE_DIR}/docs/man/evtelem.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
