@@ -34,6 +34,7 @@
 #include "residual.h"
 #include "residual_in.h"
 #include "live.h"
+#include "log.h"
 #include "store.h"
 
 #ifndef EVTELEMD_CONF
@@ -66,18 +67,8 @@ struct daemon {
     double wd_interval_s, wd_last_s, next_health_s, next_utc_s, next_residual_s;
     long wd_steps, rejected;
     int64_t health_frames;     /* CAN frames at the last health message */
-    int stop, verbose;
+    int stop;
 };
-
-static void logmsg(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    fputs("evtelemd: ", stderr);
-    vfprintf(stderr, fmt, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
 
 /* --- the sink the sources push into ------------------------------------------------------ */
 
@@ -92,8 +83,7 @@ static void sink_event(void *ctx, double t_s, const char *name, const char *deta
 {
     struct daemon *d = ctx;
     pipeline_event(d->pl, t_s, NAN, name, detail);
-    if (d->verbose)
-        logmsg("event %s %s", name, detail ? detail : "");
+    log_debug("event %s %s", name, detail ? detail : "");
 }
 
 static void sink_utc(void *ctx, double t_s, double utc_s)
@@ -123,7 +113,7 @@ static void epoll_watch(struct daemon *d, int fd, uint32_t tag)
 {
     struct epoll_event ev = {.events = EPOLLIN, .data.u32 = tag};
     if (epoll_ctl(d->ep, EPOLL_CTL_ADD, fd, &ev) != 0)
-        logmsg("epoll_ctl: %s", strerror(errno));
+        log_warn("epoll_ctl");
 }
 
 static void source_lost(struct daemon *d, int i, double now)
@@ -140,7 +130,7 @@ static void source_lost(struct daemon *d, int i, double now)
     s->retry_at_s = now + s->backoff_s;
     snprintf(det, sizeof(det), "{\"source\": \"%s\", \"error\": \"%s\"}", name, why);
     sink_event(d, now, "source_lost", det);
-    logmsg("%s lost: %s; retrying", s->name, s->last_error);
+    log_warnx("%s lost: %s; retrying", s->name, s->last_error);
 }
 
 static void source_try_open(struct daemon *d, int i, double now)
@@ -150,7 +140,7 @@ static void source_try_open(struct daemon *d, int i, double now)
     int fd = s->ops->open(s, err, sizeof(err));
     if (fd < 0) {
         if (strcmp(err, s->last_error) != 0) { /* say it once, not at every retry */
-            logmsg("%s: %s (retrying)", s->name, err);
+            log_warnx("%s: %s (retrying)", s->name, err);
             snprintf(s->last_error, sizeof(s->last_error), "%s", err);
         }
         s->backoff_s = s->backoff_s > 0.0 ? fmin(2.0 * s->backoff_s, s->backoff_max_s) : 0.25;
@@ -356,13 +346,13 @@ static void live_effect(struct daemon *d, double now)
         return;
     store_flush(d->st);
     if (residual_in_db(&in, d->cf.database, cur->id, err, sizeof(err)) != 0) {
-        logmsg("residual: %s", err);
+        log_warnx("residual: %s", err);
         residual_in_free(&in);
         return;
     }
     ev_residual_defaults(&ro);
     if (ev_residual_analyze(&d->veh, &in.d, &ro, &rep) != 0) {
-        logmsg("residual: session %lld: the analysis failed", (long long)cur->id);
+        log_warnx("residual: session %lld: the analysis failed", (long long)cur->id);
         residual_in_free(&in);
         return;
     }
@@ -394,7 +384,7 @@ static void live_effect(struct daemon *d, double now)
     if (d->pub)
         publish_now(d->pub, "model/effect", js, 1);
     pipeline_event(d->pl, now, NAN, "effect", js);
-    logmsg("residual: session %lld, %zu s: %s (%.2f s)", (long long)cur->id, rep.n,
+    log_info("residual: session %lld, %zu s: %s (%.2f s)", (long long)cur->id, rep.n,
            rep.chosen >= 0 ? ev_effect_info(rep.chosen)->name : "none", source_mono_s() - t0);
     residual_in_free(&in);
 }
@@ -506,14 +496,14 @@ static void reload(struct daemon *d)
     struct dconf nc;
     char err[1024];
     if (dconf_load(&nc, d->conf_path, err, sizeof(err)) != 0) {
-        logmsg("SIGHUP: %s; keeping the running configuration", err);
+        log_warnx("SIGHUP: %s; keeping the running configuration", err);
         return;
     }
     if (strcmp(nc.database, d->cf.database) || strcmp(nc.vehicle, d->cf.vehicle) ||
         nc.grid_hz != d->cf.grid_hz || strcmp(nc.mqtt_host, d->cf.mqtt_host) ||
         strcmp(nc.dbc, d->cf.dbc) || strcmp(nc.signal_map, d->cf.signal_map) ||
         nc.snapshot_hz != d->cf.snapshot_hz || nc.max_wait_s != d->cf.max_wait_s)
-        logmsg("SIGHUP: [daemon], [mqtt] and the DBC change only at a restart");
+        log_info("SIGHUP: [daemon], [mqtt] and the DBC change only at a restart");
     destroy_sources(d);
     d->cf.n_can = nc.n_can;
     memcpy(d->cf.can_if, nc.can_if, sizeof(nc.can_if));
@@ -527,8 +517,8 @@ static void reload(struct daemon *d)
     memcpy(d->cf.obd_if, nc.obd_if, sizeof(nc.obd_if));
     dconf_free(&nc);
     if (make_sources(d) != 0)
-        logmsg("SIGHUP: out of memory building the sources");
-    logmsg("SIGHUP: %d sources from %s", d->n_src, d->conf_path);
+        log_warnx("SIGHUP: out of memory building the sources");
+    log_info("SIGHUP: %d sources from %s", d->n_src, d->conf_path);
 }
 
 static void read_boot_id(char *out, size_t len)
@@ -553,21 +543,22 @@ int main(int argc, char **argv)
         {"config", required_argument, NULL, 'c'}, {"check", no_argument, NULL, 'n'},
         {"verbose", no_argument, NULL, 'v'},      {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
+    log_init("evtelemd", 0);
     while ((c = getopt_long(argc, argv, "c:nvh", longopts, NULL)) != -1) {
         switch (c) {
         case 'c': d.conf_path = optarg; break;
         case 'n': check = 1; break;
-        case 'v': d.verbose = 1; break;
+        case 'v': log_init("evtelemd", 1); break;
         case 'h': usage(stdout); return 0;
         default: usage(stderr); return 2;
         }
     }
     if (optind != argc) {
-        fprintf(stderr, "evtelemd: unexpected '%s'\n", argv[optind]);
+        log_warnx("unexpected '%s'", argv[optind]);
         return 2;
     }
     if (load(&d, err, sizeof(err)) != 0) {
-        logmsg("%s", err);
+        log_warnx("%s", err);
         goto out;
     }
     if (check) {
@@ -593,19 +584,19 @@ int main(int argc, char **argv)
     d.tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
     d.cfd = timerfd_create(CLOCK_REALTIME, TFD_NONBLOCK | TFD_CLOEXEC);
     if (d.ep < 0 || d.sfd < 0 || d.tfd < 0 || d.cfd < 0) {
-        logmsg("epoll/signalfd/timerfd: %s", strerror(errno));
+        log_warn("epoll/signalfd/timerfd");
         goto out;
     }
     {
         struct store_opts so = {d.cf.database, (int64_t)(d.cf.quota_mb * 1048576.0), 0};
         int n;
         if (store_open(&d.st, &so, err, sizeof(err)) != 0) {
-            logmsg("%s", err);
+            log_warnx("%s", err);
             goto out;
         }
         n = store_close_orphans(d.st);
         if (n > 0)
-            logmsg("%d sessions left open by an earlier run closed at their last sample", n);
+            log_info("%d sessions left open by an earlier run closed at their last sample", n);
     }
     if (d.cf.mqtt_host[0]) {
         struct publish_opts po = {d.cf.mqtt_host, d.cf.mqtt_port,
@@ -616,7 +607,7 @@ int main(int argc, char **argv)
                                   d.cf.mqtt_keepalive_s, 100, d.cf.outbox_max,
                                   d.cf.ha_prefix[0] ? d.cf.ha_prefix : NULL};
         if (publish_create(&d.pub, d.st, &po, err, sizeof(err)) != 0) {
-            logmsg("%s", err);
+            log_warnx("%s", err);
             goto out;
         }
     }
@@ -644,7 +635,7 @@ int main(int argc, char **argv)
         d.pl = pipeline_create(&po, err, sizeof(err));
         free(sets_text);
         if (!d.pl) {
-            logmsg("%s", err);
+            log_warnx("%s", err);
             goto out;
         }
     }
@@ -654,13 +645,13 @@ int main(int argc, char **argv)
         d.rec = record_open(d.cf.record_dir, name, d.cf.vehicle, sets_text, err, sizeof(err));
         free(sets_text);
         if (!d.rec) {
-            logmsg("%s", err);
+            log_warnx("%s", err);
             goto out;
         }
-        logmsg("recording the raw inputs to %s", record_path(d.rec));
+        log_info("recording the raw inputs to %s", record_path(d.rec));
     }
     if (make_sources(&d) != 0) {
-        logmsg("out of memory");
+        log_warnx("out of memory");
         goto out;
     }
     {
@@ -691,13 +682,13 @@ int main(int argc, char **argv)
     d.wd_interval_s = notify_watchdog_s();
     d.next_residual_s = source_mono_s() + d.cf.residual_interval_s;
     notify_send("READY=1\nSTATUS=archive open, sources armed");
-    logmsg("running: %s, %d sources, archive %s", d.veh.name, d.n_src, d.cf.database);
+    log_info("running: %s, %d sources, archive %s", d.veh.name, d.n_src, d.cf.database);
 
     while (!d.stop) {
         struct epoll_event ev[16];
         int n = epoll_wait(d.ep, ev, 16, 100);
         if (n < 0 && errno != EINTR) {
-            logmsg("epoll_wait: %s", strerror(errno));
+            log_warn("epoll_wait");
             break;
         }
         for (int i = 0; i < n; i++) {
@@ -740,16 +731,16 @@ int main(int argc, char **argv)
         }
     }
     notify_send("STOPPING=1");
-    logmsg("stopping");
+    log_info("stopping");
     for (int k = 0; k < d.n_src; k++) { /* the run's counts, for the operator (and bench/) */
         const struct source_stats *t = &d.src[k]->st;
-        logmsg("%s: %lld frames, %lld decoded, %lld errors, %lld drops, %lld reopens",
+        log_info("%s: %lld frames, %lld decoded, %lld errors, %lld drops, %lld reopens",
                d.src[k]->name, (long long)t->frames, (long long)t->decoded, (long long)t->errors,
                (long long)t->drops, (long long)t->reopens);
     }
     pipeline_run(d.pl, source_mono_s(), HUGE_VAL);
     if (pipeline_finish(d.pl) != 0)
-        logmsg("closing the session: %s", store_error(d.st));
+        log_warnx("closing the session: %s", store_error(d.st));
     rc = 0;
 out:
     destroy_sources(&d);

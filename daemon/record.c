@@ -5,6 +5,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "log.h"
 #include "record.h"
 
 struct recorder {
@@ -79,7 +80,7 @@ static void check(struct recorder *r, FILE *f)
 {
     if (ferror(f) && !r->failed) {
         r->failed = 1;
-        fprintf(stderr, "evtelemd: recording to %s stopped: %s\n", r->path, strerror(errno));
+        log_warn("recording to %s stopped", r->path);
     }
 }
 

@@ -9,6 +9,7 @@
 
 #include <mosquitto.h>
 
+#include "log.h"
 #include "publish.h"
 
 #define MAX_INFLIGHT 1024
@@ -101,7 +102,7 @@ static void on_connect(struct mosquitto *m, void *obj, int rc)
         return;
     p->connected = 1;
     p->backoff_s = 1.0;
-    fprintf(stderr, "mqtt: connected to %s:%d\n", p->host, p->port);
+    log_info("mqtt: connected to %s:%d", p->host, p->port);
     topic(p, "status", t, sizeof(t));
     mosquitto_publish(p->mosq, NULL, t, 6, "online", 1, true);
     if (p->ha_prefix[0])
@@ -114,8 +115,8 @@ static void on_disconnect(struct mosquitto *m, void *obj, int rc)
     (void)m;
     (void)rc;
     if (p->connected)
-        fprintf(stderr, "mqtt: connection to %s:%d lost; the outbox keeps what is not "
-                        "acknowledged\n", p->host, p->port);
+        log_warnx("mqtt: connection to %s:%d lost; the outbox keeps what is not acknowledged",
+                  p->host, p->port);
     p->connected = 0;
     p->lost = 1; /* a new client is made before the next attempt: the outbox is the queue */
     p->next_try_s = now_s() + p->backoff_s;
