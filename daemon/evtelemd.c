@@ -59,7 +59,9 @@ struct daemon {
     struct recorder *rec;      /* [record] dir, or NULL */
     struct source *src[MAX_SOURCES];
     int n_src;
-    int ep, sfd, tfd, cfd, mqtt_fd;
+    int ep, sfd, tfd, cfd;
+    unsigned mqtt_gen;         /* the broker socket watched: its generation and events */
+    uint32_t mqtt_events;
     char boot_id[40];
     double last_gps_utc_s;     /* monotonic time of the last trusted GPS UTC */
     double gps_utc_s;          /* that UTC */
@@ -537,7 +539,8 @@ int main(int argc, char **argv)
     sigset_t mask;
 
     d.conf_path = EVTELEMD_CONF;
-    d.ep = d.sfd = d.tfd = d.cfd = d.mqtt_fd = -1;
+    d.ep = d.sfd = d.tfd = d.cfd = -1;
+    d.mqtt_gen = ~0u;
     d.last_gps_utc_s = -HUGE_VAL;
     static const struct option longopts[] = {
         {"config", required_argument, NULL, 'c'}, {"check", no_argument, NULL, 'n'},
@@ -705,6 +708,9 @@ int main(int argc, char **argv)
                 tick(&d);
             } else if (tag == TAG_CLOCK) {
                 clock_event(&d);
+            } else if (tag == TAG_MQTT && d.pub) {
+                publish_io(d.pub, (ev[i].events & (EPOLLIN | EPOLLERR | EPOLLHUP)) != 0,
+                           (ev[i].events & EPOLLOUT) != 0, source_mono_s());
             } else if (tag >= TAG_SOURCE && tag < TAG_SOURCE + (uint32_t)d.n_src) {
                 int k = (int)(tag - TAG_SOURCE);
                 struct source *s = d.src[k];
@@ -715,18 +721,22 @@ int main(int argc, char **argv)
             }
         }
         if (d.pub) {
+            unsigned gen;
             int fd;
-            publish_service(d.pub, 0);
-            fd = publish_socket(d.pub);
-            if (fd != d.mqtt_fd) { /* a new connection: watch its socket */
-                int reused = 0; /* the old number may be a source's by now */
-                for (int k = 0; k < d.n_src; k++)
-                    reused |= d.src[k]->fd == d.mqtt_fd;
-                if (d.mqtt_fd >= 0 && !reused)
-                    epoll_ctl(d.ep, EPOLL_CTL_DEL, d.mqtt_fd, NULL);
-                if (fd >= 0)
-                    epoll_watch(&d, fd, TAG_MQTT);
-                d.mqtt_fd = fd;
+            uint32_t want;
+            publish_work(d.pub, source_mono_s());
+            fd = publish_socket(d.pub, &gen);
+            want = EPOLLIN | (publish_want_write(d.pub) ? EPOLLOUT : 0);
+            if (fd >= 0 && (gen != d.mqtt_gen || want != d.mqtt_events)) {
+                struct epoll_event me = {.events = want, .data.u32 = TAG_MQTT};
+                if (epoll_ctl(d.ep, gen != d.mqtt_gen ? EPOLL_CTL_ADD : EPOLL_CTL_MOD, fd, &me) != 0) {
+                    char why[160];
+                    snprintf(why, sizeof(why), "epoll_ctl: %s", strerror(errno));
+                    publish_drop(d.pub, why, source_mono_s());
+                } else {
+                    d.mqtt_gen = gen;
+                    d.mqtt_events = want;
+                }
             }
         }
     }

@@ -1,6 +1,7 @@
 /* publish: MQTT with an outbox in the archive (see publish.h). */
 #include <ctype.h>
 #include <errno.h>
+#include <math.h>
 #include <poll.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,27 +14,42 @@
 #include "publish.h"
 
 #define MAX_INFLIGHT 1024
+#define BACKOFF_MIN_S 1.0
+#define BACKOFF_MAX_S 30.0
+#define CONNACK_WAIT_S 5.0 /* a dial without CONNACK by then is given up (a silent network) */
 
 struct inflight {
     int mid;
     int64_t row;
 };
 
+/* The connection: DOWN (no socket; dial at next_try_s), CONNECTING (CONNECT sent, waiting for
+ * CONNACK until give_up_s), UP (accepted). */
+enum conn { DOWN, CONNECTING, UP };
+
 struct publisher {
     struct mosquitto *mosq;
     char client_id[128], will[320], user[128], pass[128], cafile[512];
-    int has_user, lost;
+    int has_user;
+    int fresh;                  /* mosq is new, never dialled */
     struct store *st;
     char root[256];
     char host[256];
     char ha_prefix[128], vid[64]; /* Home Assistant discovery when ha_prefix[0] */
     int port, keepalive_s, max_inflight;
-    int connected;
-    double next_try_s, backoff_s;
+    enum conn conn;
+    unsigned gen;               /* bumped with every dial: the socket is a new one */
+    double now_s;               /* the caller's time of the current call (callbacks use it) */
+    double next_try_s, give_up_s, backoff_s;
     int64_t last_row;           /* highest outbox row handed over */
     struct inflight fl[MAX_INFLIGHT];
     int n_fl;
+    int64_t done[MAX_INFLIGHT]; /* rows acknowledged (or refused for good): deleted in work */
+    int n_done;
+    int stall;                  /* hand-over stopped for this turn (a transient refusal) */
     int64_t outbox_max;
+    char said[160];             /* the last failure logged: a retry loop says it once */
+    int pub_rc_said;            /* the last publish result logged (0 = none) */
     struct publish_stats stats;
 };
 
@@ -44,11 +60,29 @@ static double now_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
-static int new_client(struct publisher *p);
-
 static void topic(const struct publisher *p, const char *sub, char *buf, size_t len)
 {
     snprintf(buf, len, "%s/%s", p->root, sub);
+}
+
+/* A failure of the connection, logged when it differs from the last one said. */
+static void say(struct publisher *p, const char *why)
+{
+    if (strcmp(why, p->said) == 0)
+        return;
+    snprintf(p->said, sizeof(p->said), "%s", why);
+    log_warnx("mqtt: %s:%d: %s", p->host, p->port, why);
+}
+
+/* A mosquitto_publish() result: NO_CONN is no failure (the message is queued: field notes);
+ * anything else is said once per distinct code, without a debug switch. Returns rc. */
+static int publish_rc(struct publisher *p, const char *t, int rc)
+{
+    if (rc != MOSQ_ERR_SUCCESS && rc != MOSQ_ERR_NO_CONN && rc != p->pub_rc_said) {
+        p->pub_rc_said = rc;
+        log_warnx("mqtt: publish to %s: %s", t, mosquitto_strerror(rc));
+    }
+    return rc;
 }
 
 /* The retained plain values ingest publishes (state/ measured, model/ predicted) as Home
@@ -89,7 +123,7 @@ static void ha_discovery(struct publisher *p)
                  s->name, p->vid, obj, st, s->unit, s->device_class, av, p->vid, p->vid);
         if (n < 0 || (size_t)n >= sizeof(js))
             continue; /* cannot happen with the bounded root and id above */
-        mosquitto_publish(p->mosq, NULL, t, (int)strlen(js), js, 1, true);
+        publish_rc(p, t, mosquitto_publish(p->mosq, NULL, t, (int)strlen(js), js, 1, true));
     }
 }
 
@@ -98,28 +132,42 @@ static void on_connect(struct mosquitto *m, void *obj, int rc)
     struct publisher *p = obj;
     char t[320];
     (void)m;
-    if (rc != 0)
+    if (rc != 0) { /* the broker's CONNACK refused us; the library then closes the socket */
+        char why[128];
+        snprintf(why, sizeof(why), "the broker refused the connection: %s",
+                 mosquitto_connack_string(rc));
+        say(p, why);
         return;
-    p->connected = 1;
-    p->backoff_s = 1.0;
+    }
+    p->conn = UP;
+    p->backoff_s = BACKOFF_MIN_S;
+    p->said[0] = '\0';
+    p->pub_rc_said = 0;
     log_info("mqtt: connected to %s:%d", p->host, p->port);
     topic(p, "status", t, sizeof(t));
-    mosquitto_publish(p->mosq, NULL, t, 6, "online", 1, true);
+    publish_rc(p, t, mosquitto_publish(p->mosq, NULL, t, 6, "online", 1, true));
     if (p->ha_prefix[0])
         ha_discovery(p);
 }
 
-static void on_disconnect(struct mosquitto *m, void *obj, int rc)
+/* The connection is gone (any cause): a fresh client at the next dial, after the backoff. */
+static void conn_down(struct publisher *p)
 {
-    struct publisher *p = obj;
-    (void)m;
-    (void)rc;
-    if (p->connected)
+    if (p->conn == UP)
         log_warnx("mqtt: connection to %s:%d lost; the outbox keeps what is not acknowledged",
                   p->host, p->port);
-    p->connected = 0;
-    p->lost = 1; /* a new client is made before the next attempt: the outbox is the queue */
-    p->next_try_s = now_s() + p->backoff_s;
+    else if (p->conn == CONNECTING) /* a failed dial: the next waits longer */
+        p->backoff_s = fmin(2.0 * p->backoff_s, BACKOFF_MAX_S);
+    if (p->conn != DOWN)
+        p->next_try_s = p->now_s + p->backoff_s;
+    p->conn = DOWN;
+}
+
+static void on_disconnect(struct mosquitto *m, void *obj, int rc)
+{
+    (void)m;
+    (void)rc;
+    conn_down(obj);
 }
 
 static void on_publish(struct mosquitto *m, void *obj, int mid)
@@ -128,78 +176,142 @@ static void on_publish(struct mosquitto *m, void *obj, int mid)
     (void)m;
     for (int i = 0; i < p->n_fl; i++)
         if (p->fl[i].mid == mid) {
-            store_outbox_delete(p->st, p->fl[i].row);
+            p->done[p->n_done++] = p->fl[i].row;
             p->fl[i] = p->fl[--p->n_fl];
             p->stats.acked++;
             return;
         }
 }
 
-static void try_connect(struct publisher *p)
+/* Ends the connection: a socket libmosquitto left open is closed now, not left half open (a
+ * socket the loop no longer reads would keep waking it: epoll is level-triggered). */
+static void close_conn(struct publisher *p)
 {
-    int rc;
-    if (now_s() < p->next_try_s)
-        return;
-    if (p->lost && new_client(p) != 0)
-        return;
-    /* non-blocking connect: an unreachable broker (a car out of coverage) must not stall the
-     * loop for the TCP timeout; the loop writes CONNECT when the socket becomes writable.
-     * (A host name is still resolved with a blocking getaddrinfo: give an address on the car.) */
-    rc = mosquitto_connect_async(p->mosq, p->host, p->port, p->keepalive_s);
-    if (rc != MOSQ_ERR_SUCCESS) {
-        p->next_try_s = now_s() + p->backoff_s;
-        p->backoff_s = p->backoff_s * 2.0 > 30.0 ? 30.0 : p->backoff_s * 2.0;
-    } else {
-        /* TCP is up; CONNACK comes through the loop. Do not dial again before it or a timeout. */
-        p->stats.reconnects++;
-        p->next_try_s = now_s() + 5.0;
+    if (p->mosq && mosquitto_socket(p->mosq) >= 0) {
+        mosquitto_destroy(p->mosq);
+        p->mosq = NULL;
     }
+    conn_down(p);
+}
+
+/* A libmosquitto call's result: anything but success ends the connection, said with its
+ * reason (libmosquitto 2.0 has then closed the socket and called on_disconnect already; what it
+ * left open is closed here). Called only outside libmosquitto's callbacks. */
+static void loop_rc(struct publisher *p, const char *what, int rc)
+{
+    char why[200];
+    if (rc == MOSQ_ERR_SUCCESS)
+        return;
+    if (rc == MOSQ_ERR_ERRNO) /* a system error: the socket's (ECONNREFUSED, ETIMEDOUT...) */
+        snprintf(why, sizeof(why), "%s: %s", what, strerror(errno));
+    else if (rc == MOSQ_ERR_CONN_REFUSED) /* on_connect said why */
+        why[0] = '\0';
+    else if (rc == MOSQ_ERR_NO_CONN && p->conn == DOWN)
+        return; /* no socket: nothing to do until the next dial */
+    else
+        snprintf(why, sizeof(why), "%s: %s", what, mosquitto_strerror(rc));
+    if (why[0])
+        say(p, why);
+    close_conn(p);
 }
 
 /* A fresh libmosquitto client. What the old one had in flight is forgotten: every row still in
  * the outbox is handed over again (at least once; the broker may see a message twice, the
- * archive never does). */
+ * archive never does). Returns 0, or -1 with the reason said. */
 static int new_client(struct publisher *p)
 {
+    int rc;
     if (p->mosq)
         mosquitto_destroy(p->mosq);
     p->mosq = mosquitto_new(p->client_id, true, p);
-    if (!p->mosq)
+    p->n_fl = 0;
+    p->last_row = 0;
+    p->fresh = 1;
+    if (!p->mosq) {
+        say(p, "cannot make a client: out of memory");
         return -1;
+    }
     mosquitto_connect_callback_set(p->mosq, on_connect);
     mosquitto_disconnect_callback_set(p->mosq, on_disconnect);
     mosquitto_publish_callback_set(p->mosq, on_publish);
-    mosquitto_will_set(p->mosq, p->will, 7, "offline", 1, true);
     /* small messages in bursts (a snapshot, then its retained values): with Nagle's
      * algorithm each burst waited for the broker's delayed ACK, ~40 ms (bench/live_uml.sh) */
-    mosquitto_int_option(p->mosq, MOSQ_OPT_TCP_NODELAY, 1);
-    if (p->has_user && mosquitto_username_pw_set(p->mosq, p->user, p->pass) != MOSQ_ERR_SUCCESS)
+    if ((rc = mosquitto_will_set(p->mosq, p->will, 7, "offline", 1, true)) != MOSQ_ERR_SUCCESS ||
+        (rc = mosquitto_int_option(p->mosq, MOSQ_OPT_TCP_NODELAY, 1)) != MOSQ_ERR_SUCCESS ||
+        (p->has_user &&
+         (rc = mosquitto_username_pw_set(p->mosq, p->user, p->pass)) != MOSQ_ERR_SUCCESS) ||
+        (p->cafile[0] &&
+         (rc = mosquitto_tls_set(p->mosq, p->cafile, NULL, NULL, NULL, NULL)) != MOSQ_ERR_SUCCESS)) {
+        char why[160];
+        snprintf(why, sizeof(why), "cannot set up the client: %s", mosquitto_strerror(rc));
+        say(p, why);
         return -1;
-    if (p->cafile[0] && mosquitto_tls_set(p->mosq, p->cafile, NULL, NULL, NULL, NULL) != MOSQ_ERR_SUCCESS)
-        return -1;
-    p->n_fl = 0;
-    p->last_row = 0;
-    p->lost = 0;
+    }
+    return 0;
+}
+
+/* Dials with a fresh client. Non-blocking: an unreachable broker (a car out of coverage) must
+ * not stall the loop for the TCP timeout; CONNECT goes out when the socket is writable. (A host
+ * name is still resolved with a blocking getaddrinfo: give an address on the car.) */
+static void dial(struct publisher *p)
+{
+    int rc;
+    p->conn = CONNECTING; /* a failure below counts as a failed dial */
+    p->gen++;
+    p->stats.reconnects++;
+    if (!p->fresh && new_client(p) != 0) {
+        conn_down(p);
+        return;
+    }
+    p->fresh = 0;
+    rc = mosquitto_connect_async(p->mosq, p->host, p->port, p->keepalive_s);
+    if (rc != MOSQ_ERR_SUCCESS) {
+        loop_rc(p, "connect", rc);
+        return;
+    }
+    p->give_up_s = p->now_s + CONNACK_WAIT_S;
+}
+
+int publish_topic_check(const char *root, const char *ha_prefix, char *why, size_t len)
+{
+    const char *what[2] = {root, ha_prefix};
+    for (int k = 0; k < 2; k++) {
+        char t[512];
+        int rc;
+        if (!what[k])
+            continue;
+        snprintf(t, sizeof(t), "%s/status", what[k]);
+        rc = mosquitto_validate_utf8(t, (int)strlen(t));
+        if (rc == MOSQ_ERR_SUCCESS)
+            rc = mosquitto_pub_topic_check(t);
+        if (rc != MOSQ_ERR_SUCCESS || strlen(what[k]) > 200) {
+            snprintf(why, len, "'%.60s' is not a topic to publish under: %s", what[k],
+                     rc != MOSQ_ERR_SUCCESS ? mosquitto_strerror(rc) : "over 200 bytes");
+            return -1;
+        }
+    }
     return 0;
 }
 
 int publish_create(struct publisher **out, struct store *st, const struct publish_opts *o,
                    char *err, size_t len)
 {
-    struct publisher *p = calloc(1, sizeof(*p));
+    struct publisher *p;
+    char why[200];
 
     *out = NULL;
-    if (!p) {
+    mosquitto_lib_init();
+    if (!(p = calloc(1, sizeof(*p)))) {
         snprintf(err, len, "out of memory");
+        mosquitto_lib_cleanup();
         return -1;
     }
-    mosquitto_lib_init();
     p->st = st;
     p->port = o->port > 0 ? o->port : 1883;
     p->keepalive_s = o->keepalive_s > 0 ? o->keepalive_s : 30;
     p->max_inflight = o->max_inflight > 0 && o->max_inflight <= MAX_INFLIGHT ? o->max_inflight : 100;
     p->outbox_max = o->outbox_max > 0 ? o->outbox_max : 100000;
-    p->backoff_s = 1.0;
+    p->backoff_s = BACKOFF_MIN_S;
     snprintf(p->host, sizeof(p->host), "%s", o->host);
     if (o->root)
         snprintf(p->root, sizeof(p->root), "%s", o->root);
@@ -222,65 +334,134 @@ int publish_create(struct publisher **out, struct store *st, const struct publis
     }
     if (o->cafile)
         snprintf(p->cafile, sizeof(p->cafile), "%s", o->cafile);
-    if (new_client(p) != 0) {
-        snprintf(err, len, "mqtt: cannot set up the client (%s)", strerror(errno));
+    if (publish_topic_check(p->root, o->ha_prefix, why, sizeof(why)) != 0) {
+        snprintf(err, len, "mqtt: topic root %s", why);
         publish_destroy(p, 0);
         return -1;
     }
-    try_connect(p);
+    if (new_client(p) != 0) { /* the same setup every dial repeats: its errors are ours */
+        snprintf(err, len, "mqtt: %s", p->said);
+        publish_destroy(p, 0);
+        return -1;
+    }
+    p->now_s = now_s();
+    dial(p);
     *out = p;
     return 0;
 }
 
+/* Rows are handed over in id order; a row the library refuses for good (a topic or size it
+ * will never take) is dropped and counted, so it cannot hold up the rows behind it. */
 static void hand_over(void *ctx, const struct store_outbox_row *r)
 {
     struct publisher *p = ctx;
     char t[512];
     int mid = 0, rc;
 
+    if (p->stall)
+        return;
     topic(p, r->topic, t, sizeof(t));
-    rc = mosquitto_publish(p->mosq, &mid, t, (int)strlen(r->payload), r->payload, r->qos,
-                           r->retain != 0);
-    /* MOSQ_ERR_NO_CONN still queues the message (field notes): track it like the others */
-    if (rc == MOSQ_ERR_SUCCESS || rc == MOSQ_ERR_NO_CONN) {
+    rc = publish_rc(p, t, mosquitto_publish(p->mosq, &mid, t, (int)strlen(r->payload), r->payload,
+                                            r->qos, r->retain != 0));
+    switch (rc) {
+    case MOSQ_ERR_SUCCESS:
+    case MOSQ_ERR_NO_CONN: /* still queued (field notes): track it like the others */
         p->fl[p->n_fl].mid = mid;
         p->fl[p->n_fl].row = r->id;
         p->n_fl++;
         p->stats.sent++;
         p->last_row = r->id;
-    } else if (getenv("EVTELEM_MQTT_DEBUG")) {
-        fprintf(stderr, "mqtt: publish of row %lld: %s\n", (long long)r->id, mosquitto_strerror(rc));
+        break;
+    case MOSQ_ERR_INVAL:
+    case MOSQ_ERR_PAYLOAD_SIZE:
+    case MOSQ_ERR_MALFORMED_UTF8:
+    case MOSQ_ERR_OVERSIZE_PACKET:
+    case MOSQ_ERR_QOS_NOT_SUPPORTED:
+        log_warnx("mqtt: outbox row %lld (%s) dropped: the library will never send it",
+                  (long long)r->id, r->topic);
+        p->done[p->n_done++] = r->id;
+        p->stats.dropped++;
+        p->last_row = r->id;
+        break;
+    default: /* out of memory and the like: the next turn tries again */
+        p->stall = 1;
+        break;
     }
+}
+
+int publish_socket(struct publisher *p, unsigned *gen)
+{
+    if (gen)
+        *gen = p->gen;
+    return p->conn != DOWN ? mosquitto_socket(p->mosq) : -1;
+}
+
+/* (conn != DOWN implies a client: loop_rc and dial keep it so) */
+int publish_want_write(struct publisher *p)
+{
+    return p->conn != DOWN && mosquitto_want_write(p->mosq);
+}
+
+void publish_io(struct publisher *p, int readable, int writable, double t_s)
+{
+    p->now_s = t_s;
+    if (readable && p->conn != DOWN)
+        loop_rc(p, "read", mosquitto_loop_read(p->mosq, 1));
+    if (writable && p->conn != DOWN)
+        loop_rc(p, "write", mosquitto_loop_write(p->mosq, 1));
+}
+
+void publish_work(struct publisher *p, double t_s)
+{
+    int64_t n;
+
+    p->now_s = t_s;
+    if (p->conn == DOWN && t_s >= p->next_try_s)
+        dial(p);
+    else if (p->conn == CONNECTING && t_s >= p->give_up_s) {
+        say(p, "no answer to CONNECT within 5 s");
+        close_conn(p);
+    }
+    if (p->n_done > 0) {
+        if (store_outbox_delete(p->st, p->done, (size_t)p->n_done) != 0)
+            log_warnx("mqtt: %s (those rows are sent again after a restart)", store_error(p->st));
+        p->n_done = 0;
+    }
+    if (store_outbox_count(p->st) > p->outbox_max) {
+        n = store_outbox_trim(p->st, p->outbox_max);
+        if (n < 0)
+            log_warnx("mqtt: %s", store_error(p->st));
+        else
+            p->stats.dropped += n;
+    }
+    p->stall = 0;
+    if (p->conn == UP && p->n_fl < p->max_inflight && store_outbox_last_id(p->st) > p->last_row &&
+        store_outbox_fetch(p->st, p->last_row, p->max_inflight - p->n_fl, hand_over, p) < 0)
+        log_warnx("mqtt: %s", store_error(p->st));
+    if (p->conn != DOWN)
+        loop_rc(p, "keepalive", mosquitto_loop_misc(p->mosq));
+}
+
+void publish_drop(struct publisher *p, const char *why, double t_s)
+{
+    p->now_s = t_s;
+    say(p, why);
+    close_conn(p);
 }
 
 void publish_service(struct publisher *p, int timeout_ms)
 {
-    int fd;
-
-    if (!p->connected)
-        try_connect(p);
-    p->stats.dropped += store_outbox_trim(p->st, p->outbox_max);
-    if (p->connected && p->n_fl < p->max_inflight)
-        store_outbox_fetch(p->st, p->last_row, p->max_inflight - p->n_fl, hand_over, p);
-    fd = mosquitto_socket(p->mosq);
+    int fd = publish_socket(p, NULL);
     if (fd >= 0) {
-        struct pollfd pfd = {fd, POLLIN | (mosquitto_want_write(p->mosq) ? POLLOUT : 0), 0};
-        if (poll(&pfd, 1, timeout_ms) > 0) {
-            if (pfd.revents & (POLLIN | POLLHUP | POLLERR))
-                mosquitto_loop_read(p->mosq, 1);
-            if (pfd.revents & POLLOUT)
-                mosquitto_loop_write(p->mosq, 1);
-        }
-        mosquitto_loop_misc(p->mosq);
+        struct pollfd pfd = {fd, POLLIN | (publish_want_write(p) ? POLLOUT : 0), 0};
+        if (poll(&pfd, 1, timeout_ms) > 0)
+            publish_io(p, (pfd.revents & (POLLIN | POLLHUP | POLLERR)) != 0,
+                       (pfd.revents & POLLOUT) != 0, now_s());
     } else if (timeout_ms > 0) {
         struct timespec ts = {timeout_ms / 1000, (long)(timeout_ms % 1000) * 1000000L};
         nanosleep(&ts, NULL);
     }
-}
-
-int publish_socket(struct publisher *p)
-{
-    return p->connected ? mosquitto_socket(p->mosq) : -1;
+    publish_work(p, now_s());
 }
 
 int publish_reliable(struct publisher *p, const char *subtopic, const char *payload, int retain)
@@ -291,11 +472,11 @@ int publish_reliable(struct publisher *p, const char *subtopic, const char *payl
 int publish_now(struct publisher *p, const char *subtopic, const char *payload, int retain)
 {
     char t[512];
-    if (!p->connected)
+    if (p->conn != UP)
         return -1;
     topic(p, subtopic, t, sizeof(t));
-    return mosquitto_publish(p->mosq, NULL, t, (int)strlen(payload), payload, 0, retain != 0) ==
-                   MOSQ_ERR_SUCCESS
+    return publish_rc(p, t, mosquitto_publish(p->mosq, NULL, t, (int)strlen(payload), payload, 0,
+                                              retain != 0)) == MOSQ_ERR_SUCCESS
                ? 0
                : -1;
 }
@@ -303,7 +484,8 @@ int publish_now(struct publisher *p, const char *subtopic, const char *payload, 
 int64_t publish_drain(struct publisher *p, int timeout_ms)
 {
     double end = now_s() + timeout_ms / 1000.0;
-    store_flush(p->st);
+    if (store_flush(p->st) != 0)
+        log_warnx("mqtt: %s", store_error(p->st));
     while (now_s() < end && (store_outbox_count(p->st) > 0 || p->n_fl > 0))
         publish_service(p, 50);
     return store_outbox_count(p->st);
@@ -313,7 +495,7 @@ void publish_get_stats(struct publisher *p, struct publish_stats *s)
 {
     *s = p->stats;
     s->backlog = store_outbox_count(p->st);
-    s->connected = p->connected;
+    s->connected = p->conn == UP;
 }
 
 void publish_destroy(struct publisher *p, int drain_ms)
@@ -324,19 +506,21 @@ void publish_destroy(struct publisher *p, int drain_ms)
     if (p->mosq) {
         if (drain_ms > 0)
             publish_drain(p, drain_ms);
-        if (p->connected) {
+        if (p->conn == UP) {
             int mid = 0;
             double end = now_s() + 1.0;
             topic(p, "status", t, sizeof(t));
-            mosquitto_publish(p->mosq, &mid, t, 7, "offline", 1, true);
-            while (now_s() < end && mosquitto_want_write(p->mosq))
+            publish_rc(p, t, mosquitto_publish(p->mosq, &mid, t, 7, "offline", 1, true));
+            while (now_s() < end && publish_want_write(p))
                 publish_service(p, 20);
-            p->connected = 0; /* a clean exit: on_disconnect must not report a loss */
-            mosquitto_disconnect(p->mosq);
-            mosquitto_loop_write(p->mosq, 1);
+            p->conn = DOWN; /* a clean exit: on_disconnect must not report a loss */
+            if (mosquitto_disconnect(p->mosq) == MOSQ_ERR_SUCCESS)
+                mosquitto_loop_write(p->mosq, 1);
         }
         mosquitto_destroy(p->mosq);
     }
+    if (p->n_done > 0 && store_outbox_delete(p->st, p->done, (size_t)p->n_done) != 0)
+        log_warnx("mqtt: %s", store_error(p->st));
     mosquitto_lib_cleanup();
     free(p);
 }

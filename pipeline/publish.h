@@ -41,8 +41,13 @@ struct publish_opts {
 
 struct publisher;
 
-/* Creates the client and tries to connect (failure to connect is not an error: it retries
- * with backoff from publish_service). Returns 0, or -1 with a message in err. */
+/* Checks that topics under root (and under ha_prefix, unless NULL) can be published: no
+ * wildcards, valid UTF-8, within MQTT's length. Returns 0, or -1 with the reason in why. */
+int publish_topic_check(const char *root, const char *ha_prefix, char *why, size_t len);
+
+/* Creates the client and starts connecting (failure to connect is not an error: it retries
+ * with backoff, 1 s doubling to 30 s, from publish_work). Returns 0, or -1 with a message in
+ * err (a topic root publish_topic_check refuses, no memory, a bad TLS file). */
 int publish_create(struct publisher **out, struct store *st, const struct publish_opts *o,
                    char *err, size_t len);
 
@@ -55,20 +60,40 @@ int publish_reliable(struct publisher *p, const char *subtopic, const char *payl
 /* Publishes a QoS 0 message now if connected (retained state, health); dropped otherwise. */
 int publish_now(struct publisher *p, const char *subtopic, const char *payload, int retain);
 
-/* Does the network work: reconnects with backoff, hands outbox rows over, reads acks.
- * Waits at most timeout_ms for the socket. Call it often (every loop turn). */
-void publish_service(struct publisher *p, int timeout_ms);
+/* Driving it from a loop of one's own (evtelemd's epoll), as libmosquitto's external loop is
+ * meant to be used (mosquitto's lib/loop.c does the same with select):
+ *   fd = publish_socket(p, &gen)   the broker socket while connecting or connected, else -1;
+ *                                  gen changes with every new socket (a reused number is a
+ *                                  new socket all the same: watch it again)
+ *   publish_want_write(p)          1 while libmosquitto has bytes to send: watch writability
+ *   publish_io(p, r, w, now_s)     the socket was readable (or in error) / writable
+ *   publish_work(p, now_s)         once per loop turn, before sleeping: dial when due, delete
+ *                                  acknowledged rows (one transaction), trim the outbox, hand
+ *                                  committed rows over, keepalive (loop_misc)
+ * Every libmosquitto result is acted on: a failure closes the connection, is logged once
+ * (until the reason changes) and the next dial waits for the backoff; a broker refusing the
+ * CONNECT is logged with its reason (mosquitto_connack_string). now_s is CLOCK_MONOTONIC. */
+int publish_socket(struct publisher *p, unsigned *gen);
+int publish_want_write(struct publisher *p);
+void publish_io(struct publisher *p, int readable, int writable, double now_s);
+void publish_work(struct publisher *p, double now_s);
+/* The loop cannot watch the socket (why: "epoll_ctl: ..."): the connection is closed, said,
+ * and dialled again after the backoff. */
+void publish_drop(struct publisher *p, const char *why, double now_s);
 
-/* The broker connection's socket while connected, else -1: a loop that watches it calls
- * publish_service(p, 0) when it is readable (and every turn anyway). */
-int publish_socket(struct publisher *p);
+/* For a caller without a loop (evtelem ingest, the drain at exit): waits at most timeout_ms
+ * for the socket, then publish_io and publish_work. */
+void publish_service(struct publisher *p, int timeout_ms);
 
 /* Waits until the outbox is empty or timeout_ms passes; returns the rows still waiting. */
 int64_t publish_drain(struct publisher *p, int timeout_ms);
 
 struct publish_stats {
-    int64_t sent, acked, reconnects, dropped, backlog;
-    int connected;
+    int64_t sent, acked;
+    int64_t reconnects;        /* connections dialled */
+    int64_t dropped;           /* outbox rows dropped: over outbox_max, or refused by the library */
+    int64_t backlog;           /* outbox rows waiting */
+    int connected;             /* the broker accepted the connection */
 };
 void publish_get_stats(struct publisher *p, struct publish_stats *s);
 

@@ -16,6 +16,22 @@
 
 enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT };
 
+/* The other statements, prepared once at open (they run per session or per MQTT message). */
+enum {
+    Q_SESSION_BEGIN, Q_SESSION_START, Q_SESSION_END, Q_OUTBOX_FETCH, Q_OUTBOX_DELETE,
+    Q_OUTBOX_TRIM, Q_COUNT
+};
+
+static const char *query_sql[Q_COUNT] = {
+    "INSERT INTO sessions (name, vehicle, profile, source, boot_id, start_mono_ns, start_utc_s, "
+    "profile_sets) VALUES (?,?,?,?,?,?,?,?)",
+    "UPDATE sessions SET start_mono_ns = ?, start_utc_s = ? WHERE id = ?",
+    "UPDATE sessions SET end_mono_ns = ?, end_utc_s = ?, summary = ? WHERE id = ?",
+    "SELECT id, topic, payload, qos, retain FROM outbox WHERE id > ? ORDER BY id LIMIT ?",
+    "DELETE FROM outbox WHERE id = ?",
+    "DELETE FROM outbox WHERE id IN (SELECT id FROM outbox ORDER BY qos, id LIMIT ?)",
+};
+
 static const char *insert_sql[S_COUNT] = {
     "INSERT INTO samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
     "INSERT INTO model VALUES (?,?,?,?,?,?,?,?,?,?,?)",
@@ -51,11 +67,14 @@ struct qrow {
 struct store {
     sqlite3 *db;
     sqlite3_stmt *ins[S_COUNT];
+    sqlite3_stmt *qs[Q_COUNT];
     struct qrow *q;
     size_t nq, capq;
     struct store_stats stats;
     char err[512];
     int version;
+    int64_t outbox_rows;       /* rows in the outbox table: counted at open, then kept */
+    int64_t outbox_last_id;    /* the newest committed outbox row's id */
 };
 
 static int set_err(struct store *st, const char *what)
@@ -92,16 +111,18 @@ static void rollback(struct store *st)
         sqlite3_exec(st->db, "ROLLBACK", NULL, NULL, NULL);
 }
 
-static int64_t pragma_int(struct store *st, const char *sql)
+/* The first column of a one-row query; NULL reads as 0. Returns 0, or -1 with the message
+ * set (what names the query for it). */
+static int query_int(struct store *st, const char *sql, const char *what, int64_t *out)
 {
     sqlite3_stmt *s;
-    int64_t v = -1;
+    int rc;
     if (sqlite3_prepare_v2(st->db, sql, -1, &s, NULL) != SQLITE_OK)
-        return -1;
-    if (sqlite3_step(s) == SQLITE_ROW)
-        v = sqlite3_column_int64(s, 0);
+        return set_err(st, what);
+    rc = sqlite3_step(s);
+    *out = rc == SQLITE_ROW ? sqlite3_column_int64(s, 0) : 0;
     sqlite3_finalize(s);
-    return v;
+    return rc == SQLITE_ROW || rc == SQLITE_DONE ? 0 : set_err(st, what);
 }
 
 int store_schema_latest(void)
@@ -121,11 +142,11 @@ int store_schema_version(struct store *st)
  * with the version bump, so a crash mid-migration leaves the previous version. */
 static int migrate(struct store *st)
 {
-    int64_t have = pragma_int(st, "PRAGMA user_version");
+    int64_t have;
     int latest = store_schema_latest(), v = 0;
 
-    if (have < 0)
-        return set_err(st, "reading user_version");
+    if (query_int(st, "PRAGMA user_version", "reading user_version", &have) != 0)
+        return -1;
     if (have > latest) {
         snprintf(st->err, sizeof(st->err),
                  "the archive has schema version %lld, newer than this build's %d",
@@ -160,7 +181,10 @@ static int apply_quota(struct store *st, const struct store_opts *o)
     char dir[4096], *slash, sql[96];
     struct statvfs fs;
     struct stat sb;
-    int64_t page = pragma_int(st, "PRAGMA page_size"), have = 0, free_b, quota, reserve;
+    int64_t page, have = 0, free_b, quota, reserve;
+
+    if (query_int(st, "PRAGMA page_size", "reading page_size", &page) != 0)
+        return -1;
 
     snprintf(dir, sizeof(dir), "%s", o->path);
     slash = strrchr(dir, '/');
@@ -228,6 +252,19 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
             store_close(st);
             return -1;
         }
+    for (int k = 0; k < Q_COUNT; k++)
+        if (sqlite3_prepare_v3(st->db, query_sql[k], -1, SQLITE_PREPARE_PERSISTENT, &st->qs[k],
+                               NULL) != SQLITE_OK) {
+            snprintf(err, len, "%s: %s", o->path, sqlite3_errmsg(st->db));
+            store_close(st);
+            return -1;
+        }
+    if (query_int(st, "SELECT count(*) FROM outbox", "counting the outbox", &st->outbox_rows) != 0 ||
+        query_int(st, "SELECT max(id) FROM outbox", "reading the outbox", &st->outbox_last_id) != 0) {
+        snprintf(err, len, "%s: %s", o->path, st->err);
+        store_close(st);
+        return -1;
+    }
     *out = st;
     return 0;
 }
@@ -251,6 +288,8 @@ void store_close(struct store *st)
     free(st->q);
     for (int k = 0; k < S_COUNT; k++)
         sqlite3_finalize(st->ins[k]);
+    for (int k = 0; k < Q_COUNT; k++)
+        sqlite3_finalize(st->qs[k]);
     if (st->db)
         sqlite3_close(st->db);
     free(st);
@@ -448,10 +487,11 @@ static int write_row(struct store *st, const struct qrow *r)
 static int evict_oldest(struct store *st)
 {
     static const char *tables[] = {"frames", "lines", "signals", "samples", "model", "events"};
-    int64_t id = pragma_int(st, "SELECT min(id) FROM sessions WHERE end_mono_ns IS NOT NULL");
+    int64_t id;
     char sql[128];
 
-    if (id <= 0)
+    if (query_int(st, "SELECT min(id) FROM sessions WHERE end_mono_ns IS NOT NULL",
+                  "finding a session to delete", &id) != 0 || id <= 0)
         return -1;
     if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK)
         return -1;
@@ -480,17 +520,25 @@ int store_flush(struct store *st)
         return 0;
     for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
         int rc = exec(st, "BEGIN IMMEDIATE");
+        int64_t outbox_n = 0, outbox_last = 0;
         size_t i;
         if (rc == SQLITE_OK) {
             for (i = 0; i < st->nq; i++) {
                 rc = write_row(st, &st->q[i]);
                 if (rc != SQLITE_DONE)
                     break;
+                if (st->q[i].kind == S_OUTBOX) {
+                    outbox_n++;
+                    outbox_last = sqlite3_last_insert_rowid(st->db);
+                }
             }
             if (i == st->nq)
                 rc = exec(st, "COMMIT");
         }
         if (rc == SQLITE_OK || rc == SQLITE_DONE) {
+            st->outbox_rows += outbox_n;
+            if (outbox_n > 0)
+                st->outbox_last_id = outbox_last;
             st->stats.batches++;
             st->stats.rows += (int64_t)st->nq;
             free_queue(st);
@@ -508,17 +556,13 @@ int store_flush(struct store *st)
 
 int store_session_begin(struct store *st, const struct store_session *s, int64_t *id)
 {
-    sqlite3_stmt *q;
+    sqlite3_stmt *q = st->qs[Q_SESSION_BEGIN];
     int rc, attempt;
 
     if (store_flush(st) != 0)
         return -1;
     for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
-        if (sqlite3_prepare_v2(st->db,
-                               "INSERT INTO sessions (name, vehicle, profile, source, boot_id, "
-                               "start_mono_ns, start_utc_s, profile_sets) VALUES (?,?,?,?,?,?,?,?)",
-                               -1, &q, NULL) != SQLITE_OK)
-            return set_err(st, "starting a session");
+        sqlite3_reset(q);
         sqlite3_bind_text(q, 1, s->name, -1, SQLITE_TRANSIENT);
         sqlite3_bind_text(q, 2, s->vehicle ? s->vehicle : "", -1, SQLITE_TRANSIENT);
         sqlite3_bind_text(q, 3, s->profile, -1, SQLITE_TRANSIENT);
@@ -528,7 +572,7 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
         bind_real(q, 7, s->start_utc_s);
         sqlite3_bind_text(q, 8, s->profile_sets, -1, SQLITE_TRANSIENT);
         rc = sqlite3_step(q);
-        sqlite3_finalize(q);
+        sqlite3_reset(q);
         if (rc == SQLITE_DONE) {
             *id = sqlite3_last_insert_rowid(st->db);
             return 0;
@@ -541,40 +585,34 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
 
 int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns, double start_utc_s)
 {
-    sqlite3_stmt *q;
+    sqlite3_stmt *q = st->qs[Q_SESSION_START];
     int rc;
 
-    if (sqlite3_prepare_v2(st->db, "UPDATE sessions SET start_mono_ns = ?, start_utc_s = ? WHERE id = ?",
-                           -1, &q, NULL) != SQLITE_OK)
-        return set_err(st, "starting a session");
+    sqlite3_reset(q);
     sqlite3_bind_int64(q, 1, start_mono_ns);
     bind_real(q, 2, start_utc_s);
     sqlite3_bind_int64(q, 3, id);
     rc = sqlite3_step(q);
-    sqlite3_finalize(q);
+    sqlite3_reset(q);
     return rc == SQLITE_DONE ? 0 : set_err(st, "starting a session");
 }
 
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json)
 {
-    sqlite3_stmt *q;
+    sqlite3_stmt *q = st->qs[Q_SESSION_END];
     int rc = SQLITE_ERROR;
 
     if (store_flush(st) != 0)
         return -1;
     for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
-        if (sqlite3_prepare_v2(st->db,
-                               "UPDATE sessions SET end_mono_ns = ?, end_utc_s = ?, summary = ? "
-                               "WHERE id = ?",
-                               -1, &q, NULL) != SQLITE_OK)
-            return set_err(st, "closing a session");
+        sqlite3_reset(q);
         sqlite3_bind_int64(q, 1, end_mono_ns);
         bind_real(q, 2, end_utc_s);
         sqlite3_bind_text(q, 3, summary_json, -1, SQLITE_TRANSIENT);
         sqlite3_bind_int64(q, 4, id);
         rc = sqlite3_step(q);
-        sqlite3_finalize(q);
+        sqlite3_reset(q);
         if (rc == SQLITE_DONE)
             return 0;
         if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
@@ -591,16 +629,13 @@ int store_outbox_add(struct store *st, const char *topic, const char *payload, i
 int store_outbox_fetch(struct store *st, int64_t after_id, int max,
                        void (*fn)(void *ctx, const struct store_outbox_row *r), void *ctx)
 {
-    sqlite3_stmt *q;
-    int n = 0;
+    sqlite3_stmt *q = st->qs[Q_OUTBOX_FETCH];
+    int n = 0, rc;
 
-    if (sqlite3_prepare_v2(st->db, "SELECT id, topic, payload, qos, retain FROM outbox WHERE id > ? "
-                                   "ORDER BY id LIMIT ?",
-                           -1, &q, NULL) != SQLITE_OK)
-        return set_err(st, "reading the outbox");
+    sqlite3_reset(q);
     sqlite3_bind_int64(q, 1, after_id);
     sqlite3_bind_int(q, 2, max);
-    while (sqlite3_step(q) == SQLITE_ROW) {
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
         struct store_outbox_row r;
         r.id = sqlite3_column_int64(q, 0);
         r.topic = (const char *)sqlite3_column_text(q, 1);
@@ -610,33 +645,66 @@ int store_outbox_fetch(struct store *st, int64_t after_id, int max,
         fn(ctx, &r);
         n++;
     }
-    sqlite3_finalize(q);
-    return n;
+    if (rc != SQLITE_DONE)
+        set_err(st, "reading the outbox");
+    sqlite3_reset(q);
+    return rc == SQLITE_DONE ? n : -1;
 }
 
-int store_outbox_delete(struct store *st, int64_t id)
+int store_outbox_delete(struct store *st, const int64_t *ids, size_t n)
 {
-    char sql[64];
-    snprintf(sql, sizeof(sql), "DELETE FROM outbox WHERE id = %lld", (long long)id);
-    return exec(st, sql) == SQLITE_OK ? 0 : -1;
+    sqlite3_stmt *q = st->qs[Q_OUTBOX_DELETE];
+    int rc = SQLITE_DONE;
+    int64_t gone = 0;
+
+    if (n == 0)
+        return 0;
+    if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK)
+        return -1;
+    for (size_t i = 0; i < n && rc == SQLITE_DONE; i++) {
+        sqlite3_reset(q);
+        sqlite3_bind_int64(q, 1, ids[i]);
+        rc = sqlite3_step(q);
+        gone += sqlite3_changes(st->db);
+    }
+    sqlite3_reset(q);
+    if (rc != SQLITE_DONE || exec(st, "COMMIT") != SQLITE_OK) {
+        if (rc != SQLITE_DONE)
+            set_err(st, "deleting acknowledged outbox rows");
+        rollback(st);
+        return -1;
+    }
+    st->outbox_rows -= gone;
+    return 0;
 }
 
 int64_t store_outbox_count(struct store *st)
 {
-    return pragma_int(st, "SELECT count(*) FROM outbox");
+    return st->outbox_rows;
+}
+
+int64_t store_outbox_last_id(struct store *st)
+{
+    return st->outbox_last_id;
 }
 
 int64_t store_outbox_trim(struct store *st, int64_t max_rows)
 {
-    int64_t n = store_outbox_count(st), drop = n - max_rows;
-    char sql[160];
+    sqlite3_stmt *q = st->qs[Q_OUTBOX_TRIM];
+    int64_t drop = st->outbox_rows - max_rows, gone;
+    int rc;
 
     if (drop <= 0)
         return 0;
-    snprintf(sql, sizeof(sql),
-             "DELETE FROM outbox WHERE id IN (SELECT id FROM outbox ORDER BY qos, id LIMIT %lld)",
-             (long long)drop);
-    return exec(st, sql) == SQLITE_OK ? drop : 0;
+    sqlite3_reset(q);
+    sqlite3_bind_int64(q, 1, drop);
+    rc = sqlite3_step(q);
+    gone = sqlite3_changes(st->db);
+    sqlite3_reset(q);
+    if (rc != SQLITE_DONE)
+        return set_err(st, "trimming the outbox");
+    st->outbox_rows -= gone;
+    return gone;
 }
 
 void store_get_stats(struct store *st, struct store_stats *s)

@@ -98,14 +98,18 @@ struct store_outbox_row {
     int qos, retain;
 };
 /* Calls fn for up to max committed rows with id > after_id, oldest first. Returns the count,
- * or -1. */
+ * or -1 with the message set. */
 int store_outbox_fetch(struct store *st, int64_t after_id, int max,
                        void (*fn)(void *ctx, const struct store_outbox_row *r), void *ctx);
-/* Deletes an acknowledged row. */
-int store_outbox_delete(struct store *st, int64_t id);
-/* Rows waiting, and: drops the oldest QoS 0 rows, then the oldest rows, beyond max_rows;
- * returns how many were dropped. */
+/* Deletes acknowledged rows (n ids, borrowed), in one transaction. Returns 0, or -1 with the
+ * message set (the rows stay: sent again after a restart, at least once). */
+int store_outbox_delete(struct store *st, const int64_t *ids, size_t n);
+/* Rows in the outbox (kept by the store: no query), and the newest committed row's id (0 when
+ * there has been none; ids are never reused). */
 int64_t store_outbox_count(struct store *st);
+int64_t store_outbox_last_id(struct store *st);
+/* Drops the oldest QoS 0 rows, then the oldest rows, beyond max_rows. Returns how many were
+ * dropped, or -1 with the message set. */
 int64_t store_outbox_trim(struct store *st, int64_t max_rows);
 
 /* Writes the queue in one transaction. Returns 0; -1 if the batch could not be written even
@@ -119,7 +123,8 @@ struct store_stats {
 };
 void store_get_stats(struct store *st, struct store_stats *s);
 
-/* The last error message (static storage of the store). */
+/* Errors: every function that can fail returns -1 (or NULL) and sets this message, which
+ * stays until the next failure; none fails silently. The message (the store's storage). */
 const char *store_error(struct store *st);
 
 /* For the tools: the raw handle (sqlite3 *), owned by the store. */
