@@ -166,39 +166,39 @@ static int make_sources(struct daemon *d)
     struct sink k = {sink_push, sink_event, d->rec ? sink_frame : NULL, d->rec ? sink_raw : NULL,
                      sink_utc, d};
     int have[PIPE_COUNT] = {0};
-    d->feed.obd = d->cf.obd;
-    d->feed.obd.speed_to_pipeline = !d->cf.gpsd_enabled; /* else the GPS has the channel */
-    snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", d->cf.obd_if);
+    d->feed.obd = d->cf.src.obd;
+    d->feed.obd.speed_to_pipeline = !d->cf.src.gpsd_enabled; /* else the GPS has the channel */
+    snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", d->cf.src.obd_if);
     /* grid points wait (up to max_wait) only for channels a configured source provides */
-    if (d->cf.n_can > 0)
+    if (d->cf.src.n_can > 0)
         feed_channels(&d->feed, have);
-    for (int i = 0; d->cf.n_can > 0 && d->cf.obd.mode == OBDPOLL_POLL && i < d->cf.obd.n_pids;
+    for (int i = 0; d->cf.src.n_can > 0 && d->cf.src.obd.mode == OBDPOLL_POLL && i < d->cf.src.obd.n_pids;
          i++) { /* passive: another tool's PIDs are not known, so nothing waits for them */
-        uint8_t pid = d->cf.obd.pid[i];
+        uint8_t pid = d->cf.src.obd.pid[i];
         have[PIPE_RPM] |= pid == 0x0C;
         have[PIPE_SOC] |= pid == 0x5B;
         have[PIPE_SPEED] |= pid == 0x0D && d->feed.obd.speed_to_pipeline;
     }
-    if (d->cf.gpsd_enabled)
+    if (d->cf.src.gpsd_enabled)
         for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
             have[ch] = 1;
-    if (d->cf.serial_path[0])
+    if (d->cf.src.serial_path[0])
         have[PIPE_WIND_ANGLE] = have[PIPE_WIND_SPEED] = 1;
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         pipeline_channel_absent(d->pl, (enum pipe_ch)ch, !have[ch]);
-    for (int i = 0; i < d->cf.n_can; i++)
-        if (!(d->src[d->n_src] = src_can_create(d->cf.can_if[i], &d->feed,
-                                                d->cf.rcvbuf_kb * 1024, &k)))
+    for (int i = 0; i < d->cf.src.n_can; i++)
+        if (!(d->src[d->n_src] = src_can_create(d->cf.src.can_if[i], &d->feed,
+                                                d->cf.src.rcvbuf_kb * 1024, &k)))
             return -1;
         else
             d->n_src++;
-    if (d->cf.gpsd_enabled) {
-        if (!(d->src[d->n_src] = src_gpsd_create(d->cf.gpsd_host, d->cf.gpsd_port, &k)))
+    if (d->cf.src.gpsd_enabled) {
+        if (!(d->src[d->n_src] = src_gpsd_create(d->cf.src.gpsd_host, d->cf.src.gpsd_port, &k)))
             return -1;
         d->n_src++;
     }
-    if (d->cf.serial_path[0]) {
-        if (!(d->src[d->n_src] = src_serial_create(d->cf.serial_path, d->cf.serial_baud, &k)))
+    if (d->cf.src.serial_path[0]) {
+        if (!(d->src[d->n_src] = src_serial_create(d->cf.src.serial_path, d->cf.src.serial_baud, &k)))
             return -1;
         d->n_src++;
     }
@@ -493,30 +493,20 @@ static int load(struct daemon *d, char *err, size_t len)
     return 0;
 }
 
+/* SIGHUP: the sources are rebuilt from the file; a change to any other key is named, and
+ * waits for a restart. A file that does not load changes nothing. */
 static void reload(struct daemon *d)
 {
     struct dconf nc;
-    char err[1024];
+    char err[1024], restart[512];
     if (dconf_load(&nc, d->conf_path, err, sizeof(err)) != 0) {
         log_warnx("SIGHUP: %s; keeping the running configuration", err);
         return;
     }
-    if (strcmp(nc.database, d->cf.database) || strcmp(nc.vehicle, d->cf.vehicle) ||
-        nc.grid_hz != d->cf.grid_hz || strcmp(nc.mqtt_host, d->cf.mqtt_host) ||
-        strcmp(nc.dbc, d->cf.dbc) || strcmp(nc.signal_map, d->cf.signal_map) ||
-        nc.snapshot_hz != d->cf.snapshot_hz || nc.max_wait_s != d->cf.max_wait_s)
-        log_info("SIGHUP: [daemon], [mqtt] and the DBC change only at a restart");
+    if (dconf_restart_keys(&d->cf, &nc, restart, sizeof(restart)) > 0)
+        log_warnx("SIGHUP: %s change only at a restart", restart);
     destroy_sources(d);
-    d->cf.n_can = nc.n_can;
-    memcpy(d->cf.can_if, nc.can_if, sizeof(nc.can_if));
-    d->cf.rcvbuf_kb = nc.rcvbuf_kb;
-    d->cf.gpsd_enabled = nc.gpsd_enabled;
-    memcpy(d->cf.gpsd_host, nc.gpsd_host, sizeof(nc.gpsd_host));
-    memcpy(d->cf.gpsd_port, nc.gpsd_port, sizeof(nc.gpsd_port));
-    memcpy(d->cf.serial_path, nc.serial_path, sizeof(nc.serial_path));
-    d->cf.serial_baud = nc.serial_baud;
-    d->cf.obd = nc.obd;
-    memcpy(d->cf.obd_if, nc.obd_if, sizeof(nc.obd_if));
+    d->cf.src = nc.src;
     dconf_free(&nc);
     if (make_sources(d) != 0)
         log_warnx("SIGHUP: out of memory building the sources");
@@ -567,10 +557,10 @@ int main(int argc, char **argv)
     if (check) {
         static const char *const obd_mode[] = {"off", "poll", "passive"};
         printf("%s: ok (vehicle %s; %d CAN interfaces; obd %s%s%s; gpsd %s; serial %s; mqtt %s)\n",
-               d.conf_path, d.veh.name, d.cf.n_can, obd_mode[d.cf.obd.mode],
-               d.cf.obd.mode != OBDPOLL_OFF ? " on " : "",
-               d.cf.obd.mode != OBDPOLL_OFF ? d.cf.obd_if : "", d.cf.gpsd_enabled ? "on" : "off",
-               d.cf.serial_path[0] ? d.cf.serial_path : "off",
+               d.conf_path, d.veh.name, d.cf.src.n_can, obd_mode[d.cf.src.obd.mode],
+               d.cf.src.obd.mode != OBDPOLL_OFF ? " on " : "",
+               d.cf.src.obd.mode != OBDPOLL_OFF ? d.cf.src.obd_if : "", d.cf.src.gpsd_enabled ? "on" : "off",
+               d.cf.src.serial_path[0] ? d.cf.src.serial_path : "off",
                d.cf.mqtt_host[0] ? d.cf.mqtt_host : "off");
         rc = 0;
         goto out;

@@ -76,3 +76,9 @@ endif()
 
 # The folder rule (includes point down, no folder over 25 C files): tests/layout/check.sh.
 add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJECT_SOURCE_DIR})
+
+# evtelemd's configuration table (daemon/dconf.c, included by the test).
+add_executable(test_dconf daemon/test_dconf.c)
+target_include_directories(test_dconf PRIVATE ${PROJECT_SOURCE_DIR}/daemon)
+target_link_libraries(test_dconf PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
+add_test(NAME test_dconf COMMAND test_dconf)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The man pages: they format without warnings, and they keep up with the code: every key
-# daemon/dconf.c reads is in evtelemd.conf(5) under its section and in docs/evtelemd.conf.md,
+# The man pages: they format without warnings, and they keep up with the code: every key of
+# daemon/dconf.c's table (a line `{"section", "key", K_...`) is in evtelemd.conf(5) under its
+# section and in docs/evtelemd.conf.md,
 # every evtelem command in evtelem(1), every evtelemd option in evtelemd(8).
 # Usage: check.sh SOURCE_DIR BUILD_DIR. Skips (77) without groff.
 set -u
@@ -13,8 +14,8 @@ for p in "$man"/evtelem.1 "$man"/evtelemd.conf.5 "$man"/evtelemd.8; do
   w=$(groff -man -Tutf8 -ww -z "$p" 2>&1)
   [ -z "$w" ] || { echo "$p: groff warns: $w"; bad=1; }
 done
-keys=$(grep -o 'IS("[a-z]*", "[a-z_]*")' "$src/daemon/dconf.c" | sed 's/IS("\([a-z]*\)", "\([a-z_]*\)")/\1 \2/')
-[ "$(echo "$keys" | wc -l)" -ge 30 ] || { echo "could not read the keys from dconf.c"; exit 1; }
+keys=$(sed -n 's/^ *{"\([a-z]*\)", "\([a-z_]*\)", K_[A-Z]*,.*/\1 \2/p' "$src/daemon/dconf.c")
+[ "$(echo "$keys" | wc -l)" -ge 38 ] || { echo "could not read the keys from dconf.c's table"; exit 1; }
 while read -r sec key; do
   block=$(awk -v s=".SH [$sec]" '$0 == s {on = 1; next} /^\.SH / {on = 0} on' "$man/evtelemd.conf.5")
   echo "$block" | grep -qw -- "$key" || { echo "evtelemd.conf(5): [$sec] $key missing"; bad=1; }
