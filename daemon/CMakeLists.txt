@@ -1,7 +1,8 @@
 # daemon: evtelemd only: its configuration, the live sources (SocketCAN, gpsd, serial),
 # systemd notify and recording. Uses pipeline and replay (and below); nothing includes daemon/.
 pkg_check_modules(LIBGPS REQUIRED IMPORTED_TARGET libgps)
-add_library(evtelemd_core STATIC dconf.c notify.c record.c src_can.c src_gpsd.c src_serial.c)
+add_library(evtelemd_core STATIC dconf.c notify.c record.c sources.c src_can.c src_gpsd.c
+            src_serial.c)
 target_include_directories(evtelemd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(evtelemd_core PUBLIC evtelem_pipeline evtelem_replay PkgConfig::LIBGPS)
 add_executable(evtelemd evtelemd.c)

@@ -1,7 +1,18 @@
-/* evtelemd: the live daemon (issue 5). One thread, one epoll loop: signalfd for SIGTERM,
- * SIGINT and SIGHUP; a 100 ms timerfd that reopens lost sources, runs the pipeline up to now
- * and pings the watchdog; a CLOCK_REALTIME timerfd with TFD_TIMER_CANCEL_ON_SET that reports
- * clock steps; the sources' fds (pipeline/source.h) and the MQTT socket.
+/* evtelemd: the live daemon (issue 5). One thread, one epoll loop in the shape of Redis's ae.c
+ * and chrony's scheduler:
+ *
+ *   setup()          configuration, archive, publisher, pipeline, recorder, sources, timers
+ *   loop_once()      one epoll_wait; the clocks read once (every handler of this wakeup uses
+ *                    that time); the events dispatched: signalfd (SIGTERM, SIGINT stop; SIGHUP
+ *                    reloads), the tick timerfd (at 10 Hz or on the grid: sources opened and
+ *                    ticked, UTC, health, the live residual, the watchdog), a CLOCK_REALTIME
+ *                    timerfd with TFD_TIMER_CANCEL_ON_SET (clock steps), the sources' fds
+ *                    (daemon/sources.c) and the broker's socket
+ *   before_sleep()   the batched work: the pipeline up to now (rows whose channels have all
+ *                    arrived go out in this wakeup), then MQTT (acknowledged rows deleted,
+ *                    the outbox trimmed, rows handed over, keepalive) and the broker socket's
+ *                    watch (EPOLLOUT while libmosquitto has bytes to send)
+ *   shutdown()       the session closed, the outbox drained, "offline" published
  *
  * Everything after the sources is pipeline/pipeline.c, as in `evtelem ingest`. Times are
  * CLOCK_MONOTONIC (stored with the boot id); UTC comes from the GPS after 3 consecutive 3D
@@ -11,7 +22,6 @@
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -25,6 +35,8 @@
 #include "dconf.h"
 #include "feed.h"
 #include "fileio.h"
+#include "live.h"
+#include "log.h"
 #include "notify.h"
 #include "output.h"
 #include "pipeline.h"
@@ -33,19 +45,19 @@
 #include "record.h"
 #include "residual.h"
 #include "residual_in.h"
-#include "live.h"
-#include "log.h"
+#include "sources.h"
 #include "store.h"
 
 #ifndef EVTELEMD_CONF
 #define EVTELEMD_CONF "/etc/evtelem/evtelemd.conf"
 #endif
-#define MAX_SOURCES (DCONF_MAX_CAN + 2)
+/* epoll data.u32 tags */
 #define TAG_SIGNAL 1u
 #define TAG_TICK 2u
 #define TAG_CLOCK 3u
 #define TAG_MQTT 4u
-#define TAG_SOURCE 100u
+#define TAG_SOURCE 100u /* + the source's index (daemon/sources.c) */
+#define HEALTH_PERIOD_S 10.0
 
 struct daemon {
     const char *conf_path;
@@ -54,31 +66,40 @@ struct daemon {
     struct feed feed;
     int feed_open;
     struct store *st;
-    struct publisher *pub;
+    struct publisher *pub;     /* NULL without [mqtt] host */
     struct pipeline *pl;
     struct recorder *rec;      /* [record] dir, or NULL */
-    struct source *src[MAX_SOURCES];
-    int n_src;
-    int ep, sfd, tfd, cfd;
-    unsigned mqtt_gen;         /* the broker socket watched: its generation and events */
-    uint32_t mqtt_events;
+    struct source_set srcs;
+    int ep, sfd, tfd, cfd;     /* epoll, signalfd, the tick's timerfd, the clock watch's */
+    struct {
+        unsigned gen;          /* the broker socket watched (publish_socket's generation) */
+        uint32_t events;       /* and the events it is watched for */
+    } mqtt;
+    struct {
+        double mono_s, real_s; /* the clocks at this wakeup, read once after epoll_wait */
+    } now;
     char boot_id[40];
     double last_gps_utc_s;     /* monotonic time of the last trusted GPS UTC */
     double gps_utc_s;          /* that UTC */
-    double real_minus_mono;    /* to tell a clock step's size */
+    double real_minus_mono;    /* at the last clock watch, to tell a clock step's size */
     double wd_interval_s, wd_last_s, next_health_s, next_utc_s, next_residual_s;
-    long wd_steps, rejected;
+    long wd_steps;
     int64_t health_frames;     /* CAN frames at the last health message */
     int stop;
 };
+
+static void read_clocks(struct daemon *d)
+{
+    d->now.mono_s = source_mono_s();
+    d->now.real_s = source_real_s();
+}
 
 /* --- the sink the sources push into ------------------------------------------------------ */
 
 static void sink_push(void *ctx, enum pipe_ch ch, double t_s, double v)
 {
     struct daemon *d = ctx;
-    if (pipeline_push(d->pl, ch, t_s, v) != 0)
-        d->rejected++;
+    pipeline_push(d->pl, ch, t_s, v); /* a rejected sample is counted there (pipeline_rejected) */
 }
 
 static void sink_event(void *ctx, double t_s, const char *name, const char *detail)
@@ -111,111 +132,60 @@ static void sink_raw(void *ctx, const char *kind, double t_s, const char *line)
 
 /* --- sources ------------------------------------------------------------------------------ */
 
-static void epoll_watch(struct daemon *d, int fd, uint32_t tag)
+/* The feed's OBD-II side, and the channels grid points wait for (up to max_wait): only those a
+ * configured source provides. */
+static void plan_channels(struct daemon *d)
 {
-    struct epoll_event ev = {.events = EPOLLIN, .data.u32 = tag};
-    if (epoll_ctl(d->ep, EPOLL_CTL_ADD, fd, &ev) != 0)
-        log_warn("epoll_ctl");
-}
-
-static void source_lost(struct daemon *d, int i, double now)
-{
-    struct source *s = d->src[i];
-    char det[1200], why[640], name[480];
-    out_json_escape(why, sizeof(why), s->last_error);
-    out_json_escape(name, sizeof(name), s->name);
-    if (s->fd >= 0)
-        epoll_ctl(d->ep, EPOLL_CTL_DEL, s->fd, NULL);
-    s->ops->close(s);
-    s->fd = -1;
-    s->backoff_s = s->backoff_s > 0.0 ? fmin(2.0 * s->backoff_s, s->backoff_max_s) : 0.25;
-    s->retry_at_s = now + s->backoff_s;
-    snprintf(det, sizeof(det), "{\"source\": \"%s\", \"error\": \"%s\"}", name, why);
-    sink_event(d, now, "source_lost", det);
-    log_warnx("%s lost: %s; retrying", s->name, s->last_error);
-}
-
-static void source_try_open(struct daemon *d, int i, double now)
-{
-    struct source *s = d->src[i];
-    char err[200];
-    int fd = s->ops->open(s, err, sizeof(err));
-    if (fd < 0) {
-        if (strcmp(err, s->last_error) != 0) { /* say it once, not at every retry */
-            log_warnx("%s: %s (retrying)", s->name, err);
-            snprintf(s->last_error, sizeof(s->last_error), "%s", err);
-        }
-        s->backoff_s = s->backoff_s > 0.0 ? fmin(2.0 * s->backoff_s, s->backoff_max_s) : 0.25;
-        s->retry_at_s = now + s->backoff_s;
-        return;
-    }
-    s->st.reopens++;
-    s->backoff_s = 0.0;
-    s->last_error[0] = '\0';
-    epoll_watch(d, fd, TAG_SOURCE + (uint32_t)i);
-    {
-        char det[520], name[480];
-        snprintf(det, sizeof(det), "{\"source\": \"%s\"}",
-                 out_json_escape(name, sizeof(name), s->name));
-        sink_event(d, now, "source_open", det);
-    }
-}
-
-static int make_sources(struct daemon *d)
-{
-    struct sink k = {sink_push, sink_event, d->rec ? sink_frame : NULL, d->rec ? sink_raw : NULL,
-                     sink_utc, d};
+    const struct dconf_sources *s = &d->cf.src;
     int have[PIPE_COUNT] = {0};
-    d->feed.obd = d->cf.src.obd;
-    d->feed.obd.speed_to_pipeline = !d->cf.src.gpsd_enabled; /* else the GPS has the channel */
-    snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", d->cf.src.obd_if);
-    /* grid points wait (up to max_wait) only for channels a configured source provides */
-    if (d->cf.src.n_can > 0)
+
+    d->feed.obd = s->obd;
+    d->feed.obd.speed_to_pipeline = !s->gpsd_enabled; /* else the GPS has the channel */
+    snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", s->obd_if);
+    if (s->n_can > 0)
         feed_channels(&d->feed, have);
-    for (int i = 0; d->cf.src.n_can > 0 && d->cf.src.obd.mode == OBDPOLL_POLL && i < d->cf.src.obd.n_pids;
+    for (int i = 0; s->n_can > 0 && s->obd.mode == OBDPOLL_POLL && i < s->obd.n_pids;
          i++) { /* passive: another tool's PIDs are not known, so nothing waits for them */
-        uint8_t pid = d->cf.src.obd.pid[i];
+        uint8_t pid = s->obd.pid[i];
         have[PIPE_RPM] |= pid == 0x0C;
         have[PIPE_SOC] |= pid == 0x5B;
         have[PIPE_SPEED] |= pid == 0x0D && d->feed.obd.speed_to_pipeline;
     }
-    if (d->cf.src.gpsd_enabled)
+    if (s->gpsd_enabled)
         for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
             have[ch] = 1;
-    if (d->cf.src.serial_path[0])
+    if (s->serial_path[0])
         have[PIPE_WIND_ANGLE] = have[PIPE_WIND_SPEED] = 1;
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         pipeline_channel_absent(d->pl, (enum pipe_ch)ch, !have[ch]);
-    for (int i = 0; i < d->cf.src.n_can; i++)
-        if (!(d->src[d->n_src] = src_can_create(d->cf.src.can_if[i], &d->feed,
-                                                d->cf.src.rcvbuf_kb * 1024, &k)))
-            return -1;
-        else
-            d->n_src++;
-    if (d->cf.src.gpsd_enabled) {
-        if (!(d->src[d->n_src] = src_gpsd_create(d->cf.src.gpsd_host, d->cf.src.gpsd_port, &k)))
-            return -1;
-        d->n_src++;
-    }
-    if (d->cf.src.serial_path[0]) {
-        if (!(d->src[d->n_src] = src_serial_create(d->cf.src.serial_path, d->cf.src.serial_baud, &k)))
-            return -1;
-        d->n_src++;
-    }
-    return 0;
 }
 
-static void destroy_sources(struct daemon *d)
+/* The sources of the configuration, closed (the next tick opens them). Returns 0, or -1
+ * without memory. */
+static int make_sources(struct daemon *d)
 {
-    for (int i = 0; i < d->n_src; i++) {
-        if (d->src[i]->fd >= 0) {
-            epoll_ctl(d->ep, EPOLL_CTL_DEL, d->src[i]->fd, NULL);
-            d->src[i]->ops->close(d->src[i]);
-        }
-        d->src[i]->ops->destroy(d->src[i]);
-        d->src[i] = NULL;
-    }
-    d->n_src = 0;
+    const struct dconf_sources *s = &d->cf.src;
+    const struct sink k = {
+        .push = sink_push,
+        .event = sink_event,
+        .frame = d->rec ? sink_frame : NULL,
+        .raw = d->rec ? sink_raw : NULL,
+        .utc = sink_utc,
+        .ctx = d,
+    };
+
+    plan_channels(d);
+    for (int i = 0; i < s->n_can; i++)
+        if (sources_add(&d->srcs, src_can_create(s->can_if[i], &d->feed, s->rcvbuf_kb * 1024,
+                                                 &k)) != 0)
+            return -1;
+    if (s->gpsd_enabled &&
+        sources_add(&d->srcs, src_gpsd_create(s->gpsd_host, s->gpsd_port, &k)) != 0)
+        return -1;
+    if (s->serial_path[0] &&
+        sources_add(&d->srcs, src_serial_create(s->serial_path, s->serial_baud, &k)) != 0)
+        return -1;
+    return 0;
 }
 
 /* --- the clock ---------------------------------------------------------------------------- */
@@ -227,60 +197,63 @@ static int clock_synced(void)
     return adjtimex(&tx) >= 0 && !(tx.status & STA_UNSYNC);
 }
 
-/* Arms a CLOCK_REALTIME timer far ahead that is cancelled when the clock is set. */
+/* Arms a CLOCK_REALTIME timer far ahead that is cancelled when the clock is set; notes the
+ * clocks' difference at this wakeup, to tell the size of the next step. */
 static int arm_clock_watch(struct daemon *d)
 {
     struct itimerspec its = {{0, 0}, {0, 0}};
-    struct timespec now;
-    clock_gettime(CLOCK_REALTIME, &now);
-    its.it_value.tv_sec = now.tv_sec + 10L * 366 * 86400;
-    d->real_minus_mono = source_real_s() - source_mono_s();
+    its.it_value.tv_sec = (time_t)d->now.real_s + 10L * 366 * 86400;
+    d->real_minus_mono = d->now.real_s - d->now.mono_s;
     return timerfd_settime(d->cfd, TFD_TIMER_ABSTIME | TFD_TIMER_CANCEL_ON_SET, &its, NULL);
 }
 
-static void clock_event(struct daemon *d)
+static void on_clock_step(struct daemon *d)
 {
     uint64_t x;
-    double before = d->real_minus_mono, now = source_mono_s();
+    double before = d->real_minus_mono;
     char det[96];
     if (read(d->cfd, &x, sizeof(x)) < 0 && errno != ECANCELED)
         return;
-    arm_clock_watch(d);
+    if (arm_clock_watch(d) != 0)
+        log_warn("timerfd_settime (clock watch): further clock steps go unreported");
     snprintf(det, sizeof(det), "{\"step_s\": %.3f}", d->real_minus_mono - before);
-    sink_event(d, now, "clock_step", det); /* the aligned rows run on CLOCK_MONOTONIC */
+    sink_event(d, d->now.mono_s, "clock_step", det); /* the aligned rows run on CLOCK_MONOTONIC */
 }
 
-/* UTC now: the GPS's (carried forward on the monotonic clock), else the system clock once NTP
- * has set it, else NAN (a Pi without a real-time clock before either). */
-static double utc_now(const struct daemon *d, double now)
+/* UTC at this wakeup: the GPS's (carried forward on the monotonic clock), else the system
+ * clock once NTP has set it, else NAN (a Pi without a real-time clock before either). */
+static double utc_now(const struct daemon *d)
 {
+    double now = d->now.mono_s;
     if (now - d->last_gps_utc_s < 5.0)
         return d->gps_utc_s + (now - d->last_gps_utc_s);
-    return clock_synced() ? source_real_s() : (double)NAN;
+    return clock_synced() ? d->now.real_s : (double)NAN;
 }
 
-/* --- health, watchdog --------------------------------------------------------------------- */
+/* --- health ------------------------------------------------------------------------------- */
 
-static void publish_health(struct daemon *d, double now)
+static void publish_health(struct daemon *d)
 {
+    double now = d->now.mono_s;
     struct source_stats tot = {0};
     struct publish_stats ps = {0};
     struct store_stats ss;
     char js[2048], *p = js;
     size_t left = sizeof(js);
-    int n, utc = now - d->last_gps_utc_s < 5.0;
+    int n, utc = now - d->last_gps_utc_s < 5.0, synced = clock_synced();
+    double ts = utc_now(d);
 
-    for (int i = 0; i < d->n_src; i++) {
-        const struct source_stats *s = &d->src[i]->st;
-        if (strcmp(d->src[i]->ops->kind, "can") == 0) {
+    if (!d->pub)
+        return;
+    for (int i = 0; i < d->srcs.n; i++) {
+        const struct source_stats *s = &d->srcs.src[i]->st;
+        if (strcmp(d->srcs.src[i]->ops->kind, "can") == 0) {
             tot.frames += s->frames;
             tot.decoded += s->decoded;
             tot.drops += s->drops;
         }
         tot.errors += s->errors;
     }
-    if (!d->pub)
-        return;
     publish_get_stats(d->pub, &ps);
     store_get_stats(d->st, &ss);
     n = snprintf(p, left,
@@ -289,24 +262,24 @@ static void publish_health(struct daemon *d, double now)
                  "\"archive_rows_dropped\": %lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, "
                  "\"mqtt_connects\": %lld, \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}, "
                  "\"sources\": [",
-                 isfinite(utc_now(d, now)) ? utc_now(d, now) : now, (long long)pipeline_session(d->pl),
+                 isfinite(ts) ? ts : now, (long long)pipeline_session(d->pl),
                  (double)(tot.frames - d->health_frames) / 10.0, (long long)tot.frames,
                  (long long)tot.decoded, (long long)tot.errors,
                  (long long)(tot.drops + ss.dropped_rows + ps.dropped), (long long)tot.drops,
                  (long long)ss.dropped_rows, (long long)ps.dropped, (long long)ps.backlog,
-                 (long long)ps.reconnects, utc ? "gps" : clock_synced() ? "system" : "monotonic",
-                 utc ? "gps" : clock_synced() ? "ntp" : "unsynced");
+                 (long long)ps.reconnects, utc ? "gps" : synced ? "system" : "monotonic",
+                 utc ? "gps" : synced ? "ntp" : "unsynced");
     d->health_frames = tot.frames;
     p += n;
     left -= (size_t)n;
-    for (int i = 0; i < d->n_src && left > 200; i++) {
-        const struct source *s = d->src[i];
+    for (int i = 0; i < d->srcs.n && left > 200; i++) {
+        const struct source *s = d->srcs.src[i];
         char name[480];
         out_json_escape(name, sizeof(name), s->name);
         n = snprintf(p, left,
                      "%s{\"name\": \"%s\", \"open\": %s, \"frames\": %lld, \"errors\": %lld, "
                      "\"drops\": %lld, \"opens\": %lld}",
-                     i ? ", " : "", name, s->fd >= 0 ? "true" : "false",
+                     i ? ", " : "", name, sources_is_open(s) ? "true" : "false",
                      (long long)s->st.frames, (long long)s->st.errors, (long long)s->st.drops,
                      (long long)s->st.reopens);
         if (n < 0 || (size_t)n >= left - 2) /* keep room for the closing "]}" */
@@ -334,19 +307,20 @@ static void publish_health(struct daemon *d, double now)
  * --db`) and publishes what it finds as model/effect (retained) and an "effect" event. The
  * analysis blocks the loop: about 0.2 s per hour of session here; the CAN receive buffer
  * (1 MiB) holds seconds of a full bus. */
-static void live_effect(struct daemon *d, double now)
+static void live_effect(struct daemon *d)
 {
     const struct pipeline_session *cur = pipeline_current(d->pl);
-    double ts = isfinite(utc_now(d, now)) ? utc_now(d, now) : now;
+    double now = d->now.mono_s, ts = isfinite(utc_now(d)) ? utc_now(d) : now;
     struct residual_in in;
     struct ev_residual_opts ro;
     static struct ev_residual_report rep;
     char err[700], js[768];
-    double t0 = source_mono_s();
+    double t0 = source_mono_s(); /* to say how long it blocked the loop */
 
     if (!cur || cur->t_end_s - cur->t_start_s < d->cf.residual_min_s)
         return;
-    store_flush(d->st);
+    if (store_flush(d->st) != 0) /* the rows it could not write are counted as dropped */
+        log_warnx("residual: %s", store_error(d->st));
     if (residual_in_db(&in, d->cf.database, cur->id, err, sizeof(err)) != 0) {
         log_warnx("residual: %s", err);
         residual_in_free(&in);
@@ -391,37 +365,53 @@ static void live_effect(struct daemon *d, double now)
     residual_in_free(&in);
 }
 
-static void tick(struct daemon *d)
+/* --- the loop ----------------------------------------------------------------------------- */
+
+/* Watches fd for EPOLLIN with tag. Returns 0, or -1 with errno. */
+static int epoll_watch(struct daemon *d, int fd, uint32_t tag)
 {
+    struct epoll_event ev = {.events = EPOLLIN, .data.u32 = tag};
+    return epoll_ctl(d->ep, EPOLL_CTL_ADD, fd, &ev);
+}
+
+static void reload(struct daemon *d);
+
+static void on_signal(struct daemon *d)
+{
+    struct signalfd_siginfo si;
+    while (read(d->sfd, &si, sizeof(si)) == (ssize_t)sizeof(si)) {
+        if (si.ssi_signo == SIGHUP)
+            reload(d);
+        else
+            d->stop = 1;
+    }
+}
+
+/* The tick: the sources' lifecycle, then the slow periodic work. */
+static void on_tick(struct daemon *d)
+{
+    double now = d->now.mono_s;
     uint64_t x;
-    double now = source_mono_s();
     long steps;
 
     if (read(d->tfd, &x, sizeof(x)) < 0)
         return;
-    for (int i = 0; i < d->n_src; i++) {
-        struct source *s = d->src[i];
-        if (s->fd < 0 && now >= s->retry_at_s)
-            source_try_open(d, i, now);
-        else if (s->fd >= 0 && s->ops->tick && s->ops->tick(s, now) != 0)
-            source_lost(d, i, now);
-    }
+    sources_tick(&d->srcs, now);
     /* UTC from the system clock when the GPS has none and NTP has set the clock */
     if (now >= d->next_utc_s) {
         d->next_utc_s = now + 1.0;
         record_flush(d->rec);
         pipeline_set_utc_offset(d->pl, now - d->last_gps_utc_s > 5.0 && clock_synced()
-                                           ? source_real_s() - source_mono_s()
+                                           ? d->now.real_s - d->now.mono_s
                                            : (double)NAN);
     }
-    pipeline_run(d->pl, now, HUGE_VAL);
     if (now >= d->next_health_s) {
-        d->next_health_s = now + 10.0;
-        publish_health(d, now);
+        d->next_health_s = now + HEALTH_PERIOD_S;
+        publish_health(d);
     }
     if (d->cf.residual_interval_s > 0.0 && now >= d->next_residual_s) {
         d->next_residual_s = now + d->cf.residual_interval_s;
-        live_effect(d, now);
+        live_effect(d);
     }
     /* the watchdog is pinged only when the pipeline has made progress since the last ping */
     steps = pipeline_steps(d->pl);
@@ -433,7 +423,71 @@ static void tick(struct daemon *d)
     }
 }
 
-/* --- setup -------------------------------------------------------------------------------- */
+/* One wakeup: wait, read the clocks once, dispatch. Returns 0, or -1 when the loop cannot go
+ * on (epoll_wait failed). */
+static int loop_once(struct daemon *d)
+{
+    struct epoll_event ev[16];
+    int n = epoll_wait(d->ep, ev, 16, -1); /* every timer is a timerfd in the set */
+
+    if (n < 0 && errno != EINTR) {
+        log_warn("epoll_wait");
+        return -1;
+    }
+    read_clocks(d);
+    for (int i = 0; i < n; i++) {
+        uint32_t tag = ev[i].data.u32, events = ev[i].events;
+        if (tag == TAG_SIGNAL)
+            on_signal(d);
+        else if (tag == TAG_TICK)
+            on_tick(d);
+        else if (tag == TAG_CLOCK)
+            on_clock_step(d);
+        else if (tag == TAG_MQTT && d->pub)
+            publish_io(d->pub, (events & (EPOLLIN | EPOLLERR | EPOLLHUP)) != 0,
+                       (events & EPOLLOUT) != 0, d->now.mono_s);
+        else
+            sources_ready(&d->srcs, tag, events, d->now.mono_s);
+    }
+    return 0;
+}
+
+/* The broker socket in the epoll set: a new socket (a new generation, even under a reused
+ * number) is added, a change of interest modified; one the loop cannot watch is dropped by
+ * the publisher (said, dialled again after its backoff) rather than left unread. */
+static void watch_mqtt(struct daemon *d)
+{
+    unsigned gen;
+    int fd = publish_socket(d->pub, &gen);
+    uint32_t want = EPOLLIN | (publish_want_write(d->pub) ? EPOLLOUT : 0);
+    struct epoll_event ev = {.events = want, .data.u32 = TAG_MQTT};
+    int op = gen != d->mqtt.gen ? EPOLL_CTL_ADD : EPOLL_CTL_MOD;
+
+    if (fd < 0 || (op == EPOLL_CTL_MOD && want == d->mqtt.events))
+        return; /* a closed socket left the set with its close */
+    if (epoll_ctl(d->ep, op, fd, &ev) != 0) {
+        char why[160];
+        snprintf(why, sizeof(why), "the loop cannot watch the socket (epoll_ctl: %s)",
+                 strerror(errno));
+        publish_drop(d->pub, why, d->now.mono_s);
+        return;
+    }
+    d->mqtt.gen = gen;
+    d->mqtt.events = want;
+}
+
+/* Before sleeping: the work of this wakeup's inputs, batched. */
+static void before_sleep(struct daemon *d)
+{
+    /* rows whose every channel has arrived go out now, not at the next tick */
+    pipeline_run(d->pl, d->now.mono_s, HUGE_VAL);
+    if (d->pub) {
+        publish_work(d->pub, d->now.mono_s);
+        watch_mqtt(d);
+    }
+}
+
+/* --- setup and shutdown ------------------------------------------------------------------- */
 
 static void usage(FILE *f)
 {
@@ -505,12 +559,12 @@ static void reload(struct daemon *d)
     }
     if (dconf_restart_keys(&d->cf, &nc, restart, sizeof(restart)) > 0)
         log_warnx("SIGHUP: %s change only at a restart", restart);
-    destroy_sources(d);
+    sources_clear(&d->srcs);
     d->cf.src = nc.src;
     dconf_free(&nc);
     if (make_sources(d) != 0)
         log_warnx("SIGHUP: out of memory building the sources");
-    log_info("SIGHUP: %d sources from %s", d->n_src, d->conf_path);
+    log_info("SIGHUP: %d sources from %s", d->srcs.n, d->conf_path);
 }
 
 static void read_boot_id(char *out, size_t len)
@@ -521,21 +575,219 @@ static void read_boot_id(char *out, size_t len)
     free(t);
 }
 
+static int open_archive(struct daemon *d, char *err, size_t len)
+{
+    struct store_opts so = {d->cf.database, (int64_t)(d->cf.quota_mb * 1048576.0), 0};
+    int n;
+    if (store_open(&d->st, &so, err, len) != 0)
+        return -1;
+    n = store_close_orphans(d->st);
+    if (n < 0)
+        log_warnx("closing the sessions an earlier run left open: %s", store_error(d->st));
+    else if (n > 0)
+        log_info("%d sessions left open by an earlier run closed at their last sample", n);
+    return 0;
+}
+
+static int start_publisher(struct daemon *d, char *err, size_t len)
+{
+    const struct dconf *c = &d->cf;
+    struct publish_opts po = {
+        .host = c->mqtt_host,
+        .port = c->mqtt_port,
+        .root = c->topic_root[0] ? c->topic_root : NULL,
+        .vehicle_id = c->vehicle_id,
+        .username = c->mqtt_user[0] ? c->mqtt_user : NULL,
+        .password = c->mqtt_password[0] ? c->mqtt_password : NULL,
+        .cafile = c->mqtt_cafile[0] ? c->mqtt_cafile : NULL,
+        .keepalive_s = c->mqtt_keepalive_s,
+        .max_inflight = 100,
+        .outbox_max = c->outbox_max,
+        .ha_prefix = c->ha_prefix[0] ? c->ha_prefix : NULL,
+    };
+    if (!c->mqtt_host[0])
+        return 0;
+    return publish_create(&d->pub, d->st, &po, err, len);
+}
+
+static int start_pipeline(struct daemon *d, char *err, size_t len)
+{
+    const struct dconf *c = &d->cf;
+    char *sets_text = profile_sets_join((const char *const *)c->sets, c->n_sets);
+    struct pipeline_opts po = {
+        .veh = &d->veh,
+        .profile = c->vehicle,
+        .profile_sets = sets_text,
+        .source = "live",
+        .boot_id = d->boot_id,
+        .grid_hz = c->grid_hz,
+        .t_start_s = ceil(d->now.mono_s * c->grid_hz) / c->grid_hz,
+        .st = d->st,
+        .pub = d->pub,
+        .auto_sessions = 1,
+        .start_after_s = c->start_after_s > 0.0 ? c->start_after_s : 1e-9,
+        .stop_after_s = c->stop_after_s,
+        .active_speed_mps = c->active_speed_mps,
+        .max_wait_s = c->max_wait_s > 0.0 ? c->max_wait_s : 1e-6,
+        .snapshot_hz = c->snapshot_hz,
+    };
+    d->pl = pipeline_create(&po, err, len);
+    free(sets_text);
+    return d->pl ? 0 : -1;
+}
+
+static int start_recording(struct daemon *d, char *err, size_t len)
+{
+    char name[64], *sets_text;
+    if (!d->cf.record_dir[0])
+        return 0;
+    sets_text = profile_sets_join((const char *const *)d->cf.sets, d->cf.n_sets);
+    snprintf(name, sizeof(name), "%.8s-%.0f", d->boot_id, floor(d->now.mono_s));
+    d->rec = record_open(d->cf.record_dir, name, d->cf.vehicle, sets_text, err, len);
+    free(sets_text);
+    if (!d->rec)
+        return -1;
+    log_info("recording the raw inputs to %s", record_path(d->rec));
+    return 0;
+}
+
+/* The tick: at 10 Hz or faster on the grid itself, max_wait after each grid point, so a point is
+ * processed (and its snapshot sent) the moment it is decided; slower grids tick every 100 ms. */
+static int arm_tick(struct daemon *d)
+{
+    double period = 1.0 / d->cf.grid_hz, now = d->now.mono_s;
+    struct itimerspec its = {{0, 100000000L}, {0, 100000000L}};
+    int flags = 0;
+    if (d->cf.grid_hz >= 10.0) {
+        double first = ceil(now * d->cf.grid_hz) / d->cf.grid_hz + d->cf.max_wait_s;
+        while (first <= now)
+            first += period;
+        its.it_interval.tv_sec = 0;
+        its.it_interval.tv_nsec = (long)llround(period * 1e9);
+        its.it_value.tv_sec = (time_t)floor(first);
+        its.it_value.tv_nsec = (long)((first - floor(first)) * 1e9);
+        flags = TFD_TIMER_ABSTIME;
+    }
+    return timerfd_settime(d->tfd, flags, &its, NULL);
+}
+
+/* Everything before the loop. Returns 0, or -1 having said why. */
+static int setup(struct daemon *d)
+{
+    char err[1024];
+    sigset_t mask;
+
+    sigemptyset(&mask);
+    sigaddset(&mask, SIGTERM);
+    sigaddset(&mask, SIGINT);
+    sigaddset(&mask, SIGHUP);
+    sigprocmask(SIG_BLOCK, &mask, NULL);
+    signal(SIGPIPE, SIG_IGN);
+    d->ep = epoll_create1(EPOLL_CLOEXEC);
+    d->sfd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
+    d->tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    d->cfd = timerfd_create(CLOCK_REALTIME, TFD_NONBLOCK | TFD_CLOEXEC);
+    if (d->ep < 0 || d->sfd < 0 || d->tfd < 0 || d->cfd < 0) {
+        log_warn("epoll/signalfd/timerfd");
+        return -1;
+    }
+    sources_init(&d->srcs, d->ep, TAG_SOURCE);
+    read_boot_id(d->boot_id, sizeof(d->boot_id));
+    read_clocks(d);
+    if (open_archive(d, err, sizeof(err)) != 0 || start_publisher(d, err, sizeof(err)) != 0 ||
+        start_pipeline(d, err, sizeof(err)) != 0 || start_recording(d, err, sizeof(err)) != 0) {
+        log_warnx("%s", err);
+        return -1;
+    }
+    if (make_sources(d) != 0) {
+        log_warnx("out of memory");
+        return -1;
+    }
+    /* the loop's own fds: without any of them it would be deaf, so it does not start */
+    if (arm_tick(d) != 0 || arm_clock_watch(d) != 0) {
+        log_warn("timerfd_settime");
+        return -1;
+    }
+    if (epoll_watch(d, d->sfd, TAG_SIGNAL) != 0 || epoll_watch(d, d->tfd, TAG_TICK) != 0 ||
+        epoll_watch(d, d->cfd, TAG_CLOCK) != 0) {
+        log_warn("epoll_ctl");
+        return -1;
+    }
+    sources_tick(&d->srcs, d->now.mono_s); /* the first opens, not 100 ms later */
+    d->wd_interval_s = notify_watchdog_s();
+    d->next_residual_s = d->now.mono_s + d->cf.residual_interval_s;
+    notify_send("READY=1\nSTATUS=archive open, sources armed");
+    log_info("running: %s, %d sources, archive %s", d->veh.name, d->srcs.n, d->cf.database);
+    return 0;
+}
+
+/* After the loop: the run's counts, the last rows, the open session closed. */
+static void stop_daemon(struct daemon *d)
+{
+    notify_send("STOPPING=1");
+    log_info("stopping");
+    for (int k = 0; k < d->srcs.n; k++) { /* the run's counts, for the operator (and bench/) */
+        const struct source *s = d->srcs.src[k];
+        const struct source_stats *t = &s->st;
+        log_info("%s: %lld frames, %lld decoded, %lld errors, %lld drops, %lld reopens", s->name,
+                 (long long)t->frames, (long long)t->decoded, (long long)t->errors,
+                 (long long)t->drops, (long long)t->reopens);
+    }
+    pipeline_run(d->pl, source_mono_s(), HUGE_VAL);
+    if (pipeline_finish(d->pl) != 0)
+        log_warnx("closing the session: %s", store_error(d->st));
+}
+
+/* Frees what setup made, in reverse; the publisher first drains the outbox (2 s at most). */
+static void cleanup(struct daemon *d)
+{
+    sources_clear(&d->srcs);
+    if (d->pub) {
+        publish_drain(d->pub, 2000);
+        publish_destroy(d->pub, 500);
+    }
+    pipeline_destroy(d->pl);
+    record_close(d->rec);
+    store_close(d->st);
+    if (d->feed_open)
+        feed_close(&d->feed);
+    dconf_free(&d->cf);
+    if (d->ep >= 0)
+        close(d->ep);
+    if (d->sfd >= 0)
+        close(d->sfd);
+    if (d->tfd >= 0)
+        close(d->tfd);
+    if (d->cfd >= 0)
+        close(d->cfd);
+}
+
+/* -n: what the configuration amounts to, on stdout. */
+static void print_check(const struct daemon *d)
+{
+    static const char *const obd_mode[] = {"off", "poll", "passive"};
+    const struct dconf_sources *s = &d->cf.src;
+    printf("%s: ok (vehicle %s; %d CAN interfaces; obd %s%s%s; gpsd %s; serial %s; mqtt %s)\n",
+           d->conf_path, d->veh.name, s->n_can, obd_mode[s->obd.mode],
+           s->obd.mode != OBDPOLL_OFF ? " on " : "", s->obd.mode != OBDPOLL_OFF ? s->obd_if : "",
+           s->gpsd_enabled ? "on" : "off", s->serial_path[0] ? s->serial_path : "off",
+           d->cf.mqtt_host[0] ? d->cf.mqtt_host : "off");
+}
+
 int main(int argc, char **argv)
 {
     static struct daemon d;
-    char err[1024];
-    int c, check = 0, rc = 1;
-    sigset_t mask;
-
-    d.conf_path = EVTELEMD_CONF;
-    d.ep = d.sfd = d.tfd = d.cfd = -1;
-    d.mqtt_gen = ~0u;
-    d.last_gps_utc_s = -HUGE_VAL;
     static const struct option longopts[] = {
         {"config", required_argument, NULL, 'c'}, {"check", no_argument, NULL, 'n'},
         {"verbose", no_argument, NULL, 'v'},      {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0}};
+    char err[1024];
+    int c, check = 0, rc = 1;
+
+    d.conf_path = EVTELEMD_CONF;
+    d.ep = d.sfd = d.tfd = d.cfd = -1;
+    d.mqtt.gen = ~0u;
+    d.last_gps_utc_s = -HUGE_VAL;
     log_init("evtelemd", 0);
     while ((c = getopt_long(argc, argv, "c:nvh", longopts, NULL)) != -1) {
         switch (c) {
@@ -552,215 +804,18 @@ int main(int argc, char **argv)
     }
     if (load(&d, err, sizeof(err)) != 0) {
         log_warnx("%s", err);
-        goto out;
-    }
-    if (check) {
-        static const char *const obd_mode[] = {"off", "poll", "passive"};
-        printf("%s: ok (vehicle %s; %d CAN interfaces; obd %s%s%s; gpsd %s; serial %s; mqtt %s)\n",
-               d.conf_path, d.veh.name, d.cf.src.n_can, obd_mode[d.cf.src.obd.mode],
-               d.cf.src.obd.mode != OBDPOLL_OFF ? " on " : "",
-               d.cf.src.obd.mode != OBDPOLL_OFF ? d.cf.src.obd_if : "", d.cf.src.gpsd_enabled ? "on" : "off",
-               d.cf.src.serial_path[0] ? d.cf.src.serial_path : "off",
-               d.cf.mqtt_host[0] ? d.cf.mqtt_host : "off");
+    } else if (check) {
+        print_check(&d);
         rc = 0;
-        goto out;
-    }
-
-    sigemptyset(&mask);
-    sigaddset(&mask, SIGTERM);
-    sigaddset(&mask, SIGINT);
-    sigaddset(&mask, SIGHUP);
-    sigprocmask(SIG_BLOCK, &mask, NULL);
-    signal(SIGPIPE, SIG_IGN);
-    d.ep = epoll_create1(EPOLL_CLOEXEC);
-    d.sfd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
-    d.tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-    d.cfd = timerfd_create(CLOCK_REALTIME, TFD_NONBLOCK | TFD_CLOEXEC);
-    if (d.ep < 0 || d.sfd < 0 || d.tfd < 0 || d.cfd < 0) {
-        log_warn("epoll/signalfd/timerfd");
-        goto out;
-    }
-    {
-        struct store_opts so = {d.cf.database, (int64_t)(d.cf.quota_mb * 1048576.0), 0};
-        int n;
-        if (store_open(&d.st, &so, err, sizeof(err)) != 0) {
-            log_warnx("%s", err);
-            goto out;
+    } else if (setup(&d) == 0) {
+        while (!d.stop) {
+            before_sleep(&d);
+            if (loop_once(&d) != 0)
+                break;
         }
-        n = store_close_orphans(d.st);
-        if (n > 0)
-            log_info("%d sessions left open by an earlier run closed at their last sample", n);
+        stop_daemon(&d);
+        rc = d.stop ? 0 : 1;
     }
-    if (d.cf.mqtt_host[0]) {
-        struct publish_opts po = {d.cf.mqtt_host, d.cf.mqtt_port,
-                                  d.cf.topic_root[0] ? d.cf.topic_root : NULL, d.cf.vehicle_id,
-                                  d.cf.mqtt_user[0] ? d.cf.mqtt_user : NULL,
-                                  d.cf.mqtt_password[0] ? d.cf.mqtt_password : NULL,
-                                  d.cf.mqtt_cafile[0] ? d.cf.mqtt_cafile : NULL,
-                                  d.cf.mqtt_keepalive_s, 100, d.cf.outbox_max,
-                                  d.cf.ha_prefix[0] ? d.cf.ha_prefix : NULL};
-        if (publish_create(&d.pub, d.st, &po, err, sizeof(err)) != 0) {
-            log_warnx("%s", err);
-            goto out;
-        }
-    }
-    read_boot_id(d.boot_id, sizeof(d.boot_id));
-    {
-        struct pipeline_opts po;
-        double now = source_mono_s();
-        char *sets_text = profile_sets_join((const char *const *)d.cf.sets, d.cf.n_sets);
-        memset(&po, 0, sizeof(po));
-        po.veh = &d.veh;
-        po.profile = d.cf.vehicle;
-        po.profile_sets = sets_text;
-        po.source = "live";
-        po.boot_id = d.boot_id;
-        po.grid_hz = d.cf.grid_hz;
-        po.t_start_s = ceil(now * d.cf.grid_hz) / d.cf.grid_hz;
-        po.st = d.st;
-        po.pub = d.pub;
-        po.auto_sessions = 1;
-        po.start_after_s = d.cf.start_after_s > 0.0 ? d.cf.start_after_s : 1e-9;
-        po.stop_after_s = d.cf.stop_after_s;
-        po.active_speed_mps = d.cf.active_speed_mps;
-        po.max_wait_s = d.cf.max_wait_s > 0.0 ? d.cf.max_wait_s : 1e-6;
-        po.snapshot_hz = d.cf.snapshot_hz;
-        d.pl = pipeline_create(&po, err, sizeof(err));
-        free(sets_text);
-        if (!d.pl) {
-            log_warnx("%s", err);
-            goto out;
-        }
-    }
-    if (d.cf.record_dir[0]) {
-        char name[64], *sets_text = profile_sets_join((const char *const *)d.cf.sets, d.cf.n_sets);
-        snprintf(name, sizeof(name), "%.8s-%.0f", d.boot_id, floor(source_mono_s()));
-        d.rec = record_open(d.cf.record_dir, name, d.cf.vehicle, sets_text, err, sizeof(err));
-        free(sets_text);
-        if (!d.rec) {
-            log_warnx("%s", err);
-            goto out;
-        }
-        log_info("recording the raw inputs to %s", record_path(d.rec));
-    }
-    if (make_sources(&d) != 0) {
-        log_warnx("out of memory");
-        goto out;
-    }
-    {
-        /* the tick: at 10 Hz or faster on the grid itself, max_wait after each grid point, so a
-         * point is processed (and its snapshot sent) the moment it is decided; slower grids
-         * tick every 100 ms */
-        double period = 1.0 / d.cf.grid_hz, now = source_mono_s();
-        struct itimerspec its = {{0, 100000000L}, {0, 100000000L}};
-        int flags = 0;
-        if (d.cf.grid_hz >= 10.0) {
-            double first = ceil(now * d.cf.grid_hz) / d.cf.grid_hz + d.cf.max_wait_s;
-            while (first <= now)
-                first += period;
-            its.it_interval.tv_sec = 0;
-            its.it_interval.tv_nsec = (long)llround(period * 1e9);
-            its.it_value.tv_sec = (time_t)floor(first);
-            its.it_value.tv_nsec = (long)((first - floor(first)) * 1e9);
-            flags = TFD_TIMER_ABSTIME;
-        }
-        timerfd_settime(d.tfd, flags, &its, NULL);
-        arm_clock_watch(&d);
-        epoll_watch(&d, d.sfd, TAG_SIGNAL);
-        epoll_watch(&d, d.tfd, TAG_TICK);
-        epoll_watch(&d, d.cfd, TAG_CLOCK);
-    }
-    for (int i = 0; i < d.n_src; i++)
-        source_try_open(&d, i, source_mono_s());
-    d.wd_interval_s = notify_watchdog_s();
-    d.next_residual_s = source_mono_s() + d.cf.residual_interval_s;
-    notify_send("READY=1\nSTATUS=archive open, sources armed");
-    log_info("running: %s, %d sources, archive %s", d.veh.name, d.n_src, d.cf.database);
-
-    while (!d.stop) {
-        struct epoll_event ev[16];
-        int n = epoll_wait(d.ep, ev, 16, 100);
-        if (n < 0 && errno != EINTR) {
-            log_warn("epoll_wait");
-            break;
-        }
-        for (int i = 0; i < n; i++) {
-            uint32_t tag = ev[i].data.u32;
-            if (tag == TAG_SIGNAL) {
-                struct signalfd_siginfo si;
-                while (read(d.sfd, &si, sizeof(si)) == (ssize_t)sizeof(si)) {
-                    if (si.ssi_signo == SIGHUP)
-                        reload(&d);
-                    else
-                        d.stop = 1;
-                }
-            } else if (tag == TAG_TICK) {
-                tick(&d);
-            } else if (tag == TAG_CLOCK) {
-                clock_event(&d);
-            } else if (tag == TAG_MQTT && d.pub) {
-                publish_io(d.pub, (ev[i].events & (EPOLLIN | EPOLLERR | EPOLLHUP)) != 0,
-                           (ev[i].events & EPOLLOUT) != 0, source_mono_s());
-            } else if (tag >= TAG_SOURCE && tag < TAG_SOURCE + (uint32_t)d.n_src) {
-                int k = (int)(tag - TAG_SOURCE);
-                struct source *s = d.src[k];
-                if (s->fd >= 0 && s->ops->ready(s, ev[i].events) != 0)
-                    source_lost(&d, k, source_mono_s());
-                /* rows whose every channel has arrived go out now, not at the next tick */
-                pipeline_run(d.pl, source_mono_s(), HUGE_VAL);
-            }
-        }
-        if (d.pub) {
-            unsigned gen;
-            int fd;
-            uint32_t want;
-            publish_work(d.pub, source_mono_s());
-            fd = publish_socket(d.pub, &gen);
-            want = EPOLLIN | (publish_want_write(d.pub) ? EPOLLOUT : 0);
-            if (fd >= 0 && (gen != d.mqtt_gen || want != d.mqtt_events)) {
-                struct epoll_event me = {.events = want, .data.u32 = TAG_MQTT};
-                if (epoll_ctl(d.ep, gen != d.mqtt_gen ? EPOLL_CTL_ADD : EPOLL_CTL_MOD, fd, &me) != 0) {
-                    char why[160];
-                    snprintf(why, sizeof(why), "epoll_ctl: %s", strerror(errno));
-                    publish_drop(d.pub, why, source_mono_s());
-                } else {
-                    d.mqtt_gen = gen;
-                    d.mqtt_events = want;
-                }
-            }
-        }
-    }
-    notify_send("STOPPING=1");
-    log_info("stopping");
-    for (int k = 0; k < d.n_src; k++) { /* the run's counts, for the operator (and bench/) */
-        const struct source_stats *t = &d.src[k]->st;
-        log_info("%s: %lld frames, %lld decoded, %lld errors, %lld drops, %lld reopens",
-               d.src[k]->name, (long long)t->frames, (long long)t->decoded, (long long)t->errors,
-               (long long)t->drops, (long long)t->reopens);
-    }
-    pipeline_run(d.pl, source_mono_s(), HUGE_VAL);
-    if (pipeline_finish(d.pl) != 0)
-        log_warnx("closing the session: %s", store_error(d.st));
-    rc = 0;
-out:
-    destroy_sources(&d);
-    if (d.pub) {
-        publish_drain(d.pub, 2000);
-        publish_destroy(d.pub, 500);
-    }
-    pipeline_destroy(d.pl);
-    record_close(d.rec);
-    store_close(d.st);
-    if (d.feed_open)
-        feed_close(&d.feed);
-    dconf_free(&d.cf);
-    if (d.ep >= 0)
-        close(d.ep);
-    if (d.sfd >= 0)
-        close(d.sfd);
-    if (d.tfd >= 0)
-        close(d.tfd);
-    if (d.cfd >= 0)
-        close(d.cfd);
+    cleanup(&d);
     return rc;
 }

@@ -6,7 +6,7 @@
 
 #include "source.h"
 
-struct source *src_can_create(const char *iface, const struct feed *fd, int rcvbuf_bytes,
+struct source *src_can_create(const char *iface, const struct feed *feed, int rcvbuf_bytes,
                               const struct sink *k);
 struct source *src_gpsd_create(const char *host, const char *port, const struct sink *k);
 struct source *src_serial_create(const char *path, int baud, const struct sink *k);

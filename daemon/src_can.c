@@ -43,15 +43,15 @@ struct can_rx { /* recvmmsg buffers */
 
 struct can_priv {
     char iface[IFNAMSIZ];
-    const struct feed *fd;
+    const struct feed *feed;
     int rcvbuf, ifindex;
     uint32_t ovfl_last;        /* the kernel's cumulative drop count at the last frame */
     int have_ovfl, down;
     double next_check_s;
     /* OBD-II on this interface: the poller's timer and the socket sit in an epoll set of
-     * their own, whose fd is the source's (one fd per source in the loop) */
+     * their own (ep), whose fd is the one the loop watches (one fd per source) */
     struct obdpoll *obd;
-    int sock, timer;
+    int sock, timer, ep;
     struct can_rx rx;
 };
 
@@ -131,7 +131,7 @@ static int can_open(struct source *s, char *err, size_t len)
     struct can_filter flt[MAX_FILTERS + 8];
     uint32_t ids[MAX_FILTERS + 1], oid[8], omask[8];
     int ext[MAX_FILTERS + 1], oext[8], one = 1, fd;
-    size_t n = feed_ids(c->fd, ids, ext, MAX_FILTERS + 1), no = 0;
+    size_t n = feed_ids(c->feed, ids, ext, MAX_FILTERS + 1), no = 0;
     can_err_mask_t emask = CAN_ERR_MASK;
     struct sockaddr_can addr;
 
@@ -183,7 +183,6 @@ static int can_open(struct source *s, char *err, size_t len)
     c->down = 0;
     c->next_check_s = source_mono_s() + 0.5;
     c->sock = fd;
-    s->fd = fd;
     if (c->obd) {
         struct epoll_event ev = {.events = EPOLLIN};
         int ep = epoll_create1(EPOLL_CLOEXEC);
@@ -196,14 +195,15 @@ static int can_open(struct source *s, char *err, size_t len)
             if (tm >= 0)
                 close(tm);
             close(fd);
-            c->sock = s->fd = -1;
+            c->sock = -1;
             return -1;
         }
         c->timer = tm;
-        s->fd = ep;
+        c->ep = ep;
         obd_service(s, source_mono_s()); /* the first requests, and the timer armed */
+        return ep;
     }
-    return s->fd;
+    return fd;
 }
 
 /* The signal map's values, noted for the poller (it keeps OBD-II out of a channel the
@@ -265,8 +265,8 @@ static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t 
         s->sink.event(s->sink.ctx, t, name, d);
         return;
     }
-    switch (c->obd ? feed_frame(c->fd, &fr, t, map_push, s, why, sizeof(why))
-                   : feed_frame(c->fd, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
+    switch (c->obd ? feed_frame(c->feed, &fr, t, map_push, s, why, sizeof(why))
+                   : feed_frame(c->feed, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: s->st.errors++; snprintf(s->last_error, sizeof(s->last_error), "%s", why); break;
     default:
@@ -378,11 +378,11 @@ static void can_close(struct source *s)
     struct can_priv *c = s->priv;
     if (c->sock >= 0)
         close(c->sock);
-    if (c->obd && s->fd >= 0 && s->fd != c->sock)
-        close(s->fd);
+    if (c->ep >= 0)
+        close(c->ep);
     if (c->timer >= 0)
         close(c->timer);
-    c->sock = c->timer = s->fd = -1;
+    c->sock = c->timer = c->ep = -1;
 }
 
 static void can_destroy(struct source *s)
@@ -392,10 +392,16 @@ static void can_destroy(struct source *s)
     free(s);
 }
 
-static const struct source_ops can_ops = {"can", can_open, can_ready, can_tick, can_close,
-                                          can_destroy};
+static const struct source_ops can_ops = {
+    .kind = "can",
+    .open = can_open,
+    .ready = can_ready,
+    .tick = can_tick,
+    .close = can_close,
+    .destroy = can_destroy,
+};
 
-struct source *src_can_create(const char *iface, const struct feed *fd, int rcvbuf_bytes,
+struct source *src_can_create(const char *iface, const struct feed *feed, int rcvbuf_bytes,
                               const struct sink *k)
 {
     struct source *s = calloc(1, sizeof(*s));
@@ -406,21 +412,21 @@ struct source *src_can_create(const char *iface, const struct feed *fd, int rcvb
         return NULL;
     }
     snprintf(c->iface, sizeof(c->iface), "%s", iface);
-    c->fd = fd;
+    c->feed = feed;
     c->rcvbuf = rcvbuf_bytes;
-    c->sock = c->timer = -1;
-    if (fd->obd.mode != OBDPOLL_OFF && strcmp(fd->obd_iface, iface) == 0) {
+    c->sock = c->timer = c->ep = -1;
+    if (feed->obd.mode != OBDPOLL_OFF && strcmp(feed->obd_iface, iface) == 0) {
         if (!(c->obd = malloc(sizeof(*c->obd)))) {
             free(s);
             free(c);
             return NULL;
         }
-        obdpoll_init(c->obd, &fd->obd, source_mono_s());
+        obdpoll_init(c->obd, &feed->obd, source_mono_s());
         s->st.obd = 1;
     }
     s->ops = &can_ops;
     snprintf(s->name, sizeof(s->name), "can:%s", iface);
-    s->fd = -1;
+    s->loop.fd = -1;
     s->backoff_max_s = 1.0; /* recovery within 2 s of the interface coming back */
     s->sink = *k;
     s->priv = c;

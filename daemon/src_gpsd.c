@@ -43,8 +43,7 @@ static int gpsd_open(struct source *s, char *err, size_t len)
         return -1;
     }
     c->good_3d = 0;
-    s->fd = (int)c->g.gps_fd;
-    return s->fd;
+    return (int)c->g.gps_fd;
 }
 
 static void report(struct source *s, double t)
@@ -112,7 +111,6 @@ static void gpsd_close(struct source *s)
     if (c->is_open)
         gps_close(&c->g);
     c->is_open = 0;
-    s->fd = -1;
 }
 
 static void gpsd_destroy(struct source *s)
@@ -121,8 +119,13 @@ static void gpsd_destroy(struct source *s)
     free(s);
 }
 
-static const struct source_ops gpsd_ops = {"gpsd", gpsd_open, gpsd_ready, NULL, gpsd_close,
-                                           gpsd_destroy};
+static const struct source_ops gpsd_ops = {
+    .kind = "gpsd",
+    .open = gpsd_open,
+    .ready = gpsd_ready,
+    .close = gpsd_close,
+    .destroy = gpsd_destroy,
+};
 
 struct source *src_gpsd_create(const char *host, const char *port, const struct sink *k)
 {
@@ -137,7 +140,7 @@ struct source *src_gpsd_create(const char *host, const char *port, const struct 
     snprintf(c->port, sizeof(c->port), "%s", port);
     s->ops = &gpsd_ops;
     snprintf(s->name, sizeof(s->name), "gpsd:%.40s:%s", host, port);
-    s->fd = -1;
+    s->loop.fd = -1;
     s->backoff_max_s = 8.0;
     s->sink = *k;
     s->priv = c;

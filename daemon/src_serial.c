@@ -20,6 +20,7 @@
 struct serial_priv {
     char path[256];
     int baud;
+    int fd;
     nmea_framer fr;
 };
 
@@ -58,7 +59,7 @@ static int serial_open(struct source *s, char *err, size_t len)
         }
     }
     nmea_framer_init(&c->fr);
-    s->fd = fd;
+    c->fd = fd;
     return fd;
 }
 
@@ -91,7 +92,7 @@ static int serial_ready(struct source *s, uint32_t ev)
     struct serial_priv *c = s->priv;
     char buf[512];
     for (;;) {
-        ssize_t n = read(s->fd, buf, sizeof(buf));
+        ssize_t n = read(c->fd, buf, sizeof(buf));
         int err = errno; /* before anything else can change it */
         double t = source_mono_s();
         if (n > 0) {
@@ -113,9 +114,10 @@ static int serial_ready(struct source *s, uint32_t ev)
 
 static void serial_close(struct source *s)
 {
-    if (s->fd >= 0)
-        close(s->fd);
-    s->fd = -1;
+    struct serial_priv *c = s->priv;
+    if (c->fd >= 0)
+        close(c->fd);
+    c->fd = -1;
 }
 
 static void serial_destroy(struct source *s)
@@ -124,8 +126,13 @@ static void serial_destroy(struct source *s)
     free(s);
 }
 
-static const struct source_ops serial_ops = {"serial", serial_open, serial_ready, NULL,
-                                             serial_close, serial_destroy};
+static const struct source_ops serial_ops = {
+    .kind = "serial",
+    .open = serial_open,
+    .ready = serial_ready,
+    .close = serial_close,
+    .destroy = serial_destroy,
+};
 
 struct source *src_serial_create(const char *path, int baud, const struct sink *k)
 {
@@ -138,9 +145,10 @@ struct source *src_serial_create(const char *path, int baud, const struct sink *
     }
     snprintf(c->path, sizeof(c->path), "%s", path);
     c->baud = baud;
+    c->fd = -1;
     s->ops = &serial_ops;
     snprintf(s->name, sizeof(s->name), "serial:%.70s", path);
-    s->fd = -1;
+    s->loop.fd = -1;
     s->backoff_max_s = 2.0;
     s->sink = *k;
     s->priv = c;

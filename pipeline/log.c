@@ -57,7 +57,7 @@ static void vlog(int pri, const char *errstr, const char *fmt, va_list ap)
     fflush(stderr);
 }
 
-#define LOG_BODY(pri, errstr)                                                                       \
+#define LOG_BODY(pri, errstr)                                                                      \
     do {                                                                                           \
         va_list ap;                                                                                \
         va_start(ap, fmt);                                                                         \

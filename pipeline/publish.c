@@ -156,10 +156,10 @@ static void conn_down(struct publisher *p)
     if (p->conn == UP)
         log_warnx("mqtt: connection to %s:%d lost; the outbox keeps what is not acknowledged",
                   p->host, p->port);
-    else if (p->conn == CONNECTING) /* a failed dial: the next waits longer */
-        p->backoff_s = fmin(2.0 * p->backoff_s, BACKOFF_MAX_S);
     if (p->conn != DOWN)
         p->next_try_s = p->now_s + p->backoff_s;
+    if (p->conn == CONNECTING) /* a failed dial: the next after it waits longer */
+        p->backoff_s = fmin(2.0 * p->backoff_s, BACKOFF_MAX_S);
     p->conn = DOWN;
 }
 
@@ -240,8 +240,8 @@ static int new_client(struct publisher *p)
         (rc = mosquitto_int_option(p->mosq, MOSQ_OPT_TCP_NODELAY, 1)) != MOSQ_ERR_SUCCESS ||
         (p->has_user &&
          (rc = mosquitto_username_pw_set(p->mosq, p->user, p->pass)) != MOSQ_ERR_SUCCESS) ||
-        (p->cafile[0] &&
-         (rc = mosquitto_tls_set(p->mosq, p->cafile, NULL, NULL, NULL, NULL)) != MOSQ_ERR_SUCCESS)) {
+        (p->cafile[0] && (rc = mosquitto_tls_set(p->mosq, p->cafile, NULL, NULL, NULL, NULL)) !=
+                             MOSQ_ERR_SUCCESS)) {
         char why[160];
         snprintf(why, sizeof(why), "cannot set up the client: %s", mosquitto_strerror(rc));
         say(p, why);

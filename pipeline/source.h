@@ -1,12 +1,14 @@
 /* source: every input behind one ops table: evtelemd's live sources (SocketCAN, gpsd, serial;
  * their constructors in daemon/live.h) and the recordings `evtelem ingest` reads (below).
  *
- * The daemon's loop owns the sources. Each has at most one file descriptor in the loop's epoll
- * set; the loop calls open() when the source is closed and its retry time has come, ready()
- * when its fd is readable (or in error), tick() every 100 ms, and close() when ready() or
- * tick() says the device is gone (-1), then retries open() with a doubling backoff capped at
- * backoff_max_s. Sources push samples through the sink: times are CLOCK_MONOTONIC seconds.
- * Nothing here blocks for long: opens are non-blocking or local. */
+ * One owner drives a source's lifecycle: daemon/sources.c for the live ones (ingest.c reads a
+ * recording from open to its end itself). Each source has at most one file descriptor in the
+ * loop's epoll set; the owner calls open() when the source is closed and its retry time has
+ * come, ready() when that fd is readable (or in error), tick() on the loop's timer (10 Hz or
+ * faster), and close() when ready() or tick() says the device is gone (-1), then retries open()
+ * with a doubling backoff from 0.25 s capped at backoff_max_s. Sources push samples through the
+ * sink: times are CLOCK_MONOTONIC seconds. Nothing here blocks for long: opens are
+ * non-blocking or local. */
 #ifndef EVTELEM_SOURCE_H
 #define EVTELEM_SOURCE_H
 
@@ -32,13 +34,16 @@ struct source;
 
 struct source_ops {
     const char *kind;
-    /* Returns an fd to watch, or -1 with a reason in err (retried after the backoff). */
+    /* Returns an fd to watch (the driver's: close() closes it), or -1 with a reason in err
+     * (retried after the backoff). */
     int (*open)(struct source *s, char *err, size_t len);
     /* The fd is readable or in error. Returns 0, or -1 when the device is gone. */
     int (*ready)(struct source *s, uint32_t epoll_events);
     /* Every 100 ms while open (may be NULL). Returns 0, or -1 when the device is gone. */
     int (*tick)(struct source *s, double now_s);
+    /* Closes what open() opened. */
     void (*close)(struct source *s);
+    /* Frees the source (closed first). */
     void (*destroy)(struct source *s);
 };
 
@@ -53,16 +58,22 @@ struct source_stats {
 };
 
 struct source {
+    /* the driver's: set by its constructor and its ops */
     const struct source_ops *ops;
     char name[80];              /* "can:can0", "gpsd:localhost:2947", "serial:/dev/ttyUSB0" */
-    int fd;                     /* -1 while closed */
-    double retry_at_s, backoff_s, backoff_max_s;
     struct sink sink;
     struct source_stats st;
-    char last_error[320];
+    char last_error[320];       /* why ready() or tick() said the device is gone */
+    double backoff_max_s;       /* the longest wait between reopens this device wants */
     char first_error[320];      /* recordings: the first bad input, "file:line: why" */
     int ended;                  /* recordings: the end of the file was reached */
-    void *priv;
+    void *priv;                 /* the driver's state, owned by the source */
+    /* the owner's (daemon/sources.c): drivers never write these */
+    struct {
+        int fd;                 /* what open() returned, watched in the loop; -1 while closed */
+        double retry_at_s;      /* CLOCK_MONOTONIC: open() is tried again from then */
+        double backoff_s;       /* the current wait between reopens; 0 after a good open */
+    } loop;
 };
 
 struct feed;
@@ -71,8 +82,8 @@ struct feed;
  * receive-time prefixes (GPS: else timed by the sentences' UTC; wind: the prefix is needed).
  * The caller calls ready() until ended; times are the file's own. */
 enum src_file_kind { SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND };
-struct source *src_file_create(const char *path, enum src_file_kind kind, const struct feed *fd,
-                               const struct sink *k);
+struct source *src_file_create(const char *path, enum src_file_kind kind,
+                               const struct feed *feed, const struct sink *k);
 
 /* Hands the poller's decoded values and events (not its frames to send) to the sink.
  * Returns the number of values. */

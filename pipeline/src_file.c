@@ -18,7 +18,7 @@
 struct file_priv {
     char path[1024];
     enum src_file_kind kind;
-    const struct feed *fd;
+    const struct feed *feed;
     struct fileio_lines lines;
     int is_open;
     nmea_utc date;   /* NMEA: the last date seen */
@@ -116,8 +116,8 @@ static int can_line(void *ctx, char *p, size_t ll, long line)
         s->sink.event(s->sink.ctx, cd_time_s(&l), name, d);
         return 0;
     }
-    switch (c->obd ? feed_frame(c->fd, &l.frame, cd_time_s(&l), map_push, s, why, sizeof(why))
-                   : feed_frame(c->fd, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why,
+    switch (c->obd ? feed_frame(c->feed, &l.frame, cd_time_s(&l), map_push, s, why, sizeof(why))
+                   : feed_frame(c->feed, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why,
                                 sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: bad(s, line, why); break;
@@ -218,10 +218,9 @@ static int file_open(struct source *s, char *err, size_t len)
     c->date = (nmea_utc){0};
     c->last_utc = NAN;
     if (c->obd)
-        obdpoll_init(c->obd, &c->fd->obd, 0.0);
+        obdpoll_init(c->obd, &c->feed->obd, 0.0);
     s->ended = 0;
-    s->fd = 0; /* a regular file: always ready, driven by the caller, not by epoll */
-    return 0;
+    return 0; /* a regular file: always ready, driven by the caller, not by epoll */
 }
 
 /* One chunk of lines. Returns 0 (s->ended at the end of the file) or -1 on a read error. */
@@ -244,7 +243,6 @@ static void file_close(struct source *s)
     if (c->is_open)
         fileio_lines_close(&c->lines);
     c->is_open = 0;
-    s->fd = -1;
 }
 
 static void file_destroy(struct source *s)
@@ -255,33 +253,38 @@ static void file_destroy(struct source *s)
     free(s);
 }
 
-static const struct source_ops file_ops = {"file", file_open, file_ready, NULL, file_close,
-                                           file_destroy};
+static const struct source_ops file_ops = {
+    .kind = "file",
+    .open = file_open,
+    .ready = file_ready,
+    .close = file_close,
+    .destroy = file_destroy,
+};
 
-struct source *src_file_create(const char *path, enum src_file_kind kind, const struct feed *fd,
-                               const struct sink *k)
+struct source *src_file_create(const char *path, enum src_file_kind kind,
+                               const struct feed *feed, const struct sink *k)
 {
     struct source *s = calloc(1, sizeof(*s));
     struct file_priv *c = calloc(1, sizeof(*c));
-    if (!s || !c || strlen(path) >= sizeof(c->path) || (kind == SRC_FILE_CAN && !fd)) {
+    if (!s || !c || strlen(path) >= sizeof(c->path) || (kind == SRC_FILE_CAN && !feed)) {
         free(s);
         free(c);
         return NULL;
     }
     snprintf(c->path, sizeof(c->path), "%s", path);
     c->kind = kind;
-    c->fd = fd;
-    if (kind == SRC_FILE_CAN && fd->obd.mode != OBDPOLL_OFF) {
+    c->feed = feed;
+    if (kind == SRC_FILE_CAN && feed->obd.mode != OBDPOLL_OFF) {
         if (!(c->obd = malloc(sizeof(*c->obd)))) {
             free(s);
             free(c);
             return NULL;
         }
-        obdpoll_init(c->obd, &fd->obd, 0.0);
+        obdpoll_init(c->obd, &feed->obd, 0.0);
     }
     s->ops = &file_ops;
     snprintf(s->name, sizeof(s->name), "file:%.70s", path);
-    s->fd = -1;
+    s->loop.fd = -1;
     s->sink = *k;
     s->priv = c;
     return s;
