@@ -82,3 +82,9 @@ add_executable(test_dconf daemon/test_dconf.c)
 target_include_directories(test_dconf PRIVATE ${PROJECT_SOURCE_DIR}/daemon)
 target_link_libraries(test_dconf PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
 add_test(NAME test_dconf COMMAND test_dconf)
+
+# evtelemd's error paths on the host (a broker refusing it, a source epoll cannot watch, a bad
+# topic root; about 15 s), in both builds.
+add_test(NAME daemon_faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_daemon_faults.sh
+         ${CMAKE_BINARY_DIR})
+set_tests_properties(daemon_faults PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
