@@ -179,10 +179,15 @@ static int ev_cmp(const void *a, const void *b)
 /* Reads one recording through its source (src_file.c) into the series. A missing file is no
  * error (a bundle may lack the wind or the GPS). Returns 0, or -1 with errno. */
 static int read_log(struct inputs *in, const char *path, enum src_file_kind kind,
-                    const struct feed *fd, long *frames, long *decoded)
+                    const struct feed *feed, long *frames, long *decoded)
 {
-    struct sink k = {push_series, note_event, in->st ? keep_frame : NULL, NULL, NULL, in};
-    struct source *s = src_file_create(path, kind, fd, &k);
+    const struct sink k = {
+        .push = push_series,
+        .event = note_event,
+        .frame = in->st ? keep_frame : NULL,
+        .ctx = in,
+    };
+    struct source *s = src_file_create(path, kind, feed, &k);
     char err[300];
     int rc = 0;
 
@@ -447,6 +452,254 @@ static void on_session_end(void *ctx, const struct pipeline_session *s)
         r->o->on_session(r->o->ctx, s);
 }
 
+/* bundle.ini (optional) and the vehicle profile it, or o->vehicle, names (a file of the
+ * bundle, or a preset). Returns 0, or -1 with a message in err. */
+static int load_config(const struct ingest_opts *o, struct cfg *c, struct ev_vehicle *veh,
+                       char *err, size_t len)
+{
+    char path[1100], perr[640], *text;
+    size_t tlen;
+
+    memset(c, 0, sizeof(*c));
+    c->gps_offset_s = c->wind_offset_s = NAN;
+    snprintf(c->vehicle, sizeof(c->vehicle), "vw-beetle");
+    snprintf(path, sizeof(path), "%s/bundle.ini", o->bundle);
+    if ((text = read_whole(path, &tlen))) {
+        int bad = 0, rc = ini_parse(text, tlen, cfg_key, c, &bad);
+        free(text);
+        if (rc != 0) {
+            if (c->err[0])
+                snprintf(err, len, "%s/%s", o->bundle, c->err);
+            else
+                snprintf(err, len, "%s/bundle.ini:%d: syntax error", o->bundle, bad);
+            return -1;
+        }
+    }
+    if (o->vehicle)
+        snprintf(c->vehicle, sizeof(c->vehicle), "%s", o->vehicle);
+    snprintf(path, sizeof(path), "%s/%s", o->bundle, c->vehicle);
+    if (profile_load(veh, access(path, R_OK) == 0 && !o->vehicle ? path : c->vehicle,
+                     (const char *const *)c->sets, c->n_sets, perr, sizeof(perr)) != 0) {
+        snprintf(err, len, "%s", perr);
+        return -1;
+    }
+    return 0;
+}
+
+/* The DBC and its map: files of the bundle, or the NetGain pair compiled in. Returns 0, or -1
+ * with a message in err. */
+static int open_feed(const struct ingest_opts *o, const struct cfg *c, struct feed *feed,
+                     char *err, size_t len)
+{
+    char dpath[1100], mpath[1100], gpath[1100];
+    struct stat sb;
+
+    snprintf(dpath, sizeof(dpath), "%s/%s", o->bundle, c->dbc);
+    snprintf(mpath, sizeof(mpath), "%s/%s", o->bundle, c->map);
+    if (feed_open(feed, c->dbc[0] ? dpath : NULL, c->map[0] ? mpath : NULL, err, len) != 0)
+        return -1;
+    /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log (a
+     * recording made without gpsd has an empty one) */
+    snprintf(gpath, sizeof(gpath), "%s/gps.nmea", o->bundle);
+    feed->obd.speed_to_pipeline = stat(gpath, &sb) != 0 || sb.st_size == 0;
+    return 0;
+}
+
+/* The three logs into the series, and the events in time order. Returns 0, or -1 with a
+ * message in err. */
+static int read_inputs(const struct ingest_opts *o, struct inputs *in, const struct feed *feed,
+                       char *err, size_t len)
+{
+    static const char *const names[3] = {"can.log", "gps.nmea", "wind.nmea"};
+    static const enum src_file_kind kinds[3] = {SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND};
+    struct ingest_summary *sum = in->sum;
+    long gps_lines = 0, wind_lines = 0;
+    long *counts[3][2] = {{&sum->can_frames, &sum->can_decoded},
+                          {&gps_lines, &sum->gps_fixes},
+                          {&wind_lines, &sum->wind_samples}};
+    char path[1100];
+
+    for (int k = 0; k < 3; k++) {
+        snprintf(path, sizeof(path), "%s/%s", o->bundle, names[k]);
+        if (read_log(in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
+            snprintf(err, len, "%s: %s", path, strerror(errno));
+            return -1;
+        }
+    }
+    if (in->n_ev > 1) /* (in->ev is NULL when there are none) */
+        qsort(in->ev, in->n_ev, sizeof(in->ev[0]), ev_cmp);
+    if (in->ch[PIPE_PACK_V].n == 0 && in->ch[PIPE_SPEED].n == 0 && in->ch[PIPE_RPM].n == 0) {
+        snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
+        return -1;
+    }
+    return 0;
+}
+
+/* Each series in time order; the clock steps found, as clock_step event details (at most 3:
+ * CAN, GPS, wind). Returns their count, or -1 without memory. */
+static int tidy_inputs(struct inputs *in, char detail[3][96])
+{
+    int n = 0;
+    for (int ch = 0; ch < PIPE_COUNT; ch++) {
+        long steps = tidy(&in->ch[ch], in->sum);
+        if (steps < 0)
+            return -1;
+        if (steps > 0 && (ch == PIPE_PACK_V || ch == PIPE_SPEED || ch == PIPE_WIND_SPEED)) {
+            snprintf(detail[n++], sizeof(detail[0]), "{\"source\": \"%s\", \"steps\": %ld}",
+                     ch == PIPE_PACK_V ? "can" : ch == PIPE_SPEED ? "gps" : "wind", steps);
+            in->sum->clock_steps += steps;
+        }
+    }
+    return n;
+}
+
+/* The GPS clock against the CAN clock: bundle.ini's, or estimated from GPS speed against the
+ * speed the rpm implies (not trusted at the edge of the search or with a weak correlation:
+ * then 0, said so in the summary). The GPS and wind series are moved onto the CAN's clock. */
+static void align_clocks(struct inputs *in, const struct cfg *c, const struct ev_vehicle *veh,
+                         const struct feed *feed)
+{
+    struct ingest_summary *sum = in->sum;
+    double wind_s;
+
+    sum->gps_offset_s = 0.0;
+    if (isfinite(c->gps_offset_s)) {
+        sum->gps_offset_s = c->gps_offset_s;
+    } else if (in->ch[PIPE_RPM].n > 10 && in->ch[PIPE_SPEED].n > 10 &&
+               !feed->obd.speed_to_pipeline) { /* OBD speed: on the CAN's clock */
+        struct series v_rpm = {0};
+        double k =
+            veh->body.tire_radius_m / ev_overall_ratio(&veh->drivetrain, 0) * EV_RPM_TO_RADPS;
+        for (size_t i = 0; i < in->ch[PIPE_RPM].n; i++)
+            series_push(&v_rpm, in->ch[PIPE_RPM].t[i], in->ch[PIPE_RPM].v[i] * k);
+        sum->gps_offset_s = ingest_xcorr_offset(v_rpm.t, v_rpm.v, v_rpm.n, in->ch[PIPE_SPEED].t,
+                                                in->ch[PIPE_SPEED].v, in->ch[PIPE_SPEED].n, 0.1,
+                                                30.0, &sum->gps_offset_corr);
+        sum->gps_offset_estimated = 1;
+        series_free(&v_rpm);
+        if (!isfinite(sum->gps_offset_s) || fabs(sum->gps_offset_s) >= 29.5 ||
+            !(sum->gps_offset_corr >= 0.7)) {
+            sum->gps_offset_rejected = 1;
+            sum->gps_offset_s = 0.0;
+        }
+    }
+    for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
+        shift(&in->ch[ch], sum->gps_offset_s);
+    wind_s = isfinite(c->wind_offset_s) ? c->wind_offset_s : sum->gps_offset_s;
+    shift(&in->ch[PIPE_WIND_ANGLE], wind_s);
+    shift(&in->ch[PIPE_WIND_SPEED], wind_s);
+}
+
+/* One time window for all: a log on another clock (a day or more from the CAN log's, or the
+ * GPS's without CAN) is not used, said so; else the grid would span years of empty rows. */
+static void drop_foreign_clocks(const struct ingest_opts *o, struct inputs *in)
+{
+    struct ingest_summary *sum = in->sum;
+    const struct series *ref = in->ch[PIPE_PACK_V].n ? &in->ch[PIPE_PACK_V]
+                               : in->ch[PIPE_RPM].n  ? &in->ch[PIPE_RPM]
+                                                     : &in->ch[PIPE_SPEED];
+    double lo = ref->t[0] - 86400.0, hi = ref->t[ref->n - 1] + 86400.0;
+    const char *flagged = NULL;
+
+    for (int ch = 0; ch < PIPE_COUNT; ch++) {
+        struct series *x = &in->ch[ch];
+        if (x->n && (x->t[x->n - 1] < lo || x->t[0] > hi)) {
+            const char *file = ch >= PIPE_WIND_ANGLE ? "wind.nmea"
+                               : ch <= PIPE_UTC      ? "gps.nmea"
+                                                     : "can.log";
+            char why[200];
+            snprintf(why, sizeof(why), "%s/%s: its times are %.0f days from the %s's: not "
+                     "used (give its clock offset in bundle.ini)", o->bundle, file,
+                     fabs(x->t[0] - ref->t[0]) / 86400.0,
+                     ref == &in->ch[PIPE_SPEED] ? "GPS" : "CAN log");
+            sum->out_of_window += (long)x->n;
+            if (!sum->first_error[0])
+                snprintf(sum->first_error, sizeof(sum->first_error), "%s", why);
+            if (flagged != file) /* one report per file, not per channel */
+                sum->parse_errors++;
+            flagged = file;
+            x->n = 0;
+        }
+    }
+}
+
+/* What run_pipeline needs besides the inputs. */
+struct run_spec {
+    const struct cfg *c;
+    const struct ev_vehicle *veh;
+    const char *source, *name, *sets_text;
+    char (*step_detail)[96];
+    int n_step_details;
+    double t_start, t_end;
+};
+
+/* The series through the pipeline a second of data at a time, the events in between, up to the
+ * end; the session(s) closed. Returns 0, or -1 with a message in err; *plp gets the pipeline
+ * (the caller destroys it). */
+static int run_pipeline(struct store *st, const struct ingest_opts *o, struct inputs *in,
+                        const struct run_spec *r, struct pipeline **plp, char *err, size_t len)
+{
+    struct ingest_summary *sum = in->sum;
+    struct run_ctx rc_ctx = {o, st, sum, r->t_end - r->t_start, mono_now_s(), r->t_start, 0, -1,
+                             NULL};
+    size_t idx[PIPE_COUNT] = {0}, ie = 0;
+    char extra[128];
+    struct pipeline *pl;
+
+    snprintf(extra, sizeof(extra), "\"gps_offset_s\": %.2f, \"parse_errors\": %ld",
+             sum->gps_offset_s, sum->parse_errors);
+    {
+        struct pipeline_opts po = {
+            .veh = r->veh,
+            .profile = r->c->vehicle,
+            .profile_sets = r->sets_text,
+            .source = r->source,
+            .name = r->name,
+            .grid_hz = o->grid_hz > 0 ? o->grid_hz : 10.0,
+            .t_start_s = r->t_start,
+            .st = st,
+            .pub = o->pub,
+            .auto_sessions = o->split,
+            .start_after_s = o->start_after_s,
+            .stop_after_s = o->stop_after_s,
+            .session = sum->session,
+            .summary_extra = extra,
+            .on_second = on_second,
+            .on_session_end = on_session_end,
+            .ctx = &rc_ctx,
+        };
+        *plp = pl = pipeline_create(&po, err, len);
+    }
+    if (!pl)
+        return -1;
+    rc_ctx.pl = pl;
+    for (int k = 0; k < r->n_step_details; k++)
+        pipeline_event(pl, r->t_start, NAN, "clock_step", r->step_detail[k]);
+    for (double target = r->t_start; target <= r->t_end + 20.0; target += 1.0) {
+        for (int ch = 0; ch < PIPE_COUNT; ch++) {
+            while (idx[ch] < in->ch[ch].n && in->ch[ch].t[idx[ch]] <= target) {
+                pipeline_push(pl, ch, in->ch[ch].t[idx[ch]], in->ch[ch].v[idx[ch]]);
+                idx[ch]++;
+            }
+            if (idx[ch] == in->ch[ch].n)
+                pipeline_end_channel(pl, ch); /* it holds the grid back no longer */
+        }
+        /* error frames, in time order with the rows, so they land in their session */
+        for (; ie < in->n_ev && in->ev[ie].t <= target; ie++)
+            pipeline_event(pl, in->ev[ie].t, NAN, in->ev[ie].name, in->ev[ie].detail);
+        pipeline_run(pl, target >= r->t_end ? HUGE_VAL : target, r->t_end);
+    }
+    if (o->progress)
+        fputs("\n", stderr);
+    if (pipeline_finish(pl) != 0) {
+        snprintf(err, len, "%s", store_error(st));
+        return -1;
+    }
+    sum->samples = pipeline_steps(pl);
+    sum->sessions = pipeline_sessions_closed(pl);
+    return 0;
+}
+
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len)
 {
@@ -454,65 +707,21 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     struct cfg c;
     struct inputs in;
     struct pipeline *pl = NULL;
-    struct feed fd;
-    int fd_open = 0;
-    char path[1024], *text = NULL;
-    size_t tlen;
-    int rc = -1;
+    struct feed feed;
+    int feed_is_open = 0, rc = -1;
     char src[1100], step_detail[3][96];
-    const char *sname;
     char *sets_text = NULL;
-    long gps_lines = 0, wind_lines = 0;
-    int n_step_details = 0;
-    double t_start = HUGE_VAL, t_end = -HUGE_VAL, period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
+    double period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
+    struct run_spec run = {&c, &veh, src, NULL, NULL, step_detail, 0, HUGE_VAL, -HUGE_VAL};
 
-    memset(&c, 0, sizeof(c));
     memset(&in, 0, sizeof(in));
     memset(sum, 0, sizeof(*sum));
     in.sum = sum;
-    c.gps_offset_s = c.wind_offset_s = NAN;
-    snprintf(c.vehicle, sizeof(c.vehicle), "vw-beetle");
-    snprintf(path, sizeof(path), "%s/bundle.ini", o->bundle);
-    if ((text = read_whole(path, &tlen))) {
-        int bad = 0;
-        if (ini_parse(text, tlen, cfg_key, &c, &bad) != 0) {
-            snprintf(err, len, "%s/%s", o->bundle,
-                     c.err[0] ? c.err : "bundle.ini: syntax error");
-            if (!c.err[0])
-                snprintf(err, len, "%s/bundle.ini:%d: syntax error", o->bundle, bad);
-            goto out;
-        }
-        free(text);
-        text = NULL;
-    }
-    if (o->vehicle)
-        snprintf(c.vehicle, sizeof(c.vehicle), "%s", o->vehicle);
-    {
-        char vpath[1100], perr[640];
-        snprintf(vpath, sizeof(vpath), "%s/%s", o->bundle, c.vehicle);
-        if (profile_load(&veh, access(vpath, R_OK) == 0 && !o->vehicle ? vpath : c.vehicle,
-                         (const char *const *)c.sets, c.n_sets, perr, sizeof(perr)) != 0) {
-            snprintf(err, len, "%s", perr);
-            goto out;
-        }
-    }
-    /* the DBC and its map: files of the bundle, or the NetGain pair compiled in */
-    {
-        char dpath[1100], mpath[1100];
-        snprintf(dpath, sizeof(dpath), "%s/%s", o->bundle, c.dbc);
-        snprintf(mpath, sizeof(mpath), "%s/%s", o->bundle, c.map);
-        if (feed_open(&fd, c.dbc[0] ? dpath : NULL, c.map[0] ? mpath : NULL, err, len) != 0)
-            goto out;
-        fd_open = 1;
-        /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log
-         * (a recording made without gpsd has an empty one) */
-        {
-            struct stat sb;
-            snprintf(path, sizeof(path), "%s/gps.nmea", o->bundle);
-            fd.obd.speed_to_pipeline = stat(path, &sb) != 0 || sb.st_size == 0;
-        }
-    }
-
+    if (load_config(o, &c, &veh, err, len) != 0)
+        goto out;
+    if (open_feed(o, &c, &feed, err, len) != 0)
+        goto out;
+    feed_is_open = 1;
     if (o->split && o->keep_raw) {
         snprintf(err, len, "--raw with --split is not supported yet: the frames are stored as "
                            "they are read, before the sessions are known");
@@ -520,9 +729,10 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     }
     snprintf(src, sizeof(src), "bundle:%s", o->bundle);
     sets_text = profile_sets_join((const char *const *)c.sets, c.n_sets);
-    sname = o->name ? o->name : c.name[0] ? c.name : NULL;
+    run.sets_text = sets_text;
+    run.name = o->name ? o->name : c.name[0] ? c.name : NULL;
     if (!o->split) { /* one session, begun now: the raw frames are stored into it as read */
-        struct store_session ss = {sname, veh.name, c.vehicle, src, NULL, sets_text, 0, NAN};
+        struct store_session ss = {run.name, veh.name, c.vehicle, src, NULL, sets_text, 0, NAN};
         if (store_session_begin(st, &ss, &sum->session) != 0) {
             snprintf(err, len, "%s", store_error(st));
             goto out;
@@ -532,160 +742,22 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         in.st = st;
         in.session = sum->session;
     }
-    {
-        static const char *const names[3] = {"can.log", "gps.nmea", "wind.nmea"};
-        static const enum src_file_kind kinds[3] = {SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND};
-        long *counts[3][2] = {{&sum->can_frames, &sum->can_decoded},
-                              {&gps_lines, &sum->gps_fixes},
-                              {&wind_lines, &sum->wind_samples}};
-        for (int k = 0; k < 3; k++) {
-            snprintf(path, sizeof(path), "%s/%s", o->bundle, names[k]);
-            if (read_log(&in, path, kinds[k], &fd, counts[k][0], counts[k][1]) != 0) {
-                snprintf(err, len, "%s: %s", path, strerror(errno));
-                goto out;
-            }
-        }
-        if (in.n_ev > 1) /* (in.ev is NULL when there are none) */
-            qsort(in.ev, in.n_ev, sizeof(in.ev[0]), ev_cmp);
-    }
-    if (in.ch[PIPE_PACK_V].n == 0 && in.ch[PIPE_SPEED].n == 0 && in.ch[PIPE_RPM].n == 0) {
-        snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
+    if (read_inputs(o, &in, &feed, err, len) != 0)
+        goto out;
+    if ((run.n_step_details = tidy_inputs(&in, step_detail)) < 0) {
+        snprintf(err, len, "out of memory");
         goto out;
     }
-
-    for (int ch = 0; ch < PIPE_COUNT; ch++) {
-        long steps = tidy(&in.ch[ch], sum);
-        if (steps < 0) {
-            snprintf(err, len, "out of memory");
-            goto out;
-        }
-        if (steps > 0 && (ch == PIPE_PACK_V || ch == PIPE_SPEED || ch == PIPE_WIND_SPEED)) {
-            snprintf(step_detail[n_step_details++], sizeof(step_detail[0]),
-                     "{\"source\": \"%s\", \"steps\": %ld}",
-                     ch == PIPE_PACK_V ? "can" : ch == PIPE_SPEED ? "gps" : "wind", steps);
-            sum->clock_steps += steps;
-        }
-    }
-
-    /* The GPS clock against the CAN clock: GPS speed against the speed the rpm implies. */
-    sum->gps_offset_s = 0.0;
-    if (isfinite(c.gps_offset_s)) {
-        sum->gps_offset_s = c.gps_offset_s;
-    } else if (in.ch[PIPE_RPM].n > 10 && in.ch[PIPE_SPEED].n > 10 &&
-               !(fd_open && fd.obd.speed_to_pipeline)) { /* OBD speed: on the CAN's clock */
-        struct series v_rpm = {0};
-        double k = veh.body.tire_radius_m / ev_overall_ratio(&veh.drivetrain, 0) * EV_RPM_TO_RADPS;
-        for (size_t i = 0; i < in.ch[PIPE_RPM].n; i++)
-            series_push(&v_rpm, in.ch[PIPE_RPM].t[i], in.ch[PIPE_RPM].v[i] * k);
-        sum->gps_offset_s = ingest_xcorr_offset(v_rpm.t, v_rpm.v, v_rpm.n, in.ch[PIPE_SPEED].t,
-                                                in.ch[PIPE_SPEED].v, in.ch[PIPE_SPEED].n, 0.1, 30.0,
-                                                &sum->gps_offset_corr);
-        sum->gps_offset_estimated = 1;
-        series_free(&v_rpm);
-        /* not trusted at the edge of the search or with a weak correlation: then 0, said so */
-        if (!isfinite(sum->gps_offset_s) || fabs(sum->gps_offset_s) >= 29.5 ||
-            !(sum->gps_offset_corr >= 0.7)) {
-            sum->gps_offset_rejected = 1;
-            sum->gps_offset_s = 0.0;
-        }
-    }
-    for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
-        shift(&in.ch[ch], sum->gps_offset_s);
-    shift(&in.ch[PIPE_WIND_ANGLE], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
-    shift(&in.ch[PIPE_WIND_SPEED], isfinite(c.wind_offset_s) ? c.wind_offset_s : sum->gps_offset_s);
-
-    /* One time window for all: a log on another clock (a day or more from the CAN log's, or the
-     * GPS's without CAN) is not used, said so; else the grid would span years of empty rows. */
-    {
-        const struct series *ref = in.ch[PIPE_PACK_V].n ? &in.ch[PIPE_PACK_V]
-                                   : in.ch[PIPE_RPM].n  ? &in.ch[PIPE_RPM]
-                                                        : &in.ch[PIPE_SPEED];
-        double lo = ref->t[0] - 86400.0, hi = ref->t[ref->n - 1] + 86400.0;
-        const char *flagged = NULL;
-        for (int ch = 0; ch < PIPE_COUNT; ch++) {
-            struct series *x = &in.ch[ch];
-            if (x->n && (x->t[x->n - 1] < lo || x->t[0] > hi)) {
-                const char *file = ch >= PIPE_WIND_ANGLE ? "wind.nmea"
-                                   : ch <= PIPE_UTC      ? "gps.nmea"
-                                                         : "can.log";
-                char why[200];
-                snprintf(why, sizeof(why), "%s/%s: its times are %.0f days from the %s's: not "
-                         "used (give its clock offset in bundle.ini)", o->bundle, file,
-                         fabs(x->t[0] - ref->t[0]) / 86400.0,
-                         ref == &in.ch[PIPE_SPEED] ? "GPS" : "CAN log");
-                sum->out_of_window += (long)x->n;
-                if (!sum->first_error[0])
-                    snprintf(sum->first_error, sizeof(sum->first_error), "%s", why);
-                if (flagged != file) /* one report per file, not per channel */
-                    sum->parse_errors++;
-                flagged = file;
-                x->n = 0;
-            }
-        }
-    }
-
+    align_clocks(&in, &c, &veh, &feed);
+    drop_foreign_clocks(o, &in);
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         if (in.ch[ch].n) {
-            t_start = fmin(t_start, in.ch[ch].t[0]);
-            t_end = fmax(t_end, in.ch[ch].t[in.ch[ch].n - 1]);
+            run.t_start = fmin(run.t_start, in.ch[ch].t[0]);
+            run.t_end = fmax(run.t_end, in.ch[ch].t[in.ch[ch].n - 1]);
         }
-    t_start = ceil(t_start / period) * period;
-
-    {
-        struct pipeline_opts po;
-        struct run_ctx rc_ctx = {o, st, sum, t_end - t_start, mono_now_s(), t_start, 0, -1, NULL};
-        size_t idx[PIPE_COUNT] = {0}, ie = 0;
-        char extra[128];
-
-        snprintf(extra, sizeof(extra), "\"gps_offset_s\": %.2f, \"parse_errors\": %ld",
-                 sum->gps_offset_s, sum->parse_errors);
-        memset(&po, 0, sizeof(po));
-        po.veh = &veh;
-        po.profile = c.vehicle;
-        po.profile_sets = sets_text;
-        po.source = src;
-        po.name = sname;
-        po.grid_hz = o->grid_hz > 0 ? o->grid_hz : 10.0;
-        po.t_start_s = t_start;
-        po.st = st;
-        po.pub = o->pub;
-        po.auto_sessions = o->split;
-        po.start_after_s = o->start_after_s;
-        po.stop_after_s = o->stop_after_s;
-        po.session = sum->session;
-        po.summary_extra = extra;
-        po.on_second = on_second;
-        po.on_session_end = on_session_end;
-        po.ctx = &rc_ctx;
-        pl = pipeline_create(&po, err, len);
-        if (!pl)
-            goto out;
-        rc_ctx.pl = pl;
-        for (int k = 0; k < n_step_details; k++)
-            pipeline_event(pl, t_start, NAN, "clock_step", step_detail[k]);
-        for (double target = t_start; target <= t_end + 20.0; target += 1.0) {
-            for (int ch = 0; ch < PIPE_COUNT; ch++) {
-                while (idx[ch] < in.ch[ch].n && in.ch[ch].t[idx[ch]] <= target) {
-                    pipeline_push(pl, ch, in.ch[ch].t[idx[ch]], in.ch[ch].v[idx[ch]]);
-                    idx[ch]++;
-                }
-                if (idx[ch] == in.ch[ch].n)
-                    pipeline_end_channel(pl, ch); /* it holds the grid back no longer */
-            }
-            /* error frames, in time order with the rows, so they land in their session */
-            for (; ie < in.n_ev && in.ev[ie].t <= target; ie++)
-                pipeline_event(pl, in.ev[ie].t, NAN, in.ev[ie].name, in.ev[ie].detail);
-            pipeline_run(pl, target >= t_end ? HUGE_VAL : target, t_end);
-        }
-        if (o->progress)
-            fputs("\n", stderr);
-        if (pipeline_finish(pl) != 0) {
-            snprintf(err, len, "%s", store_error(st));
-            goto out;
-        }
-        sum->samples = pipeline_steps(pl);
-        sum->sessions = pipeline_sessions_closed(pl);
-    }
+    run.t_start = ceil(run.t_start / period) * period;
+    if (run_pipeline(st, o, &in, &run, &pl, err, len) != 0)
+        goto out;
     {
         struct store_stats ss2;
         store_get_stats(st, &ss2);
@@ -702,13 +774,12 @@ out:
     }
     pipeline_destroy(pl);
     free(sets_text);
-    free(text);
     for (int i = 0; i < c.n_sets; i++)
         free(c.sets[i]);
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         series_free(&in.ch[ch]);
     free(in.ev);
-    if (fd_open)
-        feed_close(&fd);
+    if (feed_is_open)
+        feed_close(&feed);
     return rc;
 }
