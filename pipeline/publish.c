@@ -176,7 +176,8 @@ static void on_publish(struct mosquitto *m, void *obj, int mid)
     (void)m;
     for (int i = 0; i < p->n_fl; i++)
         if (p->fl[i].mid == mid) {
-            p->done[p->n_done++] = p->fl[i].row;
+            if (p->n_done < MAX_INFLIGHT) /* (always: at most max_inflight between two works) */
+                p->done[p->n_done++] = p->fl[i].row;
             p->fl[i] = p->fl[--p->n_fl];
             p->stats.acked++;
             return;
@@ -258,7 +259,6 @@ static void dial(struct publisher *p)
     int rc;
     p->conn = CONNECTING; /* a failure below counts as a failed dial */
     p->gen++;
-    p->stats.reconnects++;
     if (!p->fresh && new_client(p) != 0) {
         conn_down(p);
         return;
@@ -269,6 +269,7 @@ static void dial(struct publisher *p)
         loop_rc(p, "connect", rc);
         return;
     }
+    p->stats.reconnects++; /* TCP is on its way (health's mqtt_connects) */
     p->give_up_s = p->now_s + CONNACK_WAIT_S;
 }
 
@@ -379,7 +380,8 @@ static void hand_over(void *ctx, const struct store_outbox_row *r)
     case MOSQ_ERR_QOS_NOT_SUPPORTED:
         log_warnx("mqtt: outbox row %lld (%s) dropped: the library will never send it",
                   (long long)r->id, r->topic);
-        p->done[p->n_done++] = r->id;
+        if (p->n_done < MAX_INFLIGHT)
+            p->done[p->n_done++] = r->id;
         p->stats.dropped++;
         p->last_row = r->id;
         break;

@@ -90,7 +90,7 @@ int64_t publish_drain(struct publisher *p, int timeout_ms);
 
 struct publish_stats {
     int64_t sent, acked;
-    int64_t reconnects;        /* connections dialled */
+    int64_t reconnects;        /* connections dialled (TCP started) */
     int64_t dropped;           /* outbox rows dropped: over outbox_max, or refused by the library */
     int64_t backlog;           /* outbox rows waiting */
     int connected;             /* the broker accepted the connection */
