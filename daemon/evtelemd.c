@@ -687,10 +687,8 @@ static int setup(struct daemon *d)
     d->sfd = signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
     d->tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
     d->cfd = timerfd_create(CLOCK_REALTIME, TFD_NONBLOCK | TFD_CLOEXEC);
-    if (d->ep < 0 || d->sfd < 0 || d->tfd < 0 || d->cfd < 0) {
-        log_warn("epoll/signalfd/timerfd");
-        return -1;
-    }
+    if (d->ep < 0 || d->sfd < 0 || d->tfd < 0 || d->cfd < 0)
+        fatal("epoll/signalfd/timerfd"); /* nothing is open yet that needs closing */
     sources_init(&d->srcs, d->ep, TAG_SOURCE);
     read_boot_id(d->boot_id, sizeof(d->boot_id));
     read_clocks(d);

@@ -1,5 +1,6 @@
 /* log: diagnostics on stderr with an optional journal priority (see log.h). */
 #include <errno.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

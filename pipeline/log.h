@@ -14,8 +14,6 @@
 #ifndef EVTELEM_LOG_H
 #define EVTELEM_LOG_H
 
-#include <stdarg.h>
-
 /* prefix: "evtelemd" (copied; NULL or "" = none); verbose 1 turns log_debug on. */
 void log_init(const char *prefix, int verbose);
 int log_verbose(void);
