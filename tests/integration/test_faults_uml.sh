@@ -48,6 +48,10 @@ host = 127.0.0.1
 battery.pack = calb-100
 battery.series = 44
 CONF
+# The broker stays the user it was started as: dropped to "mosquitto" it cannot write
+# persistence_location here and saves nothing (field notes), so the subscriber's session and its
+# queued messages died with the broker, and the check of step 7 raced the subscriber's
+# reconnect against the daemon's.
 cat >"$work/mosquitto.conf" <<CONF
 listener 1883 127.0.0.1
 allow_anonymous true
@@ -55,6 +59,7 @@ persistence true
 persistence_location $work/
 autosave_interval 1
 max_queued_messages 0
+user $(id -un)
 CONF
 
 cat >"$work/guest.sh" <<GUEST
@@ -75,7 +80,8 @@ ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "NO VCAN"
 mark() { read -r up _ </proc/uptime; echo "\$1 \$up" >>"$work/marks.txt"; }
 start_daemon() { $daemon -c "$work/evtelemd.conf" -v >>"$work/daemon.log" 2>&1 & dp=\$!; }
 mosquitto -c "$work/mosquitto.conf" >>"$work/mosquitto.log" 2>&1 & bp=\$!
-sleep 0.5
+# mosquitto_sub does not retry its first connection: wait until the broker listens
+for i in \$(seq 100); do (echo >/dev/tcp/127.0.0.1/1883) 2>/dev/null && break; sleep 0.1; done
 mosquitto_sub -h 127.0.0.1 -c -i evtelem-faults -q 1 -t 'evtelem/#' -v >"$work/mqtt.txt" 2>&1 &
 $bin replay "$work/bundle" --can vcan0 --gps-pty "$work/gps" --start-delay 3 >"$work/replay.txt" 2>&1 & rp=\$!
 python3 $here/integration/wind_pty.py "$work/wind" & wp=\$!
@@ -94,7 +100,7 @@ sleep 3
 ip link del dev vcan0; sleep 1; mark readd; ip link add dev vcan0 type vcan; ip link set up vcan0
 sleep 4
 # 4. gpsd killed and restarted
-kill \$gp; wait \$gp; sleep 2; mark gpsd; gpsd -N -n -S 2947 "$work/gps" >>"$work/gpsd.log" 2>&1 & gp=\$!
+mark gpsdkill; kill \$gp; wait \$gp; sleep 2; mark gpsd; gpsd -N -n -S 2947 "$work/gps" >>"$work/gpsd.log" 2>&1 & gp=\$!
 sleep 8
 # 5. the anemometer unplugged and plugged in again
 mark serial; kill -USR1 \$wp
@@ -161,12 +167,16 @@ check(t is not None and t - marks["up"] < 2.0, "link down/up: frames again after
 # clock from its source_lost event (the guest's shell marks disagree with it by ~0.1 s)
 tl = first("source_lost", marks["up"], "can:vcan0")
 t = first("source_open", (tl or 1e9), "can:vcan0")
-# (the loss is seen up to 0.5 s late, by the index check, when no frame is in flight)
-check(tl is not None and t is not None and 0.0 < t - tl < 3.0,
-      "link del/add: lost, reopened %.2f s later (away about 1 s)" % ((t or 1e9) - (tl or 0)))
+# (the loss is seen up to 0.5 s late, by the index check, when no frame is in flight). The
+# reopen is timed from the interface's return, not from the loss: in a loaded UML `ip link del`
+# alone can take over a second; the backoff is capped at 1 s, `ip link add` and `up` take time.
+check(tl is not None and t is not None and tl < marks["readd"] and 0.0 < t - marks["readd"] < 2.0,
+      "link del/add: lost, reopened %.2f s after the loss, %.2f s after the interface came back"
+      % ((t or 1e9) - (tl or 0), (t or 1e9) - marks["readd"]))
 # 4
 t = first("source_open", marks["gpsd"], "gpsd")
-check(first("source_lost", marks["gpsd"] - 3, "gpsd") is not None and t is not None,
+# (lost after the kill: gpsd may take over a second to exit in a loaded UML)
+check(first("source_lost", marks["gpsdkill"], "gpsd") is not None and t is not None,
       "gpsd restart: lost and reconnected (%.2f s after the restart)" % ((t or 1e9) - marks["gpsd"]))
 n = db.execute("SELECT count(lat) FROM samples WHERE mono_ns > ? AND mono_ns < ?",
                (int((marks["gpsd"] + 4) * 1e9), int(marks["serial"] * 1e9))).fetchone()[0]
