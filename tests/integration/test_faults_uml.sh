@@ -97,7 +97,7 @@ sleep 2
 ip link set vcan0 down; sleep 1; mark up; ip link set vcan0 up
 sleep 3
 # 3. the interface removed and added again: a new socket, by name
-ip link del dev vcan0; sleep 1; mark readd; ip link add dev vcan0 type vcan; ip link set up vcan0
+mark del; ip link del dev vcan0; sleep 1; mark readd; ip link add dev vcan0 type vcan; ip link set up vcan0
 sleep 4
 # 4. gpsd killed and restarted
 mark gpsdkill; kill \$gp; wait \$gp; sleep 2; mark gpsd; gpsd -N -n -S 2947 "$work/gps" >>"$work/gpsd.log" 2>&1 & gp=\$!
@@ -167,12 +167,13 @@ check(t is not None and t - marks["up"] < 2.0, "link down/up: frames again after
 # clock from its source_lost event (the guest's shell marks disagree with it by ~0.1 s)
 tl = first("source_lost", marks["up"], "can:vcan0")
 t = first("source_open", (tl or 1e9), "can:vcan0")
-# (the loss is seen up to 0.5 s late, by the index check, when no frame is in flight). The
-# reopen is timed from the interface's return, not from the loss: in a loaded UML `ip link del`
-# alone can take over a second; the backoff is capped at 1 s, `ip link add` and `up` take time.
-check(tl is not None and t is not None and tl < marks["readd"] and 0.0 < t - marks["readd"] < 2.0,
-      "link del/add: lost, reopened %.2f s after the loss, %.2f s after the interface came back"
-      % ((t or 1e9) - (tl or 0), (t or 1e9) - marks["readd"]))
+# (the loss is seen up to 0.5 s late, by the index check, when no frame is in flight). `ip link
+# del` itself can take over a second in a loaded UML, so the time away is measured between two
+# marks (marks and events are not compared: they disagree by up to 0.4 s under load); the
+# bound adds the backoff's 1 s cap and 1 s for the detection, `ip link add` and `up`.
+away = marks["readd"] - marks["del"]
+check(tl is not None and t is not None and 0.0 < t - tl < away + 2.0,
+      "link del/add: lost, reopened %.2f s later (away %.2f s)" % ((t or 1e9) - (tl or 0), away))
 # 4
 t = first("source_open", marks["gpsd"], "gpsd")
 # (lost after the kill: gpsd may take over a second to exit in a loaded UML)
