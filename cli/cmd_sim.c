@@ -196,11 +196,15 @@ static void print_text(const struct ev_vehicle *v, const char *route_name,
     static const char *aero[] = {"traditional", "advanced"}, *batt[] = {"peukert", "advanced"};
 
     fprintf(f, "%s on %s\n", v->name, route_name);
-    fprintf(f, "  mass %.0f kg, pack %dS%dP %.1f V %.1f kWh, models: aero %s, rolling %s, "
-               "battery %s\n\n",
-            ev_vehicle_mass_kg(v), v->pack.series, v->pack.parallel, ev_pack_voltage_v(&v->pack),
-            ev_pack_energy_kwh(&v->pack), aero[v->aero_model], aero[v->rolling_model],
-            batt[v->battery_model]);
+    fprintf(f, "  mass %.0f kg, pack %dS%dP %.1f V %.1f kWh, models: ", ev_vehicle_mass_kg(v),
+            v->pack.series, v->pack.parallel, ev_pack_voltage_v(&v->pack),
+            ev_pack_energy_kwh(&v->pack));
+    if (v->roadload.enabled)
+        fprintf(f, "road load %.4g + %.4g v + %.4g v^2 N", v->roadload.a_n,
+                v->roadload.b_n_per_mps, v->roadload.c_n_per_mps2);
+    else
+        fprintf(f, "aero %s, rolling %s", aero[v->aero_model], aero[v->rolling_model]);
+    fprintf(f, ", battery %s\n\n", batt[v->battery_model]);
     fputs("Route Simulation Results\n", f);
     out_text_row(f, "Range [miles]", r->range_mi, 1);
     out_text_row(f, "Cycles Complete", r->cycles_complete, 2);

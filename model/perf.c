@@ -5,6 +5,7 @@
 #include "forces.h"
 #include "perf.h"
 #include "powertrain.h"
+#include "roadload.h"
 #include "sim.h"
 #include "units.h"
 
@@ -65,6 +66,10 @@ static double road_load_n(const struct ev_vehicle *v, double mass_kg, double the
     struct ev_airflow air = ev_airflow(v_mps, v->env.wind_mps, v->env.wind_angle_deg * EV_PI / 180.0);
     double z = ev_normal_load_n(mass_kg, theta, 0.0), f;
 
+    if (v->roadload.enabled) /* the coastdown polynomial replaces both models */
+        return ev_roadload_aero_n(&v->roadload, v->env.air_density_kg_m3, air) +
+               ev_roadload_rolling_n(&v->roadload, fmax(v_mps, 1e-6), 1.0, theta) +
+               ev_force_grade_n(mass_kg, theta);
     if (v->aero_model == EV_AERO_ADVANCED)
         f = ev_force_drag_advanced_n(v->env.air_density_kg_m3, v->body.frontal_area_m2, v->aero.a_d,
                                      v->aero.b_d_mps, v->aero.k_d, air);
@@ -96,7 +101,7 @@ static int upshift(const struct ev_vehicle *v, int gear, double v_mps)
 void ev_perf_accel_run(const struct ev_vehicle *v, double grade_pct, double dt_s, double max_s,
                        const double *speeds_mps, double *t_to, int n)
 {
-    double eta_t = ev_transmission_efficiency(v->drivetrain.n_gears);
+    double eta_t = ev_drivetrain_efficiency(&v->drivetrain);
     double pmax = ev_perf_motor_power_w(v), mass = ev_vehicle_mass_kg(v);
     double theta = atan(grade_pct / 100.0), vel = 0.0, t = 0.0;
     int gear = 0, reached = 0;
@@ -128,7 +133,7 @@ void ev_perf_accel_run(const struct ev_vehicle *v, double grade_pct, double dt_s
 /* Highest speed on level ground where the tractive force still meets the road load. */
 static double top_speed_mps(const struct ev_vehicle *v, double v_cap)
 {
-    double eta_t = ev_transmission_efficiency(v->drivetrain.n_gears);
+    double eta_t = ev_drivetrain_efficiency(&v->drivetrain);
     double pmax = ev_perf_motor_power_w(v), mass = ev_vehicle_mass_kg(v), top = 0.0;
 
     for (double vel = 0.05; vel <= 150.0 && vel <= v_cap + 1e-9; vel += 0.01) {
@@ -147,7 +152,7 @@ static double top_speed_mps(const struct ev_vehicle *v, double v_cap)
 
 static double max_grade_pct(const struct ev_vehicle *v)
 {
-    double eta_t = ev_transmission_efficiency(v->drivetrain.n_gears);
+    double eta_t = ev_drivetrain_efficiency(&v->drivetrain);
     double pmax = ev_perf_motor_power_w(v), mass = ev_vehicle_mass_kg(v), peak = 0.0;
     double best_deg = 0.0;
 

@@ -9,6 +9,11 @@ double ev_transmission_efficiency(int n_gears)
     return pow(0.99, 2.0 + n_gears);
 }
 
+double ev_drivetrain_efficiency(const struct ev_drivetrain *d)
+{
+    return d->efficiency > 0.0 ? d->efficiency : ev_transmission_efficiency(d->n_gears);
+}
+
 double ev_motor_out_w(double p_wheel_w, double eta_transmission)
 {
     if (p_wheel_w >= 0.0)

@@ -8,6 +8,10 @@
  * Example: one reduction gear: 0.99^3 = 0.970299. */
 double ev_transmission_efficiency(int n_gears);
 
+/* The drivetrain's transmission efficiency: [drivetrain] efficiency when the profile gives
+ * one (a measured or published figure), else Eq. 11. */
+double ev_drivetrain_efficiency(const struct ev_drivetrain *d);
+
 /* Motor output power for a wheel power demand, Eq. 10 corrected: the motor supplies the
  * wheel power plus the transmission losses, P_motor_out = P_wheel / eta. (The thesis prints
  * a product, which would make the gearbox create energy.) For braking (P_wheel < 0) the

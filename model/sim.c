@@ -5,6 +5,7 @@
 #include "battery.h"
 #include "forces.h"
 #include "powertrain.h"
+#include "roadload.h"
 #include "sim.h"
 #include "units.h"
 
@@ -17,7 +18,7 @@ int ev_derive(const struct ev_vehicle *v, struct ev_derived *d)
     const struct ev_drivetrain *dt = &v->drivetrain;
 
     memset(d, 0, sizeof(*d));
-    d->eta_transmission = ev_transmission_efficiency(dt->n_gears);
+    d->eta_transmission = ev_drivetrain_efficiency(dt);
     d->c_total_ah = ev_pack_soc_capacity_ah(&v->pack, v->battery_model);
     d->mass_kg = ev_vehicle_mass_kg(v);
     if (!(d->mass_kg > 0.0) || !(d->c_total_ah > 0.0) || !(v->body.tire_radius_m > 0.0) ||
@@ -44,6 +45,8 @@ void ev_state_init(const struct ev_vehicle *v, const struct ev_derived *d, struc
 static double aero_force_n(const struct ev_vehicle *v, const struct ev_step_in *in,
                            struct ev_airflow air)
 {
+    if (v->roadload.enabled)
+        return ev_roadload_aero_n(&v->roadload, in->air_density_kg_m3, air);
     if (v->aero_model == EV_AERO_ADVANCED)
         return ev_force_drag_advanced_n(in->air_density_kg_m3, v->body.frontal_area_m2,
                                         v->aero.a_d, v->aero.b_d_mps, v->aero.k_d, air);
@@ -51,12 +54,15 @@ static double aero_force_n(const struct ev_vehicle *v, const struct ev_step_in *
                                        v->body.cd, air);
 }
 
-static double rolling_force_n(const struct ev_vehicle *v, double normal_n, double v_mps)
+static double rolling_force_n(const struct ev_vehicle *v, const struct ev_derived *d,
+                              const struct ev_step_in *in, double normal_n, double v_mps)
 {
     double f;
 
     if (v_mps <= 0.0)
         return 0.0; /* at rest no wheel turns: no rolling loss, and P = F V is 0 anyway */
+    if (v->roadload.enabled) /* a is the rolling force at the declared mass */
+        return ev_roadload_rolling_n(&v->roadload, v_mps, in->mass_kg / d->mass_kg, in->theta_rad);
     if (v->rolling_model == EV_ROLLING_ADVANCED)
         f = ev_force_rolling_grover_n(v->body.tire_pressure_kpa, normal_n, v->rolling.a_rr,
                                       v->rolling.b_rr, v->rolling.d_rr, v->rolling.alpha,
@@ -95,7 +101,7 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
     o->f_grade_n = vm > 0.0 ? ev_force_grade_n(in->mass_kg, in->theta_rad) : 0.0;
     o->f_aero_n = aero_force_n(v, in, air) +
                   0.5 * in->air_density_kg_m3 * in->extra_cda_m2 * air.v_x_mps * fabs(air.v_x_mps);
-    o->f_rolling_n = rolling_force_n(v, normal, vm) + (vm > 0.0 ? in->extra_force_n : 0.0);
+    o->f_rolling_n = rolling_force_n(v, d, in, normal, vm) + (vm > 0.0 ? in->extra_force_n : 0.0);
     o->f_accel_n = ev_force_accel_n(in->mass_kg, v0, v1, in->dt_s);
     o->f_total_n = o->f_grade_n + o->f_aero_n + o->f_rolling_n + o->f_accel_n;
     o->p_wheel_w = o->f_total_n * vm;
@@ -123,10 +129,20 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
         o->loss_transmission_w = o->p_motor_out_w - o->p_wheel_w;
         o->loss_motor_w = o->p_motor_in_w - o->p_motor_out_w;
     } else {
-        double ratio = m->regen_ratio + in->regen_delta;
+        double ratio = m->regen_ratio + in->regen_delta, p_back;
         ratio = ratio < 0.0 ? 0.0 : ratio > 1.0 ? 1.0 : ratio;
-        o->p_motor_in_w = ev_regen_power_w(ratio, o->p_wheel_w, s->soc, m->regen_soc_max);
-        o->p_friction_brake_w = -o->p_wheel_w + o->p_motor_in_w;
+        p_back = ev_regen_power_w(ratio, o->p_wheel_w, s->soc, m->regen_soc_max);
+        if (m->regen_through_drivetrain) {
+            /* the option: the braking share flows back through the gears and the motor as a
+             * generator and loses to each (Eq. 19 takes the ratio at the battery) */
+            double at_motor = p_back * d->eta_transmission;
+            o->p_motor_in_w = at_motor * o->motor_efficiency;
+            o->loss_transmission_w = at_motor - p_back;
+            o->loss_motor_w = o->p_motor_in_w - at_motor;
+        } else {
+            o->p_motor_in_w = p_back;
+        }
+        o->p_friction_brake_w = -o->p_wheel_w + p_back;
     }
 
     acc_on = !(v->opt.idle_off && s->stopped_s >= v->opt.idle_off_s && v1 <= 0.0);

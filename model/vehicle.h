@@ -52,6 +52,9 @@ struct ev_drivetrain {
     double shift_rpm[EV_MAX_GEARS];        /* upshift motor speed out of gear i (ch. 4 3.5) */
     double final_drive;                    /* rear differential ratio G_final */
     double downshift_hysteresis_rpm;       /* 500 in the thesis */
+    double efficiency;                     /* transmission efficiency [fraction] as given
+                                              ([drivetrain] efficiency); 0 = Eq. 11's
+                                              0.99^(2 + N_gears) */
 };
 
 struct ev_motor {
@@ -65,6 +68,9 @@ struct ev_motor {
     double regen_ratio;          /* theta_regen [fraction] (Eq. 19), 0 = no regen */
     double regen_current_limit_a;/* largest charging current [A] */
     double regen_soc_max;        /* regen only below this SOC [fraction], 0.95 */
+    int regen_through_drivetrain;/* 1: the regen power passes the transmission and the motor
+                                    (ratio x P_wheel x eta_t x eta_motor) instead of Eq. 19's
+                                    ratio of the wheel power at the battery */
 };
 
 struct ev_pack {
@@ -90,6 +96,18 @@ struct ev_environment {
     double air_density_kg_m3;
     double wind_mps;             /* steady wind speed, 0 = calm */
     double wind_angle_deg;       /* from the direction of travel: 0 tailwind, 180 headwind */
+};
+
+/* The coastdown polynomial F = a + b V + c V^2 that manufacturers and the EPA publish. When
+ * enabled it replaces the aero and rolling models: a (times the mass over the declared mass,
+ * times cos theta) and b V are the rolling part, c v_x |v_x| (relative air speed, times the
+ * air density over rho_ref) the aerodynamic part. */
+struct ev_roadload {
+    int enabled;
+    double a_n;           /* [N] */
+    double b_n_per_mps;   /* [N/(m/s)] */
+    double c_n_per_mps2;  /* [N/(m/s)^2] at rho_ref */
+    double rho_ref_kg_m3; /* air density the coefficients hold for (the profile's density) */
 };
 
 struct ev_charger {
@@ -122,6 +140,7 @@ struct ev_vehicle {
     struct ev_environment env;
     struct ev_charger charger;
     struct ev_options opt;
+    struct ev_roadload roadload;
 };
 
 /* Sets v to the model's neutral defaults (no vehicle: zero masses, thesis options on their

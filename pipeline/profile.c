@@ -15,6 +15,7 @@
 #include "powertrain.h"
 #include "presets.h"
 #include "profile.h"
+#include "roadload.h"
 #include "units.h"
 
 enum ktype {
@@ -91,6 +92,7 @@ static const struct key keys[] = {
     {"drivetrain", "shift_rpm", K_SHIFTS, 0, 0, 100000, 1},
     {"drivetrain", "final_drive", K_DOUBLE, V(drivetrain.final_drive), 0, 50, 1},
     {"drivetrain", "downshift_hysteresis_rpm", K_DOUBLE, V(drivetrain.downshift_hysteresis_rpm), 0, 20000, 0},
+    {"drivetrain", "efficiency", K_DOUBLE, V(drivetrain.efficiency), 0, 1, 1},
     {"motor", "name", K_NAME, V(motor.name), 0, 0, 0},
     {"motor", "map", K_MOTORMAP, 0, 0, 0, 0},
     {"motor", "efficiency", K_EFF, V(motor.efficiency), 0, 1, 1},
@@ -99,6 +101,7 @@ static const struct key keys[] = {
     {"motor", "regen_ratio", K_DOUBLE, V(motor.regen_ratio), 0, 1, 0},
     {"motor", "regen_current_limit_a", K_DOUBLE, V(motor.regen_current_limit_a), 0, 100000, 1},
     {"motor", "regen_soc_max_pct", K_PCT, V(motor.regen_soc_max), 0, 110, 0},
+    {"motor", "regen_through_drivetrain", K_BOOL, V(motor.regen_through_drivetrain), 0, 0, 0},
     {"battery", "name", K_NAME, V(pack.name), 0, 0, 0},
     {"battery", "chemistry", K_INFO, 0, 0, 0, 0},
     {"battery", "pack", K_PACK, 0, 0, 0, 0},
@@ -116,6 +119,14 @@ static const struct key keys[] = {
     {"battery", "capacity_factor", K_DOUBLE, V(pack.capacity_factor), 0.05, 2, 0},
     {"battery", "initial_soc_pct", K_DOUBLE, V(pack.initial_soc_pct), 0, 110, 1},
     {"battery", "temperature_c", K_DOUBLE, V(pack.temperature_c), -60, 80, 0},
+    {"battery", "usable_kwh", K_DOUBLE, 0, 0, 100000, 1},
+    {"battery", "nominal_v", K_DOUBLE, 0, 0, 5000, 1},
+    {"roadload", "a_n", K_DOUBLE, V(roadload.a_n), 0, 10000, 0},
+    {"roadload", "b_n_per_mps", K_DOUBLE, V(roadload.b_n_per_mps), -500, 500, 0},
+    {"roadload", "c_n_per_mps2", K_DOUBLE, V(roadload.c_n_per_mps2), 0, 20, 0},
+    {"roadload", "a_lbf", K_DOUBLE, 0, 0, 2000, 0},
+    {"roadload", "b_lbf_per_mph", K_DOUBLE, 0, -50, 50, 0},
+    {"roadload", "c_lbf_per_mph2", K_DOUBLE, 0, 0, 2, 0},
     {"accessories", "total_w", K_DOUBLE, V(accessory_w), 0, 1e6, 0},
     {"accessories", "idle_off", K_BOOL, V(opt.idle_off), 0, 0, 0},
     /* Components of ch. 5 Figure 9: "W" or "W, usage %" (default usage 100 %). */
@@ -168,7 +179,8 @@ struct loader {
     int eff_axes_layer, vmap_axes_layer; /* a map's rows must follow its axes in one file */
     int n_shift;               /* values in the last shift_rpm */
     int counter;               /* last layer number handed out */
-    double height_m, width_m, air_t_c, air_p_kpa, payload_pct;
+    double height_m, width_m, air_t_c, air_p_kpa, payload_pct, usable_kwh, nominal_v;
+    double rl_lbf[3];          /* [roadload] a_lbf, b_lbf_per_mph, c_lbf_per_mph2 */
     /* first-pass results of the file being read */
     char preset[256], map[256], pack[256];
     int preset_line, map_line, pack_line;
@@ -400,6 +412,16 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
             ld->air_p_kpa = x;
         else if (strcmp(k->name, "payload_pct_gvwr") == 0)
             ld->payload_pct = x;
+        else if (strcmp(k->name, "usable_kwh") == 0)
+            ld->usable_kwh = x;
+        else if (strcmp(k->name, "nominal_v") == 0)
+            ld->nominal_v = x;
+        else if (strcmp(k->name, "a_lbf") == 0)
+            ld->rl_lbf[0] = x;
+        else if (strcmp(k->name, "b_lbf_per_mph") == 0)
+            ld->rl_lbf[1] = x;
+        else if (strcmp(k->name, "c_lbf_per_mph2") == 0)
+            ld->rl_lbf[2] = x;
         else if (k->type == K_MPH)
             *(double *)(base + k->off) = x * EV_MPH_TO_MPS;
         else if (k->type == K_PCT)
@@ -722,6 +744,64 @@ out:
     return rc != 0 || ld->err[0] ? 1 : 0;
 }
 
+/* [roadload]: each coefficient in N units or in the EPA's lbf units, whichever came later;
+ * all three are needed once any is given. */
+static int road_load(struct loader *ld)
+{
+    static const char *si[3] = {"a_n", "b_n_per_mps", "c_n_per_mps2"};
+    static const char *lbf[3] = {"a_lbf", "b_lbf_per_mph", "c_lbf_per_mph2"};
+    struct ev_roadload *rl = &ld->v->roadload;
+    double conv[3], *dst[3] = {&rl->a_n, &rl->b_n_per_mps, &rl->c_n_per_mps2};
+    int any = 0;
+
+    for (int i = 0; i < 3; i++)
+        any |= given(ld, "roadload", si[i]) || given(ld, "roadload", lbf[i]);
+    rl->enabled = any;
+    if (!any)
+        return 0;
+    ev_roadload_from_lbf(ld->rl_lbf[0], ld->rl_lbf[1], ld->rl_lbf[2], &conv[0], &conv[1], &conv[2]);
+    for (int i = 0; i < 3; i++) {
+        int ls = given(ld, "roadload", si[i]), ll = given(ld, "roadload", lbf[i]);
+        if (!ls && !ll)
+            return fail(ld, 0, "roadload", si[i],
+                        "missing (the road load F = a + b v + c v^2 needs all three; or %s)",
+                        lbf[i]);
+        if (ll > ls)
+            *dst[i] = conv[i];
+    }
+    return 0;
+}
+
+/* [battery] usable_kwh with nominal_v: the pack as one string of that voltage whose capacity
+ * holds the usable energy (the SOC counts against it), unless a later layer named cells. */
+static int pack_by_energy(struct loader *ld)
+{
+    static const char *cells[] = {"pack", "series", "parallel", "cell_voltage_v", "cell_capacity_ah"};
+    struct ev_pack *p = &ld->v->pack;
+    int lu = given(ld, "battery", "usable_kwh"), ln = given(ld, "battery", "nominal_v"), lc = 0;
+
+    if (!lu && !ln)
+        return 0;
+    if (!lu || !ln)
+        return fail(ld, 0, "battery", lu ? "nominal_v" : "usable_kwh",
+                    "missing (usable_kwh and nominal_v go together)");
+    for (size_t i = 0; i < sizeof(cells) / sizeof(cells[0]); i++)
+        if (given(ld, "battery", cells[i]) > lc)
+            lc = given(ld, "battery", cells[i]);
+    if (lc > lu)
+        return 0; /* the cells came later */
+    p->series = 1;
+    p->parallel = 1;
+    p->cell_voltage_v = ld->nominal_v;
+    p->cell_capacity_ah = ld->usable_kwh * 1000.0 / ld->nominal_v;
+    memset(&p->vmap, 0, sizeof(p->vmap)); /* nominal voltage throughout */
+    if (!given(ld, "battery", "peukert_k"))
+        p->peukert_k = 1.0; /* coulomb counting unless a Peukert constant is given */
+    if (!given(ld, "battery", "cell_resistance_ohm"))
+        p->cell_resistance_ohm = 0.0;
+    return 0;
+}
+
 /* Cross-key checks and derived values, once all layers are in. */
 static int finish(struct loader *ld, const char *top)
 {
@@ -737,7 +817,9 @@ static int finish(struct loader *ld, const char *top)
     } while (0)
 
     NEED("vehicle", "mass_unloaded_kg", "required");
-    if (!given(ld, "vehicle", "frontal_area_m2") &&
+    if (road_load(ld) != 0)
+        return 1;
+    if (!v->roadload.enabled && !given(ld, "vehicle", "frontal_area_m2") &&
         !(given(ld, "vehicle", "frontal_height_m") && given(ld, "vehicle", "frontal_width_m")))
         return fail(ld, 0, "vehicle", "frontal_area_m2",
                     "missing (give frontal_area_m2, or frontal_height_m and frontal_width_m)");
@@ -749,13 +831,17 @@ static int finish(struct loader *ld, const char *top)
         v->body.frontal_area_m2 = ev_frontal_area_rect_m2(ld->height_m, ld->width_m);
     if (!given(ld, "vehicle", "tire_radius_m") && !given(ld, "vehicle", "tire"))
         return fail(ld, 0, "vehicle", "tire_radius_m", "missing (give tire_radius_m or tire = 195/65R15)");
-    if (v->aero_model == EV_AERO_TRADITIONAL) {
+    if (v->roadload.enabled) {
+        /* the coastdown polynomial replaces both models: nothing of theirs is needed */
+    } else if (v->aero_model == EV_AERO_TRADITIONAL) {
         NEED("vehicle", "cd", "required with aero = traditional");
     } else {
         NEED("aero", "a_d", "required with aero = advanced");
         NEED("aero", "b_d", "required with aero = advanced");
     }
-    if (v->rolling_model == EV_ROLLING_TRADITIONAL) {
+    if (v->roadload.enabled) {
+        /* (as above) */
+    } else if (v->rolling_model == EV_ROLLING_TRADITIONAL) {
         NEED("vehicle", "crr", "required with rolling = traditional");
     } else {
         why = "required with rolling = advanced";
@@ -802,8 +888,10 @@ static int finish(struct loader *ld, const char *top)
     NEED("motor", "current_limit_a", "required");
     if (v->motor.regen_ratio > 0.0)
         NEED("motor", "regen_current_limit_a", "required with regen_ratio above 0");
-    if (!given(ld, "battery", "pack")) {
-        why = "required without pack = NAME";
+    if (pack_by_energy(ld) != 0)
+        return 1;
+    if (!given(ld, "battery", "pack") && !given(ld, "battery", "usable_kwh")) {
+        why = "required without pack = NAME (or usable_kwh and nominal_v)";
         NEED("battery", "series", why);
         NEED("battery", "parallel", why);
         NEED("battery", "cell_voltage_v", why);
@@ -811,7 +899,8 @@ static int finish(struct loader *ld, const char *top)
         NEED("battery", "cell_resistance_ohm", why);
     }
     if (v->battery_model == EV_BATTERY_PEUKERT) {
-        NEED("battery", "peukert_k", "required with battery = peukert");
+        if (!given(ld, "battery", "usable_kwh")) /* a pack by energy counts coulombs (k = 1) */
+            NEED("battery", "peukert_k", "required with battery = peukert");
     } else {
         why = "required with battery = advanced";
         NEED("battery", "alpha", why);
@@ -863,6 +952,8 @@ static int finish(struct loader *ld, const char *top)
         if ((lt2 < lp2 ? lt2 : lp2) >= given(ld, "environment", "air_density_kg_m3"))
             v->env.air_density_kg_m3 = ev_air_density_kg_m3(ld->air_t_c, ld->air_p_kpa);
     }
+    /* The road-load coefficients hold for the profile's air; a drive's own density scales c. */
+    v->roadload.rho_ref_kg_m3 = v->env.air_density_kg_m3;
     /* Accessories: the total, or the components when they were given later (Eq. 43). */
     lt = given(ld, "accessories", "total_w");
     for (int i = 0; i < NKEYS; i++)

@@ -18,6 +18,10 @@
  *                 initial_soc_pct, temperature_c
  *   [accessories] total_w | one key per component: coolant_pump = 20, 100 (W, usage %)
  *   [environment] air_density_kg_m3 | air_temperature_c and pressure_kpa
+ *   [roadload]    a_n, b_n_per_mps, c_n_per_mps2 | a_lbf, b_lbf_per_mph, c_lbf_per_mph2
+ *                 (the coastdown polynomial; replaces the aero and rolling models)
+ *   issue 13:     [drivetrain] efficiency, [battery] usable_kwh with nominal_v,
+ *                 [motor] regen_through_drivetrain
  *
  * Example:
  *   [vehicle]
