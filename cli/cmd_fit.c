@@ -8,6 +8,7 @@
 
 #include "commands.h"
 #include "fit.h"
+#include "grade.h"
 #include "output.h"
 #include "profile.h"
 #include "route.h"
@@ -167,6 +168,28 @@ out:
     return rc;
 }
 
+/* A run's elevation through the one grade conditioning of every command (model/grade.h),
+ * in place; the distance is the trapezoid of the speeds over the run's own times. */
+static int condition_run(struct table *t)
+{
+    double *x = malloc(t->n * sizeof(double)), *out = malloc(t->n * sizeof(double)),
+           *scratch = malloc(t->n * sizeof(double));
+    int rc = -1;
+    if (x && out && scratch) {
+        x[0] = 0.0;
+        for (size_t i = 1; i < t->n; i++)
+            x[i] = x[i - 1] + 0.5 * (fmax(t->c[1][i - 1], 0.0) + fmax(t->c[1][i], 0.0)) *
+                                  (t->c[0][i] - t->c[0][i - 1]);
+        ev_grade_condition_x(x, t->c[2], t->n, out, scratch);
+        memcpy(t->c[2], out, t->n * sizeof(double));
+        rc = 0;
+    }
+    free(x);
+    free(out);
+    free(scratch);
+    return rc;
+}
+
 static int fit_coastdown(int argc, char **argv)
 {
     static const struct option opts[] = {{"vehicle", required_argument, NULL, 'v'},
@@ -217,6 +240,11 @@ static int fit_coastdown(int argc, char **argv)
                     route.n ? "--detect needs a comparison file (8 columns)" : err);
             goto out;
         }
+        {
+            size_t raw;
+            if (route_condition_grade(&route, &raw) < 0)
+                goto out;
+        }
         /* the file's current is the pack's (discharge negative): take off the accessories,
          * which keep drawing while the motor coasts */
         cur = malloc(route.n * sizeof(double));
@@ -254,6 +282,8 @@ static int fit_coastdown(int argc, char **argv)
                 fprintf(stderr, "evtelem fit coastdown: %s\n", err);
                 goto out;
             }
+            if (condition_run(t) != 0)
+                goto out;
             if (t->cols >= 5) {
                 wind_rad[n_runs] = malloc(t->n * sizeof(double));
                 if (!wind_rad[n_runs])

@@ -8,6 +8,7 @@
 
 #include "battery.h"
 #include "commands.h"
+#include "grade.h"
 #include "output.h"
 #include "perf.h"
 #include "presets.h"
@@ -232,6 +233,24 @@ static void print_text(const struct ev_vehicle *v, const char *route_name,
         fputs("note: stopped at the 10000-cycle safety bound\n", f);
 }
 
+/* The road every command drives (model/grade.h), with a warning when its grade still hits
+ * the model's clamp. */
+static int condition_grade(struct route_data *r)
+{
+    size_t raw;
+    long k = route_condition_grade(r, &raw);
+    if (k < 0) {
+        fputs("evtelem sim: out of memory\n", stderr);
+        return -1;
+    }
+    if (k > 0)
+        fprintf(stderr, "evtelem sim: warning: %s: %ld of %zu steps hit the 35 %% grade clamp "
+                        "after the elevation was smoothed over %.0f m of travel (%zu before): "
+                        "the elevation does not fit the distance\n",
+                r->name, k, r->n - 1, EV_GRADE_WINDOW_M, raw);
+    return 0;
+}
+
 static int parse_count(const char *s, long lo, long hi, long *out)
 {
     char *end;
@@ -360,6 +379,8 @@ int cmd_sim(int argc, char **argv)
         fprintf(stderr, "evtelem sim: %s\n", err);
         goto out;
     }
+    if (condition_grade(&route) != 0)
+        goto out;
     er.speed_mps = route.speed_mps;
     er.elevation_m = route.elevation_m;
     er.n = route.n;

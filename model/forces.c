@@ -4,8 +4,6 @@
 #include "forces.h"
 #include "units.h"
 
-#define MAX_SLOPE 0.35
-
 double ev_road_angle_rad(double elev0_m, double elev1_m, double v0_mps, double v1_mps,
                          double dt_s)
 {
@@ -15,10 +13,10 @@ double ev_road_angle_rad(double elev0_m, double elev1_m, double v0_mps, double v
     if (!(run_m > 1e-9))
         return 0.0;
     slope = (elev1_m - elev0_m) / run_m;
-    if (slope > MAX_SLOPE)
-        slope = MAX_SLOPE;
-    else if (slope < -MAX_SLOPE)
-        slope = -MAX_SLOPE;
+    if (slope > EV_MAX_SLOPE)
+        slope = EV_MAX_SLOPE;
+    else if (slope < -EV_MAX_SLOPE)
+        slope = -EV_MAX_SLOPE;
     return atan(slope);
 }
 

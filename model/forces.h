@@ -3,6 +3,8 @@
 #ifndef EVTELEM_FORCES_H
 #define EVTELEM_FORCES_H
 
+#define EV_MAX_SLOPE 0.35 /* the grade clamp of ev_road_angle_rad (rise over run) */
+
 /* Road angle from an elevation change over one step, ch. 4 Eq. 3 (ch. 2 Eq. 19):
  * theta = atan(d_elev / (0.5 (v0 + v1) dt)). Returns 0 when the vehicle does not move
  * (no horizontal distance). The slope is clamped to +-35 % (tan theta), steeper than any

@@ -11,6 +11,7 @@
 
 #include "battery.h"
 #include "forces.h"
+#include "grade.h"
 #include "powertrain.h"
 #include "residual.h"
 #include "sim.h"
@@ -185,7 +186,10 @@ void ev_residual_prepare(const struct ev_drive *d, const struct ev_residual_opts
     for (size_t i = 0; i < d->n; i++)
         if (d->speed_mps[i] <= 0.0)
             speed_mps[i] = 0.0; /* a stop stays a stop: no creeping from the smoothing */
-    ev_smooth_by_distance(speed_mps, d->elevation_m, elev_m, scratch, d->n, d->dt_s, o->smooth_elev_m);
+    if (o->smooth_elev_m > 0.0) /* the one grade conditioning of every command (grade.h) */
+        ev_grade_condition(speed_mps, d->elevation_m, d->n, d->dt_s, elev_m, scratch);
+    else
+        memmove(elev_m, d->elevation_m, d->n * sizeof(double));
 }
 
 void ev_smooth_by_distance(const double *speed_mps, const double *elev_m, double *out,

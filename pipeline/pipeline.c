@@ -6,13 +6,12 @@
 
 #include "align.h"
 #include "battery.h"
+#include "grade.h"
 #include "pipeline.h"
 #include "powertrain.h"
 #include "sim.h"
 #include "units.h"
 
-#define GRADE_WINDOW_M 150.0
-#define GRADE_RING 512
 #define HOLD_MAX 36000 /* rows held at most: an hour at 10 Hz (10 MB) */
 
 static const struct align_def channels[PIPE_COUNT] = {
@@ -23,12 +22,6 @@ static const struct align_def channels[PIPE_COUNT] = {
     {"motor rpm", ALIGN_LINEAR, 0.5},  {"battery temperature", ALIGN_LINEAR, 10.0},
     {"soc", ALIGN_LINEAR, 10.0},       {"wind angle", ALIGN_ANGLE, 3.0},
     {"wind speed", ALIGN_LINEAR, 3.0},
-};
-
-/* Causal grade: least-squares slope of elevation over the last GRADE_WINDOW_M of travel. */
-struct grade {
-    double x[GRADE_RING], z[GRADE_RING];
-    size_t head, n;
 };
 
 /* One processed grid point, before the session's running sums are added. */
@@ -52,7 +45,7 @@ struct pipeline {
     struct ev_derived d;
     struct ev_state s;
     struct ev_step_in in;
-    struct grade gr;
+    struct ev_grade gr;     /* the shared grade conditioning (model/grade.h), causal */
     double x_m, v_prev, cr_meas_ah, c_total_ah, res_mean, res_var;
     /* the open session (cur.id > 0) */
     struct pipeline_session cur;
@@ -63,35 +56,6 @@ struct pipeline {
     struct row *hold;
     size_t hold_n, hold_cap, hold_max, pre_need, stop_rows;
 };
-
-static double grade_push(struct grade *g, double x, double z)
-{
-    double sx = 0, sz = 0, sxx = 0, sxz = 0, m, den;
-    if (!isfinite(z))
-        return NAN;
-    while (g->n > 0 && (g->n == GRADE_RING || x - g->x[g->head] > GRADE_WINDOW_M)) {
-        g->head = (g->head + 1) % GRADE_RING;
-        g->n--;
-    }
-    if (g->n == 0 || x - g->x[(g->head + g->n - 1) % GRADE_RING] >= 2.0) {
-        /* a point every 2 m: standing still adds nothing */
-        g->x[(g->head + g->n) % GRADE_RING] = x;
-        g->z[(g->head + g->n) % GRADE_RING] = z;
-        g->n++;
-    }
-    if (g->n < 5 || x - g->x[g->head] < 0.5 * GRADE_WINDOW_M)
-        return 0.0;
-    m = (double)g->n;
-    for (size_t i = 0; i < g->n; i++) {
-        double xi = g->x[(g->head + i) % GRADE_RING], zi = g->z[(g->head + i) % GRADE_RING];
-        sx += xi;
-        sz += zi;
-        sxx += xi * xi;
-        sxz += xi * zi;
-    }
-    den = sxx - sx * sx / m;
-    return den > 1e-9 ? (sxz - sx * sz / m) / den : 0.0;
-}
 
 static char *dup_or_null(const char *s)
 {
@@ -305,7 +269,7 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
                                    vals[PIPE_COURSE], NAN, NAN, NAN, NAN, vals[PIPE_PACK_V],
                                    vals[PIPE_PACK_A], NAN, NAN, vals[PIPE_SOC], vals[PIPE_RPM],
                                    vals[PIPE_BATT_T]};
-    r->smp.grade = grade_push(&p->gr, p->x_m, vals[PIPE_ALT]);
+    r->smp.grade = ev_grade_push(&p->gr, p->x_m, vals[PIPE_ALT]);
     theta = isfinite(r->smp.grade) ? atan(r->smp.grade) : 0.0;
     /* wind: MWV angle from the bow; apparent (negative speed here) made true */
     if (isfinite(vals[PIPE_WIND_ANGLE]) && isfinite(vals[PIPE_WIND_SPEED])) {

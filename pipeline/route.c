@@ -8,6 +8,7 @@
 #include <strings.h>
 
 #include "fileio.h"
+#include "grade.h"
 #include "presets.h"
 #include "route.h"
 #include "units.h"
@@ -234,4 +235,25 @@ int route_load_cycle(const char *name, struct route_data *r, char *err, size_t e
         return -1;
     }
     return route_parse(e->data, e->len, e->name, r, err, errlen);
+}
+
+long route_condition_grade(struct route_data *r, size_t *clamped_raw)
+{
+    double *out = malloc((r->n ? r->n : 1) * sizeof(double)),
+           *scratch = malloc((r->n ? r->n : 1) * sizeof(double));
+    long k;
+
+    *clamped_raw = 0;
+    if (!out || !scratch) {
+        free(out);
+        free(scratch);
+        return -1;
+    }
+    *clamped_raw = ev_grade_clamped(r->speed_mps, r->elevation_m, r->n, 1.0);
+    ev_grade_condition(r->speed_mps, r->elevation_m, r->n, 1.0, out, scratch);
+    memcpy(r->elevation_m, out, r->n * sizeof(double));
+    k = (long)ev_grade_clamped(r->speed_mps, r->elevation_m, r->n, 1.0);
+    free(out);
+    free(scratch);
+    return k;
 }

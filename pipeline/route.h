@@ -44,4 +44,10 @@ int route_load_cycle(const char *name, struct route_data *r, char *err, size_t e
 
 void route_free(struct route_data *r);
 
+/* The one grade conditioning (model/grade.h) on the route's elevation, in place: what sim,
+ * residual and fit drive on. *clamped_raw receives how many steps of the raw elevation would
+ * hit the model's 35 % grade clamp; returns how many of the conditioned profile still do, or
+ * -1 without memory (the route unchanged). */
+long route_condition_grade(struct route_data *r, size_t *clamped_raw);
+
 #endif
