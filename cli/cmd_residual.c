@@ -1,4 +1,5 @@
-/* cmd_residual: `evtelem residual`, the measured-data loop: residual, effect, before/after. */
+/* cmd_residual: `evtelem residual`, the measured-data loop: residual, effects, before/after,
+ * on one or several drives (drive tables, comparison files, archive sessions). */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -12,72 +13,89 @@
 extern char **environ;
 
 #include "commands.h"
+#include "drive.h"
 #include "export.h"
+#include "loop.h"
 #include "output.h"
 #include "plot.h"
 #include "profile.h"
 #include "residual.h"
-#include "residual_in.h"
-#include "route.h"
 #include "units.h"
 
 #define MAX_SETS 64
+#define MAX_DRIVES 256
 
 static void usage(FILE *f)
 {
     fputs(
 "NAME\n"
-"    evtelem residual - find what the model lacks on a measured drive\n"
+"    evtelem residual - find what the model lacks on measured drives\n"
 "\n"
 "SYNOPSIS\n"
-"    evtelem residual (--vehicle PRESET|FILE --comparison FILE | [--vehicle ...] --db FILE\n"
-"                     --session N)\n"
+"    evtelem residual [--vehicle PRESET|FILE] (--drive FILE | --comparison FILE\n"
+"                     | --db FILE --session N)...\n"
 "                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
 "                     [--set SECTION.KEY=VALUE]...\n"
 "\n"
 "DESCRIPTION\n"
-"    Re-runs the vehicle model in shadow mode on the drive's measured speed and elevation and\n"
-"    takes the residual in battery power (measured - predicted) and SOC. Then, for each effect\n"
+"    Re-runs the vehicle model in shadow mode on each drive with everything the drive\n"
+"    measured (speed, the road's grade, wind, air temperature and pressure, battery\n"
+"    temperature, a separately measured accessory load) and takes the residual: measured -\n"
+"    predicted battery power in 10 s means, or, on a drive that logs only its SOC, the energy\n"
+"    the SOC's steps imply against the model's (chapter 3 battery model). Up to three effects\n"
 "    of the vocabulary (accessory kW, mass kg, headwind m/s, rolling N, drag_area m^2,\n"
-"    drivetrain and regen fractions, capacity fraction), adds it to the model with one\n"
-"    parameter, fits it by least squares on the first 70 % of the drive and scores it on the\n"
-"    last 30 %. An effect is named only when the data support it strongly (BIC) and it\n"
-"    improves the held-out error; otherwise the answer is none. Two effects that explain the\n"
-"    residual about equally are both reported. See docs/residual.md.\n"
+"    drivetrain and regen fractions; capacity fraction, judged on the SOC of the measured\n"
+"    current) are selected together, and a load that switches on or off partway is found with\n"
+"    its times. With one or two drives the effects are fitted on the first 70 % of each drive\n"
+"    and scored on the last 30 %; with three or more each drive is predicted from a fit on the\n"
+"    others. An effect is named only when the data support it (BIC), it improves the held-out\n"
+"    error, and its value is physical; effects the data cannot tell apart are reported as\n"
+"    ambiguous. Otherwise the answer is none, with the reason. See docs/residual.md.\n"
 "\n"
 "OPTIONS\n"
 "    --vehicle PRESET|FILE   the declared vehicle (profile contract: docs/profile.md); with\n"
-"                            --db it defaults to the profile the session ran with, and the\n"
-"                            session's profile overrides apply first (then --set's)\n"
-"    --comparison FILE       the thesis's comparison file (ch. 5 section 3.2): 1 Hz rows of\n"
-"                            speed mph, elevation m, distance mi, SOC %, voltage V,\n"
+"                            --db it defaults to the profile the first session ran with, and\n"
+"                            the session's profile overrides apply first (then --set's)\n"
+"    --drive FILE            a drive table (repeatable): a CSV whose header names columns of\n"
+"                            the archive's export vocabulary (evtelem export --format csv):\n"
+"                            time t_s, mono_ns or utc_s; speed_mps, speed_kmh or speed_mph;\n"
+"                            elevation_m, lat, lon, heading_deg, pack_v, pack_a and power_kw\n"
+"                            (discharge positive), energy_kwh, soc_pct, air_temp_c,\n"
+"                            pressure_kpa, wind_u_mps and wind_v_mps (or wind_mps and\n"
+"                            wind_dir_deg, where it blows from), battery_temp_c, motor_rpm,\n"
+"                            aux_kw. Any subset; rows may be irregular (averaged into\n"
+"                            seconds; silences over 5 s are gaps, left out); empty cells and\n"
+"                            nan are not measured, and so is a column that never changes.\n"
+"                            Unknown columns are listed once and ignored.\n"
+"    --comparison FILE       the thesis's comparison file (ch. 5 section 3.2; repeatable): 1 Hz\n"
+"                            rows of speed mph, elevation m, distance mi, SOC %, voltage V,\n"
 "                            current A, power kW, energy kWh; discharge current and power\n"
 "                            negative; whitespace, tab or comma separated; header optional.\n"
-"                            A constant SOC or current column counts as not measured.\n"
-"    --db FILE --session N   a session of the evtelem archive (evtelem ingest, evtelemd),\n"
-"                            read at 1 Hz\n"
-"    --json                  one JSON object with exactly the keys identified, before,\n"
-"                            after, evaluation, candidates (docs/residual.md)\n"
-"    --json-extended         the same with uncertainties, SOC errors, BIC, ambiguous_with,\n"
-"                            second_effect, confident and the residual's statistics\n"
-"    --plot FILE.svg|.png    residual against time and against the most correlated signal,\n"
-"                            before and after (PNG through rsvg-convert, librsvg2-bin)\n"
-"    --apply FILE.ini        write a profile: the vehicle with the identified effect added\n"
+"    --db FILE --session N   sessions of the evtelem archive (--session repeatable), every\n"
+"                            aligned channel read directly on the archive's own grid (the\n"
+"                            rows shadow mode ran on)\n"
+"    --json                  one JSON object: identified (effect, value, unit,\n"
+"                            ambiguous_with), reason, before, after, evaluation, candidates,\n"
+"                            effects and drives (docs/residual.md)\n"
+"    --json-extended         the same with uncertainties, BIC and the residual's statistics\n"
+"    --plot FILE.svg|.png    the first drive's residual against time and against the most\n"
+"                            correlated signal, before and after (PNG through rsvg-convert,\n"
+"                            librsvg2-bin)\n"
+"    --apply FILE.ini        write a profile: the vehicle with every named effect (a switching\n"
+"                            load as its share of the drive); nothing when none is named\n"
 "    --set SECTION.KEY=VALUE override a profile key (repeatable)\n"
 "    -h, --help              this help\n"
 "\n"
 "EXIT STATUS\n"
-"    0 analysed (whether or not an effect was found), 1 bad input, 2 usage error.\n"
+"    0 analysed (whether or not an effect was found), 1 bad input (also a drive with nothing\n"
+"    measured to compare the model with), 2 usage error.\n"
 "\n"
-"EXAMPLE\n"
+"EXAMPLES\n"
 "    evtelem synth --vehicle gmc-jimmy --effect mass=300 --seed 4 -o drive.txt\n"
-"    evtelem residual --vehicle gmc-jimmy --comparison drive.txt\n",
+"    evtelem residual --vehicle gmc-jimmy --comparison drive.txt\n"
+"    evtelem residual --vehicle tesla-model3 --drive mon.csv --drive tue.csv --drive wed.csv \\\n"
+"        --apply calibrated.ini\n",
         f);
-}
-
-static void print_num(FILE *f, double x)
-{
-    out_json_num(f, x);
 }
 
 static const char *name_of(int e)
@@ -85,43 +103,61 @@ static const char *name_of(int e)
     return e >= 0 ? ev_effect_info(e)->name : "none";
 }
 
-static void print_json(const struct ev_residual_report *r, const char *evaluation, int ext)
+static void json_name_or_null(FILE *f, int e)
+{
+    if (e >= 0)
+        out_json_str(f, ev_effect_info(e)->name);
+    else
+        fputs("null", f);
+}
+
+static void json_metrics(FILE *f, const struct ev_loop_metrics *m, int with_power)
+{
+    fputs("{\"energy_error_pct\": ", f);
+    out_json_num(f, m->energy_error_pct);
+    if (with_power) {
+        fputs(", \"power_rmse_kw\": ", f);
+        out_json_num(f, m->power_rmse_kw);
+    }
+    fputs(", \"soc_rmse_pct\": ", f);
+    out_json_num(f, m->soc_rmse_pct);
+    fputs("}", f);
+}
+
+static void print_json(const struct ev_loop_report *r, const struct ev_loop_drive_report *per,
+                       char *const *sources, const char *evaluation, int ext)
 {
     FILE *f = stdout;
 
     fputs("{\"identified\": ", f);
     if (r->chosen >= 0) {
+        const struct ev_loop_effect *e = &r->effects[0];
         fputs("{\"effect\": ", f);
-        out_json_str(f, ev_effect_info(r->chosen)->name);
+        out_json_str(f, ev_effect_info(e->effect)->name);
         fputs(", \"value\": ", f);
-        print_num(f, r->cand[r->chosen].value);
+        out_json_num(f, e->value);
         fputs(", \"unit\": ", f);
-        out_json_str(f, ev_effect_info(r->chosen)->unit);
+        out_json_str(f, ev_effect_info(e->effect)->unit);
+        fputs(", \"ambiguous_with\": ", f);
+        json_name_or_null(f, e->ambiguous_with);
         if (ext) {
             fputs(", \"uncertainty\": ", f);
-            print_num(f, r->cand[r->chosen].stderr_value);
+            out_json_num(f, e->plus_minus);
         }
         fputs("}", f);
     } else {
         fputs("null", f);
     }
-    fputs(", \"before\": {\"energy_error_pct\": ", f);
-    print_num(f, r->before_energy_error_pct);
-    fputs(", \"power_rmse_kw\": ", f);
-    print_num(f, r->before_power_rmse_kw);
-    if (ext) {
-        fputs(", \"soc_rmse_pct\": ", f);
-        print_num(f, r->before_soc_rmse_pct);
-    }
-    fputs("}, \"after\": {\"energy_error_pct\": ", f);
-    print_num(f, r->after_energy_error_pct);
-    fputs(", \"power_rmse_kw\": ", f);
-    print_num(f, r->after_power_rmse_kw);
-    if (ext) {
-        fputs(", \"soc_rmse_pct\": ", f);
-        print_num(f, r->after_soc_rmse_pct);
-    }
-    fputs("}, \"evaluation\": ", f);
+    fputs(", \"reason\": ", f);
+    if (r->chosen >= 0)
+        fputs("null", f);
+    else
+        out_json_str(f, r->reason);
+    fputs(", \"before\": ", f);
+    json_metrics(f, &r->before, 1);
+    fputs(", \"after\": ", f);
+    json_metrics(f, &r->after, 1);
+    fputs(", \"evaluation\": ", f);
     out_json_str(f, evaluation);
     fputs(", \"candidates\": [", f);
     for (int e = 0, first = 1; e < EV_EFFECT_COUNT; e++) {
@@ -132,21 +168,69 @@ static void print_json(const struct ev_residual_report *r, const char *evaluatio
         first = 0;
         out_json_str(f, ev_effect_info(e)->name);
         fputs(", \"value\": ", f);
-        print_num(f, c->value);
+        out_json_num(f, c->value);
         fputs(", \"unit\": ", f);
         out_json_str(f, ev_effect_info(e)->unit);
         fputs(", \"heldout_energy_error_pct\": ", f);
-        print_num(f, c->heldout_energy_error_pct);
+        out_json_num(f, c->heldout_energy_error_pct);
         fputs(", \"heldout_power_rmse_kw\": ", f);
-        print_num(f, c->heldout_power_rmse_kw);
+        out_json_num(f, c->heldout_power_rmse_kw);
         if (ext) {
             fputs(", \"uncertainty\": ", f);
-            print_num(f, c->stderr_value);
+            out_json_num(f, c->stderr_value);
             fputs(", \"heldout_soc_rmse_pct\": ", f);
-            print_num(f, c->heldout_soc_rmse_pct);
+            out_json_num(f, c->heldout_soc_rmse_pct);
             fputs(", \"delta_bic\": ", f);
-            print_num(f, c->delta_bic);
+            out_json_num(f, c->delta_bic);
             fprintf(f, ", \"significant\": %s", c->significant ? "true" : "false");
+        }
+        fputs("}", f);
+    }
+    fputs("], \"effects\": [", f);
+    for (int i = 0; i < r->n_effects; i++) {
+        const struct ev_loop_effect *e = &r->effects[i];
+        fputs(i ? ", {\"effect\": " : "{\"effect\": ", f);
+        out_json_str(f, ev_effect_info(e->effect)->name);
+        fputs(", \"value\": ", f);
+        out_json_num(f, e->value);
+        fputs(", \"unit\": ", f);
+        out_json_str(f, ev_effect_info(e->effect)->unit);
+        fputs(", \"plus_minus\": ", f);
+        out_json_num(f, e->plus_minus);
+        fputs(", \"ambiguous_with\": ", f);
+        json_name_or_null(f, e->ambiguous_with);
+        if (isfinite(e->from_s) || isfinite(e->to_s)) {
+            fputs(", \"from_s\": ", f);
+            out_json_num(f, isfinite(e->from_s) ? e->from_s : 0.0);
+            if (isfinite(e->to_s)) {
+                fputs(", \"to_s\": ", f);
+                out_json_num(f, e->to_s);
+            }
+            if (r->n_drives > 1) {
+                fputs(", \"drive\": ", f);
+                out_json_str(f, sources[e->drive]);
+            }
+        }
+        if (ext) {
+            fputs(", \"delta_bic\": ", f);
+            out_json_num(f, -e->delta_bic);
+        }
+        fputs("}", f);
+    }
+    fputs("], \"drives\": [", f);
+    for (size_t d = 0; d < r->n_drives; d++) {
+        fputs(d ? ", {\"source\": " : "{\"source\": ", f);
+        out_json_str(f, sources[d]);
+        fprintf(f, ", \"samples\": %zu, \"heldout\": %zu, \"compared\": \"%s\", \"before\": ",
+                per[d].samples, per[d].heldout, per[d].soc_only ? "soc" : "power");
+        json_metrics(f, &per[d].before, ext);
+        fputs(", \"after\": ", f);
+        json_metrics(f, &per[d].after, ext);
+        if (ext) {
+            fputs(", \"energy_measured_kwh\": ", f);
+            out_json_num(f, per[d].energy_measured_kwh);
+            fputs(", \"energy_model_kwh\": ", f);
+            out_json_num(f, per[d].energy_model_kwh);
         }
         fputs("}", f);
     }
@@ -155,75 +239,98 @@ static void print_json(const struct ev_residual_report *r, const char *evaluatio
         return;
     }
     fputs("], \"ambiguous_with\": ", f);
-    if (r->ambiguous_with >= 0)
-        out_json_str(f, name_of(r->ambiguous_with));
-    else
-        fputs("null", f);
+    json_name_or_null(f, r->chosen >= 0 ? r->effects[0].ambiguous_with : EV_EFFECT_NONE);
     fputs(", \"second_effect\": ", f);
-    if (r->second_effect >= 0)
-        out_json_str(f, name_of(r->second_effect));
-    else
-        fputs("null", f);
-    fprintf(f, ", \"confident\": %s, \"samples\": %zu, \"fit_samples\": %zu, \"residual\": "
-               "{\"mean_kw\": ",
-            r->confident ? "true" : "false", r->n, r->n_fit);
-    print_num(f, r->residual_mean_kw);
+    json_name_or_null(f, r->n_effects > 1 ? r->effects[1].effect : EV_EFFECT_NONE);
+    fprintf(f, ", \"confident\": %s, \"samples\": %zu, \"fit_samples\": %zu, "
+               "\"heldout_samples\": %zu, \"leave_one_drive_out\": %s, \"grade_clamped_steps\": "
+               "%zu, \"residual\": {\"mean_kw\": ",
+            r->n_effects == 1 && r->effects[0].ambiguous_with < 0 ? "true" : "false",
+            r->n_samples, r->n_fit, r->n_heldout, r->leave_one_out ? "true" : "false",
+            r->grade_clamped);
+    out_json_num(f, r->residual_mean_kw);
     fputs(", \"sd_kw\": ", f);
-    print_num(f, r->residual_sd_kw);
+    out_json_num(f, r->residual_sd_kw);
     fputs(", \"correlation\": {", f);
     for (int s = 0; s < EV_SIG_COUNT; s++) {
         fprintf(f, "%s\"%s\": ", s ? ", " : "", ev_signal_name(s));
-        print_num(f, r->corr[s]);
+        out_json_num(f, r->corr[s]);
     }
     fputs("}}}\n", f);
 }
 
-static void print_text(const struct ev_residual_report *r, const char *file, const char *evaluation)
+static void print_text(const struct ev_loop_report *r, const struct ev_loop_drive_report *per,
+                       char *const *sources, const char *evaluation)
 {
     FILE *f = stdout;
 
-    fprintf(f, "Residual of %s: %zu samples; measured - predicted battery power: mean %.3f kW, "
-               "sd %.3f kW\n",
-            file, r->n, r->residual_mean_kw, r->residual_sd_kw);
-    fputs("Pearson correlation with:", f);
-    for (int s = 0; s < EV_SIG_COUNT; s++)
-        fprintf(f, " %s %+.3f", ev_signal_name(s), r->corr[s]);
-    fprintf(f, "\nEvaluation: %s\n\n", evaluation);
+    if (r->n_drives == 1)
+        fprintf(f, "Residual of %s: %zu samples", sources[0], r->n_samples);
+    else
+        fprintf(f, "Residual of %zu drives: %zu samples", r->n_drives, r->n_samples);
+    if (isfinite(r->residual_mean_kw))
+        fprintf(f, "; measured - predicted battery power: mean %.3f kW, sd %.3f kW\n",
+                r->residual_mean_kw, r->residual_sd_kw);
+    else
+        fputs("; compared through the SOC (no measured power)\n", f);
+    if (isfinite(r->corr[0])) {
+        fputs("Pearson correlation with:", f);
+        for (int s = 0; s < EV_SIG_COUNT; s++)
+            fprintf(f, " %s %+.3f", ev_signal_name(s), r->corr[s]);
+        fputs("\n", f);
+    }
+    fprintf(f, "Evaluation: %s\n\n", evaluation);
     fprintf(f, "  %-11s %12s %-9s %10s %12s %12s %10s  %s\n", "effect", "value", "unit", "+-",
             "held-out E%", "RMSE kW", "dBIC", "");
     for (int e = 0; e < EV_EFFECT_COUNT; e++) {
         const struct ev_candidate *c = &r->cand[e];
+        int named = 0;
+        for (int i = 0; i < r->n_effects; i++)
+            named |= r->effects[i].effect == e;
         if (!c->fitted) {
-            fprintf(f, "  %-11s %12s   (no measured SOC)\n", ev_effect_info(e)->name, "-");
+            fprintf(f, "  %-11s %12s   (%s)\n", ev_effect_info(e)->name, "-",
+                    e == EV_EFFECT_CAPACITY ? "needs measured SOC and current" : "no signature");
             continue;
         }
         fprintf(f, "  %-11s %12.4g %-9s %10.3g %12.2f %12.3f %10.1f  %s\n", ev_effect_info(e)->name,
                 c->value, ev_effect_info(e)->unit, c->stderr_value, c->heldout_energy_error_pct,
                 c->heldout_power_rmse_kw, c->delta_bic,
-                e == r->chosen ? "<- identified" : c->significant ? "(supported)" : "");
+                named ? "<- named" : c->significant ? "(supported alone)" : "");
     }
     fputs("\n", f);
-    if (r->chosen >= 0) {
-        fprintf(f, "Identified: %s = %.4g %s (+- %.2g)%s\n", ev_effect_info(r->chosen)->name,
-                r->cand[r->chosen].value, ev_effect_info(r->chosen)->unit,
-                r->cand[r->chosen].stderr_value, r->confident ? "" : "  [low confidence]");
-        if (r->ambiguous_with >= 0)
-            fprintf(f, "  %s explains the residual about as well: the data cannot tell them apart\n",
-                    name_of(r->ambiguous_with));
-        if (r->second_effect >= 0)
-            fprintf(f, "  adding %s on top still helps: the residual is not one effect of the "
-                       "vocabulary\n",
-                    name_of(r->second_effect));
-    } else {
-        fputs("Identified: none (no effect improves the held-out error significantly)\n", f);
+    if (r->n_effects == 0)
+        fprintf(f, "Identified: none (%s)\n", r->reason);
+    for (int i = 0; i < r->n_effects; i++) {
+        const struct ev_loop_effect *e = &r->effects[i];
+        fprintf(f, "%s %s = %.4g %s (+- %.2g)", i ? "  and" : "Identified:",
+                ev_effect_info(e->effect)->name, e->value, ev_effect_info(e->effect)->unit,
+                e->plus_minus);
+        if (isfinite(e->from_s) || isfinite(e->to_s)) {
+            fprintf(f, ", on from %.0f s", isfinite(e->from_s) ? e->from_s : 0.0);
+            if (isfinite(e->to_s))
+                fprintf(f, " to %.0f s", e->to_s);
+            if (r->n_drives > 1)
+                fprintf(f, " of %s", sources[e->drive]);
+        }
+        fputs("\n", f);
+        if (e->ambiguous_with >= 0)
+            fprintf(f, "  %s explains it about as well: the data cannot tell them apart\n",
+                    name_of(e->ambiguous_with));
     }
     fprintf(f, "\n  %-8s %20s %16s %14s\n", "", "energy error [%]", "power RMSE [kW]",
             "SOC RMSE [%]");
-    fprintf(f, "  %-8s %20.2f %16.3f %14.2f\n", "before", r->before_energy_error_pct,
-            r->before_power_rmse_kw, r->before_soc_rmse_pct);
-    fprintf(f, "  %-8s %20.2f %16.3f %14.2f\n", "after", r->after_energy_error_pct,
-            r->after_power_rmse_kw, r->after_soc_rmse_pct);
+    fprintf(f, "  %-8s %20.2f %16.3f %14.2f\n", "before", r->before.energy_error_pct,
+            r->before.power_rmse_kw, r->before.soc_rmse_pct);
+    fprintf(f, "  %-8s %20.2f %16.3f %14.2f\n", "after", r->after.energy_error_pct,
+            r->after.power_rmse_kw, r->after.soc_rmse_pct);
     fputs("  (held-out part; energy error = (predicted - measured) / measured)\n", f);
+    if (r->n_drives > 1) {
+        fprintf(f, "\n  %-40s %8s %14s %14s\n", "drive (whole)", "samples", "E% before",
+                "E% after");
+        for (size_t d = 0; d < r->n_drives; d++)
+            fprintf(f, "  %-40.40s %8zu %14.2f %14.2f\n", sources[d], per[d].samples,
+                    per[d].before.energy_error_pct, per[d].after.energy_error_pct);
+    }
 }
 
 static int ends_with(const char *s, const char *tail)
@@ -233,8 +340,8 @@ static int ends_with(const char *s, const char *tail)
 }
 
 /* SVG directly; PNG through rsvg-convert (Debian's librsvg2-bin) from a temporary SVG. */
-static int write_plot(const char *path, const struct ev_vehicle *v, const struct ev_drive *d,
-                      const struct ev_residual_opts *o, const struct ev_residual_report *r)
+static int write_plot(const char *path, const struct ev_vehicle *v, const struct ev_meas *m,
+                      const struct ev_loop_report *r, size_t n_fit)
 {
     char err[640], tmp[4096], prog[] = "rsvg-convert", opt_o[] = "-o", out[4096];
     pid_t pid;
@@ -242,14 +349,14 @@ static int write_plot(const char *path, const struct ev_vehicle *v, const struct
     char *args[5];
 
     if (ends_with(path, ".svg")) {
-        if (plot_residual_svg(path, v, d, o, r, err, sizeof(err)) != 0) {
+        if (plot_loop_svg(path, v, m, r, n_fit, err, sizeof(err)) != 0) {
             fprintf(stderr, "evtelem residual: %s\n", err);
             return -1;
         }
         return 0;
     }
     snprintf(tmp, sizeof(tmp), "%s.tmp.svg", path);
-    if (plot_residual_svg(tmp, v, d, o, r, err, sizeof(err)) != 0) {
+    if (plot_loop_svg(tmp, v, m, r, n_fit, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
         return -1;
     }
@@ -269,22 +376,88 @@ static int write_plot(const char *path, const struct ev_vehicle *v, const struct
     return 0;
 }
 
-/* Writes a profile that names the original vehicle and overrides what the effect changes. */
+/* The keys one effect changes, from the vehicle with the effects applied. */
+static void write_effect_keys(FILE *f, const struct ev_vehicle *v, const struct ev_vehicle *orig,
+                              int e)
+{
+    switch (e) {
+    case EV_EFFECT_ACCESSORY:
+        fprintf(f, "\n[accessories]\ntotal_w = %.6g\n", v->accessory_w);
+        break;
+    case EV_EFFECT_MASS:
+        fprintf(f, "\n[vehicle]\npayload_kg = %.6g\n", v->body.payload_kg > 0.0 ? v->body.payload_kg : 0.0);
+        if (v->body.payload_kg < 0.0)
+            fprintf(f, "mass_unloaded_kg = %.6g\n", v->body.mass_unloaded_kg + v->body.payload_kg);
+        break;
+    case EV_EFFECT_HEADWIND:
+        fprintf(f, "\n[environment]\nwind_mps = %.6g\nwind_angle_deg = %.6g\n", v->env.wind_mps,
+                v->env.wind_angle_deg);
+        break;
+    case EV_EFFECT_ROLLING:
+    case EV_EFFECT_DRAG_AREA:
+        if (v->roadload.enabled)
+            fprintf(f, "\n[roadload]\na_n = %.6g\nb_n_per_mps = %.6g\nc_n_per_mps2 = %.6g\n",
+                    v->roadload.a_n, v->roadload.b_n_per_mps, v->roadload.c_n_per_mps2);
+        else if (e == EV_EFFECT_ROLLING && v->rolling_model == EV_ROLLING_ADVANCED)
+            fprintf(f, "\n[rolling]\na_rr = %.6g\n", v->rolling.a_rr);
+        else if (e == EV_EFFECT_ROLLING)
+            fprintf(f, "\n[vehicle]\ncrr = %.6g\n", v->body.crr);
+        else if (v->aero_model == EV_AERO_ADVANCED)
+            fprintf(f, "\n[aero]\na_d = %.6g\n", v->aero.a_d);
+        else
+            fprintf(f, "\n[vehicle]\ncd = %.6g\n", v->body.cd);
+        break;
+    case EV_EFFECT_DRIVETRAIN:
+        if (v->motor.use_map) {
+            fputs("\n[efficiency_map]\nspeed_rpm = ", f);
+            for (int i = 0; i < v->motor.eff_map.nx; i++)
+                fprintf(f, "%s%.6g", i ? ", " : "", v->motor.eff_map.x[i]);
+            fputs("\ntorque_nm = ", f);
+            for (int i = 0; i < v->motor.eff_map.ny; i++)
+                fprintf(f, "%s%.6g", i ? ", " : "", v->motor.eff_map.y[i]);
+            fputs("\n", f);
+            for (int iy = 0; iy < v->motor.eff_map.ny; iy++) {
+                fputs("efficiency = ", f);
+                for (int ix = 0; ix < v->motor.eff_map.nx; ix++)
+                    fprintf(f, "%s%.4f", ix ? ", " : "", v->motor.eff_map.z[iy][ix]);
+                fputs("\n", f);
+            }
+        } else {
+            /* [motor] efficiency clears a speed limit: give it back */
+            fprintf(f, "\n[motor]\nefficiency = %.6g\n", v->motor.efficiency);
+            if (orig->motor.max_speed_rpm > 0.0)
+                fprintf(f, "max_speed_rpm = %.6g\n", orig->motor.max_speed_rpm);
+        }
+        break;
+    case EV_EFFECT_REGEN:
+        fprintf(f, "\n[motor]\nregen_ratio = %.6g\n", v->motor.regen_ratio);
+        if (!(v->motor.regen_current_limit_a > 0.0))
+            fprintf(f, "regen_current_limit_a = %.6g\n", v->motor.current_limit_a);
+        break;
+    case EV_EFFECT_CAPACITY:
+        fprintf(f, "\n[battery]\ncapacity_factor = %.6g\n", v->pack.capacity_factor);
+        break;
+    default:
+        break;
+    }
+}
+
+/* Writes a profile that names the original vehicle and overrides what the effects change. */
 static int write_apply(const char *path, const char *vehicle_spec, const char *const *sets,
-                       int n_sets, const struct ev_vehicle *orig,
-                       const struct ev_residual_report *r, const char *source)
+                       int n_sets, const struct ev_vehicle *orig, const struct ev_loop_report *r,
+                       const struct ev_meas *ms, size_t nd, const char *source)
 {
     static struct ev_vehicle v;
     FILE *f;
     char abs[4096];
-    int e = r->chosen;
+    int done[EV_EFFECT_COUNT] = {0};
 
-    if (e < 0) {
+    if (r->n_effects == 0) {
         fprintf(stderr, "evtelem residual: --apply %s: no effect identified, nothing written\n", path);
         return 0;
     }
     v = *orig;
-    ev_effect_apply(&v, e, r->cand[e].value);
+    ev_loop_apply(&v, r, ms, nd);
     if (vehicle_spec[0] != '/' && (strchr(vehicle_spec, '/') || strstr(vehicle_spec, ".ini"))) {
         char cwd[2048];
         /* a file: name it by absolute path so the written profile works from anywhere */
@@ -300,70 +473,30 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
         fprintf(stderr, "evtelem residual: %s: %s\n", path, strerror(errno));
         return -1;
     }
-    fprintf(f, "# Written by evtelem residual: %s = %.6g %s identified on %s.\n",
-            ev_effect_info(e)->name, r->cand[e].value, ev_effect_info(e)->unit, source);
-    fprintf(f, "[vehicle]\npreset = %s\n", abs);
-    /* the --set overrides the analysis ran with, then the effect (which already includes them) */
+    fputs("# Written by evtelem residual:", f);
+    for (int i = 0; i < r->n_effects; i++) {
+        const struct ev_loop_effect *e = &r->effects[i];
+        fprintf(f, "%s %s = %.6g %s", i ? "," : "", ev_effect_info(e->effect)->name, e->value,
+                ev_effect_info(e->effect)->unit);
+        if (isfinite(e->from_s) || isfinite(e->to_s))
+            fprintf(f, " (switching: written as its share of the drive)");
+    }
+    fprintf(f, ", identified on %s.\n[vehicle]\npreset = %s\n", source, abs);
+    /* the --set overrides the analysis ran with, then the effects (which include them) */
     for (int i = 0; i < n_sets; i++) {
         const char *dot = strchr(sets[i], '.'), *eq = strchr(sets[i], '=');
         if (dot && eq && dot < eq)
             fprintf(f, "\n[%.*s]\n%.*s = %s\n", (int)(dot - sets[i]), sets[i], (int)(eq - dot - 1),
                     dot + 1, eq + 1);
     }
-    switch (e) {
-    case EV_EFFECT_ACCESSORY:
-        fprintf(f, "\n[accessories]\ntotal_w = %.6g\n", v.accessory_w);
-        break;
-    case EV_EFFECT_MASS:
-        fprintf(f, "\n[vehicle]\npayload_kg = %.6g\n", v.body.payload_kg > 0.0 ? v.body.payload_kg : 0.0);
-        if (v.body.payload_kg < 0.0)
-            fprintf(f, "mass_unloaded_kg = %.6g\n", v.body.mass_unloaded_kg + v.body.payload_kg);
-        break;
-    case EV_EFFECT_HEADWIND:
-        fprintf(f, "\n[environment]\nwind_mps = %.6g\nwind_angle_deg = %.6g\n", v.env.wind_mps,
-                v.env.wind_angle_deg);
-        break;
-    case EV_EFFECT_ROLLING:
-        if (v.rolling_model == EV_ROLLING_ADVANCED)
-            fprintf(f, "\n[rolling]\na_rr = %.6g\n", v.rolling.a_rr);
-        else
-            fprintf(f, "\n[vehicle]\ncrr = %.6g\n", v.body.crr);
-        break;
-    case EV_EFFECT_DRAG_AREA:
-        if (v.aero_model == EV_AERO_ADVANCED)
-            fprintf(f, "\n[aero]\na_d = %.6g\n", v.aero.a_d);
-        else
-            fprintf(f, "\n[vehicle]\ncd = %.6g\n", v.body.cd);
-        break;
-    case EV_EFFECT_DRIVETRAIN:
-        if (v.motor.use_map) {
-            fputs("\n[efficiency_map]\nspeed_rpm = ", f);
-            for (int i = 0; i < v.motor.eff_map.nx; i++)
-                fprintf(f, "%s%.6g", i ? ", " : "", v.motor.eff_map.x[i]);
-            fputs("\ntorque_nm = ", f);
-            for (int i = 0; i < v.motor.eff_map.ny; i++)
-                fprintf(f, "%s%.6g", i ? ", " : "", v.motor.eff_map.y[i]);
-            fputs("\n", f);
-            for (int iy = 0; iy < v.motor.eff_map.ny; iy++) {
-                fputs("efficiency = ", f);
-                for (int ix = 0; ix < v.motor.eff_map.nx; ix++)
-                    fprintf(f, "%s%.4f", ix ? ", " : "", v.motor.eff_map.z[iy][ix]);
-                fputs("\n", f);
-            }
-        } else {
-            fprintf(f, "\n[motor]\nefficiency = %.6g\n", v.motor.efficiency);
-        }
-        break;
-    case EV_EFFECT_REGEN:
-        fprintf(f, "\n[motor]\nregen_ratio = %.6g\n", v.motor.regen_ratio);
-        if (!(v.motor.regen_current_limit_a > 0.0))
-            fprintf(f, "regen_current_limit_a = %.6g\n", v.motor.current_limit_a);
-        break;
-    case EV_EFFECT_CAPACITY:
-        fprintf(f, "\n[battery]\ncapacity_factor = %.6g\n", v.pack.capacity_factor);
-        break;
-    default:
-        break;
+    for (int i = 0; i < r->n_effects; i++) {
+        int e = r->effects[i].effect;
+        /* rolling and drag_area share [roadload]: write it once */
+        int key = (v.roadload.enabled && e == EV_EFFECT_DRAG_AREA) ? EV_EFFECT_ROLLING : e;
+        if (done[key])
+            continue;
+        done[key] = 1;
+        write_effect_keys(f, &v, orig, e);
     }
     if (fclose(f) != 0) {
         fprintf(stderr, "evtelem residual: %s: write failed: %s\n", path, strerror(errno));
@@ -372,42 +505,70 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
     return 0;
 }
 
+enum { IN_DRIVE, IN_COMPARISON };
+
 int cmd_residual(int argc, char **argv)
 {
     static const struct option opts[] = {
         {"vehicle", required_argument, NULL, 'v'}, {"comparison", required_argument, NULL, 'c'},
+        {"drive", required_argument, NULL, 'D'},
         {"db", required_argument, NULL, 'd'},      {"session", required_argument, NULL, 'n'},
         {"json", no_argument, NULL, 'j'},          {"plot", required_argument, NULL, 'p'},
         {"json-extended", no_argument, NULL, 'J'},
         {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
-    const char *vehicle = NULL, *comparison = NULL, *db = NULL, *plot = NULL, *apply = NULL;
-    long long session = 0;
-
+    const char *vehicle = NULL, *db = NULL, *plot = NULL, *apply = NULL;
+    const char *files[MAX_DRIVES];
+    int kinds[MAX_DRIVES], n_files = 0, n_comparison = 0;
+    long long sessions[MAX_DRIVES];
+    int n_sessions = 0;
     const char *sets[MAX_SETS];
     int n_sets = 0, json = 0, c, rc = 1;
+    size_t nd = 0;
     static struct ev_vehicle veh;
-    struct residual_in in;
-    struct ev_residual_opts ro;
-    struct ev_residual_report rep;
-    char err[640], evaluation[160], session_profile[512];
+    struct drive *drv = NULL;
+    struct ev_meas *ms = NULL;
+    struct ev_loop_drive_report *per = NULL;
+    char **sources = NULL;
+    struct ev_loop_opts lo;
+    struct ev_loop_report rep;
+    char err[1024], evaluation[256], session_profile[512], what[700];
     char *session_sets_buf = NULL;
 
-    memset(&in, 0, sizeof(in));
     optind = 1;
     opterr = 0;
     while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
         switch (c) {
         case 'v': vehicle = optarg; break;
-        case 'c': comparison = optarg; break;
-        case 'd': db = optarg; break;
+        case 'c':
+        case 'D':
+            if (n_files + n_sessions >= MAX_DRIVES) {
+                fprintf(stderr, "evtelem residual: more than %d drives\n", MAX_DRIVES);
+                return 2;
+            }
+            kinds[n_files] = c == 'c' ? IN_COMPARISON : IN_DRIVE;
+            n_comparison += c == 'c';
+            files[n_files++] = optarg;
+            break;
+        case 'd':
+            if (db && strcmp(db, optarg) != 0) {
+                fputs("evtelem residual: give one --db (its sessions with --session)\n", stderr);
+                return 2;
+            }
+            db = optarg;
+            break;
         case 'n': {
             char *end;
-            session = strtoll(optarg, &end, 10);
-            if (end == optarg || *end || session < 1) {
+            long long x = strtoll(optarg, &end, 10);
+            if (end == optarg || *end || x < 1) {
                 fprintf(stderr, "evtelem residual: --session '%s': a session id\n", optarg);
                 return 2;
             }
+            if (n_files + n_sessions >= MAX_DRIVES) {
+                fprintf(stderr, "evtelem residual: more than %d drives\n", MAX_DRIVES);
+                return 2;
+            }
+            sessions[n_sessions++] = x;
             break;
         }
         case 'j': json = 1; break;
@@ -430,23 +591,33 @@ int cmd_residual(int argc, char **argv)
             return 2;
         }
     }
-    if (optind < argc || (!vehicle && !db) || (!comparison == !db)) {
+    if (optind < argc || (n_files == 0 && !db) || (!vehicle && !db)) {
         fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
                 optind < argc ? "unexpected argument"
-                : !comparison == !db ? "give exactly one of --comparison and --db"
-                                     : "--vehicle is required with --comparison");
+                : n_files == 0 && !db
+                    ? "give exactly one of --comparison and --db, or --drive FILE (repeatable)"
+                    : n_comparison ? "--vehicle is required with --comparison"
+                                   : "--vehicle is required with --drive");
         return 2;
     }
-    if (db && session < 1) {
+    if (db && n_sessions == 0) {
         fputs("evtelem residual: --db needs --session N\n", stderr);
         return 2;
     }
+    if (!db && n_sessions > 0) {
+        fputs("evtelem residual: --session needs --db FILE\n", stderr);
+        return 2;
+    }
+    if (plot && !ends_with(plot, ".svg") && !ends_with(plot, ".png")) {
+        fprintf(stderr, "evtelem residual: --plot %s: the name must end in .svg or .png\n", plot);
+        return 2;
+    }
     if (db) {
-        /* the vehicle the session ran with: its profile and overrides (archive schema 2), unless
-         * --vehicle names another; the --set options apply on top */
+        /* the vehicle the (first) session ran with: its profile and overrides (archive schema
+         * 2), unless --vehicle names another; the --set options apply on top */
         char *st_text = NULL;
         int k;
-        if (export_session_profile(db, session, session_profile, sizeof(session_profile),
+        if (export_session_profile(db, sessions[0], session_profile, sizeof(session_profile),
                                    &st_text, err, sizeof(err)) != 0) {
             fprintf(stderr, "evtelem residual: %s\n", err);
             return 1;
@@ -454,7 +625,7 @@ int cmd_residual(int argc, char **argv)
         if (!vehicle && !session_profile[0]) {
             free(st_text);
             fprintf(stderr, "evtelem residual: %s session %lld: no profile recorded; give "
-                            "--vehicle\n", db, session);
+                            "--vehicle\n", db, sessions[0]);
             return 2;
         }
         if (!vehicle || strcmp(vehicle, session_profile) == 0) {
@@ -473,37 +644,74 @@ int cmd_residual(int argc, char **argv)
         }
         free(st_text);
     }
-    if (plot && !ends_with(plot, ".svg") && !ends_with(plot, ".png")) {
-        fprintf(stderr, "evtelem residual: --plot %s: the name must end in .svg or .png\n", plot);
-        rc = 2;
-        goto out;
-    }
     if (profile_load(&veh, vehicle, sets, n_sets, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
         goto out;
     }
-    if ((db ? residual_in_db(&in, db, session, err, sizeof(err))
-            : residual_in_file(&in, comparison, err, sizeof(err))) != 0) {
-        fprintf(stderr, "evtelem residual: %s\n", err);
+    nd = (size_t)n_files + (size_t)n_sessions;
+    drv = calloc(nd, sizeof(*drv));
+    ms = calloc(nd, sizeof(*ms));
+    per = calloc(nd, sizeof(*per));
+    sources = calloc(nd, sizeof(*sources));
+    if (!drv || !ms || !per || !sources) {
+        fputs("evtelem residual: out of memory\n", stderr);
         goto out;
     }
-    comparison = in.source;
-    ev_residual_defaults(&ro);
-    if (ev_residual_analyze(&veh, &in.d, &ro, &rep) != 0) {
-        fprintf(stderr, "evtelem residual: %s: the analysis failed (vehicle cannot be simulated)\n",
-                comparison);
+    for (size_t i = 0; i < nd; i++) {
+        int r;
+        if (i < (size_t)n_files)
+            r = kinds[i] == IN_COMPARISON ? drive_read_comparison(&drv[i], files[i], err, sizeof(err))
+                                          : drive_read_file(&drv[i], files[i], err, sizeof(err));
+        else
+            r = drive_read_db(&drv[i], db, sessions[i - (size_t)n_files], err, sizeof(err));
+        if (r != 0 || drive_finish(&drv[i], 120.0, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem residual: %s\n", err);
+            goto out;
+        }
+        if (drv[i].ignored[0])
+            fprintf(stderr, "evtelem residual: %s: ignored columns: %s\n", drv[i].source,
+                    drv[i].ignored);
+        if (drv[i].notes[0])
+            fprintf(stderr, "evtelem residual: %s: %s\n", drv[i].source, drv[i].notes);
+        if (drv[i].gap_s > 0.0)
+            fprintf(stderr, "evtelem residual: %s: %.0f s in gaps, left out\n", drv[i].source,
+                    drv[i].gap_s);
+        ms[i] = drv[i].m;
+        sources[i] = drv[i].source;
+    }
+    ev_loop_defaults(&lo);
+    if (ev_loop_analyze(&veh, ms, nd, &lo, &rep, per) != 0) {
+        fprintf(stderr, "evtelem residual: %s: the analysis failed (too few measured samples to "
+                        "fit, or the vehicle cannot be simulated)\n", sources[0]);
         goto out;
     }
-    snprintf(evaluation, sizeof(evaluation),
-             "fit on the first %zu samples (70 %%), scored on the last %zu (30 %%)", rep.n_fit,
-             rep.n - rep.n_fit);
-    if (json)
-        print_json(&rep, evaluation, json == 2);
+    if (rep.grade_clamped > 0)
+        fprintf(stderr, "evtelem residual: warning: %zu steps hit the 35 %% grade clamp after "
+                        "the elevation was smoothed over 150 m of travel\n", rep.grade_clamped);
+    if (rep.leave_one_out)
+        snprintf(evaluation, sizeof(evaluation),
+                 "leave one drive out: each of the %zu drives predicted from a fit on the other "
+                 "%zu (%zu samples)", nd, nd - 1, rep.n_samples);
+    else if (nd == 1)
+        snprintf(evaluation, sizeof(evaluation),
+                 "fit on the first %zu samples (70 %%), scored on the last %zu (30 %%)", rep.n_fit,
+                 rep.n_heldout);
     else
-        print_text(&rep, comparison, evaluation);
-    if (plot && write_plot(plot, &veh, &in.d, &ro, &rep) != 0)
+        snprintf(evaluation, sizeof(evaluation),
+                 "fit on the first 70 %% of each drive (%zu samples), scored on the last 30 %% "
+                 "(%zu)", rep.n_fit, rep.n_heldout);
+    if (json)
+        print_json(&rep, per, sources, evaluation, json == 2);
+    else
+        print_text(&rep, per, sources, evaluation);
+    if (plot && write_plot(plot, &veh, &ms[0], &rep,
+                           rep.leave_one_out ? 0 : (size_t)((double)ms[0].d.n * 0.7)) != 0)
         goto out;
-    if (apply && write_apply(apply, vehicle, sets, n_sets, &veh, &rep, comparison) != 0)
+    if (nd == 1)
+        snprintf(what, sizeof(what), "%s", sources[0]);
+    else
+        snprintf(what, sizeof(what), "%zu drives (%.500s, ...)", nd, sources[0]);
+    if (apply && write_apply(apply, vehicle, sets, n_sets, &veh, &rep, ms, nd, what) != 0)
         goto out;
     if (fflush(stdout) != 0) {
         fprintf(stderr, "evtelem residual: writing the results: %s\n", strerror(errno));
@@ -511,7 +719,12 @@ int cmd_residual(int argc, char **argv)
     }
     rc = 0;
 out:
-    residual_in_free(&in);
+    for (size_t i = 0; drv && i < nd; i++)
+        drive_free(&drv[i]);
+    free(drv);
+    free(ms);
+    free(per);
+    free(sources);
     free(session_sets_buf);
     return rc;
 }

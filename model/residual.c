@@ -20,7 +20,7 @@
 static const struct ev_effect_info effects[EV_EFFECT_COUNT] = {
     {"accessory", "kW", 0.0, 1.0, -50.0, 200.0},
     {"mass", "kg", 0.0, 100.0, -5000.0, 20000.0},
-    {"headwind", "m/s", 0.0, 2.0, -40.0, 40.0},
+    {"headwind", "m/s", 0.0, 2.0, -25.0, 25.0}, /* a wind beyond a gale is not a drive */
     {"rolling", "N", 0.0, 50.0, -2000.0, 5000.0},
     {"drag_area", "m^2", 0.0, 0.1, -5.0, 10.0},
     {"drivetrain", "fraction", 1.0, 0.05, 0.2, 2.0},
@@ -54,9 +54,8 @@ static double clampd(double x, double lo, double hi)
     return x < lo ? lo : x > hi ? hi : x;
 }
 
-/* Adds one effect of size value to a step's inputs (or, for the capacity, to d). */
-static void add_effect(const struct ev_vehicle *v, struct ev_derived *d, struct ev_step_in *in,
-                       int effect, double value)
+void ev_effect_add(const struct ev_vehicle *v, struct ev_derived *d, struct ev_step_in *in,
+                   int effect, double value)
 {
     switch (effect) {
     case EV_EFFECT_ACCESSORY:
@@ -65,10 +64,14 @@ static void add_effect(const struct ev_vehicle *v, struct ev_derived *d, struct 
     case EV_EFFECT_MASS:
         in->mass_kg += clampd(value, -0.9 * d->mass_kg, effects[EV_EFFECT_MASS].hi);
         break;
-    case EV_EFFECT_HEADWIND:
-        in->wind_mps = -value; /* the thesis's sign: positive wind assists, along the travel */
-        in->wind_angle_rad = 0.0;
+    case EV_EFFECT_HEADWIND: {
+        /* added to the step's wind along the travel (the thesis's sign: + assists) */
+        double along = in->wind_mps * cos(in->wind_angle_rad) - value;
+        double cross = in->wind_mps * sin(in->wind_angle_rad);
+        in->wind_mps = hypot(along, cross);
+        in->wind_angle_rad = cross == 0.0 ? (along < 0.0 ? EV_PI : 0.0) : atan2(cross, along);
         break;
+    }
     case EV_EFFECT_ROLLING:
         in->extra_force_n += value;
         break;
@@ -110,7 +113,7 @@ static int shadow(const struct ev_vehicle *v, const double *speed_mps, const dou
     in.wind_angle_rad = v->env.wind_angle_deg * EV_PI / 180.0;
     in.air_density_kg_m3 = v->env.air_density_kg_m3;
     for (int j = 0; j < k; j++)
-        add_effect(v, &d, &in, eff[j], val[j]);
+        ev_effect_add(v, &d, &in, eff[j], val[j]);
     ev_state_init(v, &d, &s);
     s.v_mps = n > 0 ? speed_mps[0] : 0.0;
     if (n > 0) {
@@ -410,7 +413,7 @@ static double heldout_block_rms(const struct work *w, int on_soc)
     return nb ? sqrt(sse / (double)nb) : (double)NAN;
 }
 
-static double pearson(const double *a, const double *b, size_t lo, size_t hi)
+double ev_pearson(const double *a, const double *b, size_t lo, size_t hi)
 {
     double ma = 0, mb = 0, saa = 0, sbb = 0, sab = 0, n = (double)(hi - lo);
     if (hi <= lo + 2)
@@ -430,7 +433,7 @@ static double pearson(const double *a, const double *b, size_t lo, size_t hi)
 }
 
 /* The candidate signals of the drive, sig[s * n + i]. */
-static void make_signals(const struct ev_drive *d, const double *sp, const double *el, double *sig)
+void ev_residual_signals(const struct ev_drive *d, const double *sp, const double *el, double *sig)
 {
     size_t n = d->n;
     for (size_t i = 0; i < n; i++) {
@@ -479,7 +482,7 @@ int ev_residual_analyze(const struct ev_vehicle *v, const struct ev_drive *d,
     if (d->soc)
         vv->pack.initial_soc_pct = d->soc[0] * 100.0; /* start where the drive started */
     ev_residual_prepare(d, o, sp, el, sig + (size_t)EV_SIG_COUNT * n);
-    make_signals(d, sp, el, sig);
+    ev_residual_signals(d, sp, el, sig);
     w.v = vv;
     w.d = d;
     w.sp = sp;
@@ -504,7 +507,7 @@ int ev_residual_analyze(const struct ev_vehicle *v, const struct ev_drive *d,
     rep->residual_mean_kw = mean;
     rep->residual_sd_kw = sqrt(var / (double)(n - 1));
     for (int s = 0; s < EV_SIG_COUNT; s++)
-        rep->corr[s] = pearson(r0, sig + (size_t)s * n, 1, n);
+        rep->corr[s] = ev_pearson(r0, sig + (size_t)s * n, 1, n);
     w.block = (size_t)(o->block_s / d->dt_s + 0.5);
     if (w.block < 1)
         w.block = 1;
@@ -648,7 +651,7 @@ int ev_residual_analyze(const struct ev_vehicle *v, const struct ev_drive *d,
             r0[i] = i > 0 ? (d->power_w[i] - w.p[i]) / 1000.0 : 0.0;
         rep->confident = rep->ambiguous_with == EV_EFFECT_NONE && rep->second_effect == EV_EFFECT_NONE;
         for (int s = 0; s < EV_SIG_COUNT; s++) {
-            rep->corr_after[s] = pearson(r0, sig + (size_t)s * n, w.n_fit, n);
+            rep->corr_after[s] = ev_pearson(r0, sig + (size_t)s * n, w.n_fit, n);
             if (rep->chosen != EV_EFFECT_CAPACITY && s != EV_SIG_TIME &&
                 s != EV_SIG_ELEVATION && fabs(rep->corr_after[s]) > 0.2)
                 rep->confident = 0;

@@ -130,6 +130,20 @@ int ev_residual_analyze(const struct ev_vehicle *v, const struct ev_drive *d,
 void ev_residual_prepare(const struct ev_drive *d, const struct ev_residual_opts *o,
                          double *speed_mps, double *elev_m, double *scratch);
 
+/* Adds one effect of size value to a model step's inputs (the capacity: to d's capacity),
+ * on top of what in already holds (a headwind adds to the step's wind along the travel). */
+struct ev_derived;
+struct ev_step_in;
+void ev_effect_add(const struct ev_vehicle *v, struct ev_derived *d, struct ev_step_in *in,
+                   int effect, double value);
+
+/* Pearson correlation of a and b over [lo, hi); NAN for fewer than 3 samples. */
+double ev_pearson(const double *a, const double *b, size_t lo, size_t hi);
+
+/* The signals the residual is correlated with (enum ev_signal), sig[s * n + i], from the
+ * prepared speed and elevation. */
+void ev_residual_signals(const struct ev_drive *d, const double *sp, const double *el, double *sig);
+
 /* Applies an identified effect to a vehicle profile in memory (for --apply): accessory adds
  * to accessory_w, mass to payload_kg, headwind sets the environment's wind, rolling and
  * drag_area adjust crr/cd (traditional) or a_rr/a_d (advanced), drivetrain scales the motor

@@ -16,7 +16,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_schema.c schema ${schema_sql})
 embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 add_library(evtelem_pipeline STATIC
-  align.c export.c feed.c fileio.c ingest.c ini.c obdpoll.c output.c pipeline.c presets.c
+  align.c drive.c export.c feed.c fileio.c ingest.c ini.c obdpoll.c output.c pipeline.c presets.c
   profile.c publish.c residual_in.c route.c src_file.c store.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_vehicles.c
   ${CMAKE_CURRENT_BINARY_DIR}/embed_motors.c

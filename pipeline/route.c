@@ -25,9 +25,7 @@ void route_free(struct route_data *r)
     memset(r, 0, sizeof(*r));
 }
 
-/* Splits s in place into fields: on each comma or semicolon when the line has one (so an
- * empty CSV cell stays an empty field), else on runs of tabs and spaces. */
-static int split(char *s, char **f, int max)
+int route_split(char *s, char **f, int max)
 {
     int n = 0;
 
@@ -124,7 +122,7 @@ int route_parse(const char *text, size_t len, const char *name, struct route_dat
         memcpy(buf, text + pos, n);
         buf[n] = '\0';
         pos += n + (nl ? 1 : 0);
-        nf = split(buf, f, MAX_FIELDS);
+        nf = route_split(buf, f, MAX_FIELDS);
         if (nf == 0 || f[0][0] == '#')
             continue;
         if (to_num(f[0], &v[0]) != 0) {

@@ -44,6 +44,11 @@ int route_load_cycle(const char *name, struct route_data *r, char *err, size_t e
 
 void route_free(struct route_data *r);
 
+/* Splits s in place into at most max fields: on each comma or semicolon when the line has one
+ * (so an empty CSV cell stays an empty field), else on runs of tabs and spaces. Returns the
+ * count (0 for a blank line). */
+int route_split(char *s, char **f, int max);
+
 /* The one grade conditioning (model/grade.h) on the route's elevation, in place: what sim,
  * residual and fit drive on. *clamped_raw receives how many steps of the raw elevation would
  * hit the model's 35 % grade clamp; returns how many of the conditioned profile still do, or

@@ -1,0 +1,115 @@
+/* loop: closes the loop on measured drives (issue 13). One or several drives, each with
+ * whatever it measured: battery power (or only the SOC), wind, air density, battery
+ * temperature, a separately measured accessory load, and gaps. The model runs in shadow mode
+ * on each drive with everything it measured; the residual is compared in 10 s block means of
+ * battery power, or, on a drive that logs only the SOC, as the energy the SOC implies over
+ * windows between its steps (the chapter 3 battery model turns the model's current into its
+ * SOC). Up to three effects of the vocabulary (residual.h) are selected jointly, each
+ * linearised around the declared model: every subset is fitted by least squares, scored by
+ * the BIC on the fitting part and by its error on the held-out part (the last 30 % of each
+ * drive, or, with three drives or more, each drive predicted from a fit on the others). A
+ * load that switches on or off partway is a candidate with its times. Guard rails: only a
+ * physical value that improves the held-out error is named; effects whose signatures are
+ * nearly collinear are reported as ambiguous, never split. The chosen set is then refined by
+ * Gauss-Newton on the full model and every figure is from exact runs.
+ *
+ * Pure: numbers in, numbers out; allocates its work arrays once per call. */
+#ifndef EVTELEM_LOOP_H
+#define EVTELEM_LOOP_H
+
+#include <stddef.h>
+
+#include "residual.h"
+#include "vehicle.h"
+
+#define EV_LOOP_MAX_EFFECTS 4 /* three power effects and the capacity */
+
+/* A measured drive with every channel. d holds speed, elevation, power, SOC and current
+ * (residual.h: NULL where not measured); the rest are NULL when not measured, and inside an
+ * array NAN marks a sample without the value. */
+struct ev_meas {
+    struct ev_drive d;
+    const unsigned char *valid;      /* 1 = measured sample, 0 = in a gap (skipped); NULL = all */
+    const double *wind_mps;          /* true wind speed, with */
+    const double *wind_angle_rad;    /* its angle from the direction of travel (ev_airflow) */
+    const double *air_density_kg_m3; /* from the air temperature and pressure */
+    const double *battery_temp_c;    /* the pack's temperature (ch. 3 Eq. 10) */
+    const double *accessory_w;       /* the accessories' measured draw */
+    int road_as_given;               /* 1: elevation_m is already a conditioned profile (the
+                                        archive's own grade, integrated): no second smoothing */
+};
+
+struct ev_loop_opts {
+    double heldout_frac;    /* with fewer than 3 drives, the last share of each: 0.3 */
+    double block_s;         /* power blocks: 10 s */
+    double soc_window_s;    /* SOC windows at least this long: 120 s */
+    double bic_threshold;   /* the BIC drop an effect must bring: 10 */
+    double min_improvement; /* relative held-out gain an effect must bring: 0.02 */
+    double collinear;       /* |cosine| of two signatures above which they are ambiguous: 0.95 */
+    int max_effects;        /* power effects selected together: 3 */
+    int switching;          /* 1: look for a load that switches (single drive) */
+};
+void ev_loop_defaults(struct ev_loop_opts *o);
+
+struct ev_loop_effect {
+    int effect;             /* EV_EFFECT_* */
+    double value;           /* in the effect's unit (residual.h) */
+    double plus_minus;      /* one standard error */
+    double from_s, to_s;    /* a switching load: on from from_s to to_s, seconds from its
+                               drive's start; NAN when it holds the whole drive (to_s NAN:
+                               on to the end) */
+    size_t drive;           /* the drive a switching load was found on */
+    int ambiguous_with;     /* an effect with a nearly collinear signature, or EV_EFFECT_NONE */
+    double delta_bic;       /* the BIC it saves (what dropping it would cost) */
+};
+
+struct ev_loop_metrics {
+    double energy_error_pct; /* (predicted - measured) / measured; measured: the battery's,
+                                or on a SOC-only drive the SOC-implied energy */
+    double power_rmse_kw;    /* per second; NAN without measured power */
+    double soc_rmse_pct;     /* model SOC against the measured; NAN without SOC */
+};
+
+struct ev_loop_drive_report {
+    size_t samples, heldout; /* measured samples; those scored as held out */
+    int soc_only;            /* compared through the SOC */
+    struct ev_loop_metrics before, after; /* over the whole drive; after: the effects as
+                                             predicted for it (with 3+ drives, from the
+                                             others' fit) */
+    double energy_measured_kwh, energy_model_kwh;
+};
+
+struct ev_loop_report {
+    int n_effects;
+    struct ev_loop_effect effects[EV_LOOP_MAX_EFFECTS]; /* the strongest first */
+    int chosen;              /* effects[0].effect, or EV_EFFECT_NONE */
+    char reason[256];        /* why nothing was named (or a caveat), "" otherwise */
+    struct ev_candidate cand[EV_EFFECT_COUNT]; /* each effect alone */
+    struct ev_loop_metrics before, after;      /* the held-out parts, pooled */
+    int leave_one_out;       /* 1: held out by whole drives */
+    size_t n_drives, n_samples, n_fit, n_heldout;
+    int soc_only;            /* every drive compared through its SOC */
+    double residual_mean_kw, residual_sd_kw;   /* declared model, all drives */
+    double corr[EV_SIG_COUNT];                 /* of the residual, first drive */
+    size_t grade_clamped;    /* steps of the conditioned roads still at the grade clamp */
+};
+
+/* Runs the analysis on n drives (1 .. 1000). rep and per_drive (n entries) are filled.
+ * Returns 0, or -1 for invalid input (a drive under 120 measured samples or with nothing to
+ * compare, a vehicle that cannot be simulated, out of memory). */
+int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, size_t n,
+                    const struct ev_loop_opts *o, struct ev_loop_report *rep,
+                    struct ev_loop_drive_report *per_drive);
+
+/* The shadow run of one measured drive with k effects (switching ones by their from/to),
+ * writing predicted battery power [W] (NAN in gaps) and SOC [fraction] per sample. The road
+ * is the drive's elevation through the grade conditioning. Returns 0 or -1. */
+int ev_loop_shadow(const struct ev_vehicle *v, const struct ev_meas *m,
+                   const struct ev_loop_effect *eff, int k, double *p_w, double *soc);
+
+/* Writes every effect into the vehicle (ev_effect_apply); a switching load as its average
+ * over the drives it was found on (its share of their time). */
+void ev_loop_apply(struct ev_vehicle *v, const struct ev_loop_report *rep,
+                   const struct ev_meas *drives, size_t n);
+
+#endif

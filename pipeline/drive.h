@@ -1,0 +1,86 @@
+/* drive: a measured drive as one table for `residual`, `sim --route` and `fit`, read from
+ *   - the drive table: a CSV whose header names columns of the archive's export vocabulary
+ *     (`evtelem export --format csv` writes one; any subset may be present),
+ *   - a session of the archive (every aligned channel, read directly: no detour through the
+ *     comparison format, so the loop sees the wind, air and battery temperature shadow mode
+ *     saw), or
+ *   - the thesis's comparison file (ch. 5 section 3.2), as `--comparison` always read it.
+ * Rows may be irregular: they are averaged into seconds (angles as vectors), a missing second
+ * between rows at most DRIVE_BRIDGE_S apart is interpolated, a longer silence is a gap
+ * (valid = 0: the model skips it and no fit counts it).
+ *
+ * The vocabulary (units by name; discharge positive):
+ *   time      t_s | mono_ns | utc_s (the first of these present; non-decreasing)
+ *   speed     speed_mps | speed_kmh | speed_mph
+ *   road      elevation_m, lat, lon, heading_deg
+ *   pack      pack_v, pack_a, power_kw, energy_kwh (a counter), soc_pct, battery_temp_c
+ *   air       air_temp_c, pressure_kpa, wind_u_mps + wind_v_mps (east/north components of
+ *             the wind's velocity, the archive's) | wind_mps + wind_dir_deg (where the wind
+ *             blows from, clockwise from north)
+ *   other     motor_rpm (informational), aux_kw (the accessories, measured on their own)
+ * Empty cells and "nan" are not measured; a column that never changes (a logger's zeros) is
+ * not measured either. Unknown columns are listed once in `ignored`.
+ *
+ * Ownership: struct drive owns its arrays (drive_free); m points into them. */
+#ifndef EVTELEM_DRIVE_H
+#define EVTELEM_DRIVE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "loop.h"
+
+#define DRIVE_BRIDGE_S 5.0 /* rows further apart than this leave a gap */
+
+enum drive_ch {
+    DRV_SPEED, DRV_ELEV, DRV_LAT, DRV_LON, DRV_HEADING, DRV_PACK_V, DRV_PACK_A, DRV_POWER,
+    DRV_ENERGY, DRV_SOC, DRV_AIR_T, DRV_PRESSURE, DRV_WIND_U, DRV_WIND_V, DRV_WIND,
+    DRV_WIND_DIR, DRV_BATT_T, DRV_RPM, DRV_AUX,
+    DRV_GRADE, /* the archive's grade (shadow mode's road), not in the CSV vocabulary */
+    DRV_COUNT
+};
+
+struct drive {
+    char source[600];          /* the file, or "DB session N", for messages and JSON */
+    size_t n;                  /* samples */
+    double dt_s;               /* their step: 1 s (an archive session: its grid, 0.1 s) */
+    double t0_s;               /* the first sample's time in the source's time base */
+    double *ch[DRV_COUNT];     /* resampled channels (SI: speed m/s, power W...); NULL =
+                                  not in the source or not measured */
+    unsigned char *valid;      /* n: 1 = measured, 0 = in a gap */
+    double gap_s;              /* seconds in gaps */
+    char ignored[512];         /* unknown columns, comma-separated ("" = none) */
+    char notes[512];           /* columns dropped as not measured, wind without a heading */
+    /* the model's inputs, derived by drive_finish */
+    double *power_w, *current_a, *soc, *elev, *wind_mps, *wind_angle_rad, *rho, *aux_w;
+    struct ev_meas m;
+};
+
+/* Reads a drive-table CSV. Returns 0, or -1 with "file:line: why" in err. */
+int drive_read_file(struct drive *dr, const char *path, char *err, size_t len);
+int drive_parse(struct drive *dr, const char *text, size_t len, const char *name, char *err,
+                size_t errlen);
+
+/* Reads a session of the archive on its own grid (the rows shadow mode ran on, 10 Hz by
+ * default), every aligned channel and the archive's grade. Returns 0 or -1 (err). */
+int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
+                  size_t len);
+
+/* Reads the thesis's comparison file (8 columns, 1 Hz, discharge negative), exactly as
+ * `residual --comparison` always has: constant SOC or current columns are not measured. */
+int drive_read_comparison(struct drive *dr, const char *path, char *err, size_t len);
+
+/* 1 if text (the start of a file) has a header naming a drive-table time and speed column:
+ * how `sim --route` tells a drive table from a route file. */
+int drive_is_table(const char *text, size_t len);
+
+/* Derives the model's inputs (power from power_kw, else pack_v x pack_a, else the energy
+ * counter's slope; current; SOC fraction; wind relative to the heading, the heading from the
+ * track if not given; density from temperature and pressure) and fills m. Refuses (-1, err
+ * says what is missing) a drive with no speed, under min_s seconds, or with nothing measured
+ * to compare the model with (no power, current, energy or moving SOC). */
+int drive_finish(struct drive *dr, double min_s, char *err, size_t len);
+
+void drive_free(struct drive *dr);
+
+#endif
