@@ -677,8 +677,9 @@ static int best_switch(struct an *A, const struct cand_set *base, struct cand_se
             size_t h = hi > nf ? K : hi; /* nf + 1: on to the end of the drive */
             double Am[(MAX_SET + 1) * (MAX_SET + 1)], b[MAX_SET + 1], th[MAX_SET + 1], s;
             int k = m + 1;
-            if (lo == 0 && h == K)
-                continue; /* the whole drive: the constant accessory */
+            if ((lo == 0 && h == K) || hi == nf)
+                continue; /* the whole drive is the constant accessory; off exactly where the
+                             fitting part ends is "on to the end" as far as the fit can tell */
             for (int i = 0; i < m; i++) {
                 for (int j = 0; j < m; j++)
                     Am[i * k + j] = A->fit_all.G[base->cols[i]][base->cols[j]];
@@ -833,7 +834,11 @@ static void select_set(struct an *A, struct cand_set *cur, char *reason, size_t 
                          best.bic, thr);
             break;
         }
-        if (!(sqrt(best.sse_held) < gain * sqrt(cur->sse_held))) {
+        /* the held-out part must get better; a load that switched off before it cannot
+         * show there, so a switching set need only not make it worse */
+        if (!(sqrt(best.sse_held) < gain * sqrt(cur->sse_held)) &&
+            !(has_col(&best, SW) && best.sw_hi < A->w[0].nobs &&
+              best.sse_held <= cur->sse_held * (1.0 + 1e-9))) {
             if (size == 1)
                 snprintf(first_why, sizeof(first_why),
                          "no effect improves the held-out error (best: %s, held-out error "
@@ -1413,7 +1418,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
             }
         }
         exact_metrics(&A, eff_d, k_d, &held1, whole1, &blk1);
-        if (!(blk1 < blk0)) {
+        if (!(blk1 <= blk0 * (1.0 + 1e-9))) {
             /* the guard rail: never an effect that makes the held-out error worse */
             snprintf(rep->reason, sizeof(rep->reason),
                      "the fitted %s made the held-out error worse (%+.1f %%) and is not named",
