@@ -7,6 +7,8 @@
 #include <string.h>
 
 #include "commands.h"
+#include "drive.h"
+#include "battery.h"
 #include "fit.h"
 #include "grade.h"
 #include "output.h"
@@ -35,8 +37,9 @@ static void usage(FILE *f)
 "    and beta. A RUN file has columns time s, speed m/s, elevation m, and optionally wind m/s\n"
 "    (positive assisting) and wind angle deg; comment lines '# mass_kg = 1623',\n"
 "    '# tire_pressure_kpa = 207', '# air_density_kg_m3 = 1.225' override the vehicle's values.\n"
-"    --detect finds the coastdown segments of a normal drive (comparison file: current near\n"
-"    zero and speed falling for 15 s or more) and fits those.\n"
+"    --detect finds the coastdown segments of a normal drive (a comparison file, or a drive\n"
+"    table with pack_a as evtelem residual --drive reads it: current near zero and speed\n"
+"    falling for 15 s or more) and fits those.\n"
 "\n"
 "    battery fits alpha, beta and C_r^0 / gamma of the extended Peukert model (ch. 3 Eq. 10)\n"
 "    to discharges that end at the cut-off voltage, with alpha in [1, 1.5] and beta >= 0.\n"
@@ -168,6 +171,58 @@ out:
     return rc;
 }
 
+/* --detect's input: a comparison file, or a drive table with the pack current (and its
+ * voltage, or the pack's nominal one), made into the comparison columns the detector reads. */
+static int detect_input(const char *path, const struct ev_vehicle *v, struct route_data *r,
+                        char *err, size_t len)
+{
+    struct drive dr;
+    size_t n;
+    FILE *f = fopen(path, "r");
+    char head[4096];
+    int table;
+
+    memset(r, 0, sizeof(*r));
+    if (!f) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    n = fread(head, 1, sizeof(head) - 1, f);
+    fclose(f);
+    table = drive_is_table(head, n);
+    if (!table)
+        return route_load_file(path, r, err, len);
+    if (drive_read_file(&dr, path, err, len) != 0)
+        return -1;
+    if (drive_finish(&dr, 60.0, err, len) != 0 || drive_to_route(&dr, r, err, len) != 0) {
+        drive_free(&dr);
+        return -1;
+    }
+    if (!dr.current_a) {
+        snprintf(err, len, "%s: --detect needs the pack current (pack_a)", path);
+        drive_free(&dr);
+        route_free(r);
+        return -1;
+    }
+    r->cmp[ROUTE_C_VOLT] = malloc(r->n * sizeof(double));
+    r->cmp[ROUTE_C_CURR] = malloc(r->n * sizeof(double));
+    if (!r->cmp[ROUTE_C_VOLT] || !r->cmp[ROUTE_C_CURR]) {
+        snprintf(err, len, "%s: out of memory", path);
+        drive_free(&dr);
+        route_free(r);
+        return -1;
+    }
+    for (size_t i = 0; i < r->n; i++) {
+        double volts = dr.ch[DRV_PACK_V] && isfinite(dr.ch[DRV_PACK_V][i])
+                           ? dr.ch[DRV_PACK_V][i] : ev_pack_voltage_v(&v->pack);
+        r->cmp[ROUTE_C_VOLT][i] = volts;
+        r->cmp[ROUTE_C_CURR][i] = isfinite(dr.current_a[i]) ? -dr.current_a[i] : 0.0;
+    }
+    r->has_comparison = 1;
+    drive_free(&dr);
+    return 0;
+}
+
 /* A run's elevation through the one grade conditioning of every command (model/grade.h),
  * in place; the distance is the trapezoid of the speeds over the run's own times. */
 static int condition_run(struct table *t)
@@ -235,9 +290,10 @@ static int fit_coastdown(int argc, char **argv)
     if (detect) {
         size_t seg[MAX_FILES][2];
         int found;
-        if (route_load_file(detect, &route, err, sizeof(err)) != 0 || !route.has_comparison) {
+        if (detect_input(detect, &veh, &route, err, sizeof(err)) != 0 || !route.has_comparison) {
             fprintf(stderr, "evtelem fit coastdown: %s\n",
-                    route.n ? "--detect needs a comparison file (8 columns)" : err);
+                    route.n ? "--detect needs a comparison file (8 columns) or a drive table"
+                            : err);
             goto out;
         }
         {

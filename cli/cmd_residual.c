@@ -388,6 +388,8 @@ static void write_effect_keys(FILE *f, const struct ev_vehicle *v, const struct 
         fprintf(f, "\n[vehicle]\npayload_kg = %.6g\n", v->body.payload_kg > 0.0 ? v->body.payload_kg : 0.0);
         if (v->body.payload_kg < 0.0)
             fprintf(f, "mass_unloaded_kg = %.6g\n", v->body.mass_unloaded_kg + v->body.payload_kg);
+        if (v->roadload.enabled) /* the coefficients still hold for the mass they were for */
+            fprintf(f, "\n[roadload]\nmass_kg = %.6g\n", orig->roadload.mass_ref_kg);
         break;
     case EV_EFFECT_HEADWIND:
         fprintf(f, "\n[environment]\nwind_mps = %.6g\nwind_angle_deg = %.6g\n", v->env.wind_mps,

@@ -8,6 +8,7 @@
 
 #include "battery.h"
 #include "commands.h"
+#include "drive.h"
 #include "grade.h"
 #include "output.h"
 #include "perf.h"
@@ -49,7 +50,11 @@ static void usage(FILE *f)
 "        A standard cycle: %s.\n"
 "    --route FILE\n"
 "        A route file: speed [mph] in column 1, elevation [m] in column 2, 1 Hz; commas,\n"
-"        tabs or spaces; an optional header row. Further columns are ignored.\n"
+"        tabs or spaces; an optional header row. Further columns are ignored. Or a drive\n"
+"        table (a CSV whose header names t_s and speed_mps, speed_kmh or speed_mph, and\n"
+"        elevation_m: see evtelem residual --help), resampled to 1 Hz. The elevation\n"
+"        becomes a grade as in every command (the least-squares slope over 150 m of\n"
+"        travel); a warning counts the steps that still hit the 35 %% grade clamp.\n"
 "    --cycles N\n"
 "        Run the route N times, stopping early at 10 %% SOC (default: 1).\n"
 "    --soc-limit PCT\n"
@@ -375,7 +380,7 @@ int cmd_sim(int argc, char **argv)
         goto out;
     }
     if ((cycle ? route_load_cycle(cycle, &route, err, sizeof(err))
-               : route_load_file(route_file, &route, err, sizeof(err))) != 0) {
+               : drive_load_route(route_file, &route, err, sizeof(err))) != 0) {
         fprintf(stderr, "evtelem sim: %s\n", err);
         goto out;
     }

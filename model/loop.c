@@ -136,10 +136,25 @@ static int prepare(const struct ev_meas *m, double *sp, double *el)
         return -1;
     for (size_t i = 0; i < n; i++)
         sp[i] = is_valid(m, i) && m->d.speed_mps[i] > 0.0 ? m->d.speed_mps[i] : 0.0;
-    if (m->road_as_given)
+    if (m->road_as_given) {
         memcpy(el, m->d.elevation_m, n * sizeof(double));
-    else
-        ev_grade_condition(sp, m->d.elevation_m, n, m->d.dt_s, el, scratch);
+    } else {
+        /* each stretch between gaps on its own: the car moved on while nothing was logged,
+         * and the elevation's jump across a gap is no grade */
+        size_t a = 0;
+        while (a < n) {
+            size_t b = a;
+            if (!is_valid(m, a)) {
+                el[a] = a > 0 ? el[a - 1] : m->d.elevation_m[a];
+                a++;
+                continue;
+            }
+            while (b < n && is_valid(m, b))
+                b++;
+            ev_grade_condition(sp + a, m->d.elevation_m + a, b - a, m->d.dt_s, el + a, scratch);
+            a = b;
+        }
+    }
     free(scratch);
     return 0;
 }
@@ -1052,10 +1067,17 @@ static void capacity_candidate(struct an *A, struct ev_candidate *c, double *fac
                 continue;
             for (size_t i = 0; i < w->n; i++) {
                 int held = A->lodo ? 0 : i >= w->n_fit;
+                if (!stepped(m, i)) {
+                    soc0 = (double)NAN; /* after a gap the SOC counts from where it is */
+                    q = 0.0;
+                }
                 if (!is_valid(m, i) || !isfinite(m->d.soc[i]))
                     continue;
-                if (!isfinite(soc0))
+                if (!isfinite(soc0)) {
                     soc0 = m->d.soc[i];
+                    q = 0.0;
+                    continue;
+                }
                 if (i > 0 && isfinite(m->d.current_a[i]))
                     q += ev_pack_dcr_ah(&A->v->pack, A->v->battery_model, m->d.current_a[i],
                                         m->d.dt_s) / d.c_total_ah;

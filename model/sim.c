@@ -62,7 +62,10 @@ static double rolling_force_n(const struct ev_vehicle *v, const struct ev_derive
     if (v_mps <= 0.0)
         return 0.0; /* at rest no wheel turns: no rolling loss, and P = F V is 0 anyway */
     if (v->roadload.enabled) /* a is the rolling force at the declared mass */
-        return ev_roadload_rolling_n(&v->roadload, v_mps, in->mass_kg / d->mass_kg, in->theta_rad);
+        return ev_roadload_rolling_n(&v->roadload, v_mps,
+                                     in->mass_kg / (v->roadload.mass_ref_kg > 0.0
+                                                        ? v->roadload.mass_ref_kg : d->mass_kg),
+                                     in->theta_rad);
     if (v->rolling_model == EV_ROLLING_ADVANCED)
         f = ev_force_rolling_grover_n(v->body.tire_pressure_kpa, normal_n, v->rolling.a_rr,
                                       v->rolling.b_rr, v->rolling.d_rr, v->rolling.alpha,

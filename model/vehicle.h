@@ -99,7 +99,7 @@ struct ev_environment {
 };
 
 /* The coastdown polynomial F = a + b V + c V^2 that manufacturers and the EPA publish. When
- * enabled it replaces the aero and rolling models: a (times the mass over the declared mass,
+ * enabled it replaces the aero and rolling models: a (times the mass over mass_ref_kg,
  * times cos theta) and b V are the rolling part, c v_x |v_x| (relative air speed, times the
  * air density over rho_ref) the aerodynamic part. */
 struct ev_roadload {
@@ -108,6 +108,7 @@ struct ev_roadload {
     double b_n_per_mps;   /* [N/(m/s)] */
     double c_n_per_mps2;  /* [N/(m/s)^2] at rho_ref */
     double rho_ref_kg_m3; /* air density the coefficients hold for (the profile's density) */
+    double mass_ref_kg;   /* mass a holds for ([roadload] mass_kg, else the declared mass) */
 };
 
 struct ev_charger {

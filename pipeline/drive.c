@@ -850,3 +850,58 @@ void drive_free(struct drive *dr)
     free(dr->rho);
     memset(dr, 0, sizeof(*dr));
 }
+
+int drive_to_route(const struct drive *dr, struct route_data *r, char *err, size_t len)
+{
+    double last_e = (double)NAN;
+    memset(r, 0, sizeof(*r));
+    snprintf(r->name, sizeof(r->name), "%.250s", dr->source);
+    if (!dr->ch[DRV_SPEED] || dr->n < 2 || fabs(dr->dt_s - 1.0) > 1e-9) {
+        snprintf(err, len, "%s: a route needs at least 2 s of speed at 1 Hz", dr->source);
+        return -1;
+    }
+    r->n = dr->n;
+    r->speed_mps = alloc_n(dr->n);
+    r->elevation_m = alloc_n(dr->n);
+    if (!r->speed_mps || !r->elevation_m) {
+        route_free(r);
+        snprintf(err, len, "%s: out of memory", dr->source);
+        return -1;
+    }
+    for (size_t i = 0; dr->ch[DRV_ELEV] && i < dr->n && !isfinite(last_e); i++)
+        last_e = dr->ch[DRV_ELEV][i];
+    if (!isfinite(last_e))
+        last_e = 0.0;
+    for (size_t i = 0; i < dr->n; i++) {
+        double v = dr->ch[DRV_SPEED][i];
+        r->speed_mps[i] = dr->valid[i] && isfinite(v) ? fabs(v) : 0.0;
+        if (dr->ch[DRV_ELEV] && isfinite(dr->ch[DRV_ELEV][i]))
+            last_e = dr->ch[DRV_ELEV][i];
+        r->elevation_m[i] = last_e;
+    }
+    return 0;
+}
+
+int drive_load_route(const char *path, struct route_data *r, char *err, size_t len)
+{
+    size_t n;
+    char *text = fileio_read(path, (size_t)1 << 31, &n);
+    int rc;
+    memset(r, 0, sizeof(*r));
+    if (!text) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (drive_is_table(text, n)) {
+        struct drive dr;
+        rc = drive_parse(&dr, text, n, path, err, len);
+        if (rc == 0) {
+            rc = drive_to_route(&dr, r, err, len);
+            drive_free(&dr);
+        }
+    } else {
+        rc = route_parse(text, n, path, r, err, len);
+    }
+    free(text);
+    return rc;
+}

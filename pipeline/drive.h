@@ -81,6 +81,15 @@ int drive_is_table(const char *text, size_t len);
  * to compare the model with (no power, current, energy or moving SOC). */
 int drive_finish(struct drive *dr, double min_s, char *err, size_t len);
 
+/* The drive's speed and elevation as a route for `sim --route` (1 Hz; the car stands in
+ * gaps, the elevation held through them). Returns 0 or -1 (err). */
+struct route_data;
+int drive_to_route(const struct drive *dr, struct route_data *r, char *err, size_t len);
+
+/* Reads path as a drive table when its header says so (drive_is_table), else as a route
+ * file (route.h): what `sim --route` accepts. */
+int drive_load_route(const char *path, struct route_data *r, char *err, size_t len);
+
 void drive_free(struct drive *dr);
 
 #endif

@@ -124,6 +124,7 @@ static const struct key keys[] = {
     {"roadload", "a_n", K_DOUBLE, V(roadload.a_n), 0, 10000, 0},
     {"roadload", "b_n_per_mps", K_DOUBLE, V(roadload.b_n_per_mps), -500, 500, 0},
     {"roadload", "c_n_per_mps2", K_DOUBLE, V(roadload.c_n_per_mps2), 0, 20, 0},
+    {"roadload", "mass_kg", K_DOUBLE, V(roadload.mass_ref_kg), 0, 100000, 1},
     {"roadload", "a_lbf", K_DOUBLE, 0, 0, 2000, 0},
     {"roadload", "b_lbf_per_mph", K_DOUBLE, 0, -50, 50, 0},
     {"roadload", "c_lbf_per_mph2", K_DOUBLE, 0, 0, 2, 0},
@@ -952,8 +953,11 @@ static int finish(struct loader *ld, const char *top)
         if ((lt2 < lp2 ? lt2 : lp2) >= given(ld, "environment", "air_density_kg_m3"))
             v->env.air_density_kg_m3 = ev_air_density_kg_m3(ld->air_t_c, ld->air_p_kpa);
     }
-    /* The road-load coefficients hold for the profile's air; a drive's own density scales c. */
+    /* The road-load coefficients hold for the profile's air (a drive's own density scales c)
+     * and for its mass unless [roadload] mass_kg names the test mass (more mass scales a). */
     v->roadload.rho_ref_kg_m3 = v->env.air_density_kg_m3;
+    if (!given(ld, "roadload", "mass_kg"))
+        v->roadload.mass_ref_kg = ev_vehicle_mass_kg(v);
     /* Accessories: the total, or the components when they were given later (Eq. 43). */
     lt = given(ld, "accessories", "total_w");
     for (int i = 0; i < NKEYS; i++)

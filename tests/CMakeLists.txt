@@ -76,3 +76,9 @@ endif()
 
 # The folder rule (includes point down, no folder over 25 C files): tests/layout/check.sh.
 add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJECT_SOURCE_DIR})
+
+# The loop of issue 13 through the binary: drive tables, several drives, archive sessions with
+# a measured wind (about 35 s; drives from tests/cli/make_drive.py, an independent simulation).
+add_test(NAME cli_loop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_loop.sh $<TARGET_FILE:evtelem>
+         ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set_tests_properties(cli_loop PROPERTIES TIMEOUT 300)
