@@ -35,7 +35,7 @@ static void usage(FILE *f)
 "    evtelem residual [--vehicle PRESET|FILE] (--drive FILE | --comparison FILE\n"
 "                     | --db FILE --session N)...\n"
 "                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
-"                     [--set SECTION.KEY=VALUE]...\n"
+"                     [--effects NAME,...] [--set SECTION.KEY=VALUE]...\n"
 "\n"
 "DESCRIPTION\n"
 "    Re-runs the vehicle model in shadow mode on each drive with everything the drive\n"
@@ -83,6 +83,9 @@ static void usage(FILE *f)
 "                            librsvg2-bin)\n"
 "    --apply FILE.ini        write a profile: the vehicle with every named effect (a switching\n"
 "                            load as its share of the drive); nothing when none is named\n"
+"    --effects NAME,...      consider only these effects (on a chassis dyno, for instance,\n"
+"                            there is no wind and the road load is set: drivetrain,regen,\n"
+"                            accessory)\n"
 "    --set SECTION.KEY=VALUE override a profile key (repeatable)\n"
 "    -h, --help              this help\n"
 "\n"
@@ -327,9 +330,11 @@ static void print_text(const struct ev_loop_report *r, const struct ev_loop_driv
     if (r->n_drives > 1) {
         fprintf(f, "\n  %-40s %8s %14s %14s\n", "drive (whole)", "samples", "E% before",
                 "E% after");
-        for (size_t d = 0; d < r->n_drives; d++)
-            fprintf(f, "  %-40.40s %8zu %14.2f %14.2f\n", sources[d], per[d].samples,
-                    per[d].before.energy_error_pct, per[d].after.energy_error_pct);
+        for (size_t d = 0; d < r->n_drives; d++) {
+            size_t k = strlen(sources[d]);
+            fprintf(f, "  %-40s %8zu %14.2f %14.2f\n", sources[d] + (k > 40 ? k - 40 : 0),
+                    per[d].samples, per[d].before.energy_error_pct, per[d].after.energy_error_pct);
+        }
     }
 }
 
@@ -378,11 +383,17 @@ static int write_plot(const char *path, const struct ev_vehicle *v, const struct
 
 /* The keys one effect changes, from the vehicle with the effects applied. */
 static void write_effect_keys(FILE *f, const struct ev_vehicle *v, const struct ev_vehicle *orig,
-                              int e)
+                              int e, int aux_measured)
 {
     switch (e) {
     case EV_EFFECT_ACCESSORY:
-        fprintf(f, "\n[accessories]\ntotal_w = %.6g\n", v->accessory_w);
+        /* where the drives measured the accessories, the load they did not see is extra */
+        if (aux_measured)
+            fprintf(f, "\n[accessories]\nextra_w = %.6g\n",
+                    orig->accessory_extra_w + v->accessory_w - orig->accessory_w);
+        else
+            fprintf(f, "\n[accessories]\ntotal_w = %.6g\n",
+                    v->accessory_w - v->accessory_extra_w);
         break;
     case EV_EFFECT_MASS:
         fprintf(f, "\n[vehicle]\npayload_kg = %.6g\n", v->body.payload_kg > 0.0 ? v->body.payload_kg : 0.0);
@@ -452,7 +463,10 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
     static struct ev_vehicle v;
     FILE *f;
     char abs[4096];
-    int done[EV_EFFECT_COUNT] = {0};
+    int done[EV_EFFECT_COUNT] = {0}, aux_measured = 0;
+
+    for (size_t i = 0; i < nd; i++)
+        aux_measured |= ms[i].accessory_w != NULL;
 
     if (r->n_effects == 0) {
         fprintf(stderr, "evtelem residual: --apply %s: no effect identified, nothing written\n", path);
@@ -498,7 +512,7 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
         if (done[key])
             continue;
         done[key] = 1;
-        write_effect_keys(f, &v, orig, e);
+        write_effect_keys(f, &v, orig, e, aux_measured);
     }
     if (fclose(f) != 0) {
         fprintf(stderr, "evtelem residual: %s: write failed: %s\n", path, strerror(errno));
@@ -518,6 +532,7 @@ int cmd_residual(int argc, char **argv)
         {"json", no_argument, NULL, 'j'},          {"plot", required_argument, NULL, 'p'},
         {"json-extended", no_argument, NULL, 'J'},
         {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
+        {"effects", required_argument, NULL, 'E'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *db = NULL, *plot = NULL, *apply = NULL;
     const char *files[MAX_DRIVES];
@@ -536,6 +551,7 @@ int cmd_residual(int argc, char **argv)
     struct ev_loop_report rep;
     char err[1024], evaluation[256], session_profile[512], what[700];
     char *session_sets_buf = NULL;
+    unsigned only = 0;
 
     optind = 1;
     opterr = 0;
@@ -571,6 +587,21 @@ int cmd_residual(int argc, char **argv)
                 return 2;
             }
             sessions[n_sessions++] = x;
+            break;
+        }
+        case 'E': {
+            char list[512], *tok, *save = NULL;
+            snprintf(list, sizeof(list), "%s", optarg);
+            for (tok = strtok_r(list, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+                int e = ev_effect_find(tok);
+                if (e < 0) {
+                    fprintf(stderr, "evtelem residual: --effects: '%s' is not an effect (accessory, "
+                                    "mass, headwind, rolling, drag_area, drivetrain, regen, "
+                                    "capacity)\n", tok);
+                    return 2;
+                }
+                only |= 1u << e;
+            }
             break;
         }
         case 'j': json = 1; break;
@@ -682,6 +713,7 @@ int cmd_residual(int argc, char **argv)
         sources[i] = drv[i].source;
     }
     ev_loop_defaults(&lo);
+    lo.effects = only;
     if (ev_loop_analyze(&veh, ms, nd, &lo, &rep, per) != 0) {
         fprintf(stderr, "evtelem residual: %s: the analysis failed (too few measured samples to "
                         "fit, or the vehicle cannot be simulated)\n", sources[0]);

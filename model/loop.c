@@ -32,6 +32,7 @@ void ev_loop_defaults(struct ev_loop_opts *o)
     o->collinear = 0.95;
     o->max_effects = 3;
     o->switching = 1;
+    o->effects = 0;
 }
 
 /* --- the shadow run --- */
@@ -102,8 +103,10 @@ static int run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct 
             continue;
         }
         in = base;
-        if (m->accessory_w && isfinite(m->accessory_w[i]))
-            in.accessory_w = m->accessory_w[i];
+        if (m->accessory_w && isfinite(m->accessory_w[i])) /* measured; what it cannot see, and
+                                                              any effect, on top */
+            in.accessory_w = m->accessory_w[i] + vv->accessory_extra_w +
+                             (base.accessory_w - vv->accessory_w);
         if (m->wind_mps && isfinite(m->wind_mps[i]) && isfinite(m->wind_angle_rad[i])) {
             in.wind_mps = m->wind_mps[i];
             in.wind_angle_rad = m->wind_angle_rad[i];
@@ -189,6 +192,7 @@ struct dw {
     size_t *lo, *hi;        /* observation k spans samples [lo, hi) (SOC: anchors lo, hi) */
     int *part;              /* 0 fitting part, 1 held out */
     double *meas;           /* measured observation [kW] */
+    double *obs0;           /* the declared model's */
     double *y;              /* (meas - declared) / sigma */
     double *J;              /* J[c * nobs + k]: d(model obs)/d(value) / sigma, NCOL columns */
     double sigma;
@@ -235,7 +239,8 @@ static int make_obs(struct dw *w, const struct ev_loop_opts *o, int split)
     w->hi = malloc(cap * sizeof(size_t));
     w->part = malloc(cap * sizeof(int));
     w->meas = malloc(cap * sizeof(double));
-    if (!w->lo || !w->hi || !w->part || !w->meas)
+    w->obs0 = malloc(cap * sizeof(double));
+    if (!w->lo || !w->hi || !w->part || !w->meas || !w->obs0)
         return -1;
     w->nobs = 0;
     if (!w->soc_only) {
@@ -533,7 +538,7 @@ struct cand_set {
     int k;
     int cols[MAX_SET];
     size_t sw_lo, sw_hi;
-    double theta[MAX_SET], sse_fit, sse_held, bic, n_eff;
+    double theta[MAX_SET], sse_fit, sse_held, bic, n_eff, n_eff_held;
     int params;                  /* fitted numbers, switching times included */
 };
 
@@ -628,10 +633,29 @@ static int score(struct an *A, struct cand_set *c)
         }
     }
     c->sse_held = sse_held;
-    c->n_eff = (double)A->fit_all.n * neff_ratio(A, c);
+    {
+        double ratio = neff_ratio(A, c);
+        size_t nh = 0;
+        for (size_t d = 0; d < A->nd; d++)
+            nh += A->lodo ? A->fit[d].n : A->held[d].n;
+        c->n_eff = (double)A->fit_all.n * ratio;
+        c->n_eff_held = (double)nh * ratio;
+    }
     if (c->n_eff < 3.0)
         c->n_eff = 3.0;
     return 0;
+}
+
+/* Does c predict the held-out part better than b? By the 2 % of RMS the options ask, or, for
+ * an effect small beside the noise, by positive evidence on the held-out blocks themselves
+ * (their SSE ratio over the effective count, as the BIC weighs it, below -2). */
+static int held_better(const struct an *A, const struct cand_set *c, const struct cand_set *b)
+{
+    if (!(b->sse_held > 0.0))
+        return 0;
+    if (sqrt(c->sse_held) < (1.0 - A->o->min_improvement) * sqrt(b->sse_held))
+        return 1;
+    return c->n_eff_held * log(c->sse_held / b->sse_held) < -2.0 * (double)(c->params - b->params);
 }
 
 /* BIC of c against the base set b (both scored): the effective count of the larger. */
@@ -752,10 +776,32 @@ static int allowed(const struct an *A, const struct cand_set *c)
 
 /* Forward selection over jointly refitted subsets (see loop.h). Writes the reason when the
  * answer is none. */
+/* Whether t, on top of cur, has earned its place: supported on the fitting part (BIC) and
+ * better on the held-out part. A load that switched off before the held-out part cannot show
+ * there: a switching set need only not make it worse. */
+static int earns(const struct an *A, const struct cand_set *t, const struct cand_set *cur)
+{
+    if (!(t->bic < -A->o->bic_threshold))
+        return 0;
+    if (held_better(A, t, cur))
+        return 1;
+    return has_col(t, SW) && t->sw_hi < A->w[0].nobs && t->sse_held <= cur->sse_held * (1.0 + 1e-9);
+}
+
+static const char *set_name(const struct cand_set *c)
+{
+    return c->cols[0] == SW ? "a switching accessory" : ev_effect_info(c->cols[0])->name;
+}
+
+/* Forward selection over jointly refitted subsets (see loop.h): each round takes, among the
+ * sets one effect larger than the current (every subset, not only supersets: two effects can
+ * replace the one that was the best compromise alone; and a switching load on top of every
+ * smaller one), the one with the lowest BIC that earns its place. Writes the reason when the
+ * answer is none. */
 static void select_set(struct an *A, struct cand_set *cur, char *reason, size_t rlen)
 {
     struct cand_set none;
-    const double thr = A->o->bic_threshold, gain = 1.0 - A->o->min_improvement;
+    const double thr = A->o->bic_threshold;
     char first_why[256] = "";
 
     memset(&none, 0, sizeof(none));
@@ -764,46 +810,42 @@ static void select_set(struct an *A, struct cand_set *cur, char *reason, size_t 
     score(A, &none);
     *cur = none;
     for (int size = 1; size <= A->o->max_effects && size <= MAX_SET; size++) {
-        struct cand_set best, t;
-        double best_b = HUGE_VAL;
-        int have = 0, unphys = 0;
-        struct cand_set unphys_c;
+        struct cand_set ok, top, t, unphys_c;
+        int have_ok = 0, have_top = 0, unphys = 0;
         memset(&unphys_c, 0, sizeof(unphys_c));
-        memset(&best, 0, sizeof(best));
-        /* every subset of this size (not only supersets: two effects can replace the one
-         * that was the best compromise alone) */
+        memset(&ok, 0, sizeof(ok));
+        memset(&top, 0, sizeof(top));
         for (unsigned mask = 1; mask < (1u << NPE); mask++) {
             if (__builtin_popcount(mask) != size)
                 continue;
             memset(&t, 0, sizeof(t));
             for (int e = 0; e < NPE; e++)
-                if (mask & (1u << e)) {
-                    if (!A->usable[e])
-                        goto next;
+                if (mask & (1u << e))
                     t.cols[t.k++] = e;
-                }
             t.params = t.k;
             sw_fill(A, 0, 0);
-            if (collinear_in(A, &t) || score(A, &t) != 0)
-                goto next;
+            if (!allowed(A, &t) || score(A, &t) != 0)
+                continue;
             if (!physical(A, &t)) {
                 if (!unphys || t.sse_fit < unphys_c.sse_fit) {
                     unphys_c = t;
                     unphys = 1;
                 }
-                goto next;
+                continue;
             }
             t.bic = dbic(&t, cur);
-            if (t.bic < best_b) {
-                best_b = t.bic;
-                best = t;
-                have = 1;
+            if (!have_top || t.bic < top.bic) {
+                top = t;
+                have_top = 1;
             }
-        next:;
+            if (earns(A, &t, cur) && (!have_ok || t.bic < ok.bic)) {
+                ok = t;
+                have_ok = 1;
+            }
         }
-        /* a load that switches partway (single drive): on top of every plain subset one
-         * smaller, its times scanned; the scan's freedom costs the BIC threshold once more */
-        if (A->o->switching && A->nd == 1) {
+        /* a load that switches partway (single drive): the scan's freedom costs the BIC
+         * threshold once more */
+        if (A->o->switching && A->nd == 1 && A->usable[SW]) {
             for (unsigned mask = 0; mask < (1u << NPE); mask++) {
                 struct cand_set base;
                 if (__builtin_popcount(mask) != size - 1)
@@ -818,51 +860,42 @@ static void select_set(struct an *A, struct cand_set *cur, char *reason, size_t 
                 if (best_switch(A, &base, &t) != 0 || collinear_in(A, &t) || !physical(A, &t))
                     continue;
                 t.bic = dbic(&t, cur) + thr;
-                if (t.bic < best_b) {
-                    best_b = t.bic;
-                    best = t;
-                    have = 1;
+                if (!have_top || t.bic < top.bic) {
+                    top = t;
+                    have_top = 1;
+                }
+                if (earns(A, &t, cur) && (!have_ok || t.bic < ok.bic)) {
+                    ok = t;
+                    have_ok = 1;
                 }
             }
         }
-        if (!have) {
-            if (size == 1 && unphys) {
+        if (!have_ok) {
+            if (size == 1 && !have_top && unphys) {
                 int e = unphys_c.cols[0];
                 snprintf(first_why, sizeof(first_why),
                          "the best fit, %s = %.4g %s, is outside the physical bounds (%.4g to "
                          "%.4g)", ev_effect_info(e)->name, value_of(A, e, unphys_c.theta[0]),
                          ev_effect_info(e)->unit, A->lo_b[e], A->hi_b[e]);
+            } else if (size == 1 && have_top && !(top.bic < -thr)) {
+                snprintf(first_why, sizeof(first_why),
+                         "no effect is supported by the data (best: %s, BIC %.1f, needs below "
+                         "-%g)", set_name(&top), top.bic, thr);
+            } else if (size == 1 && have_top) {
+                snprintf(first_why, sizeof(first_why),
+                         "no effect improves the held-out error (best: %s, held-out error "
+                         "%+.1f %%)", set_name(&top),
+                         (sqrt(top.sse_held / cur->sse_held) - 1.0) * 100.0);
             }
             break;
         }
-        if (best.sw_hi > best.sw_lo) {
-            sw_fill(A, best.sw_lo, best.sw_hi);
+        if (ok.sw_hi > ok.sw_lo) {
+            sw_fill(A, ok.sw_lo, ok.sw_hi);
             neq_build(A);
-            score(A, &best);
+            score(A, &ok);
+            ok.bic = dbic(&ok, cur) + thr;
         }
-        if (!(best.bic < -thr)) {
-            if (size == 1)
-                snprintf(first_why, sizeof(first_why),
-                         "no effect is supported by the data (best: %s, BIC %.1f, needs below "
-                         "-%g)", best.cols[0] == SW ? "a switching accessory"
-                                                    : ev_effect_info(best.cols[0])->name,
-                         best.bic, thr);
-            break;
-        }
-        /* the held-out part must get better; a load that switched off before it cannot
-         * show there, so a switching set need only not make it worse */
-        if (!(sqrt(best.sse_held) < gain * sqrt(cur->sse_held)) &&
-            !(has_col(&best, SW) && best.sw_hi < A->w[0].nobs &&
-              best.sse_held <= cur->sse_held * (1.0 + 1e-9))) {
-            if (size == 1)
-                snprintf(first_why, sizeof(first_why),
-                         "no effect improves the held-out error (best: %s, held-out error "
-                         "%+.1f %%)", best.cols[0] == SW ? "a switching accessory"
-                                                         : ev_effect_info(best.cols[0])->name,
-                         (sqrt(best.sse_held / cur->sse_held) - 1.0) * 100.0);
-            break;
-        }
-        *cur = best;
+        *cur = ok;
     }
     if (cur->k == 0)
         snprintf(reason, rlen, "%s", first_why[0] ? first_why : "no effect is supported");
@@ -899,10 +932,38 @@ static int set_effects(const struct an *A, const struct cand_set *c, const doubl
     return c->k;
 }
 
-/* Declared-model observations y and the signatures J of every drive at the effects eff (k
- * of them): one run per column. The declared run goes to p0/s0 when k is 0. */
-static int linearise(struct an *A, const struct ev_loop_effect *eff, int k, int with_sw,
-                     const struct cand_set *sw)
+/* The declared run of every drive (p0, s0), its observations and the noise that weighs the
+ * drives when they are pooled: one scale per kind of comparison (the median of the drives'
+ * own), so that drives of one kind count by their length, not by how steady they were. */
+static int declare(struct an *A)
+{
+    double sig[2][1000];
+    size_t ns[2] = {0, 0};
+    for (size_t d = 0; d < A->nd; d++) {
+        struct dw *w = &A->w[d];
+        double *r = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
+        if (!r || run(A->v, A->vv, w->m, w->sp, w->el, NULL, 0, w->p0, w->s0) != 0) {
+            free(r);
+            return -1;
+        }
+        obs_of(w, w->p0, w->s0, w->obs0);
+        for (size_t j = 0; j < w->nobs; j++)
+            r[j] = w->meas[j] - w->obs0[j];
+        w->sigma = noise_of(r, w->nobs);
+        sig[w->soc_only][ns[w->soc_only]++] = w->sigma;
+        free(r);
+    }
+    for (int k = 0; k < 2; k++)
+        if (ns[k])
+            qsort(sig[k], ns[k], sizeof(double), cmp_double);
+    for (size_t d = 0; d < A->nd; d++)
+        A->w[d].sigma = sig[A->w[d].soc_only][ns[A->w[d].soc_only] / 2];
+    return 0;
+}
+
+/* Observations y (measured - model at the effects eff, k of them) and the signatures J of
+ * every drive there: one run per column, each effect nudged by its step. */
+static int linearise(struct an *A, const struct ev_loop_effect *eff, int k)
 {
     for (size_t d = 0; d < A->nd; d++) {
         struct dw *w = &A->w[d];
@@ -911,46 +972,31 @@ static int linearise(struct an *A, const struct ev_loop_effect *eff, int k, int 
         if (!base)
             return -1;
         alt = base + w->nobs;
-        if (run(A->v, A->vv, w->m, w->sp, w->el, eff, k, w->p, w->s) != 0) {
-            free(base);
-            return -1;
-        }
         if (k == 0) {
-            memcpy(w->p0, w->p, w->n * sizeof(double));
-            memcpy(w->s0, w->s, w->n * sizeof(double));
-        }
-        obs_of(w, w->p, w->s, base);
-        if (k == 0) {
-            double *r = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
-            if (!r) {
+            memcpy(base, w->obs0, w->nobs * sizeof(double));
+        } else {
+            if (run(A->v, A->vv, w->m, w->sp, w->el, eff, k, w->p, w->s) != 0) {
                 free(base);
                 return -1;
             }
-            for (size_t j = 0; j < w->nobs; j++)
-                r[j] = w->meas[j] - base[j];
-            w->sigma = noise_of(r, w->nobs);
-            free(r);
+            obs_of(w, w->p, w->s, base);
         }
         for (size_t j = 0; j < w->nobs; j++)
             w->y[j] = (w->meas[j] - base[j]) / w->sigma;
         for (int c = 0; c < NPE; c++) {
-            int kk = k;
+            int kk = k, found = -1;
             memcpy(e2, eff, (size_t)k * sizeof(*eff));
-            /* the column at the current point: the effect nudged by its step */
-            {
-                int found = -1;
-                for (int j = 0; j < k; j++)
-                    if (e2[j].effect == c && !isfinite(e2[j].from_s) && !isfinite(e2[j].to_s))
-                        found = j;
-                if (found >= 0) {
-                    e2[found].value += step_of[c];
-                } else {
-                    memset(&e2[kk], 0, sizeof(e2[kk]));
-                    e2[kk].effect = c;
-                    e2[kk].value = A->neutral[c] + step_of[c];
-                    e2[kk].from_s = e2[kk].to_s = (double)NAN;
-                    kk++;
-                }
+            for (int j = 0; j < k; j++)
+                if (e2[j].effect == c && !isfinite(e2[j].from_s) && !isfinite(e2[j].to_s))
+                    found = j;
+            if (found >= 0) {
+                e2[found].value += step_of[c];
+            } else {
+                memset(&e2[kk], 0, sizeof(e2[kk]));
+                e2[kk].effect = c;
+                e2[kk].value = A->neutral[c] + step_of[c];
+                e2[kk].from_s = e2[kk].to_s = (double)NAN;
+                kk++;
             }
             if (run(A->v, A->vv, w->m, w->sp, w->el, e2, kk, w->p, w->s) != 0) {
                 free(base);
@@ -960,8 +1006,6 @@ static int linearise(struct an *A, const struct ev_loop_effect *eff, int k, int 
             for (size_t j = 0; j < w->nobs; j++)
                 w->J[(size_t)c * w->nobs + j] = (alt[j] - base[j]) / step_of[c] / w->sigma;
         }
-        (void)with_sw;
-        (void)sw;
         free(base);
     }
     return 0;
@@ -1216,7 +1260,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     if (!A.sw_col)
         goto out;
     bounds(&A, v_n > 0 ? v_sum / v_n : 10.0);
-    if (linearise(&A, NULL, 0, 0, NULL) != 0)
+    if (declare(&A) != 0 || linearise(&A, NULL, 0) != 0)
         goto out;
     {
         size_t nfit = 0;
@@ -1227,10 +1271,11 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
             goto out; /* too short to fit anything */
     }
     neq_build(&A);
+    /* an effect needs a signature (no regen without braking) and a place in the vocabulary */
     for (int e = 0; e < NPE; e++)
-        A.usable[e] = A.fit_all.G[e][e] > 1e-9 * (A.fit_all.yy + 1.0);
-    /* the regen ratio has no meaning without braking; nor do efficiency factors without power */
-    A.usable[SW] = 1;
+        A.usable[e] = A.fit_all.G[e][e] > 1e-9 * (A.fit_all.yy + 1.0) &&
+                      (!o->effects || (o->effects & (1u << e)));
+    A.usable[SW] = !o->effects || (o->effects & (1u << EV_EFFECT_ACCESSORY));
 
     /* the declared model's residual: statistics and held-out figures */
     {
@@ -1336,7 +1381,9 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
         for (size_t d = 0; d < nd; d++)
             k_d[d] = 0;
     }
-    capacity_candidate(&A, &rep->cand[EV_EFFECT_CAPACITY], &cap_factor);
+    cap_factor = (double)NAN;
+    if (!o->effects || (o->effects & (1u << EV_EFFECT_CAPACITY)))
+        capacity_candidate(&A, &rep->cand[EV_EFFECT_CAPACITY], &cap_factor);
     if (rep->cand[EV_EFFECT_CAPACITY].fitted) {
         rep->cand[EV_EFFECT_CAPACITY].heldout_energy_error_pct = rep->before.energy_error_pct;
         rep->cand[EV_EFFECT_CAPACITY].heldout_power_rmse_kw = rep->before.power_rmse_kw;
@@ -1353,7 +1400,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
         for (int it = 0; it < 2; it++) {
             struct cand_set t = chosen;
             double th[MAX_SET], sse;
-            if (linearise(&A, eff, k, 0, NULL) != 0)
+            if (linearise(&A, eff, k) != 0)
                 break;
             if (has_col(&chosen, SW))
                 sw_fill(&A, chosen.sw_lo, chosen.sw_hi);
@@ -1368,7 +1415,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
         for (int i = 0; i < k; i++)
             shift[i] = chosen.theta[i] - lin[i];
         /* back to the declared linearisation for the standard errors and the folds */
-        linearise(&A, NULL, 0, 0, NULL);
+        linearise(&A, NULL, 0);
         if (has_col(&chosen, SW))
             sw_fill(&A, chosen.sw_lo, chosen.sw_hi);
         neq_build(&A);
@@ -1497,6 +1544,7 @@ out:
         free(w->hi);
         free(w->part);
         free(w->meas);
+        free(w->obs0);
         free(w->y);
         free(w->J);
         free(w->anc);

@@ -48,6 +48,8 @@ struct ev_loop_opts {
     double collinear;       /* |cosine| of two signatures above which they are ambiguous: 0.95 */
     int max_effects;        /* power effects selected together: 3 */
     int switching;          /* 1: look for a load that switches (single drive) */
+    unsigned effects;       /* the vocabulary to consider, bit (1 << EV_EFFECT_*); 0 = all
+                               (on a chassis dyno, e.g., no wind and no road to vary) */
 };
 void ev_loop_defaults(struct ev_loop_opts *o);
 

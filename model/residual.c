@@ -689,14 +689,19 @@ void ev_effect_apply(struct ev_vehicle *v, int effect, double value)
         v->env.wind_angle_deg = value >= 0.0 ? 180.0 : 0.0;
         break;
     case EV_EFFECT_ROLLING:
-        if (v->rolling_model == EV_ROLLING_ADVANCED)
+        if (v->roadload.enabled) /* the coastdown polynomial's a (at its reference mass) */
+            v->roadload.a_n = fmax(0.0, v->roadload.a_n + value);
+        else if (v->rolling_model == EV_ROLLING_ADVANCED)
             v->rolling.a_rr += value / (pow(v->body.tire_pressure_kpa, v->rolling.alpha) *
                                         pow(mg, v->rolling.beta));
         else
             v->body.crr += value / mg;
         break;
     case EV_EFFECT_DRAG_AREA:
-        if (v->aero_model == EV_AERO_ADVANCED)
+        if (v->roadload.enabled) /* c = 1/2 rho C_D A at the profile's air */
+            v->roadload.c_n_per_mps2 =
+                fmax(0.0, v->roadload.c_n_per_mps2 + 0.5 * v->roadload.rho_ref_kg_m3 * value);
+        else if (v->aero_model == EV_AERO_ADVANCED)
             v->aero.a_d += value / area;
         else
             v->body.cd += value / area;

@@ -146,7 +146,8 @@ void ev_residual_signals(const struct ev_drive *d, const double *sp, const doubl
 
 /* Applies an identified effect to a vehicle profile in memory (for --apply): accessory adds
  * to accessory_w, mass to payload_kg, headwind sets the environment's wind, rolling and
- * drag_area adjust crr/cd (traditional) or a_rr/a_d (advanced), drivetrain scales the motor
+ * drag_area adjust crr/cd (traditional), a_rr/a_d (advanced) or the road load's a and c,
+ * drivetrain scales the motor
  * efficiency, regen sets the ratio, capacity scales the pack's capacity factor. */
 void ev_effect_apply(struct ev_vehicle *v, int effect, double value);
 

@@ -142,6 +142,9 @@ struct ev_vehicle {
     struct ev_charger charger;
     struct ev_options opt;
     struct ev_roadload roadload;
+    double accessory_extra_w;    /* the part of accessory_w that a drive's measured accessory
+                                    channel does not see ([accessories] extra_w: the drive
+                                    unit's no-load losses, say) */
 };
 
 /* Sets v to the model's neutral defaults (no vehicle: zero masses, thesis options on their

@@ -130,6 +130,7 @@ static const struct key keys[] = {
     {"roadload", "c_lbf_per_mph2", K_DOUBLE, 0, 0, 2, 0},
     {"accessories", "total_w", K_DOUBLE, V(accessory_w), 0, 1e6, 0},
     {"accessories", "idle_off", K_BOOL, V(opt.idle_off), 0, 0, 0},
+    {"accessories", "extra_w", K_DOUBLE, V(accessory_extra_w), 0, 1e6, 0},
     /* Components of ch. 5 Figure 9: "W" or "W, usage %" (default usage 100 %). */
     {"accessories", "power_steering", K_ACC, 0, 0, 0, 0},
     {"accessories", "coolant_pump", K_ACC, 1, 0, 0, 0},
@@ -971,6 +972,7 @@ static int finish(struct loader *ld, const char *top)
         }
         v->accessory_w = ev_accessory_power_w(list, NACC);
     }
+    v->accessory_w += v->accessory_extra_w; /* a load beyond the accessories, always drawn */
     if (!v->name[0])
         snprintf(v->name, sizeof(v->name), "%s", top);
     return 0;
