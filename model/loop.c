@@ -445,6 +445,7 @@ static int solve(const double *a_in, const double *b_in, int k, double *x, doubl
  * the columns cols (k of them). */
 struct neq {
     double G[NCOL][NCOL], g[NCOL], yy;
+    double s_y, s_j[NCOL], s_m; /* unweighted sums [kW]: residual, signatures, measured */
     size_t n;
 };
 
@@ -461,8 +462,11 @@ static void neq_add(struct neq *q, const struct dw *w, int part, const double *s
             for (int b = 0; b < NCOL; b++)
                 q->G[a][b] += jk[a] * jk[b];
             q->g[a] += jk[a] * w->y[k];
+            q->s_j[a] += jk[a] * w->sigma;
         }
         q->yy += w->y[k] * w->y[k];
+        q->s_y += w->y[k] * w->sigma;
+        q->s_m += w->meas[k];
         q->n++;
     }
 }
@@ -473,8 +477,11 @@ static void neq_sum(struct neq *out, const struct neq *a, const struct neq *b, d
         for (int j = 0; j < NCOL; j++)
             out->G[i][j] = a->G[i][j] + sign * b->G[i][j];
         out->g[i] = a->g[i] + sign * b->g[i];
+        out->s_j[i] = a->s_j[i] + sign * b->s_j[i];
     }
     out->yy = a->yy + sign * b->yy;
+    out->s_y = a->s_y + sign * b->s_y;
+    out->s_m = a->s_m + sign * b->s_m;
     out->n = sign > 0 ? a->n + b->n : a->n - b->n;
 }
 
@@ -539,6 +546,8 @@ struct cand_set {
     int cols[MAX_SET];
     size_t sw_lo, sw_hi;
     double theta[MAX_SET], sse_fit, sse_held, bic, n_eff, n_eff_held;
+    double bias_held, meas_held; /* the held-out parts' residual and measurement summed per
+                                    drive, then their magnitudes over the drives [kW] */
     int params;                  /* fitted numbers, switching times included */
 };
 
@@ -615,11 +624,20 @@ static void neq_build(struct an *A)
 }
 
 /* Fits and scores a set: theta on the fitting part, SSE there and held out. */
+static double neq_bias(const struct neq *q, const int *cols, int k, const double *theta)
+{
+    double b = q->s_y;
+    for (int i = 0; i < k; i++)
+        b -= theta[i] * q->s_j[cols[i]];
+    return b;
+}
+
 static int score(struct an *A, struct cand_set *c)
 {
     double sse_held = 0.0;
     if (neq_fit(&A->fit_all, c->cols, c->k, c->theta, &c->sse_fit, NULL) != 0)
         return -1;
+    c->bias_held = c->meas_held = 0.0;
     for (size_t d = 0; d < A->nd; d++) {
         if (A->lodo) {
             struct neq rest;
@@ -628,8 +646,12 @@ static int score(struct an *A, struct cand_set *c)
             if (neq_fit(&rest, c->cols, c->k, th, &s, NULL) != 0)
                 return -1;
             sse_held += neq_sse(&A->fit[d], c->cols, c->k, th);
+            c->bias_held += fabs(neq_bias(&A->fit[d], c->cols, c->k, th));
+            c->meas_held += fabs(A->fit[d].s_m);
         } else {
             sse_held += neq_sse(&A->held[d], c->cols, c->k, c->theta);
+            c->bias_held += fabs(neq_bias(&A->held[d], c->cols, c->k, c->theta));
+            c->meas_held += fabs(A->held[d].s_m);
         }
     }
     c->sse_held = sse_held;
@@ -782,6 +804,9 @@ static int allowed(const struct an *A, const struct cand_set *c)
 static int earns(const struct an *A, const struct cand_set *t, const struct cand_set *cur)
 {
     if (!(t->bic < -A->o->bic_threshold))
+        return 0;
+    /* nor may the drives' held-out energies get worse (by half a percent of them) */
+    if (t->bias_held > cur->bias_held + 0.005 * t->meas_held)
         return 0;
     if (held_better(A, t, cur))
         return 1;
@@ -1014,17 +1039,29 @@ static int linearise(struct an *A, const struct ev_loop_effect *eff, int k)
 /* Exact metrics of every drive for effects eff (per drive: eff_d[d], k each). */
 static void exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS],
                           const int *k_d, struct acc_m *held, struct acc_m *whole_d,
-                          double *held_block_sse)
+                          double *held_block_sse, double *abs_err_kwh)
 {
     memset(held, 0, sizeof(*held));
     if (held_block_sse)
         *held_block_sse = 0.0;
+    if (abs_err_kwh)
+        *abs_err_kwh = 0.0;
     for (size_t d = 0; d < A->nd; d++) {
         struct dw *w = &A->w[d];
         size_t lo = A->lodo ? 0 : w->n_fit;
+        struct acc_m one;
         if (run(A->v, A->vv, w->m, w->sp, w->el, eff_d[d], k_d[d], w->p, w->s) != 0)
             continue;
-        metrics_add(w, w->p, w->s, lo, w->n, held);
+        memset(&one, 0, sizeof(one));
+        metrics_add(w, w->p, w->s, lo, w->n, &one);
+        held->e_model += one.e_model;
+        held->e_meas += one.e_meas;
+        held->sse_p += one.sse_p;
+        held->sse_s += one.sse_s;
+        held->n_p += one.n_p;
+        held->n_s += one.n_s;
+        if (abs_err_kwh) /* each drive's held-out energy, not their sum: errors may cancel */
+            *abs_err_kwh += fabs(one.e_model - one.e_meas);
         if (whole_d) {
             memset(&whole_d[d], 0, sizeof(whole_d[d]));
             metrics_add(w, w->p, w->s, 0, w->n, &whole_d[d]);
@@ -1180,7 +1217,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS] = NULL;
     int *k_d = NULL, rc = -1;
     struct acc_m held0, held1, *whole0 = NULL, *whole1 = NULL;
-    double v_sum = 0.0, v_n = 0.0, blk0 = 0.0, blk1 = 0.0, cap_factor;
+    double v_sum = 0.0, v_n = 0.0, blk0 = 0.0, blk1 = 0.0, abs0 = 0.0, abs1 = 0.0, cap_factor;
     struct ev_derived d0;
 
     memset(rep, 0, sizeof(*rep));
@@ -1314,7 +1351,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
                 rep->corr[s] = (double)NAN;
         }
     }
-    exact_metrics(&A, eff_d, k_d, &held0, whole0, &blk0);
+    exact_metrics(&A, eff_d, k_d, &held0, whole0, &blk0, &abs0);
     rep->before = metrics_of(&held0);
     for (size_t d = 0; d < nd; d++) {
         per[d].before = metrics_of(&whole0[d]);
@@ -1367,7 +1404,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
                 eff_d[d][0].from_s = eff_d[d][0].to_s = (double)NAN;
                 k_d[d] = 1;
             }
-            exact_metrics(&A, eff_d, k_d, &h, NULL, NULL);
+            exact_metrics(&A, eff_d, k_d, &h, NULL, NULL, NULL);
             {
                 struct ev_loop_metrics mm = metrics_of(&h);
                 c->heldout_energy_error_pct = mm.energy_error_pct;
@@ -1473,37 +1510,61 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
             }
             eff[i].ambiguous_with = best;
         }
-        /* the predictions: one set for all (split) or each drive from the others' fit */
-        for (size_t d = 0; d < nd; d++) {
-            memcpy(eff_d[d], eff, (size_t)k * sizeof(eff[0]));
-            k_d[d] = k;
-            if (A.lodo) {
-                struct neq rest;
-                double th[MAX_SET], s;
-                neq_sum(&rest, &A.fit_all, &A.fit[d], -1.0);
-                if (neq_fit(&rest, chosen.cols, chosen.k, th, &s, NULL) == 0)
-                    for (int i = 0; i < k; i++)
-                        eff_d[d][i].value = value_of(&A, chosen.cols[i], th[i] + shift[i]);
+        /* the strongest first (the set's columns and shifts move with their effects) */
+        for (int i = 0; i < k; i++)
+            for (int j = i + 1; j < k; j++)
+                if (eff[j].delta_bic > eff[i].delta_bic) {
+                    struct ev_loop_effect t = eff[i];
+                    int c = chosen.cols[i];
+                    double sh = shift[i];
+                    eff[i] = eff[j];
+                    eff[j] = t;
+                    chosen.cols[i] = chosen.cols[j];
+                    chosen.cols[j] = c;
+                    shift[i] = shift[j];
+                    shift[j] = sh;
+                }
+        /* the guard rails on exact runs: the held-out blocks no worse and no drive's held-out
+         * energy worse (half a percent); otherwise the weakest effect goes and the rest are
+         * refitted, until none is left */
+        for (;;) {
+            for (size_t d = 0; d < nd; d++) {
+                memcpy(eff_d[d], eff, (size_t)k * sizeof(eff[0]));
+                k_d[d] = k;
+                if (A.lodo) { /* each drive predicted from the others' fit */
+                    struct neq rest;
+                    double th[MAX_SET], sse;
+                    neq_sum(&rest, &A.fit_all, &A.fit[d], -1.0);
+                    if (neq_fit(&rest, chosen.cols, k, th, &sse, NULL) == 0)
+                        for (int i = 0; i < k; i++)
+                            eff_d[d][i].value = value_of(&A, chosen.cols[i], th[i] + shift[i]);
+                }
+            }
+            exact_metrics(&A, eff_d, k_d, &held1, whole1, &blk1, &abs1);
+            if (blk1 <= blk0 * (1.0 + 1e-9) && abs1 <= abs0 + 0.005 * fabs(held0.e_meas))
+                break;
+            if (k == 1) {
+                snprintf(rep->reason, sizeof(rep->reason),
+                         "the fitted %s made the held-out error worse (blocks %+.1f %%, "
+                         "energy %+.2f kWh over the drives) and is not named",
+                         ev_effect_info(eff[0].effect)->name, (sqrt(blk1 / blk0) - 1.0) * 100.0,
+                         abs1 - abs0);
+                k = 0;
+                for (size_t d = 0; d < nd; d++)
+                    k_d[d] = 0;
+                break;
+            }
+            k--;
+            {
+                double th[MAX_SET], sse;
+                if (neq_fit(&A.fit_all, chosen.cols, k, th, &sse, NULL) == 0)
+                    for (int i = 0; i < k; i++) {
+                        eff[i].value = value_of(&A, chosen.cols[i], th[i]);
+                        shift[i] = 0.0;
+                    }
             }
         }
-        exact_metrics(&A, eff_d, k_d, &held1, whole1, &blk1);
-        if (!(blk1 <= blk0 * (1.0 + 1e-9))) {
-            /* the guard rail: never an effect that makes the held-out error worse */
-            snprintf(rep->reason, sizeof(rep->reason),
-                     "the fitted %s made the held-out error worse (%+.1f %%) and is not named",
-                     ev_effect_info(eff[0].effect)->name, (sqrt(blk1 / blk0) - 1.0) * 100.0);
-            k = 0;
-            for (size_t d = 0; d < nd; d++)
-                k_d[d] = 0;
-        } else {
-            /* the strongest first */
-            for (int i = 0; i < k; i++)
-                for (int j = i + 1; j < k; j++)
-                    if (eff[j].delta_bic > eff[i].delta_bic) {
-                        struct ev_loop_effect t = eff[i];
-                        eff[i] = eff[j];
-                        eff[j] = t;
-                    }
+        if (k > 0) {
             memcpy(rep->effects, eff, (size_t)k * sizeof(eff[0]));
             rep->n_effects = k;
             rep->after = metrics_of(&held1);

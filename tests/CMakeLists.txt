@@ -82,3 +82,9 @@ add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJE
 add_test(NAME cli_loop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_loop.sh $<TARGET_FILE:evtelem>
          ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set_tests_properties(cli_loop PROPERTIES TIMEOUT 300)
+
+# The loop on a real car: tests/data/gecr (a Tesla Model 3's road drives and dyno tests, MIT;
+# about 5 s).
+add_test(NAME cli_realdata COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_realdata.sh
+         $<TARGET_FILE:evtelem> ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set_tests_properties(cli_realdata PROPERTIES TIMEOUT 300)
