@@ -1010,7 +1010,8 @@ static int linearise(struct an *A, const struct ev_loop_effect *eff, int k)
             w->y[j] = (w->meas[j] - base[j]) / w->sigma;
         for (int c = 0; c < NPE; c++) {
             int kk = k, found = -1;
-            memcpy(e2, eff, (size_t)k * sizeof(*eff));
+            if (k > 0)
+                memcpy(e2, eff, (size_t)k * sizeof(*eff));
             for (int j = 0; j < k; j++)
                 if (e2[j].effect == c && !isfinite(e2[j].from_s) && !isfinite(e2[j].to_s))
                     found = j;
