@@ -813,6 +813,20 @@ static int earns(const struct an *A, const struct cand_set *t, const struct cand
     return has_col(t, SW) && t->sw_hi < A->w[0].nobs && t->sse_held <= cur->sse_held * (1.0 + 1e-9);
 }
 
+/* Keeps t as the round's lowest BIC (top) and, if it earns its place, its best (ok). */
+static void offer(const struct an *A, const struct cand_set *t, const struct cand_set *cur,
+                  struct cand_set *top, int *have_top, struct cand_set *ok, int *have_ok)
+{
+    if (!*have_top || t->bic < top->bic) {
+        *top = *t;
+        *have_top = 1;
+    }
+    if (earns(A, t, cur) && (!*have_ok || t->bic < ok->bic)) {
+        *ok = *t;
+        *have_ok = 1;
+    }
+}
+
 static const char *set_name(const struct cand_set *c)
 {
     return c->cols[0] == SW ? "a switching accessory" : ev_effect_info(c->cols[0])->name;
@@ -859,14 +873,7 @@ static void select_set(struct an *A, struct cand_set *cur, char *reason, size_t 
                 continue;
             }
             t.bic = dbic(&t, cur);
-            if (!have_top || t.bic < top.bic) {
-                top = t;
-                have_top = 1;
-            }
-            if (earns(A, &t, cur) && (!have_ok || t.bic < ok.bic)) {
-                ok = t;
-                have_ok = 1;
-            }
+            offer(A, &t, cur, &top, &have_top, &ok, &have_ok);
         }
         /* a load that switches partway (single drive): the scan's freedom costs the BIC
          * threshold once more */
@@ -885,14 +892,7 @@ static void select_set(struct an *A, struct cand_set *cur, char *reason, size_t 
                 if (best_switch(A, &base, &t) != 0 || collinear_in(A, &t) || !physical(A, &t))
                     continue;
                 t.bic = dbic(&t, cur) + thr;
-                if (!have_top || t.bic < top.bic) {
-                    top = t;
-                    have_top = 1;
-                }
-                if (earns(A, &t, cur) && (!have_ok || t.bic < ok.bic)) {
-                    ok = t;
-                    have_ok = 1;
-                }
+                offer(A, &t, cur, &top, &have_top, &ok, &have_ok);
             }
         }
         if (!have_ok) {

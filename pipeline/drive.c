@@ -394,16 +394,23 @@ out:
     return rc;
 }
 
+/* The whole file (drive tables of a day fit; 2 GiB at most), or NULL with err set. */
+static char *read_text(const char *path, size_t *n, char *err, size_t len)
+{
+    char *text = fileio_read(path, (size_t)1 << 31, n);
+    if (!text)
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+    return text;
+}
+
 int drive_read_file(struct drive *dr, const char *path, char *err, size_t len)
 {
     size_t n;
-    char *text = fileio_read(path, (size_t)1 << 31, &n);
+    char *text = read_text(path, &n, err, len);
     int rc;
     memset(dr, 0, sizeof(*dr));
-    if (!text) {
-        snprintf(err, len, "%s: %s", path, strerror(errno));
+    if (!text)
         return -1;
-    }
     rc = drive_parse(dr, text, n, path, err, len);
     free(text);
     return rc;
@@ -885,13 +892,11 @@ int drive_to_route(const struct drive *dr, struct route_data *r, char *err, size
 int drive_load_route(const char *path, struct route_data *r, char *err, size_t len)
 {
     size_t n;
-    char *text = fileio_read(path, (size_t)1 << 31, &n);
+    char *text = read_text(path, &n, err, len);
     int rc;
     memset(r, 0, sizeof(*r));
-    if (!text) {
-        snprintf(err, len, "%s: %s", path, strerror(errno));
+    if (!text)
         return -1;
-    }
     if (drive_is_table(text, n)) {
         struct drive dr;
         rc = drive_parse(&dr, text, n, path, err, len);
