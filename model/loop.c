@@ -1216,7 +1216,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     struct an A;
     struct cand_set chosen;
     struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS] = NULL;
-    int *k_d = NULL, rc = -1;
+    int *k_d = NULL, rc = -1, too_few = 0;
     struct acc_m held0, held1, *whole0 = NULL, *whole1 = NULL;
     double v_sum = 0.0, v_n = 0.0, blk0 = 0.0, blk1 = 0.0, abs0 = 0.0, abs1 = 0.0, cap_factor;
     struct ev_derived d0;
@@ -1301,12 +1301,19 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     if (declare(&A) != 0 || linearise(&A, NULL, 0) != 0)
         goto out;
     {
+        /* too few observations to fit anything: the figures before, and why nothing more */
         size_t nfit = 0;
         for (size_t d = 0; d < nd; d++)
             for (size_t k = 0; k < A.w[d].nobs; k++)
                 nfit += A.w[d].part[k] == 0;
-        if (nfit < 10)
-            goto out; /* too short to fit anything */
+        if (nfit < (rep->soc_only ? 4u : 10u)) {
+            snprintf(rep->reason, sizeof(rep->reason),
+                     "too few %s to fit an effect (%zu in the fitting part; %s)",
+                     rep->soc_only ? "SOC windows" : "power blocks", nfit,
+                     rep->soc_only ? "the SOC must step at least 4 times, 120 s apart"
+                                   : "10 blocks of 10 s are needed");
+            too_few = 1;
+        }
     }
     neq_build(&A);
     /* an effect needs a signature (no regen without braking) and a place in the vocabulary */
@@ -1364,6 +1371,13 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
         rep->n_heldout += per[d].heldout;
     }
     rep->n_fit = A.lodo ? rep->n_samples : rep->n_samples - rep->n_heldout;
+    if (too_few) {
+        rep->after = rep->before;
+        for (size_t d = 0; d < nd; d++)
+            per[d].after = per[d].before;
+        rc = 0;
+        goto out;
+    }
 
     /* each effect alone: the candidates (the contract's list) */
     {

@@ -64,6 +64,18 @@ expect 0 "not measured" -- "$bin" residual --vehicle "$car" --drive "$tmp/zero.c
 "$bin" residual --vehicle "$car" --drive "$tmp/zero.csv" --json >"$tmp/zero.json" 2>/dev/null
 check "$tmp/zero.json" "d['drives'][0]['compared']=='soc' and d['identified'] is not None and abs(d['after']['energy_error_pct']) < abs(d['before']['energy_error_pct']) / 3 and d['after']['soc_rmse_pct'] < d['before']['soc_rmse_pct'] and all(abs(e['value']) < 25 for e in d['effects'] if e['effect']=='headwind')" "SOC-only, zero-filled columns"
 
+# ... and with the SOC in whole percent (a cheap logger): still a correction that predicts
+python3 - "$tmp/zero.csv" "$tmp/coarse.csv" <<'PY'
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+i = rows[0].index('soc_pct')
+for r in rows[1:]:
+    r[i] = '%.0f' % float(r[i])
+csv.writer(open(sys.argv[2], 'w')).writerows(rows)
+PY
+"$bin" residual --vehicle "$car" --drive "$tmp/coarse.csv" --json >"$tmp/coarse.json" 2>/dev/null
+check "$tmp/coarse.json" "d['identified'] is not None and abs(d['drives'][0]['after']['energy_error_pct']) < abs(d['drives'][0]['before']['energy_error_pct']) / 3" "SOC in 1 % steps"
+
 # Nothing measured to compare (zero power, a constant SOC): refused, saying what is missing
 python3 - "$tmp/zero.csv" "$tmp/none.csv" <<'PY'
 import csv, sys
