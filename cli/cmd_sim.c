@@ -8,6 +8,8 @@
 
 #include "battery.h"
 #include "commands.h"
+#include "drive.h"
+#include "grade.h"
 #include "output.h"
 #include "perf.h"
 #include "presets.h"
@@ -48,7 +50,11 @@ static void usage(FILE *f)
 "        A standard cycle: %s.\n"
 "    --route FILE\n"
 "        A route file: speed [mph] in column 1, elevation [m] in column 2, 1 Hz; commas,\n"
-"        tabs or spaces; an optional header row. Further columns are ignored.\n"
+"        tabs or spaces; an optional header row. Further columns are ignored. Or a drive\n"
+"        table (a CSV whose header names t_s and speed_mps, speed_kmh or speed_mph, and\n"
+"        elevation_m: see evtelem residual --help), resampled to 1 Hz. The elevation\n"
+"        becomes a grade as in every command (the least-squares slope over 150 m of\n"
+"        travel); a warning counts the steps that still hit the 35 %% grade clamp.\n"
 "    --cycles N\n"
 "        Run the route N times, stopping early at 10 %% SOC (default: 1).\n"
 "    --soc-limit PCT\n"
@@ -196,11 +202,15 @@ static void print_text(const struct ev_vehicle *v, const char *route_name,
     static const char *aero[] = {"traditional", "advanced"}, *batt[] = {"peukert", "advanced"};
 
     fprintf(f, "%s on %s\n", v->name, route_name);
-    fprintf(f, "  mass %.0f kg, pack %dS%dP %.1f V %.1f kWh, models: aero %s, rolling %s, "
-               "battery %s\n\n",
-            ev_vehicle_mass_kg(v), v->pack.series, v->pack.parallel, ev_pack_voltage_v(&v->pack),
-            ev_pack_energy_kwh(&v->pack), aero[v->aero_model], aero[v->rolling_model],
-            batt[v->battery_model]);
+    fprintf(f, "  mass %.0f kg, pack %dS%dP %.1f V %.1f kWh, models: ", ev_vehicle_mass_kg(v),
+            v->pack.series, v->pack.parallel, ev_pack_voltage_v(&v->pack),
+            ev_pack_energy_kwh(&v->pack));
+    if (v->roadload.enabled)
+        fprintf(f, "road load %.4g + %.4g v + %.4g v^2 N", v->roadload.a_n,
+                v->roadload.b_n_per_mps, v->roadload.c_n_per_mps2);
+    else
+        fprintf(f, "aero %s, rolling %s", aero[v->aero_model], aero[v->rolling_model]);
+    fprintf(f, ", battery %s\n\n", batt[v->battery_model]);
     fputs("Route Simulation Results\n", f);
     out_text_row(f, "Range [miles]", r->range_mi, 1);
     out_text_row(f, "Cycles Complete", r->cycles_complete, 2);
@@ -226,6 +236,24 @@ static void print_text(const struct ev_vehicle *v, const char *route_name,
         fputs("note: the SOC did not fall over a whole cycle: the range is unbounded\n", f);
     else if (r->reason == EV_STOPPED_MAX_CYCLES)
         fputs("note: stopped at the 10000-cycle safety bound\n", f);
+}
+
+/* The road every command drives (model/grade.h), with a warning when its grade still hits
+ * the model's clamp. */
+static int condition_grade(struct route_data *r)
+{
+    size_t raw;
+    long k = route_condition_grade(r, &raw);
+    if (k < 0) {
+        fputs("evtelem sim: out of memory\n", stderr);
+        return -1;
+    }
+    if (k > 0)
+        fprintf(stderr, "evtelem sim: warning: %s: %ld of %zu steps hit the 35 %% grade clamp "
+                        "after the elevation was smoothed over %.0f m of travel (%zu before): "
+                        "the elevation does not fit the distance\n",
+                r->name, k, r->n - 1, EV_GRADE_WINDOW_M, raw);
+    return 0;
 }
 
 static int parse_count(const char *s, long lo, long hi, long *out)
@@ -352,10 +380,12 @@ int cmd_sim(int argc, char **argv)
         goto out;
     }
     if ((cycle ? route_load_cycle(cycle, &route, err, sizeof(err))
-               : route_load_file(route_file, &route, err, sizeof(err))) != 0) {
+               : drive_load_route(route_file, &route, err, sizeof(err))) != 0) {
         fprintf(stderr, "evtelem sim: %s\n", err);
         goto out;
     }
+    if (condition_grade(&route) != 0)
+        goto out;
     er.speed_mps = route.speed_mps;
     er.elevation_m = route.elevation_m;
     er.n = route.n;

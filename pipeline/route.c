@@ -8,6 +8,7 @@
 #include <strings.h>
 
 #include "fileio.h"
+#include "grade.h"
 #include "presets.h"
 #include "route.h"
 #include "units.h"
@@ -24,9 +25,7 @@ void route_free(struct route_data *r)
     memset(r, 0, sizeof(*r));
 }
 
-/* Splits s in place into fields: on each comma or semicolon when the line has one (so an
- * empty CSV cell stays an empty field), else on runs of tabs and spaces. */
-static int split(char *s, char **f, int max)
+int route_split(char *s, char **f, int max)
 {
     int n = 0;
 
@@ -123,7 +122,7 @@ int route_parse(const char *text, size_t len, const char *name, struct route_dat
         memcpy(buf, text + pos, n);
         buf[n] = '\0';
         pos += n + (nl ? 1 : 0);
-        nf = split(buf, f, MAX_FIELDS);
+        nf = route_split(buf, f, MAX_FIELDS);
         if (nf == 0 || f[0][0] == '#')
             continue;
         if (to_num(f[0], &v[0]) != 0) {
@@ -234,4 +233,25 @@ int route_load_cycle(const char *name, struct route_data *r, char *err, size_t e
         return -1;
     }
     return route_parse(e->data, e->len, e->name, r, err, errlen);
+}
+
+long route_condition_grade(struct route_data *r, size_t *clamped_raw)
+{
+    double *out = malloc((r->n ? r->n : 1) * sizeof(double)),
+           *scratch = malloc((r->n ? r->n : 1) * sizeof(double));
+    long k;
+
+    *clamped_raw = 0;
+    if (!out || !scratch) {
+        free(out);
+        free(scratch);
+        return -1;
+    }
+    *clamped_raw = ev_grade_clamped(r->speed_mps, r->elevation_m, r->n, 1.0);
+    ev_grade_condition(r->speed_mps, r->elevation_m, r->n, 1.0, out, scratch);
+    memcpy(r->elevation_m, out, r->n * sizeof(double));
+    k = (long)ev_grade_clamped(r->speed_mps, r->elevation_m, r->n, 1.0);
+    free(out);
+    free(scratch);
+    return k;
 }

@@ -88,3 +88,15 @@ add_test(NAME test_dconf COMMAND test_dconf)
 add_test(NAME daemon_faults COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_daemon_faults.sh
          ${CMAKE_BINARY_DIR})
 set_tests_properties(daemon_faults PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# The loop of issue 13 through the binary: drive tables, several drives, archive sessions with
+# a measured wind (about 35 s; drives from tests/cli/make_drive.py, an independent simulation).
+add_test(NAME cli_loop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_loop.sh $<TARGET_FILE:evtelem>
+         ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set_tests_properties(cli_loop PROPERTIES TIMEOUT 300)
+
+# The loop on a real car: tests/data/gecr (a Tesla Model 3's road drives and dyno tests, MIT;
+# about 5 s).
+add_test(NAME cli_realdata COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_realdata.sh
+         $<TARGET_FILE:evtelem> ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set_tests_properties(cli_realdata PROPERTIES TIMEOUT 300)
