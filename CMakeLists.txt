@@ -42,9 +42,16 @@ add_subdirectory(model)
 add_subdirectory(decoders)
 add_subdirectory(pipeline)
 add_subdirectory(replay)
+# the browser side (dashboard/README.md): before cli/, which embeds the reports' template;
+# its CMake files go to dashboard.cmake/ so that build/dashboard/ holds only the page
+add_subdirectory(dashboard ${CMAKE_BINARY_DIR}/dashboard.cmake)
 add_subdirectory(cli)
 add_subdirectory(daemon)
 add_subdirectory(bench)
+# the broker snippet and the dashboard's ACL (dashboard/CMakeLists.txt) are conffiles too
+if(EVTELEM_CONFFILES)
+  file(APPEND ${CMAKE_BINARY_DIR}/daemon/conffiles "${EVTELEM_CONFFILES}")
+endif()
 
 if(BUILD_TESTING)
   enable_testing()
@@ -66,5 +73,5 @@ set(CPACK_PACKAGING_INSTALL_PREFIX ${CMAKE_INSTALL_PREFIX})
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
-set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "gpsd, can-utils, mosquitto-clients")
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "gpsd, can-utils, mosquitto, mosquitto-clients")
 include(CPack)

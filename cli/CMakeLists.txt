@@ -2,9 +2,17 @@
 # Uses pipeline and replay (and below); nothing includes cli/ but cli itself.
 # Everything but main.c is a library, so that tests can link the subcommands.
 add_library(evtelem_cli STATIC
-  cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_residual.c cmd_sim.c cmd_synth.c plot.c)
+  cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_residual.c cmd_sim.c cmd_synth.c plot.c
+  cmd_report.c report.c report_sim.c)
 target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(evtelem_cli PUBLIC evtelem_pipeline evtelem_replay)
+# The reports' template (dashboard/CMakeLists.txt) compiled in: a report needs no install path.
+# Without node_modules there is none, and `evtelem report` says so when run.
+if(EVTELEM_DASHBOARD)
+  embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_report.c report ${EVTELEM_REPORT_SHELL})
+  target_sources(evtelem_cli PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/embed_report.c)
+  target_compile_definitions(evtelem_cli PRIVATE EVTELEM_HAVE_REPORT=1)
+endif()
 
 add_executable(evtelem main.c)
 target_link_libraries(evtelem PRIVATE evtelem_cli)

@@ -12,6 +12,7 @@
 #include "perf.h"
 #include "presets.h"
 #include "profile.h"
+#include "report.h"
 #include "route.h"
 #include "sim.h"
 #include "units.h"
@@ -31,7 +32,7 @@ static void usage(FILE *f)
 "SYNOPSIS\n"
 "    evtelem sim --vehicle PRESET|FILE (--cycle NAME | --route FILE)\n"
 "                [--cycles N | --soc-limit PCT] [--set SECTION.KEY=VALUE]...\n"
-"                [--timeseries FILE.csv] [--json]\n"
+"                [--timeseries FILE.csv] [--report FILE.html] [--json]\n"
 "\n"
 "DESCRIPTION\n"
 "    Runs the drive-cycle model of \"Advances in Electric Drive Vehicle Modeling\" (ch. 4):\n"
@@ -58,6 +59,16 @@ static void usage(FILE *f)
 "        or --set battery.temperature_c=0. May be repeated.\n"
 "    --timeseries FILE.csv\n"
 "        Write every step's variables (speed, forces, motor, battery, losses) to FILE.\n"
+"    --report FILE.html\n"
+"        Write one self-contained HTML report (every script and datum inline; it opens\n"
+"        offline): the Route Simulation and Vehicle Performance Results and the thesis's\n"
+"        22 plots (ch. 5 section 3.9), each an element with data-plot = its name:\n"
+"        velocity_distance, soc_time, soc_distance, energy_time, energy_distance,\n"
+"        power_time, power_distance, elevation_time, elevation_distance, pack_voltage_time,\n"
+"        pack_current_time, motor_efficiency_time, motor_torque_time, motor_rpm_time,\n"
+"        torque_speed, losses_time, total_loss_time, losses_pie, gear_time, acceleration,\n"
+"        velocity_elevation and compare (the route file's comparison columns against the\n"
+"        simulation when it has them, else the route's speed against the one achieved).\n"
 "    --json\n"
 "        Print one JSON object: {\"route\": {range_mi, cycles_complete, ending_soc_pct,\n"
 "        energy_kwh, accessory_kwh, charge_time_h, wh_per_mi, ...}, \"performance\":\n"
@@ -113,6 +124,33 @@ static void ts_step(void *ctx, int cycle, const struct ev_state *s, const struct
                 o->loss_motor_w / 1000.0, o->loss_battery_w / 1000.0,
                 o->p_friction_brake_w / 1000.0, o->limited) < 0)
         c->failed = 1;
+}
+
+/* --report beside --timeseries: every step goes to each that is on. */
+struct step_fan {
+    struct ts_ctx *ts;
+    struct report_sim *rs;
+};
+
+static void fan_step(void *ctx, int cycle, const struct ev_state *s, const struct ev_step_out *o)
+{
+    struct step_fan *f = ctx;
+    if (f->ts->f)
+        ts_step(f->ts, cycle, s, o);
+    if (f->rs)
+        report_sim_step(f->rs, cycle, s, o);
+}
+
+/* Writes the --report file after the run; 0 or -1 (the message printed). */
+static int sim_report(struct report_sim *rs, const char *path, const char *route_name,
+                      const struct ev_sim_result *res, const struct ev_perf_result *perf)
+{
+    char err[1200];
+    if (report_sim_finish(rs, route_name, res, perf, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem sim: --report %s: %s\n", path, err);
+        return -1;
+    }
+    return 0;
 }
 
 static const char *stop_text(enum ev_stop_reason r)
@@ -247,8 +285,12 @@ int cmd_sim(int argc, char **argv)
         {"route", required_argument, NULL, 'r'},   {"cycles", required_argument, NULL, 'n'},
         {"soc-limit", required_argument, NULL, 's'}, {"set", required_argument, NULL, 'S'},
         {"timeseries", required_argument, NULL, 't'}, {"json", no_argument, NULL, 'j'},
+        {"report", required_argument, NULL, 'R'},
         {"help", no_argument, NULL, 'h'},           {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *cycle = NULL, *route_file = NULL, *ts_file = NULL;
+    const char *report_file = NULL;
+    struct report_sim *rs = NULL;
+    struct step_fan fan;
     const char *sets[MAX_SETS];
     int n_sets = 0, json = 0, c, rc = 1, have_cycles = 0, have_soc = 0;
     struct ev_sim_opts so = {EV_STOP_CYCLES, 1, 0.0, 10000};
@@ -311,6 +353,9 @@ int cmd_sim(int argc, char **argv)
         case 'j':
             json = 1;
             break;
+        case 'R':
+            report_file = optarg;
+            break;
         case 'h':
             usage(stdout);
             return 0;
@@ -369,7 +414,13 @@ int cmd_sim(int argc, char **argv)
         ts.route = &route;
         ts_header(ts.f);
     }
-    if (ev_sim_route(veh, &er, &so, ts.f ? ts_step : NULL, &ts, &res) != 0 ||
+    if (report_file && !(rs = report_sim_begin(report_file, veh, &route, err, sizeof(err)))) {
+        fprintf(stderr, "evtelem sim: --report %s: %s\n", report_file, err);
+        goto out;
+    }
+    fan.ts = &ts;
+    fan.rs = rs;
+    if (ev_sim_route(veh, &er, &so, ts.f || rs ? fan_step : NULL, &fan, &res) != 0 ||
         ev_performance(veh, &perf) != 0) {
         fprintf(stderr, "evtelem sim: %s: the vehicle cannot be simulated (mass, pack or tire "
                         "not positive)\n", vehicle);
@@ -384,6 +435,12 @@ int cmd_sim(int argc, char **argv)
         }
         ts.f = NULL;
     }
+    if (rs) {
+        struct report_sim *r = rs;
+        rs = NULL; /* finished (and freed) either way */
+        if (sim_report(r, report_file, cycle ? cycle : route_file, &res, &perf) != 0)
+            goto out;
+    }
     if (json)
         print_json(veh, cycle ? cycle : route_file, &res, &perf);
     else
@@ -394,6 +451,7 @@ int cmd_sim(int argc, char **argv)
     }
     rc = 0;
 out:
+    report_sim_free(rs);
     if (ts.f)
         fclose(ts.f);
     route_free(&route);

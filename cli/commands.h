@@ -14,5 +14,6 @@ int cmd_fit(int argc, char **argv);
 int cmd_ingest(int argc, char **argv);
 int cmd_sessions(int argc, char **argv);
 int cmd_export(int argc, char **argv);
+int cmd_report(int argc, char **argv);
 
 #endif

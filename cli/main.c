@@ -16,6 +16,7 @@ static const struct {
     {"ingest", cmd_ingest, "run a recorded drive (bundle) through the pipeline into the archive"},
     {"sessions", cmd_sessions, "list the sessions of an archive"},
     {"export", cmd_export, "write a session as csv, xlsx, the thesis's comparison file, or gpx"},
+    {"report", cmd_report, "write a session as one self-contained HTML report with the plots"},
     {"replay", cmd_replay, "play a recorded drive onto (v)can and ptys in real time"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
 };

@@ -1,0 +1,508 @@
+/* app.js: the live dashboard. Connects to the broker that served the page (mosquitto's
+ * websockets listener with http_dir), finds every vehicle under evtelem/ from its retained
+ * status, and shows the chosen one: big numbers, time-synced charts of a chosen window, the
+ * track coloured by residual, per-source freshness, events, the loop's finding and the
+ * session. Topics and JSON: docs/pipeline.md; this page: docs/dashboard.md.
+ *
+ * Test hooks (a contract): every live value is an element with data-key = its snapshot key
+ * and data-value = the raw value as received (the JSON text of that member); it gets
+ * data-stale when it has had no value for more than 5 s (or the car said offline); every
+ * chart is an element with data-plot = its name, holding its canvas or SVG, and
+ * data-points = the points it holds. Classic script (see evcharts.js for why). */
+(function () {
+  'use strict';
+  const STALE_MS = 5000;
+  const CAP = 36000;          /* points held: 1 h at 10 Hz, 10 h at 1 Hz; memory stays flat */
+  const EVENTS_MAX = 200;
+  const REDRAW_MS = 500;      /* charts redraw at most twice a second, whatever the rate */
+  const COLS = ['ts', 'speed_mps', 'power_kw', 'model_power_kw', 'residual_kw', 'soc_pct',
+                'model_soc_pct', 'energy_kwh', 'model_energy_kwh', 'lat', 'lon', 'session'];
+  /* retained plain values (first paint) and the snapshot keys they stand for */
+  const RETAINED = {'state/speed_mps': 'speed_mps', 'state/power_kw': 'power_kw',
+                    'state/soc_pct': 'soc_pct', 'model/power_kw': 'model_power_kw',
+                    'model/soc_pct': 'model_soc_pct', 'model/range_km': 'model_range_km'};
+  const $ = s => document.querySelector(s);
+  const ev = window.evcharts;
+
+  const st = {
+    client: null, vehicles: new Map(), root: null, online: false,
+    ring: new ev.Ring(CAP, COLS), live: new Map(), snapshotSeen: false,
+    dupes: 0, badJson: 0, lastSession: null, sessionStart: new Map(), summary: null,
+    src: {can: 0, gps: 0, wind: 0}, healthAt: 0, dirty: false, redrawTimer: null,
+    follow: true, windowS: 600, zoom: null, mapUpTo: 0, mapEvicted: 0, charts: {}, map: null,
+  };
+
+  /* --- raw members of a flat JSON object: the text of each top-level value ------------- */
+  function rawMembers(text) {
+    const out = new Map();
+    let i = 0;
+    const n = text.length;
+    const ws = () => { while (i < n && /\s/.test(text[i])) i++; };
+    const str = () => { const s = i; i++; while (i < n && text[i] !== '"') { if (text[i] === '\\') i++; i++; } i++; return text.slice(s, i); };
+    const val = () => {
+      const s = i;
+      if (text[i] === '"') return str();
+      if (text[i] === '{' || text[i] === '[') {
+        let depth = 0;
+        while (i < n) {
+          const c = text[i];
+          if (c === '"') { str(); continue; }
+          if (c === '{' || c === '[') depth++;
+          else if (c === '}' || c === ']') { depth--; if (depth === 0) { i++; break; } }
+          i++;
+        }
+        return text.slice(s, i);
+      }
+      while (i < n && text[i] !== ',' && text[i] !== '}' && !/\s/.test(text[i])) i++;
+      return text.slice(s, i);
+    };
+    ws();
+    if (text[i] !== '{') return out;
+    i++;
+    for (;;) {
+      ws();
+      if (i >= n || text[i] === '}') break;
+      const k = JSON.parse(str());
+      ws(); i++; ws(); /* the colon */
+      out.set(k, val());
+      ws();
+      if (text[i] === ',') i++;
+    }
+    return out;
+  }
+
+  /* --- live values --------------------------------------------------------------------- */
+  const FMT = {
+    speed_mps: v => (v * 3.6).toFixed(1), power_kw: v => v.toFixed(1), model_power_kw: v => v.toFixed(1),
+    residual_kw: v => v.toFixed(2), soc_pct: v => v.toFixed(1), model_soc_pct: v => v.toFixed(1),
+    model_range_km: v => v.toFixed(0), pack_v: v => v.toFixed(1), pack_a: v => v.toFixed(1),
+    energy_kwh: v => v.toFixed(3), model_energy_kwh: v => v.toFixed(3), wind_mps: v => v.toFixed(1),
+    wind_dir_deg: v => v.toFixed(0), heading_deg: v => v.toFixed(0), elevation_m: v => v.toFixed(1),
+    lat: v => v.toFixed(6), lon: v => v.toFixed(6),
+    ts: v => new Date(v * 1000).toISOString().replace('T', ' ').slice(0, 19) + ' UTC',
+  };
+  function liveEl(key) {
+    let el = st.live.get(key);
+    if (el) return el;
+    el = document.querySelector(`[data-key="${CSS.escape(key)}"]`);
+    if (!el) { /* a key this page does not know (a newer publisher): listed as it comes */
+      const row = document.createElement('tr');
+      const th = document.createElement('th');
+      th.textContent = key;
+      el = document.createElement('td');
+      el.dataset.key = key;
+      row.appendChild(th);
+      row.appendChild(el);
+      $('#other-values').appendChild(row);
+    }
+    el._t = 0;
+    st.live.set(key, el);
+    return el;
+  }
+  function setLive(key, raw, now, retained) {
+    const el = liveEl(key);
+    el.dataset.value = raw;
+    let v = null;
+    try { v = JSON.parse(raw); } catch (e) { v = raw; }
+    if (v !== null) el._t = retained ? -1 : now; /* a retained value's age is unknown */
+    let text;
+    if (v === null) text = '-';
+    else if (typeof v === 'number') text = FMT[key] ? FMT[key](v) : String(v);
+    else if (typeof v === 'object') text = Object.values(v).join(' / ');
+    else text = String(v);
+    const out = el.querySelector('.v') || el;
+    out.textContent = text;
+    markStale(el, Date.now());
+  }
+  function markStale(el, now) {
+    const stale = !st.online || !(el._t > 0) || now - el._t > STALE_MS;
+    if (stale !== el.hasAttribute('data-stale')) el.toggleAttribute('data-stale', stale);
+  }
+  function staleTick() {
+    const now = Date.now();
+    for (const el of st.live.values()) markStale(el, now);
+    for (const [name, t] of Object.entries(st.src)) {
+      const el = $(`[data-source="${name}"]`);
+      const age = t > 0 ? (now - t) / 1000 : null;
+      el.dataset.ageS = age == null ? '' : age.toFixed(1);
+      el.querySelector('.age').textContent = age == null ? 'no data' : age < 1.5 ? 'live' : `${age.toFixed(0)} s ago`;
+      el.toggleAttribute('data-stale', !st.online || age == null || age * 1000 > STALE_MS);
+    }
+    const h = $('[data-role="health"]');
+    h.toggleAttribute('data-stale', !st.healthAt || now - st.healthAt > 30000);
+    sessionTick();
+  }
+
+  /* --- snapshots ----------------------------------------------------------------------- */
+  function onSnapshot(text) {
+    let obj;
+    try { obj = JSON.parse(text); } catch (e) { obj = null; }
+    if (!obj || typeof obj !== 'object' || typeof obj.ts !== 'number') {
+      st.badJson++;
+      $('[data-role="bad"]').textContent = String(st.badJson);
+      return;
+    }
+    /* at least once: the same row may come twice (a broker or car restart); seq names it
+     * when the publisher sends one, else the session and the grid time */
+    const key = obj.seq != null ? `q${obj.session}:${obj.seq}`
+              : `s${obj.session}:${obj.mono_s != null ? obj.mono_s : obj.ts}`;
+    if (st.ring.has(key)) {
+      st.dupes++;
+      $('[data-role="dupes"]').textContent = String(st.dupes);
+      return;
+    }
+    const now = Date.now();
+    st.snapshotSeen = true;
+    for (const [k, raw] of rawMembers(text)) setLive(k, raw, now, false);
+    const wasLast = st.ring.length === 0 || obj.ts >= st.ring.x(st.ring.length - 1);
+    st.ring.push(key, obj);
+    if (!wasLast) st.mapUpTo = -1; /* a late point: the map is redrawn from the ring */
+    if (obj.pack_v != null || obj.pack_a != null) st.src.can = now;
+    if (obj.lat != null && obj.lon != null) st.src.gps = now;
+    if (obj.wind_mps != null) st.src.wind = now;
+    if (obj.session != null && !st.sessionStart.has(obj.session)) st.sessionStart.set(obj.session, obj.ts);
+    st.lastSession = obj.session;
+    derived(obj);
+    scheduleRedraw();
+  }
+
+  function setDerived(name, v, text) {
+    const el = $(`[data-derived="${name}"]`);
+    el.dataset.value = v == null ? '' : String(v);
+    el.querySelector('.v').textContent = v == null ? '-' : text;
+  }
+  /* Wh/km over the points held (energy is cumulative per session; distance from speed x
+   * time between consecutive points of the session, gaps over 5 s skipped); the wind
+   * relative to the car from the wind's compass direction and the heading. */
+  function derived(o) {
+    const r = st.ring, n = r.length;
+    let dist = 0, e0 = null, e1 = null;
+    for (let i = n - 1; i > 0 && n - i < 7200; i--) {
+      if (r.get('session', i) !== o.session) break;
+      const dt = r.x(i) - r.x(i - 1), v0 = r.get('speed_mps', i - 1), v1 = r.get('speed_mps', i);
+      if (dt > 0 && dt <= 5 && v0 != null && v1 != null && r.get('session', i - 1) === o.session) dist += 0.5 * (v0 + v1) * dt;
+      const e = r.get('energy_kwh', i - 1);
+      if (e != null) e0 = e;
+      if (e1 == null) e1 = r.get('energy_kwh', i);
+    }
+    const whkm = dist > 200 && e0 != null && e1 != null ? (e1 - e0) * 1000 / (dist / 1000) : null;
+    setDerived('wh_per_km', whkm, whkm == null ? '-' : whkm.toFixed(0));
+    if (o.wind_mps != null && o.wind_dir_deg != null && o.heading_deg != null) {
+      const rel = ((o.wind_dir_deg - o.heading_deg) % 360 + 540) % 360 - 180; /* from the bow, + right */
+      const head = o.wind_mps * Math.cos(rel * Math.PI / 180);
+      setDerived('wind_relative_deg', rel,
+        `${Math.abs(rel).toFixed(0)}° ${rel >= 0 ? 'right' : 'left'}, head ${head.toFixed(1)} m/s`);
+    } else {
+      setDerived('wind_relative_deg', null, '-');
+    }
+  }
+
+  /* --- charts and map ------------------------------------------------------------------ */
+  function makeCharts() {
+    const C = ev.COLORS;
+    const x = {label: 'time', time: true};
+    const specs = {
+      power_time: {title: 'Battery power', x, sync: 'live', series: [
+        {label: 'measured kW', color: C.measured, unit: 'kW', col: 'power_kw'},
+        {label: 'model kW', color: C.model, unit: 'kW', col: 'model_power_kw'}]},
+      residual_time: {title: 'Residual (measured - model)', x, sync: 'live', height: 140, series: [
+        {label: 'residual kW', color: C.residual, unit: 'kW', col: 'residual_kw'}]},
+      speed_time: {title: 'Speed', x, sync: 'live', height: 160, series: [
+        {label: 'speed km/h', color: C.speed, unit: 'km/h', col: 'speed_mps', factor: 3.6, dec: 1}]},
+      soc_time: {title: 'State of charge', x, sync: 'live', height: 160, series: [
+        {label: 'measured %', color: C.measured, unit: '%', col: 'soc_pct', dec: 1},
+        {label: 'model %', color: C.model, unit: '%', col: 'model_soc_pct', dec: 1}]},
+      energy_time: {title: 'Energy used this session', x, sync: 'live', height: 160, series: [
+        {label: 'measured kWh', color: C.measured, unit: 'kWh', col: 'energy_kwh', dec: 3},
+        {label: 'model kWh', color: C.model, unit: 'kWh', col: 'model_energy_kwh', dec: 3}]},
+    };
+    for (const [name, spec] of Object.entries(specs)) {
+      const el = $(`[data-plot="${name}"]`);
+      st.charts[name] = {el, spec};
+      ev.lineChart(el, spec, [[], ...spec.series.map(() => [])]);
+    }
+    const g = ev.group('live');
+    g.zoomFns.push((min, max, u) => {
+      if (st.redrawing) return;
+      const xs = u.data[0], n = xs.length;
+      if (!n || (min <= xs[0] && max >= xs[n - 1])) { /* a double click: back to live */
+        st.follow = true;
+        st.zoom = null;
+        $('#follow').hidden = true;
+        scheduleRedraw();
+        return;
+      }
+      st.follow = false; /* a drag zoom holds the window until "follow live" */
+      st.zoom = [min, max];
+      $('#follow').hidden = false;
+      scheduleRedraw();
+    });
+    st.map = ev.trackMap($('[data-plot="track_map"]'), {sync: 'live', tileUrl: localStorage.getItem('evtelem.tileUrl') || ''});
+    $('#map-legend').appendChild(st.map.legend());
+  }
+
+  function scheduleRedraw() {
+    st.dirty = true;
+    if (!st.redrawTimer) st.redrawTimer = setTimeout(redraw, REDRAW_MS);
+  }
+  function redraw() {
+    st.redrawTimer = null;
+    if (!st.dirty) return;
+    st.dirty = false;
+    const r = st.ring, n = r.length;
+    let from = 0, to = n, range = null;
+    if (n) {
+      const last = r.x(n - 1);
+      if (st.follow) {
+        const lo = st.windowS > 0 ? last - st.windowS : -Infinity;
+        from = st.windowS > 0 ? r.lowerBound(lo) : 0;
+        range = [Math.max(lo, r.x(0)), last];
+        if (range[1] - range[0] < 1) range = [range[1] - 1, range[1]];
+      } else {
+        from = r.lowerBound(st.zoom[0]);
+        to = Math.min(n, r.lowerBound(st.zoom[1]) + 1);
+        range = st.zoom;
+      }
+    }
+    st.redrawing = true;
+    const xs = r.slice('ts', from, to);
+    for (const {el, spec} of Object.values(st.charts)) {
+      const data = [xs];
+      for (const s of spec.series) {
+        let ys = r.slice(s.col, from, to);
+        if (s.factor) ys = ys.map(v => v == null ? null : v * s.factor);
+        data.push(ys);
+      }
+      ev.setChartData(el, data, range);
+      el.dataset.held = String(n);
+    }
+    st.redrawing = false;
+    /* the map holds the whole ring (decimated by distance); rebuilt when points left it */
+    if (st.mapUpTo < 0 || r.evicted !== st.mapEvicted) {
+      st.map.clear();
+      st.mapUpTo = 0;
+      st.mapEvicted = r.evicted;
+    }
+    for (let i = st.mapUpTo; i < n; i++) st.map.add(r.x(i), r.get('lat', i), r.get('lon', i), r.get('residual_kw', i));
+    st.mapUpTo = n;
+    st.map.fit(false);
+    $('[data-role="held"]').textContent = String(n);
+    if (st.dirty && !st.redrawTimer) st.redrawTimer = setTimeout(redraw, REDRAW_MS);
+  }
+
+  /* --- the other topics ---------------------------------------------------------------- */
+  function onStatus(root, payload, retained) {
+    const id = root.replace(/^evtelem\//, '');
+    const v = st.vehicles.get(root) || {root, id};
+    v.status = payload;
+    st.vehicles.set(root, v);
+    renderPicker();
+    if (!st.root && (payload === 'online' || !retained)) choose(root);
+    else if (!st.root) setTimeout(() => { if (!st.root) choose(root); }, 1500); /* none online */
+    if (root === st.root) showStatus();
+  }
+  function renderPicker() {
+    const sel = $('#vehicle');
+    const roots = [...st.vehicles.keys()].sort();
+    sel.textContent = '';
+    for (const root of roots) {
+      const v = st.vehicles.get(root);
+      const o = document.createElement('option');
+      o.value = root;
+      o.dataset.status = v.status;
+      o.textContent = `${v.id} (${v.status})`;
+      if (root === st.root) o.selected = true;
+      sel.appendChild(o);
+    }
+    $('[data-role="vehicles"]').textContent = String(roots.length);
+  }
+  function showStatus() {
+    const v = st.vehicles.get(st.root);
+    const s = v ? v.status : 'unknown';
+    st.online = s === 'online';
+    const el = $('[data-role="car-status"]');
+    el.dataset.status = s;
+    el.textContent = s;
+    staleTick();
+  }
+
+  function onEvent(name, text) {
+    let obj = null;
+    try { obj = JSON.parse(text); } catch (e) { obj = null; }
+    const li = document.createElement('li');
+    li.dataset.event = name;
+    const when = obj && typeof obj.ts === 'number' ? FMT.ts(obj.ts).slice(11, 19) : new Date().toISOString().slice(11, 19);
+    const detail = obj && typeof obj === 'object' ? Object.entries(obj).filter(([k]) => k !== 'ts' && k !== 'session')
+      .map(([k, v]) => `${k}=${typeof v === 'object' ? JSON.stringify(v) : v}`).join(' ') : text;
+    li.textContent = `${when} ${name} ${detail}`;
+    const ul = $('#events');
+    ul.insertBefore(li, ul.firstChild);
+    while (ul.children.length > EVENTS_MAX) ul.removeChild(ul.lastChild);
+    $('[data-role="events-count"]').textContent = String(ul.children.length);
+  }
+
+  function onEffect(text) {
+    const el = $('[data-role="effect"]');
+    el.dataset.value = text;
+    let e = null;
+    try { e = JSON.parse(text); } catch (x) { e = null; }
+    if (!e) { el.textContent = text; return; }
+    const pct = v => v == null ? '-' : `${v.toFixed(1)} %`;
+    el.textContent = (e.effect ? `${e.effect} = ${e.value} ${e.unit || ''}` : 'no effect found') +
+      (e.ambiguous_with ? ` (or ${e.ambiguous_with})` : '') +
+      `; energy error ${pct(e.before && e.before.energy_error_pct)} -> ${pct(e.after && e.after.energy_error_pct)}` +
+      (e.samples != null ? `, ${e.samples} s` : '');
+  }
+
+  function onSummary(id, text) {
+    let s = null;
+    try { s = JSON.parse(text); } catch (e) { s = null; }
+    if (!s) return;
+    st.summary = {id, s};
+    const el = $('[data-role="summary"]');
+    el.dataset.session = id;
+    el.dataset.value = text;
+    el.textContent = `session ${id}: ${(s.duration_s / 60).toFixed(1)} min, ${s.distance_km.toFixed(2)} km, ` +
+      `${s.energy_measured_kwh.toFixed(3)} kWh measured, ${s.energy_model_kwh.toFixed(3)} kWh model` +
+      (s.energy_error_pct != null ? ` (${s.energy_error_pct > 0 ? '+' : ''}${s.energy_error_pct.toFixed(1)} %)` : '') +
+      `, SOC ${s.soc_start_pct.toFixed(1)} -> ${s.soc_end_pct.toFixed(1)} %`;
+  }
+  function sessionTick() {
+    const id = st.lastSession;
+    const t0 = id != null ? st.sessionStart.get(id) : null;
+    const n = st.ring.length;
+    $('[data-role="session-start"]').textContent = t0 != null ? FMT.ts(t0) : '-';
+    if (t0 != null && n) {
+      const d = st.ring.x(n - 1) - t0;
+      $('[data-role="session-duration"]').textContent =
+        `${Math.floor(d / 3600)}:${String(Math.floor(d / 60) % 60).padStart(2, '0')}:${String(Math.floor(d) % 60).padStart(2, '0')}`;
+    }
+  }
+
+  function onHealth(text) {
+    let h = null;
+    try { h = JSON.parse(text); } catch (e) { h = null; }
+    if (!h) return;
+    st.healthAt = Date.now();
+    const el = $('[data-role="health"]');
+    el.dataset.value = text;
+    const parts = [];
+    if (h.frames_per_s != null) parts.push(`CAN ${h.frames_per_s} frames/s`);
+    if (h.clock) parts.push(`clock ${h.clock.source}/${h.clock.quality}` +
+      (h.clock.gps_offset_s != null ? ` (GPS ${h.clock.gps_offset_s > 0 ? '+' : ''}${h.clock.gps_offset_s} s)` : ''));
+    parts.push(`drops ${h.drops}`, `backlog ${h.outbox_backlog}`, `errors ${h.parse_errors}`);
+    el.textContent = parts.join(', ');
+    /* the live daemon names its sources: a closed one is shown as such */
+    if (Array.isArray(h.sources)) {
+      for (const s of h.sources) {
+        const kind = /can|obd/i.test(s.name) ? 'can' : /gps/i.test(s.name) ? 'gps' : /wind|serial|tty/i.test(s.name) ? 'wind' : null;
+        if (!kind) continue;
+        $(`[data-source="${kind}"] .open`).textContent = s.open ? '' : ' (closed)';
+      }
+    }
+  }
+
+  /* --- MQTT ---------------------------------------------------------------------------- */
+  function subscribeVehicle(root) {
+    st.client.subscribe(`${root}/#`, {qos: 1});
+  }
+  function choose(root) {
+    if (root === st.root) return;
+    if (st.root) st.client.unsubscribe(`${st.root}/#`);
+    st.root = root;
+    st.ring.clear();
+    st.snapshotSeen = false;
+    st.sessionStart.clear();
+    st.lastSession = null;
+    for (const el of st.live.values()) { el._t = 0; el.removeAttribute('data-value'); }
+    for (const k of Object.keys(st.src)) st.src[k] = 0;
+    st.mapUpTo = -1;
+    $('#events').textContent = '';
+    $('[data-role="effect"]').textContent = '-';
+    $('[data-role="summary"]').textContent = '-';
+    renderPicker();
+    showStatus();
+    subscribeVehicle(root);
+    scheduleRedraw();
+  }
+
+  const utf8 = new TextDecoder();
+  function onMessage(topic, buf, packet) {
+    const text = utf8.decode(buf);
+    const retained = !!packet.retain;
+    if (topic.endsWith('/status') && (text === 'online' || text === 'offline')) {
+      onStatus(topic.slice(0, -7), text, retained);
+      if (!st.root || !topic.startsWith(st.root + '/')) return;
+    }
+    if (!st.root || !topic.startsWith(st.root + '/')) return;
+    const sub = topic.slice(st.root.length + 1);
+    if (sub === 'snapshot') onSnapshot(text);
+    else if (sub === 'health') onHealth(text);
+    else if (sub === 'model/effect') onEffect(text);
+    else if (sub.startsWith('event/')) onEvent(sub.slice(6), text);
+    else if (/^session\/\d+\/summary$/.test(sub)) onSummary(sub.split('/')[1], text);
+    else if (sub === 'session/current') $('[data-role="session-current"]').textContent = text;
+    else if (RETAINED[sub] && !st.snapshotSeen) setLive(RETAINED[sub], text, Date.now(), retained);
+  }
+
+  function connect() {
+    const url = (location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/';
+    const conn = $('[data-role="connection"]');
+    $('[data-role="broker"]').textContent = location.host;
+    const c = mqtt.connect(url, {
+      clientId: 'evtelem-dash-' + Math.random().toString(16).slice(2, 10),
+      clean: true, keepalive: 30, reconnectPeriod: 1000, connectTimeout: 5000, protocolVersion: 4,
+    });
+    st.client = c;
+    c.on('connect', () => {
+      conn.textContent = 'connected';
+      conn.dataset.state = 'connected';
+      /* vehicles: a retained status at any root under evtelem/ up to three levels deep */
+      c.subscribe(['evtelem/+/status', 'evtelem/+/+/status', 'evtelem/+/+/+/status'], {qos: 1});
+      if (st.root) subscribeVehicle(st.root);
+    });
+    c.on('reconnect', () => { conn.textContent = 'reconnecting'; conn.dataset.state = 'reconnecting'; });
+    c.on('close', () => { if (conn.dataset.state === 'connected') { conn.textContent = 'disconnected'; conn.dataset.state = 'disconnected'; } });
+    c.on('error', () => { conn.textContent = 'error'; conn.dataset.state = 'error'; });
+    c.on('message', onMessage);
+  }
+
+  /* --- controls ------------------------------------------------------------------------ */
+  function controls() {
+    $('#vehicle').addEventListener('change', e => choose(e.target.value));
+    $('#window').addEventListener('change', e => {
+      st.windowS = Number(e.target.value);
+      st.follow = true;
+      st.zoom = null;
+      $('#follow').hidden = true;
+      scheduleRedraw();
+    });
+    $('#follow').addEventListener('click', () => {
+      st.follow = true;
+      st.zoom = null;
+      $('#follow').hidden = true;
+      scheduleRedraw();
+    });
+    $('#recenter').addEventListener('click', () => st.map.fit(true));
+    const tile = $('#tile-url');
+    tile.value = localStorage.getItem('evtelem.tileUrl') || '';
+    $('#tile-apply').addEventListener('click', () => {
+      localStorage.setItem('evtelem.tileUrl', tile.value.trim());
+      location.reload();
+    });
+  }
+
+  function start() {
+    makeCharts();
+    controls();
+    setInterval(staleTick, 250);
+    connect();
+    /* for tests and the curious: the keys of the points held, in order */
+    window.evtelemDashboard = {
+      keys: () => { const r = st.ring, a = []; for (let i = 0; i < r.length; i++) a.push(r.key(i)); return a; },
+      stats: () => ({held: st.ring.length, dupes: st.dupes, badJson: st.badJson, root: st.root}),
+    };
+  }
+  if (document.readyState === 'loading') document.addEventListener('DOMContentLoaded', start);
+  else start();
+})();
