@@ -25,7 +25,7 @@
   const ev = window.evcharts;
 
   const st = {
-    client: null, vehicles: new Map(), root: null, online: false,
+    client: null, vehicles: new Map(), root: null, online: false, chooseTimer: null,
     ring: new ev.Ring(CAP, COLS), live: new Map(), snapshotSeen: false,
     dupes: 0, badJson: 0, lastSession: null, sessionStart: new Map(), summary: null,
     src: {can: 0, gps: 0, wind: 0}, healthAt: 0, dirty: false, redrawTimer: null,
@@ -291,15 +291,32 @@
   }
 
   /* --- the other topics ---------------------------------------------------------------- */
-  function onStatus(root, payload, retained) {
-    const id = root.replace(/^evtelem\//, '');
-    const v = st.vehicles.get(root) || {root, id};
+  function vehicle(root) {
+    let v = st.vehicles.get(root);
+    if (!v) {
+      v = {root, id: root.replace(/^evtelem\//, ''), status: 'unknown', cache: new Map()};
+      st.vehicles.set(root, v);
+      renderPicker();
+    }
+    return v;
+  }
+  function onStatus(root, payload) {
+    const v = vehicle(root);
     v.status = payload;
-    st.vehicles.set(root, v);
     renderPicker();
-    if (!st.root && (payload === 'online' || !retained)) choose(root);
-    else if (!st.root) setTimeout(() => { if (!st.root) choose(root); }, 1500); /* none online */
+    if (!st.root && payload === 'online') choose(root);
+    else if (!st.root && !st.chooseTimer) st.chooseTimer = setTimeout(chooseParked, 1500);
     if (root === st.root) showStatus();
+  }
+  /* No car online: the one chosen last time on this browser, else the one with the most
+   * retained values. */
+  function chooseParked() {
+    st.chooseTimer = null;
+    if (st.root || !st.vehicles.size) return;
+    const last = localStorage.getItem('evtelem.car');
+    if (last && st.vehicles.has(last)) return choose(last);
+    const best = [...st.vehicles.values()].sort((a, b) => b.cache.size - a.cache.size || (a.root < b.root ? -1 : 1))[0];
+    choose(best.root);
   }
   function renderPicker() {
     const sel = $('#vehicle');
@@ -403,18 +420,15 @@
   }
 
   /* --- MQTT ---------------------------------------------------------------------------- */
-  function subscribeVehicle(root) {
-    st.client.subscribe(`${root}/#`, {qos: 1});
-  }
   function choose(root) {
     if (root === st.root) return;
-    if (st.root) st.client.unsubscribe(`${st.root}/#`);
     st.root = root;
+    localStorage.setItem('evtelem.car', root);
     st.ring.clear();
     st.snapshotSeen = false;
     st.sessionStart.clear();
     st.lastSession = null;
-    for (const el of st.live.values()) { el._t = 0; el.removeAttribute('data-value'); }
+    for (const el of st.live.values()) { el._t = 0; el.removeAttribute('data-value'); el.removeAttribute('data-stale'); }
     for (const k of Object.keys(st.src)) st.src[k] = 0;
     st.mapUpTo = -1;
     $('#events').textContent = '';
@@ -422,20 +436,15 @@
     $('[data-role="summary"]').textContent = '-';
     renderPicker();
     showStatus();
-    subscribeVehicle(root);
+    /* first paint: what the broker kept for this car (its age unknown: stale until fresh) */
+    for (const [sub, text] of st.vehicles.get(root).cache) handle(sub, text, true);
     scheduleRedraw();
   }
 
-  const utf8 = new TextDecoder();
-  function onMessage(topic, buf, packet) {
-    const text = utf8.decode(buf);
-    const retained = !!packet.retain;
-    if (topic.endsWith('/status') && (text === 'online' || text === 'offline')) {
-      onStatus(topic.slice(0, -7), text, retained);
-      if (!st.root || !topic.startsWith(st.root + '/')) return;
-    }
-    if (!st.root || !topic.startsWith(st.root + '/')) return;
-    const sub = topic.slice(st.root.length + 1);
+  /* Topics kept per car for a later choice of that car (the retained ones). */
+  const CACHED = new Set([...Object.keys(RETAINED), 'model/effect', 'session/current']);
+
+  function handle(sub, text, retained) {
     if (sub === 'snapshot') onSnapshot(text);
     else if (sub === 'health') onHealth(text);
     else if (sub === 'model/effect') onEffect(text);
@@ -443,6 +452,32 @@
     else if (/^session\/\d+\/summary$/.test(sub)) onSummary(sub.split('/')[1], text);
     else if (sub === 'session/current') $('[data-role="session-current"]').textContent = text;
     else if (RETAINED[sub] && !st.snapshotSeen) setLive(RETAINED[sub], text, Date.now(), retained);
+  }
+
+  /* The car a topic belongs to: the longest known root that prefixes it; a status or a
+   * snapshot names a new one. */
+  function rootOf(topic) {
+    let best = null;
+    for (const root of st.vehicles.keys())
+      if (topic.startsWith(root + '/') && (!best || root.length > best.length)) best = root;
+    return best;
+  }
+
+  const utf8 = new TextDecoder();
+  function onMessage(topic, buf, packet) {
+    const text = utf8.decode(buf);
+    const retained = !!packet.retain;
+    if (topic.endsWith('/status') && (text === 'online' || text === 'offline')) {
+      onStatus(topic.slice(0, -7), text);
+      return;
+    }
+    let root = rootOf(topic);
+    if (!root && topic.endsWith('/snapshot')) root = vehicle(topic.slice(0, -9)).root;
+    if (!root) return;
+    const sub = topic.slice(root.length + 1);
+    if (CACHED.has(sub)) st.vehicles.get(root).cache.set(sub, text);
+    if (!st.root && sub === 'snapshot') choose(root); /* a publisher without a status */
+    if (root === st.root) handle(sub, text, retained);
   }
 
   function connect() {
@@ -457,9 +492,9 @@
     c.on('connect', () => {
       conn.textContent = 'connected';
       conn.dataset.state = 'connected';
-      /* vehicles: a retained status at any root under evtelem/ up to three levels deep */
-      c.subscribe(['evtelem/+/status', 'evtelem/+/+/status', 'evtelem/+/+/+/status'], {qos: 1});
-      if (st.root) subscribeVehicle(st.root);
+      /* every car under evtelem/ at once: no message is missed between a car's status and a
+       * subscription to it, and switching cars needs no new subscription */
+      c.subscribe('evtelem/#', {qos: 1});
     });
     c.on('reconnect', () => { conn.textContent = 'reconnecting'; conn.dataset.state = 'reconnecting'; });
     c.on('close', () => { if (conn.dataset.state === 'connected') { conn.textContent = 'disconnected'; conn.dataset.state = 'disconnected'; } });

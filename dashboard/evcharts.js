@@ -264,12 +264,15 @@
                                            fillOpacity: 1, renderer});
     const t = [], lat = [], lon = [];
     const tauS = opts.residualTauS || 10.0;
-    let line = null, bin, bounds = null, fitted = false, last = null, rMean = null, rT = null;
+    /* the view follows the track until the user pans or zooms; "fit" brings that back */
+    let line = null, bin, bounds = null, autoFit = true, fitting = false, last = null, rMean = null, rT = null;
+    map.on('dragstart', () => { autoFit = false; });
+    map.on('zoomstart', () => { if (!fitting) autoFit = false; });
     const api = {
       map, points: () => t.length,
       clear() {
         layer.clearLayers(); t.length = lat.length = lon.length = 0; line = null; bounds = null;
-        fitted = false; last = null; rMean = rT = null; el.dataset.points = '0';
+        last = null; rMean = rT = null; el.dataset.points = '0';
       },
       add(ti, la, lo, res) {
         if (res != null && Number.isFinite(res)) {
@@ -294,9 +297,11 @@
         el.dataset.points = String(t.length);
       },
       fit(force) {
-        if (!bounds || (fitted && !force)) return;
-        map.fitBounds(bounds.pad(0.05));
-        fitted = true;
+        if (force) autoFit = true;
+        if (!bounds || !autoFit) return;
+        fitting = true;
+        map.fitBounds(bounds.pad(0.05), {animate: false, maxZoom: 17});
+        fitting = false;
       },
       /* The cursor at time x (nearest point), or hidden for null. */
       cursorAt(x) {

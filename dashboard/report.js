@@ -40,6 +40,24 @@
     main.appendChild(sec);
   }
 
+  /* The session's summary as the archive keeps it (the pipeline's JSON), one row per member. */
+  const SUMMARY = {
+    duration_s: ['Duration [s]', 0], distance_km: ['Distance [km]', 3],
+    energy_measured_kwh: ['Energy measured [kWh]', 3], energy_model_kwh: ['Energy predicted [kWh]', 3],
+    energy_error_pct: ['Energy error, predicted vs measured [%]', 2], soc_start_pct: ['SOC at the start [%]', 1],
+    soc_end_pct: ['SOC at the end [%]', 1], samples: ['Aligned samples', 0],
+    gps_offset_s: ['GPS clock offset [s]', 2], parse_errors: ['Bad input lines', 0],
+  };
+  function summaryTable(sum) {
+    const rows = Object.entries(sum).map(([k, v]) => {
+      const [label, dec] = SUMMARY[k] || [k, typeof v === 'number' ? 3 : null];
+      return [label, typeof v === 'object' && v !== null ? JSON.stringify(v) : v, `summary.${k}`, dec];
+    });
+    if (sum.distance_km > 0 && sum.energy_measured_kwh != null)
+      rows.push(['Consumption [Wh/km]', 1000 * sum.energy_measured_kwh / sum.distance_km, 'derived.wh_per_km', 0]);
+    return {title: 'Session summary', key: 'summary', rows};
+  }
+
   const drawn = [], skipped = [];
   let plots;
   function box(name, title) {
@@ -186,7 +204,9 @@
     document.getElementById('title').textContent = D.title || 'evtelem report';
     document.title = D.title || 'evtelem report';
     document.getElementById('subtitle').textContent = D.subtitle || '';
-    for (const t of D.tables || []) table(t);
+    const tables = (D.tables || []).slice();
+    if (D.summary && typeof D.summary === 'object') tables.splice(1, 0, summaryTable(D.summary));
+    for (const t of tables) table(t);
     if (Array.isArray(D.notes) && D.notes.length) {
       const sec = document.createElement('section');
       sec.className = 'notes';

@@ -76,3 +76,19 @@ endif()
 
 # The folder rule (includes point down, no folder over 25 C files): tests/layout/check.sh.
 add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJECT_SOURCE_DIR})
+
+# The browser side (issue 11), plain build only: a real Chromium (Debian's chromium driven by
+# npm playwright-core) against the dashboard served by a private mosquitto with the shipped
+# configuration (about 2 min), and against the reports with the network refused (about 15 s).
+# Skipped (77, loudly) without chromium, node, node_modules or a built dashboard.
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME browser_dashboard COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh dashboard.mjs
+           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser_dashboard PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77 LABELS slow)
+  add_test(NAME browser_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh report.mjs
+           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser_report PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
+endif()
+# evtelem report and sim --report on the command line: usage errors, bad input, no partial file.
+add_test(NAME cli_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh
+         $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})

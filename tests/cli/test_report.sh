@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# test_report: `evtelem report` and `evtelem sim --report` on the command line: usage errors
+# (exit 2), bad input (exit 1, a message naming what was wrong), a report written whole or not
+# at all (an existing file is kept on failure), and the data a report carries (its JSON parsed
+# by Python, the session's rows bounded by --max-points). The pages themselves are drawn in
+# tests/browser/report.mjs. Usage: test_report.sh PATH/TO/evtelem SRC_DIR
+set -u
+bin=$1 src=$2
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+pass=0 failc=0
+ok() { pass=$((pass + 1)); }
+bad() { failc=$((failc + 1)); echo "FAIL: $*"; }
+
+# expect STATUS PATTERN -- command...: exit status and a stdout/stderr pattern
+expect() {
+  local want=$1 pat=$2; shift 3
+  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
+  if [ "$rc" -ne "$want" ]; then bad "$* -> exit $rc, want $want: $(head -c 300 "$tmp/err")"; return; fi
+  if [ -n "$pat" ] && ! grep -q -- "$pat" "$tmp/out" "$tmp/err"; then
+    bad "$* -> no '$pat' in: $(head -c 300 "$tmp/out" "$tmp/err")"; return; fi
+  ok
+}
+
+if ! "$bin" report --db /nonexistent --session 1 -o "$tmp/probe.html" 2>&1 | grep -q "built without"; then
+  have_report=1
+else
+  have_report=0
+  echo "SKIP (loud): this evtelem was built without node_modules: only the usage checks run" >&2
+fi
+
+expect 0 "SYNOPSIS" -- "$bin" report --help
+expect 0 "report" -- "$bin" --help
+expect 2 "--db is required" -- "$bin" report --session 1 -o "$tmp/x.html"
+expect 2 "--session is required" -- "$bin" report --db "$tmp/d.db" -o "$tmp/x.html"
+expect 2 "-o FILE.html is required" -- "$bin" report --db "$tmp/d.db" --session 1
+expect 2 "--session 'abc'" -- "$bin" report --db "$tmp/d.db" --session abc -o "$tmp/x.html"
+expect 2 "--session '0'" -- "$bin" report --db "$tmp/d.db" --session 0 -o "$tmp/x.html"
+expect 2 "--max-points '5'" -- "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/x.html" --max-points 5
+expect 2 "unknown option" -- "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/x.html" --bogus
+expect 0 "--report FILE.html" -- "$bin" sim --help
+
+if [ "$have_report" = 1 ]; then
+  "$bin" ingest "$src/data/sample/beetle-drive" --db "$tmp/d.db" --no-progress >/dev/null 2>&1 ||
+    bad "ingest of the sample drive failed"
+  expect 1 "no-such.db" -- "$bin" report --db "$tmp/no-such.db" --session 1 -o "$tmp/x.html"
+  [ ! -e "$tmp/x.html" ] && [ ! -e "$tmp/x.html.tmp" ] && ok || bad "a failed report left a file"
+  echo "not a database" >"$tmp/text.db"
+  expect 1 "not an evtelem archive" -- "$bin" report --db "$tmp/text.db" --session 1 -o "$tmp/x.html"
+  echo keep >"$tmp/keep.html"
+  expect 1 "no session 99" -- "$bin" report --db "$tmp/d.db" --session 99 -o "$tmp/keep.html"
+  [ "$(cat "$tmp/keep.html")" = keep ] && ok || bad "a failed report overwrote an existing file"
+  expect 1 "/no/such/dir" -- "$bin" report --db "$tmp/d.db" --session 1 -o /no/such/dir/r.html
+  expect 1 "/no/such/dir" -- "$bin" sim --vehicle vw-beetle --cycle udds --report /no/such/dir/s.html
+  expect 1 "no-such.ini" -- "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/x.html" --vehicle no-such.ini
+  # a session without samples: its rows deleted with Python's sqlite3
+  cp "$tmp/d.db" "$tmp/empty.db"
+  python3 -c 'import sqlite3,sys; c=sqlite3.connect(sys.argv[1]); c.execute("delete from samples"); c.commit()' "$tmp/empty.db"
+  expect 1 "session 1 has no samples" -- "$bin" report --db "$tmp/empty.db" --session 1 -o "$tmp/x.html"
+
+  expect 0 "12001 rows" -- "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/r.html" --max-points 1000
+  expect 0 "" -- "$bin" sim --vehicle gmc-jimmy --cycle nycc --cycles 2 --report "$tmp/s.html"
+  # the data: one JSON object in place of the template's marker; --max-points bounds the rows
+  python3 - "$tmp/r.html" "$tmp/s.html" <<'PY' && ok || bad "the reports' data"
+import json, re, sys
+def data(path):
+    html = open(path, encoding="utf-8").read()
+    assert "@EVTELEM_REPORT_DATA@" not in html, "marker left in " + path
+    m = re.search(r'<script type="application/json" id="evtelem-report-data">(.*?)</script>', html, re.S)
+    return json.loads(m.group(1))
+r, s = data(sys.argv[1]), data(sys.argv[2])
+assert r["kind"] == "session" and s["kind"] == "sim"
+n = len(r["cols"]["t_s"])
+assert 900 <= n <= 1000, n                      # 12001 rows, every 13th
+assert all(len(v) == n for v in r["cols"].values())
+assert any("every 13th" in x for x in r["notes"]), r["notes"]
+assert r["summary"]["samples"] == 12001 and abs(r["summary"]["distance_km"] - 17.73) < 0.01
+t = r["cols"]["t_s"]
+assert t[0] == 0 and abs(t[1] - 1.3) < 1e-9     # 13 rows of 0.1 s
+rows = {x[2]: x[1] for x in s["tables"][0]["rows"]}
+assert rows["route.cycles_complete"] == 2, rows
+ts = s["cols"]["t_s"]                           # every 1 s step of both cycles kept
+assert ts == [float(i + 1) for i in range(len(ts))] and len(ts) > 1000, ts[:3]
+assert len(s["pie"]) == 4 and all(p["kwh"] >= 0 for p in s["pie"])
+PY
+fi
+echo "$pass passed, $failc failed"
+[ "$failc" -eq 0 ]
