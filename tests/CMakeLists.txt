@@ -88,6 +88,10 @@ if(NOT ENABLE_SANITIZERS)
   add_test(NAME browser_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh report.mjs
            ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
   set_tests_properties(browser_report PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
+  # the README's main command (replay/demo.sh --watch) shows the drive at its URL (about 25 s)
+  add_test(NAME browser_demo COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh demo.mjs
+           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser_demo PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
 endif()
 # evtelem report and sim --report on the command line: usage errors, bad input, no partial file.
 add_test(NAME cli_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh

@@ -70,7 +70,9 @@ export function brokerConf(dir, src, build, tcpPort, wsPort) {
   fs.mkdirSync(path.join(dir, 'conf.d'));
   fs.writeFileSync(path.join(dir, 'conf.d/evtelem-mosquitto.conf'), conf);
   fs.writeFileSync(path.join(dir, 'mosquitto.conf'),
-    `# as Debian's /etc/mosquitto/mosquitto.conf, privately\npersistence false\ninclude_dir ${path.join(dir, 'conf.d')}\n`);
+    // as root mosquitto drops to the mosquitto user, who may not read this checkout's page
+    `# as Debian's /etc/mosquitto/mosquitto.conf, privately\npersistence false\nuser ${os.userInfo().username}\n` +
+    `include_dir ${path.join(dir, 'conf.d')}\n`);
   return path.join(dir, 'mosquitto.conf');
 }
 

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The .deb (CPack) of this build: it must hold the binaries, the unit, the configuration as a
-# conffile, the DBC, the docs and the man pages, and depend on the shared libraries the binaries link.
+# conffile, the DBC, the docs and the man pages, and depend on the shared libraries the binaries link;
+# with the dashboard built, also the page and its scripts, and the broker snippet for
+# mosquitto's conf.d (a conffile) whose http_dir is the packaged page.
 # Usage: deb.sh BUILD_DIR. Skips (77) without cpack or dpkg-deb.
 set -u
 build=$(cd "$1" && pwd)
@@ -25,5 +27,24 @@ for d in libmosquitto libgps libsqlite3 libgsl; do
 done
 dpkg-deb -e "$deb" "$tmp/ctl"
 grep -q "evtelem/evtelemd.conf" "$tmp/ctl/conffiles" 2>/dev/null || { echo "the configuration is not a conffile"; bad=1; }
+if [ -f "$build/dashboard/index.html" ]; then
+  for f in share/evtelem/dashboard/index.html share/evtelem/dashboard/app.js \
+           share/evtelem/dashboard/evcharts.js share/evtelem/dashboard/style.css \
+           share/evtelem/dashboard/vendor/mqtt.min.js share/evtelem/dashboard/vendor/uPlot.iife.min.js \
+           share/evtelem/dashboard/vendor/leaflet.js share/evtelem/dashboard/vendor/leaflet.LICENSE \
+           mosquitto/conf.d/evtelem-mosquitto.conf mosquitto/conf.d/evtelem-dashboard.acl; do
+    grep -q "$f\$" "$tmp/files.txt" || { echo "missing from the package: $f"; bad=1; }
+  done
+  grep -q "mosquitto/conf.d/evtelem-mosquitto.conf" "$tmp/ctl/conffiles" ||
+    { echo "the broker snippet is not a conffile"; bad=1; }
+  dpkg-deb -x "$deb" "$tmp/root"
+  conf=$(find "$tmp/root" -name evtelem-mosquitto.conf | head -1)
+  dir=$(sed -n 's/^http_dir //p' "$conf")
+  acl=$(sed -n 's/^acl_file //p' "$conf")
+  [ -f "$tmp/root$dir/index.html" ] || { echo "the snippet's http_dir $dir is not the packaged page"; bad=1; }
+  [ -f "$tmp/root$acl" ] || { echo "the snippet's acl_file $acl is not in the package"; bad=1; }
+else
+  echo "SKIP (loud): no dashboard in this build (node_modules missing): its files not checked" >&2
+fi
 [ $bad -eq 0 ] || { cat "$tmp/info.txt"; exit 1; }
 echo "package ok: $(basename "$deb"), $(wc -l <"$tmp/files.txt") entries"
