@@ -1,5 +1,5 @@
 // demo.mjs: the README's main command shows the drive in a browser. replay/demo.sh --watch
-// (here at 120x, so that the 20 minute drive takes 10 s) prints the dashboard's URL; the page
+// (here at 60x, so that the 20 minute drive takes 20 s) prints the dashboard's URL; the page
 // at that URL finds the car "demo" online and shows its values; after the drive the broker
 // stays up with the page; Ctrl-C (SIGINT) ends the demo with status 0 and stops the broker.
 // Usage: node demo.mjs BUILD SRC.
@@ -11,16 +11,15 @@ import * as L from './lib.mjs';
 const [build, src] = process.argv.slice(2);
 const dir = L.tmpdir('demo');
 let out = '';
-const demo = spawn('bash', [path.join(src, 'replay/demo.sh'), '--watch', '--speed', '120',
+let ctx = await L.browser(dir), code = 0; // before the demo: the page opens as the URL appears
+const demo = spawn('bash', [path.join(src, 'replay/demo.sh'), '--watch', '--speed', '60',
                             path.join(src, 'data/sample/beetle-drive'), path.join(dir, 'demo.db')],
                    { cwd: src, env: { ...process.env, EVTELEM_BUILD: build }, stdio: ['ignore', 'pipe', 'pipe'] });
 demo.stdout.on('data', d => { out += d; });
 demo.stderr.on('data', d => { out += d; });
-let ctx = null, code = 0;
 try {
   const url = await L.until(() => (out.match(/the dashboard: (http:\/\/127\.0\.0\.1:\d+\/)/) || [])[1], 20000);
   if (L.check(!!url, `demo.sh prints the dashboard's URL (${url})`)) {
-    ctx = await L.browser(dir);
     const page = await ctx.newPage();
     const log = L.watch(page);
     await page.goto(url);
