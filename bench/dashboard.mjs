@@ -17,7 +17,7 @@ const HOURS = Number(hoursArg || 4), SECONDS = Number(secondsArg || 60);
 const evtelem = path.join(build, 'evtelem');
 const dir = L.tmpdir('bench-dash');
 const TICK = 100; // USER_HZ, the unit of /proc/PID/stat's times on Linux
-let broker = null, ctx = null;
+let broker = null, ctx = null, baseline = null;
 
 function rows() {
   L.run(evtelem, ['synth', '--vehicle', 'vw-beetle', '--set', 'battery.pack=calb-100', '--set', 'battery.series=44',
@@ -60,28 +60,36 @@ function procs(profile) {
   }
   return out;
 }
+/* CPU ticks by process type (browser, renderer, gpu-process, utility, ...) and in all */
 function cpuTicks(pids) {
-  let t = 0;
+  const t = {all: 0};
   for (const p of pids) {
     try {
       const f = fs.readFileSync(`/proc/${p}/stat`, 'utf8').split(') ')[1].split(' ');
-      t += Number(f[11]) + Number(f[12]); // utime, stime
+      const type = (fs.readFileSync(`/proc/${p}/cmdline`, 'utf8').match(/--type=([a-z-]+)/) || [0, 'browser'])[1];
+      const n = Number(f[11]) + Number(f[12]); // utime, stime
+      t[type] = (t[type] || 0) + n;
+      t.all += n;
     } catch (e) { /* gone */ }
   }
   return t;
 }
+/* PSS of every process, and the renderers' PSS and private memory (USS) */
 function pssMb(pids) {
-  let kb = 0, rss = 0, renderer = 0;
+  let kb = 0, rss = 0, renderer = 0, uss = 0;
+  const field = (s, k) => Number((s.match(new RegExp(`^${k}:\\s+(\\d+)`, 'm')) || [0, 0])[1]);
   for (const p of pids) {
     try {
       const s = fs.readFileSync(`/proc/${p}/smaps_rollup`, 'utf8');
-      const pss = Number((s.match(/^Pss:\s+(\d+)/m) || [0, 0])[1]);
-      kb += pss;
-      rss += Number((s.match(/^Rss:\s+(\d+)/m) || [0, 0])[1]);
-      if (fs.readFileSync(`/proc/${p}/cmdline`, 'utf8').includes('--type=renderer')) renderer += pss;
+      kb += field(s, 'Pss');
+      rss += field(s, 'Rss');
+      if (fs.readFileSync(`/proc/${p}/cmdline`, 'utf8').includes('--type=renderer')) {
+        renderer += field(s, 'Pss');
+        uss += field(s, 'Private_Clean') + field(s, 'Private_Dirty');
+      }
     } catch (e) { /* gone */ }
   }
-  return { pss: kb / 1024, rss: rss / 1024, renderer: renderer / 1024 };
+  return { pss: kb / 1024, rss: rss / 1024, renderer: renderer / 1024, uss: uss / 1024 };
 }
 
 async function main() {
@@ -99,11 +107,21 @@ async function main() {
   ctx = await L.browser(dir);
   const profile = path.join(dir, 'chromium-profile');
   const page = await ctx.newPage();
+  { /* the browser with an empty page: what the dashboard's figures are beside */
+    await L.sleep(3000);
+    const pids = procs(profile), c0 = cpuTicks(pids).all;
+    await L.sleep(10000);
+    const m = pssMb(procs(profile));
+    const base = { label: 'about:blank (the browser alone)', hours: '-', held: '-', cpu_pct: (100 * (cpuTicks(procs(profile)).all - c0) / TICK / 10).toFixed(1),
+                   cpu_by: '', pss_mb: m.pss.toFixed(0), renderer_pss_mb: m.renderer.toFixed(0), renderer_uss_mb: m.uss.toFixed(0),
+                   rss_mb: m.rss.toFixed(0), js_heap_mb: '-', dom_nodes: '-' };
+    console.log(JSON.stringify(base));
+    baseline = base;
+  }
   await page.goto(`http://127.0.0.1:${ws}/`);
   await L.until(() => page.$('[data-role="car-status"][data-status="online"]'), 10000);
 
   let sent = 0;
-  const total = data.length * HOURS;
   const send = () => { const h = Math.floor(sent / data.length); pub.publish('evtelem/bench/snapshot', snapshot(data[sent % data.length], h), { qos: 0 }); sent++; };
   const held = async () => Number(await page.textContent('[data-role="held"]'));
   const table = [];
@@ -111,18 +129,20 @@ async function main() {
     const pids = procs(profile);
     const t0 = Date.now(), c0 = cpuTicks(pids);
     const n0 = sent;
-    while (Date.now() - t0 < SECONDS * 1000 && sent < total) { // 10 Hz on an absolute schedule
+    while (Date.now() - t0 < SECONDS * 1000) { // 10 Hz on an absolute schedule
       send();
       const due = t0 + (sent - n0) * 100;
       await L.sleep(Math.max(0, due - Date.now()));
     }
-    const wall = (Date.now() - t0) / 1000, cpu = (cpuTicks(procs(profile)) - c0) / TICK;
+    const c1 = cpuTicks(procs(profile));
+    const wall = (Date.now() - t0) / 1000, cpu = (c1.all - c0.all) / TICK;
+    const by = Object.keys(c1).filter(k => k !== 'all').map(k => `${k} ${(100 * (c1[k] - (c0[k] || 0)) / TICK / wall).toFixed(1)}`).join(', ');
     await L.sleep(1000);
     const m = pssMb(procs(profile));
     const heap = await page.evaluate(() => performance.memory ? performance.memory.usedJSHeapSize / 1048576 : null);
     const nodes = await page.evaluate(() => document.getElementsByTagName('*').length);
-    const row = { label, hours: (sent / 36000).toFixed(2), held: await held(), cpu_pct: (100 * cpu / wall).toFixed(1),
-                  pss_mb: m.pss.toFixed(0), renderer_pss_mb: m.renderer.toFixed(0), rss_mb: m.rss.toFixed(0),
+    const row = { label, hours: (sent / 36000).toFixed(2), held: await held(), cpu_pct: (100 * cpu / wall).toFixed(1), cpu_by: by,
+                  pss_mb: m.pss.toFixed(0), renderer_pss_mb: m.renderer.toFixed(0), renderer_uss_mb: m.uss.toFixed(0), rss_mb: m.rss.toFixed(0),
                   js_heap_mb: heap == null ? '-' : heap.toFixed(1), dom_nodes: nodes };
     table.push(row);
     console.log(JSON.stringify(row));
@@ -141,13 +161,21 @@ async function main() {
   }
   await page.selectOption('#window', '0');
   await measure('end, 10 Hz, window "all held"');
-  console.log('\n| when | data [h] | points held | Chromium CPU [% of a core] | Chromium PSS [MB] | renderer PSS [MB] | JS heap [MB] | DOM nodes |');
-  console.log('|---|---|---|---|---|---|---|---|');
-  for (const r of table)
-    console.log(`| ${r.label} | ${r.hours} | ${r.held} | ${r.cpu_pct} | ${r.pss_mb} | ${r.renderer_pss_mb} | ${r.js_heap_mb} | ${r.dom_nodes} |`);
+  console.log('\n| when | data [h] | points held | Chromium CPU [% of a core] | Chromium PSS [MB] | renderer PSS [MB] | renderer private [MB] | JS heap [MB] | DOM nodes |');
+  console.log('|---|---|---|---|---|---|---|---|---|');
+  for (const r of [baseline, ...table])
+    console.log(`| ${r.label} | ${r.hours} | ${r.held} | ${r.cpu_pct} | ${r.pss_mb} | ${r.renderer_pss_mb} | ${r.renderer_uss_mb} | ${r.js_heap_mb} | ${r.dom_nodes} |`);
+  console.log('\nCPU by process type [% of a core]:');
+  for (const r of table) console.log(`  ${r.label}: ${r.cpu_by}`);
   pub.end();
 }
 
+process.on('SIGINT', async () => { // Ctrl-C: the broker and the browser go too
+  if (ctx) await ctx.close().catch(() => {});
+  await L.stop(broker);
+  fs.rmSync(dir, { recursive: true, force: true });
+  process.exit(130);
+});
 try {
   await main();
 } finally {

@@ -13,8 +13,9 @@ trap 'rm -rf "$tmp"' EXIT
 "$bin" synth --vehicle vw-beetle --set battery.pack=calb-100 --set battery.series=44 \
   --seed 42 --duration 7200 --bundle "$tmp/b" >/dev/null
 "$bin" ingest "$tmp/b" --db "$tmp/d.db" --no-progress >/dev/null
-best() { # best LABEL CMD...: the fastest of 3 runs
-  local b=
+best() { # best LABEL VAR CMD...: the fastest of 3 runs; its wall time into VAR
+  local label=$1 var=$2 b=
+  shift 2
   for _ in 1 2 3; do
     /usr/bin/time -f "%e %U %S %M" -o "$tmp/t" "$@" >/dev/null 2>"$tmp/err" || { cat "$tmp/err"; exit 1; }
     read -r wall u s rss <"$tmp/t"
@@ -22,17 +23,17 @@ best() { # best LABEL CMD...: the fastest of 3 runs
       b=$wall; bcpu=$(awk -v a="$u" -v c="$s" 'BEGIN { print a + c }'); brss=$rss
     fi
   done
-  printf '| %s | %s | %s | %.1f |\n' "$1" "$b" "$bcpu" "$(awk -v r="$brss" 'BEGIN { print r / 1024 }')"
-  eval "${2}_wall=$b"
+  printf '| %s | %s | %s | %.1f |\n' "$label" "$b" "$bcpu" "$(awk -v r="$brss" 'BEGIN { print r / 1024 }')"
+  printf -v "$var" '%s' "$b"
 }
 rows=$(python3 -c 'import sqlite3,sys; print(sqlite3.connect(sys.argv[1]).execute("select count(*) from samples").fetchone()[0])' "$tmp/d.db")
 echo "a 2 h session: $rows aligned rows"
 echo "| command | wall [s] | CPU [s] | max RSS [MB] |"
 echo "|---|---|---|---|"
-report() { "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/r.html"; }
-csv() { "$bin" export --db "$tmp/d.db" --session 1 --format csv -o "$tmp/e.csv"; }
-best "evtelem report (every 4th row of 72,000 in the plots)" report
-best "evtelem export --format csv (every row)" csv
+best "evtelem report (every 4th row of 72,000 in the plots)" report_wall \
+  "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/r.html"
+best "evtelem export --format csv (every row)" csv_wall \
+  "$bin" export --db "$tmp/d.db" --session 1 --format csv -o "$tmp/e.csv"
 echo "report $(du -k "$tmp/r.html" | cut -f1) kB; csv $(du -k "$tmp/e.csv" | cut -f1) kB;" \
      "report / csv wall: $(awk -v a="$report_wall" -v b="$csv_wall" 'BEGIN { printf "%.2f", a / b }')"
 if [ -x /usr/bin/chromium ] && [ -d node_modules/playwright-core ]; then

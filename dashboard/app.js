@@ -14,7 +14,8 @@
   const STALE_MS = 5000;
   const CAP = 36000;          /* points held: 1 h at 10 Hz, 10 h at 1 Hz; memory stays flat */
   const EVENTS_MAX = 200;
-  const REDRAW_MS = 500;      /* charts redraw at most twice a second, whatever the rate */
+  const REDRAW_MS = 1000;     /* charts redraw at most once a second, whatever the rate */
+  const TEXT_MS = 250;        /* numbers are redrawn at most 4 times a second */
   const COLS = ['ts', 'speed_mps', 'power_kw', 'model_power_kw', 'residual_kw', 'soc_pct',
                 'model_soc_pct', 'energy_kwh', 'model_energy_kwh', 'lat', 'lon', 'session'];
   /* retained plain values (first paint) and the snapshot keys they stand for */
@@ -29,7 +30,8 @@
     ring: new ev.Ring(CAP, COLS), live: new Map(), snapshotSeen: false,
     dupes: 0, badJson: 0, lastSession: null, sessionStart: new Map(), summary: null,
     src: {can: 0, gps: 0, wind: 0}, healthAt: 0, dirty: false, redrawTimer: null,
-    follow: true, windowS: 600, zoom: null, mapUpTo: 0, mapEvicted: 0, charts: {}, map: null,
+    textDirty: new Set(), textTimer: null, trip: null,
+    follow: true, windowS: 600, zoom: null, mapUpTo: 0, charts: {}, map: null,
   };
 
   /* --- raw members of a flat JSON object: the text of each top-level value ------------- */
@@ -37,7 +39,8 @@
     const out = new Map();
     let i = 0;
     const n = text.length;
-    const ws = () => { while (i < n && /\s/.test(text[i])) i++; };
+    const space = c => c === 32 || c === 9 || c === 10 || c === 13;
+    const ws = () => { while (i < n && space(text.charCodeAt(i))) i++; };
     const str = () => { const s = i; i++; while (i < n && text[i] !== '"') { if (text[i] === '\\') i++; i++; } i++; return text.slice(s, i); };
     const val = () => {
       const s = i;
@@ -53,7 +56,7 @@
         }
         return text.slice(s, i);
       }
-      while (i < n && text[i] !== ',' && text[i] !== '}' && !/\s/.test(text[i])) i++;
+      while (i < n && text[i] !== ',' && text[i] !== '}' && !space(text.charCodeAt(i))) i++;
       return text.slice(s, i);
     };
     ws();
@@ -110,9 +113,20 @@
     else if (typeof v === 'number') text = FMT[key] ? FMT[key](v) : String(v);
     else if (typeof v === 'object') text = Object.values(v).join(' / ');
     else text = String(v);
-    const out = el.querySelector('.v') || el;
-    out.textContent = text;
+    /* the attribute at once, the text at most 4 times a second: at 10 Hz most of a
+     * snapshot's cost was layout and paint of numbers no one can read that fast */
+    el._text = text;
+    st.textDirty.add(el);
+    if (!st.textTimer) st.textTimer = setTimeout(flushText, TEXT_MS);
     markStale(el, Date.now());
+  }
+  function flushText() {
+    st.textTimer = null;
+    for (const el of st.textDirty) {
+      const out = el._out || (el._out = el.querySelector('.v') || el);
+      if (out.textContent !== el._text) out.textContent = el._text;
+    }
+    st.textDirty.clear();
   }
   function markStale(el, now) {
     const stale = !st.online || !(el._t > 0) || now - el._t > STALE_MS;
@@ -171,21 +185,21 @@
     el.dataset.value = v == null ? '' : String(v);
     el.querySelector('.v').textContent = v == null ? '-' : text;
   }
-  /* Wh/km over the points held (energy is cumulative per session; distance from speed x
-   * time between consecutive points of the session, gaps over 5 s skipped); the wind
-   * relative to the car from the wind's compass direction and the heading. */
+  /* Wh/km since the page saw the session begin (or since it opened): the change of the
+   * session's cumulative energy over the distance integrated from speed x time between
+   * consecutive snapshots (gaps over 5 s skipped); the wind relative to the car from the
+   * wind's compass direction and the heading. O(1) per snapshot. */
   function derived(o) {
-    const r = st.ring, n = r.length;
-    let dist = 0, e0 = null, e1 = null;
-    for (let i = n - 1; i > 0 && n - i < 7200; i--) {
-      if (r.get('session', i) !== o.session) break;
-      const dt = r.x(i) - r.x(i - 1), v0 = r.get('speed_mps', i - 1), v1 = r.get('speed_mps', i);
-      if (dt > 0 && dt <= 5 && v0 != null && v1 != null && r.get('session', i - 1) === o.session) dist += 0.5 * (v0 + v1) * dt;
-      const e = r.get('energy_kwh', i - 1);
-      if (e != null) e0 = e;
-      if (e1 == null) e1 = r.get('energy_kwh', i);
+    const tr = st.trip;
+    if (!tr || tr.session !== o.session) st.trip = {session: o.session, e0: o.energy_kwh, dist: 0, t: o.ts, v: o.speed_mps};
+    else if (o.ts > tr.t) {
+      if (o.ts - tr.t <= 5 && o.speed_mps != null && tr.v != null) tr.dist += 0.5 * (o.speed_mps + tr.v) * (o.ts - tr.t);
+      tr.t = o.ts;
+      tr.v = o.speed_mps;
+      if (tr.e0 == null) tr.e0 = o.energy_kwh;
     }
-    const whkm = dist > 200 && e0 != null && e1 != null ? (e1 - e0) * 1000 / (dist / 1000) : null;
+    const t = st.trip;
+    const whkm = t.dist > 200 && t.e0 != null && o.energy_kwh != null ? (o.energy_kwh - t.e0) * 1000 / (t.dist / 1000) : null;
     setDerived('wh_per_km', whkm, whkm == null ? '-' : whkm.toFixed(0));
     if (o.wind_mps != null && o.wind_dir_deg != null && o.heading_deg != null) {
       const rel = ((o.wind_dir_deg - o.heading_deg) % 360 + 540) % 360 - 180; /* from the bow, + right */
@@ -237,7 +251,8 @@
       $('#follow').hidden = false;
       scheduleRedraw();
     });
-    st.map = ev.trackMap($('[data-plot="track_map"]'), {sync: 'live', tileUrl: localStorage.getItem('evtelem.tileUrl') || ''});
+    st.map = ev.trackMap($('[data-plot="track_map"]'), {sync: 'live', maxPoints: CAP,
+                                                        tileUrl: localStorage.getItem('evtelem.tileUrl') || ''});
     $('#map-legend').appendChild(st.map.legend());
   }
 
@@ -277,14 +292,15 @@
       el.dataset.held = String(n);
     }
     st.redrawing = false;
-    /* the map holds the whole ring (decimated by distance); rebuilt when points left it */
-    if (st.mapUpTo < 0 || r.evicted !== st.mapEvicted) {
+    /* the map takes the points that came since the last redraw (it bounds itself, as the
+     * ring does); a late point that went into the middle of the ring redraws it whole */
+    if (st.mapUpTo < 0) {
       st.map.clear();
-      st.mapUpTo = 0;
-      st.mapEvicted = r.evicted;
+      st.mapUpTo = r.evicted;
     }
-    for (let i = st.mapUpTo; i < n; i++) st.map.add(r.x(i), r.get('lat', i), r.get('lon', i), r.get('residual_kw', i));
-    st.mapUpTo = n;
+    for (let i = Math.max(0, st.mapUpTo - r.evicted); i < n; i++)
+      st.map.add(r.x(i), r.get('lat', i), r.get('lon', i), r.get('residual_kw', i));
+    st.mapUpTo = r.evicted + n; /* counted from the first point the ring ever held */
     st.map.fit(false);
     $('[data-role="held"]').textContent = String(n);
     if (st.dirty && !st.redrawTimer) st.redrawTimer = setTimeout(redraw, REDRAW_MS);
@@ -428,6 +444,7 @@
     st.snapshotSeen = false;
     st.sessionStart.clear();
     st.lastSession = null;
+    st.trip = null;
     for (const el of st.live.values()) { el._t = 0; el.removeAttribute('data-value'); el.removeAttribute('data-stale'); }
     for (const k of Object.keys(st.src)) st.src[k] = 0;
     st.mapUpTo = -1;

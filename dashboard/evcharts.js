@@ -249,7 +249,8 @@
    * residual, a marker for the charts' cursor. Points are added in time order; points closer
    * than minStepM to the last one are skipped (a smooth track without every 10 Hz sample).
    * The colour is the residual's mean over about 10 s (an exponential mean on the points'
-   * times): a single sample's residual is mostly noise. */
+   * times): a single sample's residual is mostly noise. With opts.maxPoints the oldest
+   * stretch goes, a twentieth at a time, once the track holds more. */
   function trackMap(el, opts) {
     opts = opts || {};
     el.textContent = '';
@@ -262,6 +263,9 @@
     const step = opts.residualStepKw || 1.0, minStepM = opts.minStepM == null ? 2.0 : opts.minStepM;
     const cursor = L.circleMarker([0, 0], {radius: 6, color: '#111', weight: 2, fillColor: '#fff',
                                            fillOpacity: 1, renderer});
+    /* bounded: past maxPoints (plus a chunk) the oldest polylines go, whole */
+    const maxPoints = opts.maxPoints || Infinity, chunk = Math.max(1, Math.floor(maxPoints / 20));
+    const runs = []; /* [{line, n}] in time order */
     const t = [], lat = [], lon = [];
     const tauS = opts.residualTauS || 10.0;
     /* the view follows the track until the user pans or zooms; "fit" brings that back */
@@ -271,7 +275,7 @@
     const api = {
       map, points: () => t.length,
       clear() {
-        layer.clearLayers(); t.length = lat.length = lon.length = 0; line = null; bounds = null;
+        layer.clearLayers(); t.length = lat.length = lon.length = runs.length = 0; line = null; bounds = null;
         last = null; rMean = rT = null; el.dataset.points = '0';
       },
       add(ti, la, lo, res) {
@@ -287,13 +291,21 @@
         if (!line || b !== bin) {
           const pts = line && last ? [last, p] : [p];
           line = L.polyline(pts, {color: binColor(b), weight: 4, opacity: 0.9, renderer}).addTo(layer);
+          runs.push({line, n: 0});
           bin = b;
         } else {
           line.addLatLng(p);
         }
+        runs[runs.length - 1].n++;
         last = p;
         t.push(ti); lat.push(la); lon.push(lo);
         bounds = bounds ? bounds.extend(p) : L.latLngBounds(p, p);
+        if (t.length > maxPoints + chunk) {
+          let drop = 0;
+          while (runs.length > 1 && drop < chunk) { const r = runs.shift(); layer.removeLayer(r.line); drop += r.n; }
+          t.splice(0, drop); lat.splice(0, drop); lon.splice(0, drop);
+          bounds = L.latLngBounds(lat.map((a, i) => [a, lon[i]]));
+        }
         el.dataset.points = String(t.length);
       },
       fit(force) {
