@@ -30,7 +30,7 @@
     ring: new ev.Ring(CAP, COLS), live: new Map(), snapshotSeen: false,
     dupes: 0, badJson: 0, lastSession: null, sessionStart: new Map(), summary: null,
     src: {can: 0, gps: 0, wind: 0}, healthAt: 0, dirty: false, redrawTimer: null,
-    textDirty: new Set(), textTimer: null, trip: null,
+    textDirty: new Set(), textTimer: null, trip: null, derivedEls: {},
     follow: true, windowS: 600, zoom: null, mapUpTo: 0, charts: {}, map: null,
   };
 
@@ -102,11 +102,12 @@
     st.live.set(key, el);
     return el;
   }
-  function setLive(key, raw, now, retained) {
+  /* value: the member already parsed (a snapshot's), or undefined to parse raw */
+  function setLive(key, raw, now, retained, value) {
     const el = liveEl(key);
     el.dataset.value = raw;
-    let v = null;
-    try { v = JSON.parse(raw); } catch (e) { v = raw; }
+    let v = value;
+    if (v === undefined) try { v = JSON.parse(raw); } catch (e) { v = raw; }
     if (v !== null) el._t = retained ? -1 : now; /* a retained value's age is unknown */
     let text;
     if (v === null) text = '-';
@@ -138,13 +139,23 @@
     for (const [name, t] of Object.entries(st.src)) {
       const el = $(`[data-source="${name}"]`);
       const age = t > 0 ? (now - t) / 1000 : null;
-      el.dataset.ageS = age == null ? '' : age.toFixed(1);
-      el.querySelector('.age').textContent = age == null ? 'no data' : age < 1.5 ? 'live' : `${age.toFixed(0)} s ago`;
-      el.toggleAttribute('data-stale', !st.online || age == null || age * 1000 > STALE_MS);
+      setText(el, 'ageS', age == null ? '' : age.toFixed(0));
+      setText(el.querySelector('.age'), null, age == null ? 'no data' : age < 1.5 ? 'live' : `${age.toFixed(0)} s ago`);
+      const stale = !st.online || age == null || age * 1000 > STALE_MS;
+      if (stale !== el.hasAttribute('data-stale')) el.toggleAttribute('data-stale', stale);
     }
-    const h = $('[data-role="health"]');
-    h.toggleAttribute('data-stale', !st.healthAt || now - st.healthAt > 30000);
+    const h = $('[data-role="health"]'), hs = !st.healthAt || now - st.healthAt > 30000;
+    if (hs !== h.hasAttribute('data-stale')) h.toggleAttribute('data-stale', hs);
     sessionTick();
+  }
+  /* Writes a text (or a data- attribute) only when it changes: a write is a layout and a
+   * paint even when the text is the same, four times a second on each of these. */
+  function setText(el, attr, text) {
+    const k = attr ? '_a' + attr : '_t';
+    if (el[k] === text) return;
+    el[k] = text;
+    if (attr) el.dataset[attr] = text;
+    else el.textContent = text;
   }
 
   /* --- snapshots ----------------------------------------------------------------------- */
@@ -167,7 +178,7 @@
     }
     const now = Date.now();
     st.snapshotSeen = true;
-    for (const [k, raw] of rawMembers(text)) setLive(k, raw, now, false);
+    for (const [k, raw] of rawMembers(text)) setLive(k, raw, now, false, obj[k]);
     const wasLast = st.ring.length === 0 || obj.ts >= st.ring.x(st.ring.length - 1);
     st.ring.push(key, obj);
     if (!wasLast) st.mapUpTo = -1; /* a late point: the map is redrawn from the ring */
@@ -181,9 +192,11 @@
   }
 
   function setDerived(name, v, text) {
-    const el = $(`[data-derived="${name}"]`);
+    const el = st.derivedEls[name] || (st.derivedEls[name] = $(`[data-derived="${name}"]`));
     el.dataset.value = v == null ? '' : String(v);
-    el.querySelector('.v').textContent = v == null ? '-' : text;
+    el._text = v == null ? '-' : text;
+    st.textDirty.add(el);
+    if (!st.textTimer) st.textTimer = setTimeout(flushText, TEXT_MS);
   }
   /* Wh/km since the page saw the session begin (or since it opened): the change of the
    * session's cumulative energy over the distance integrated from speed x time between
@@ -301,6 +314,7 @@
     for (let i = Math.max(0, st.mapUpTo - r.evicted); i < n; i++)
       st.map.add(r.x(i), r.get('lat', i), r.get('lon', i), r.get('residual_kw', i));
     st.mapUpTo = r.evicted + n; /* counted from the first point the ring ever held */
+    if (n) st.map.trimBefore(r.x(0)); /* the map spans what the ring holds */
     st.map.fit(false);
     $('[data-role="held"]').textContent = String(n);
     if (st.dirty && !st.redrawTimer) st.redrawTimer = setTimeout(redraw, REDRAW_MS);
@@ -404,11 +418,11 @@
     const id = st.lastSession;
     const t0 = id != null ? st.sessionStart.get(id) : null;
     const n = st.ring.length;
-    $('[data-role="session-start"]').textContent = t0 != null ? FMT.ts(t0) : '-';
+    setText($('[data-role="session-start"]'), null, t0 != null ? FMT.ts(t0) : '-');
     if (t0 != null && n) {
       const d = st.ring.x(n - 1) - t0;
-      $('[data-role="session-duration"]').textContent =
-        `${Math.floor(d / 3600)}:${String(Math.floor(d / 60) % 60).padStart(2, '0')}:${String(Math.floor(d) % 60).padStart(2, '0')}`;
+      setText($('[data-role="session-duration"]'), null,
+        `${Math.floor(d / 3600)}:${String(Math.floor(d / 60) % 60).padStart(2, '0')}:${String(Math.floor(d) % 60).padStart(2, '0')}`);
     }
   }
 

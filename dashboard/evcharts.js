@@ -308,6 +308,19 @@
         }
         el.dataset.points = String(t.length);
       },
+      /* Drops the stretch before time x (the ring's oldest point), whole polylines, once
+       * there is a chunk of it. */
+      trimBefore(x) {
+        let k = 0, hi = t.length;
+        while (k < hi) { const m = (k + hi) >> 1; if (t[m] < x) k = m + 1; else hi = m; }
+        if (k < chunk) return;
+        let drop = 0;
+        while (runs.length > 1 && drop + runs[0].n <= k) { const r = runs.shift(); layer.removeLayer(r.line); drop += r.n; }
+        if (!drop) return;
+        t.splice(0, drop); lat.splice(0, drop); lon.splice(0, drop);
+        bounds = L.latLngBounds(lat.map((a, i) => [a, lon[i]]));
+        el.dataset.points = String(t.length);
+      },
       fit(force) {
         if (force) autoFit = true;
         if (!bounds || !autoFit) return;
