@@ -119,6 +119,7 @@ async function main() {
     baseline = base;
   }
   await page.goto(`http://127.0.0.1:${ws}/`);
+  const cdp = await ctx.newCDPSession(page);
   await L.until(() => page.$('[data-role="car-status"][data-status="online"]'), 10000);
 
   let sent = 0;
@@ -139,10 +140,16 @@ async function main() {
     const by = Object.keys(c1).filter(k => k !== 'all').map(k => `${k} ${(100 * (c1[k] - (c0[k] || 0)) / TICK / wall).toFixed(1)}`).join(', ');
     await L.sleep(1000);
     const m = pssMb(procs(profile));
+    /* and what stays after a garbage collection and a memory-pressure signal (Blink then
+     * returns its caches): growth here is kept memory, not churn of the fast feed */
+    await cdp.send('HeapProfiler.collectGarbage');
+    await cdp.send('Memory.simulatePressureNotification', { level: 'critical' });
+    await L.sleep(2000);
+    const kept = pssMb(procs(profile));
     const heap = await page.evaluate(() => performance.memory ? performance.memory.usedJSHeapSize / 1048576 : null);
     const nodes = await page.evaluate(() => document.getElementsByTagName('*').length);
     const row = { label, hours: (sent / 36000).toFixed(2), held: await held(), cpu_pct: (100 * cpu / wall).toFixed(1), cpu_by: by,
-                  pss_mb: m.pss.toFixed(0), renderer_pss_mb: m.renderer.toFixed(0), renderer_uss_mb: m.uss.toFixed(0), rss_mb: m.rss.toFixed(0),
+                  pss_mb: m.pss.toFixed(0), renderer_pss_mb: m.renderer.toFixed(0), renderer_uss_mb: m.uss.toFixed(0), kept_uss_mb: kept.uss.toFixed(0), rss_mb: m.rss.toFixed(0),
                   js_heap_mb: heap == null ? '-' : heap.toFixed(1), dom_nodes: nodes };
     table.push(row);
     console.log(JSON.stringify(row));
@@ -161,10 +168,10 @@ async function main() {
   }
   await page.selectOption('#window', '0');
   await measure('end, 10 Hz, window "all held"');
-  console.log('\n| when | data [h] | points held | Chromium CPU [% of a core] | Chromium PSS [MB] | renderer PSS [MB] | renderer private [MB] | JS heap [MB] | DOM nodes |');
-  console.log('|---|---|---|---|---|---|---|---|---|');
+  console.log('\n| when | data [h] | points held | Chromium CPU [% of a core] | Chromium PSS [MB] | renderer PSS [MB] | renderer private [MB] | after GC [MB] | JS heap [MB] | DOM nodes |');
+  console.log('|---|---|---|---|---|---|---|---|---|---|');
   for (const r of [baseline, ...table])
-    console.log(`| ${r.label} | ${r.hours} | ${r.held} | ${r.cpu_pct} | ${r.pss_mb} | ${r.renderer_pss_mb} | ${r.renderer_uss_mb} | ${r.js_heap_mb} | ${r.dom_nodes} |`);
+    console.log(`| ${r.label} | ${r.hours} | ${r.held} | ${r.cpu_pct} | ${r.pss_mb} | ${r.renderer_pss_mb} | ${r.renderer_uss_mb} | ${r.kept_uss_mb || '-'} | ${r.js_heap_mb} | ${r.dom_nodes} |`);
   console.log('\nCPU by process type [% of a core]:');
   for (const r of table) console.log(`  ${r.label}: ${r.cpu_by}`);
   pub.end();
