@@ -220,6 +220,7 @@ async function main() {
   const logp = L.watch(phone);
   await phone.goto(url);
   await L.until(() => phone.$('[data-key="model_soc_pct"][data-value]'), 8000);
+  await L.sleep(1500); // the numbers are painted up to 250 ms after their data-value
   const wide = await phone.evaluate(() => document.documentElement.scrollWidth);
   L.check(wide <= 390, `on a 390 px phone the page does not scroll sideways (${wide} px)`);
   await phone.screenshot({ path: path.join(artifacts, 'dashboard-phone.png'), fullPage: true });
