@@ -100,3 +100,23 @@ set_tests_properties(cli_loop PROPERTIES TIMEOUT 300)
 add_test(NAME cli_realdata COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_realdata.sh
          $<TARGET_FILE:evtelem> ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set_tests_properties(cli_realdata PROPERTIES TIMEOUT 300)
+
+# The browser side (issue 11), plain build only: a real Chromium (Debian's chromium driven by
+# npm playwright-core) against the dashboard served by a private mosquitto with the shipped
+# configuration (about 2 min), and against the reports with the network refused (about 15 s).
+# Skipped (77, loudly) without chromium, node, node_modules or a built dashboard.
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME browser_dashboard COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh dashboard.mjs
+           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser_dashboard PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77 LABELS slow)
+  add_test(NAME browser_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh report.mjs
+           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser_report PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
+  # the README's main command (replay/demo.sh --watch) shows the drive at its URL (about 25 s)
+  add_test(NAME browser_demo COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser/run.sh demo.mjs
+           ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(browser_demo PROPERTIES TIMEOUT 200 SKIP_RETURN_CODE 77)
+endif()
+# evtelem report and sim --report on the command line: usage errors, bad input, no partial file.
+add_test(NAME cli_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh
+         $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
