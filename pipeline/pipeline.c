@@ -57,6 +57,8 @@ struct pipeline {
     /* the open session (cur.id > 0) */
     struct pipeline_session cur;
     long committed;         /* rows of the open session */
+    int64_t seq;            /* the open session's next message number (snapshots, events, the
+                               summary: "seq", the message's identity with vehicle and session) */
     int gps_up;             /* -1 unknown */
     long inactive_rows;
     /* auto sessions: rows held back until the rules decide (see route_row) */
@@ -110,15 +112,16 @@ static void json_num(char **p, size_t *left, const char *key, double x)
 
 /* The snapshot of issue 4's contract (one flat JSON object) and the retained plain values.
  * Keep the state/ and model/ topics in step with publish.c's Home Assistant table. */
-static void publish_step(struct publisher *pub, int64_t session, const struct row *r)
+static void publish_step(struct publisher *pub, int64_t session, int64_t seq, const struct row *r)
 {
     const struct store_sample *smp = &r->smp;
     const struct store_model *mdl = &r->mdl;
     int utc_known = isfinite(smp->utc_s);
     char js[1024], *p = js, val[64];
     size_t left = sizeof(js);
-    int n = snprintf(p, left, "{\"ts\": %.3f, \"session\": %lld",
-                     utc_known ? smp->utc_s : (double)smp->mono_ns / 1e9, (long long)session);
+    int n = snprintf(p, left, "{\"ts\": %.3f, \"session\": %lld, \"seq\": %lld",
+                     utc_known ? smp->utc_s : (double)smp->mono_ns / 1e9, (long long)session,
+                     (long long)seq);
     p += n;
     left -= (size_t)n;
     json_num(&p, &left, "speed_mps", smp->speed_mps);
@@ -162,6 +165,40 @@ static void publish_step(struct publisher *pub, int64_t session, const struct ro
     publish_now(pub, "model/range_km", val, 1);
 }
 
+/* event/<name> of the open session: the detail object (NULL or not an object: {}) with the
+ * message's identity in front: "seq", and "session" and "ts" unless the detail has its own
+ * (the daemon's effect event does). ts: UTC epoch seconds, else monotonic seconds. */
+static void publish_event(struct pipeline *p, const char *name, const char *detail, double ts)
+{
+    const char *body = "}";
+    char topic[128], *js;
+    size_t n;
+    int k;
+
+    if (!p->o.pub)
+        return;
+    if (detail) {
+        while (*detail == ' ')
+            detail++;
+        if (*detail == '{')
+            body = detail + 1;
+    }
+    while (*body == ' ')
+        body++;
+    n = strlen(body) + 128;
+    if (!(js = malloc(n)))
+        return; /* (it would not fit in the outbox either) */
+    k = snprintf(js, n, "{\"seq\": %lld", (long long)p->seq++);
+    if (!strstr(body, "\"session\""))
+        k += snprintf(js + k, n - (size_t)k, ", \"session\": %lld", (long long)p->cur.id);
+    if (!strstr(body, "\"ts\""))
+        k += snprintf(js + k, n - (size_t)k, ", \"ts\": %.3f", ts);
+    snprintf(js + k, n - (size_t)k, "%s%s", *body == '}' ? "" : ", ", body);
+    snprintf(topic, sizeof(topic), "event/%s", name);
+    publish_reliable(p->o.pub, topic, js, 0);
+    free(js);
+}
+
 /* Makes id the open session, its first row at t_s. */
 static int session_adopt(struct pipeline *p, int64_t id, double t_s)
 {
@@ -173,7 +210,17 @@ static int session_adopt(struct pipeline *p, int64_t id, double t_s)
     p->cur.soc_start_pct = p->cur.soc_end_pct = 100.0 * (1.0 - p->cr_meas_ah / p->c_total_ah);
     p->cur.model_soc_end_pct = p->s.soc * 100.0;
     p->committed = 0;
+    p->seq = 0;
     p->inactive_rows = 0;
+    {
+        /* a session that already has rows (adopted) goes on numbering where its messages
+         * stopped: one snapshot per snapshot_every rows, one message per event */
+        int64_t rows = 0, events = 0;
+        if (store_session_counts(p->o.st, id, &rows, &events) == 0 && rows + events > 0) {
+            p->committed = (long)rows;
+            p->seq = (rows + p->snapshot_every - 1) / p->snapshot_every + events;
+        }
+    }
     if (p->o.pub) {
         char v[32];
         snprintf(v, sizeof(v), "%lld", (long long)p->cur.id);
@@ -208,13 +255,19 @@ static int session_end(struct pipeline *p)
         snprintf(eerr, sizeof(eerr), "%.2f", c->energy_error_pct);
     else
         snprintf(eerr, sizeof(eerr), "null");
+    /* the summary is the session's last message: its seq is one past the last snapshot's or
+     * event's, so a consumer that has seq messages of the session has them all */
     snprintf(js, sizeof(js),
              "{\"duration_s\": %.1f, \"distance_km\": %.3f, \"energy_measured_kwh\": %.4f, "
              "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %s, \"soc_start_pct\": %.2f, "
-             "\"soc_end_pct\": %.2f, \"samples\": %ld%s%s}",
+             "\"soc_end_pct\": %.2f, \"samples\": %ld, \"session\": %lld, \"seq\": %lld, "
+             "\"ts\": %.3f%s%s}",
              c->t_end_s - c->t_start_s, c->distance_km, c->energy_measured_kwh,
              c->energy_model_kwh, eerr, c->soc_start_pct, c->soc_end_pct, c->samples,
+             (long long)c->id, (long long)p->seq,
+             isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s) : c->t_end_s,
              p->o.summary_extra ? ", " : "", p->o.summary_extra ? p->o.summary_extra : "");
+    p->seq++;
     if (p->o.pub) {
         char t[64];
         snprintf(t, sizeof(t), "session/%lld/summary", (long long)c->id);
@@ -262,14 +315,12 @@ static void commit(struct pipeline *p, struct row *r)
         if (p->gps_up >= 0) {
             const char *ev = r->gps_up ? "gps_regained" : "gps_lost";
             store_add_event(p->o.st, c->id, r->smp.mono_ns, r->smp.utc_s, ev, NULL);
-            if (p->o.pub)
-                publish_reliable(p->o.pub, r->gps_up ? "event/gps_regained" : "event/gps_lost",
-                                 "{}", 0);
+            publish_event(p, ev, NULL, isfinite(r->smp.utc_s) ? r->smp.utc_s : t);
         }
         p->gps_up = r->gps_up;
     }
     if (p->o.pub && p->committed % p->snapshot_every == 0) {
-        publish_step(p->o.pub, c->id, r);
+        publish_step(p->o.pub, c->id, p->seq++, r);
         /* live, the snapshot leaves now: the publisher reads the outbox from the archive, which
          * rows reach with the batch, up to a second later (bench/live_uml.sh measured p50
          * 0.5 s before this flush) */
@@ -574,11 +625,12 @@ void pipeline_event(struct pipeline *p, double t_s, double utc_s, const char *na
                     const char *detail)
 {
     store_add_event(p->o.st, p->cur.id, (int64_t)llround(t_s * 1e9), utc_s, name, detail);
-    if (p->o.pub && p->cur.id > 0) {
-        char topic[128];
-        snprintf(topic, sizeof(topic), "event/%s", name);
-        publish_reliable(p->o.pub, topic, detail ? detail : "{}", 0);
-    }
+    if (p->cur.id > 0)
+        publish_event(p, name, detail,
+                      isfinite(utc_s)             ? utc_s
+                      : isfinite(p->utc_offset_s) ? t_s + p->utc_offset_s
+                      : isfinite(p->cur.start_utc_s) ? p->cur.start_utc_s + (t_s - p->cur.t_start_s)
+                                                     : t_s);
 }
 
 int64_t pipeline_session(const struct pipeline *p)

@@ -655,3 +655,13 @@ int store_close_orphans(struct store *st)
     n = sqlite3_changes(st->db);
     return n;
 }
+
+int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t *events)
+{
+    char sql[160];
+    snprintf(sql, sizeof(sql), "SELECT count(*) FROM samples WHERE session = %lld", (long long)id);
+    *samples = pragma_int(st, sql);
+    snprintf(sql, sizeof(sql), "SELECT count(*) FROM events WHERE session = %lld", (long long)id);
+    *events = pragma_int(st, sql);
+    return *samples < 0 || *events < 0 ? set_err(st, "counting a session's rows") : 0;
+}

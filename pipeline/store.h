@@ -119,6 +119,9 @@ struct store_stats {
 };
 void store_get_stats(struct store *st, struct store_stats *s);
 
+/* A session's committed samples and events (queued rows not counted). Returns 0, or -1. */
+int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t *events);
+
 /* The last error message (static storage of the store). */
 const char *store_error(struct store *st);
 
