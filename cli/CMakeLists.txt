@@ -2,7 +2,7 @@
 # Uses pipeline and replay (and below); nothing includes cli/ but cli itself.
 # Everything but main.c is a library, so that tests can link the subcommands.
 add_library(evtelem_cli STATIC
-  cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_residual.c cmd_sim.c cmd_synth.c plot.c)
+  cmd_collect.c cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_push.c cmd_residual.c cmd_sim.c cmd_synth.c plot.c)
 target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(evtelem_cli PUBLIC evtelem_pipeline evtelem_replay)
 
@@ -13,3 +13,9 @@ target_compile_definitions(evtelem PRIVATE EVTELEM_VERSION="${PROJECT_VERSION}")
 include(GNUInstallDirs)
 install(TARGETS evtelem RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/docs/man/evtelem.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+# The fleet's broker configurations (docs/fleet.md), as examples beside mosquitto's own: the
+# user copies one to a .conf name and fills in the hosts.
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/evtelem-bridge.conf
+        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/mosquitto/conf.d RENAME evtelem-bridge.conf.example)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/evtelem-central.conf
+        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/mosquitto/conf.d RENAME evtelem-central.conf.example)

@@ -18,6 +18,7 @@ extern char **environ;
 #include "profile.h"
 #include "residual.h"
 #include "residual_in.h"
+#include "residual_pg.h"
 #include "route.h"
 #include "units.h"
 
@@ -31,7 +32,7 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelem residual (--vehicle PRESET|FILE --comparison FILE | [--vehicle ...] --db FILE\n"
-"                     --session N)\n"
+"                     --session N | [--vehicle ...] --pg CONNINFO --vehicle-id ID --session N)\n"
 "                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
 "                     [--set SECTION.KEY=VALUE]...\n"
 "\n"
@@ -56,6 +57,10 @@ static void usage(FILE *f)
 "                            A constant SOC or current column counts as not measured.\n"
 "    --db FILE --session N   a session of the evtelem archive (evtelem ingest, evtelemd),\n"
 "                            read at 1 Hz\n"
+"    --pg CONNINFO --vehicle-id ID --session N\n"
+"                            a session of the fleet's central archive (PostgreSQL: evtelem\n"
+"                            push's full-rate rows, else evtelem collect's snapshots), read\n"
+"                            at 1 Hz as --db reads a car's (docs/fleet.md)\n"
 "    --json                  one JSON object with exactly the keys identified, before,\n"
 "                            after, evaluation, candidates (docs/residual.md)\n"
 "    --json-extended         the same with uncertainties, SOC errors, BIC, ambiguous_with,\n"
@@ -377,11 +382,13 @@ int cmd_residual(int argc, char **argv)
     static const struct option opts[] = {
         {"vehicle", required_argument, NULL, 'v'}, {"comparison", required_argument, NULL, 'c'},
         {"db", required_argument, NULL, 'd'},      {"session", required_argument, NULL, 'n'},
+        {"pg", required_argument, NULL, 'g'},      {"vehicle-id", required_argument, NULL, 'i'},
         {"json", no_argument, NULL, 'j'},          {"plot", required_argument, NULL, 'p'},
         {"json-extended", no_argument, NULL, 'J'},
         {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *comparison = NULL, *db = NULL, *plot = NULL, *apply = NULL;
+    const char *pg = NULL, *vehicle_id = NULL; /* --pg: the central archive instead of --db */
     long long session = 0;
 
     const char *sets[MAX_SETS];
@@ -401,6 +408,8 @@ int cmd_residual(int argc, char **argv)
         case 'v': vehicle = optarg; break;
         case 'c': comparison = optarg; break;
         case 'd': db = optarg; break;
+        case 'g': pg = optarg; break;
+        case 'i': vehicle_id = optarg; break;
         case 'n': {
             char *end;
             session = strtoll(optarg, &end, 10);
@@ -430,6 +439,13 @@ int cmd_residual(int argc, char **argv)
             return 2;
         }
     }
+    if ((pg && (db || !vehicle_id)) || (vehicle_id && !pg)) {
+        fputs("evtelem residual: --pg CONNINFO --vehicle-id ID go together, instead of --db\n",
+              stderr);
+        return 2;
+    }
+    if (pg)
+        db = pg; /* the checks below apply to either archive */
     if (optind < argc || (!vehicle && !db) || (!comparison == !db)) {
         fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
                 optind < argc ? "unexpected argument"
@@ -446,8 +462,10 @@ int cmd_residual(int argc, char **argv)
          * --vehicle names another; the --set options apply on top */
         char *st_text = NULL;
         int k;
-        if (export_session_profile(db, session, session_profile, sizeof(session_profile),
-                                   &st_text, err, sizeof(err)) != 0) {
+        if ((pg ? residual_pg_profile(pg, vehicle_id, session, session_profile,
+                                      sizeof(session_profile), &st_text, err, sizeof(err))
+                : export_session_profile(db, session, session_profile, sizeof(session_profile),
+                                         &st_text, err, sizeof(err))) != 0) {
             fprintf(stderr, "evtelem residual: %s\n", err);
             return 1;
         }
@@ -482,7 +500,8 @@ int cmd_residual(int argc, char **argv)
         fprintf(stderr, "evtelem residual: %s\n", err);
         goto out;
     }
-    if ((db ? residual_in_db(&in, db, session, err, sizeof(err))
+    if ((pg   ? residual_in_pg(&in, pg, vehicle_id, session, err, sizeof(err))
+         : db ? residual_in_db(&in, db, session, err, sizeof(err))
             : residual_in_file(&in, comparison, err, sizeof(err))) != 0) {
         fprintf(stderr, "evtelem residual: %s\n", err);
         goto out;

@@ -14,5 +14,7 @@ int cmd_fit(int argc, char **argv);
 int cmd_ingest(int argc, char **argv);
 int cmd_sessions(int argc, char **argv);
 int cmd_export(int argc, char **argv);
+int cmd_collect(int argc, char **argv);
+int cmd_push(int argc, char **argv);
 
 #endif

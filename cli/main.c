@@ -18,6 +18,8 @@ static const struct {
     {"export", cmd_export, "write a session as csv, xlsx, the thesis's comparison file, or gpx"},
     {"replay", cmd_replay, "play a recorded drive onto (v)can and ptys in real time"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},
+    {"collect", cmd_collect, "store the fleet's MQTT stream in the central archive (PostgreSQL)"},
+    {"push", cmd_push, "upload a car's archived sessions at full rate to the central archive"},
 };
 
 static void usage(FILE *f)

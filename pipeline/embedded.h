@@ -15,6 +15,7 @@ extern const struct embedded_file motors_files[];
 extern const struct embedded_file packs_files[];
 extern const struct embedded_file cycles_files[];
 extern const struct embedded_file schema_files[];
+extern const struct embedded_file schema_pg_files[]; /* schema/pg/: the central archive */
 extern const struct embedded_file dbc_files[]; /* netgain.dbc and netgain.map */
 
 #endif
