@@ -76,3 +76,12 @@ endif()
 
 # The folder rule (includes point down, no folder over 25 C files): tests/layout/check.sh.
 add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJECT_SOURCE_DIR})
+
+# The fleet (issue 12): real PostgreSQL and mosquitto servers started privately, in the plain
+# build only. test_collect (about 60 s): one car through the shipped bridge and central broker
+# configurations, evtelem collect killed -9 mid-batch, evtelem push, residual --pg.
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME fleet_collect COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_collect.sh
+           $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fleet_collect PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
