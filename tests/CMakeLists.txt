@@ -84,4 +84,10 @@ if(NOT ENABLE_SANITIZERS)
   add_test(NAME fleet_collect COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_collect.sh
            $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
   set_tests_properties(fleet_collect PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # test_fleet (about 5 min): 50 cars on 50 bridged brokers for 10 minutes of drive at 4x,
+  # the central broker restarted, the collector killed -9, PostgreSQL stopped for 30 s;
+  # exact accounting, then push back-fills every full-rate row.
+  add_test(NAME fleet_50_cars COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_fleet.sh
+           $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fleet_50_cars PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77 LABELS slow)
 endif()

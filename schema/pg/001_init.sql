@@ -110,7 +110,7 @@ CREATE TABLE evtelem_rejected (
 -- The month partition of parent that holds t, made if missing. Called by the writers before
 -- the transaction that inserts (creating a partition locks its parent; doing it inside the
 -- insert's transaction could deadlock two writers). The advisory lock makes two writers that
--- need the same new month wait for one another instead of failing.
+-- need the same new month wait for one another; one that still finds it made is content.
 CREATE FUNCTION evtelem_partition(parent text, t timestamptz) RETURNS void
 LANGUAGE plpgsql AS $$
 DECLARE
@@ -126,10 +126,12 @@ BEGIN
         RETURN;
     END IF;
     PERFORM pg_advisory_xact_lock(hashtext(part));
-    IF to_regclass(part) IS NULL THEN
-        EXECUTE format('CREATE TABLE %I PARTITION OF %I FOR VALUES FROM (%L) TO (%L)',
+    BEGIN
+        EXECUTE format('CREATE TABLE IF NOT EXISTS %I PARTITION OF %I FOR VALUES FROM (%L) TO (%L)',
                        part, parent, lo, lo + interval '1 month');
-    END IF;
+    EXCEPTION WHEN duplicate_table OR unique_violation THEN
+        NULL; -- made meanwhile by another writer whose catalog view was newer
+    END;
 END $$;
 
 -- What people query: the fleet's latest snapshot per car, and each session with its counts.

@@ -20,9 +20,15 @@ fleet_need_tools() {
   fi
 }
 
-free_port() {
-  python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
+# free_ports N: N free loopback ports, one a line (one python start: they are slow on a busy
+# machine); free_port: one
+free_ports() {
+  python3 -c 'import socket, sys
+ss = [socket.socket() for _ in range(int(sys.argv[1]))]
+for s in ss: s.bind(("127.0.0.1", 0))
+print("\n".join(str(s.getsockname()[1]) for s in ss))' "$1"
 }
+free_port() { free_ports 1; }
 
 # as_pg CMD...: runs a PostgreSQL server program as the postgres user when we are root
 as_pg() {
@@ -83,7 +89,7 @@ broker_stop() {
 # wait_port PORT: until something listens there (10 s at most)
 wait_port() {
   for _ in $(seq 100); do
-    python3 -c "import socket,sys; socket.create_connection(('127.0.0.1', $1), 0.2)" 2>/dev/null && return 0
+    (exec 3<>"/dev/tcp/127.0.0.1/$1") 2>/dev/null && return 0
     sleep 0.1
   done
   return 1
