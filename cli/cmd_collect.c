@@ -48,8 +48,9 @@ static void usage(FILE *f)
 "                         broker credentials; TLS with F as the CA\n"
 "    --session-expiry S   how long the broker keeps the session while the collector is away\n"
 "                         (default 604800, a week)\n"
-"    --batch N            messages per transaction at most (default 1000; also the number\n"
-"                         the broker may send unacknowledged)\n"
+"    --batch N            messages per transaction at most (default 1000); the broker may\n"
+"                         send twice as many unacknowledged, so that the next batch is on\n"
+"                         its way while one commits\n"
 "    --flush-ms MS        a batch commits at most this long after its first message\n"
 "                         (default 200)\n"
 "\n"
@@ -159,7 +160,7 @@ int cmd_collect(int argc, char **argv)
         fputs("evtelem collect: --mqtt-user and --mqtt-password go together\n", stderr);
         return 2;
     }
-    o.receive_max = o.batch_max;
+    o.receive_max = o.batch_max > 32767 ? 65535 : 2 * o.batch_max; /* the next batch waits in the socket */
     memset(&sa, 0, sizeof(sa));
     sa.sa_handler = on_signal;
     sigaction(SIGTERM, &sa, NULL);

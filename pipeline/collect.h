@@ -34,7 +34,8 @@ struct collect_opts {
     int batch_max;             /* messages per transaction at most: 1000 */
     int flush_ms;              /* a batch is committed at most this long after its first
                                   message: 200 */
-    int receive_max;           /* unacknowledged messages the broker may send: batch_max */
+    int receive_max;           /* unacknowledged messages the broker may send: 2 x batch_max,
+                                  so the next batch arrives while one commits */
     int stats_s;               /* a progress line every this many seconds (0 = none): 10 */
     volatile sig_atomic_t *stop; /* set by a signal handler: commit, acknowledge, leave */
 };
