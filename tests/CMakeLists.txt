@@ -91,3 +91,8 @@ if(NOT ENABLE_SANITIZERS)
            $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
   set_tests_properties(fleet_50_cars PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77 LABELS slow)
 endif()
+
+# The collector's payload check (cmocka; both builds, so also under ASan and UBSan).
+add_executable(test_jsonscan fleet/test_jsonscan.c)
+target_link_libraries(test_jsonscan PRIVATE evtelem_pipeline PkgConfig::CMOCKA)
+add_test(NAME test_jsonscan COMMAND test_jsonscan)
