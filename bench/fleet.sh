@@ -28,13 +28,7 @@ tmp=$(mktemp -d)
 trap fleet_cleanup EXIT
 now() { date +%s.%N; }
 pg_start || exit 1
-{ read -r cport; read -r wport; } < <(free_ports 2)
-cdir=$(broker_dir central)
-sed -e "s/^listener 1883\$/listener $cport 127.0.0.1/" -e "s/^listener 9001\$/listener $wport 127.0.0.1/" \
-  "$src/systemd/evtelem-central.conf" >"$tmp/central.conf"
-echo "persistence_location $cdir/" >>"$tmp/central.conf"
-broker_start central "$tmp/central.conf"
-wait_port "$cport" || exit 1
+central_start || exit 1
 bpid=$(cat "$tmp/central.pid")
 rss_mb() { awk '/VmRSS/ {printf "%.1f", $2 / 1024}' "/proc/$1/status"; }
 collect() { # collect CLIENT_ID: a collector in the background, its pid in cpid

@@ -110,7 +110,7 @@ static void add_message(struct collector *c, const struct mosquitto_message *msg
         c->batch_t0 = now_s();
     c->st->received++;
     if (strncmp(t, c->topic_root, rl) != 0 || t[rl] != '/' || !(rest = strchr(t + rl + 1, '/'))) {
-        snprintf(reason, sizeof(reason), "not a vehicle's topic under %s/", c->topic_root);
+        snprintf(reason, sizeof(reason), "not a vehicle's topic under %.200s/", c->topic_root);
         goto reject;
     }
     vid = t + rl + 1;
@@ -438,6 +438,7 @@ int collect_run(const struct collect_opts *o, struct collect_stats *s, char *err
                 mosquitto_loop_write(c.mosq, 1);
         }
         if (c.mosq) {
+            c.connected = 0; /* a clean exit: on_disconnect must not report a loss */
             mosquitto_disconnect(c.mosq);
             mosquitto_loop_write(c.mosq, 1);
         }

@@ -95,6 +95,48 @@ wait_port() {
   return 1
 }
 
+# central_start: the shipped central broker configuration (systemd/evtelem-central.conf) on
+# free loopback ports; sets cport (MQTT), wport (websockets), cdir (persistence)
+central_start() {
+  { read -r cport; read -r wport; } < <(free_ports 2)
+  cdir=$(broker_dir central)
+  sed -e "s/^listener 1883\$/listener $cport 127.0.0.1/" -e "s/^listener 9001\$/listener $wport 127.0.0.1/" \
+    "$src/systemd/evtelem-central.conf" >"$tmp/central.conf"
+  echo "persistence_location $cdir/" >>"$tmp/central.conf"
+  broker_start central "$tmp/central.conf"
+  wait_port "$cport" || { echo "the central broker did not start:"; cat "$tmp/central.log"; return 1; }
+}
+
+# car_broker NAME PORT VEHICLE_ID: a car's broker with the shipped bridge configuration
+# (systemd/evtelem-bridge.conf) to the central broker on cport
+car_broker() {
+  local d
+  d=$(broker_dir "$1")
+  { echo "listener $2 127.0.0.1"; echo "allow_anonymous true"; echo "persistence_location $d/"
+    sed -e "s/CENTRAL_HOST:1883/127.0.0.1:$cport/" -e "s/CAR_ID/$3/g" "$src/systemd/evtelem-bridge.conf"
+  } >"$tmp/$1.conf"
+  broker_start "$1" "$tmp/$1.conf"
+}
+
+# add_error_frames CAN_LOG...: two CAN error frames (bus off 100 s in, restarted 300 s in) put
+# into each candump log in time order; evtelem ingest makes them events
+add_error_frames() {
+  python3 - "$@" <<'PY'
+import sys
+for p in sys.argv[1:]:
+    lines = open(p).read().splitlines()
+    t0 = float(lines[0].split()[0].strip("()"))
+    ev = [(t0 + 100.0005, "can0 20000040#0000000000000000"), (t0 + 300.0005, "can0 20000100#0000000000000000")]
+    out = []
+    for l in lines:
+        t = float(l.split()[0].strip("()"))
+        while ev and ev[0][0] < t:
+            out.append("(%.6f) %s" % ev.pop(0))
+        out.append(l)
+    open(p, "w").write("\n".join(out) + "\n")
+PY
+}
+
 fleet_cleanup() {
   for p in "${fleet_pids[@]}"; do kill "$p" 2>/dev/null; done
   sleep 0.3

@@ -30,22 +30,11 @@ pg_start || { echo "FAIL: PostgreSQL did not start"; cat "$tmp/pg/server.log"; e
 # bring those messages back, which is what the test is about
 sql "ALTER DATABASE evt SET client_connection_check_interval = '100ms'" >/dev/null
 
-# the central broker: the shipped configuration on free ports
-cport=$(free_port)
-wport=$(free_port)
-cdir=$(broker_dir central)
-sed -e "s/^listener 1883\$/listener $cport 127.0.0.1/" -e "s/^listener 9001\$/listener $wport 127.0.0.1/" \
-  "$src/systemd/evtelem-central.conf" >"$tmp/central.conf"
-echo "persistence_location $cdir/" >>"$tmp/central.conf"
-broker_start central "$tmp/central.conf"
-# the car's broker: the shipped bridge configuration
+# the central broker and the car's, with the shipped configurations
+central_start || exit 1
 port=$(free_port)
-kdir=$(broker_dir car)
-{ echo "listener $port 127.0.0.1"; echo "allow_anonymous true"; echo "persistence_location $kdir/"
-  sed -e "s/CENTRAL_HOST:1883/127.0.0.1:$cport/" -e "s/CAR_ID/c1/g" "$src/systemd/evtelem-bridge.conf"
-} >"$tmp/car.conf"
-broker_start car "$tmp/car.conf"
-wait_port "$cport" && wait_port "$port" || { echo "FAIL: brokers"; cat "$tmp"/central.log "$tmp"/car.log; exit 1; }
+car_broker car "$port" c1
+wait_port "$port" || { echo "FAIL: the car's broker"; cat "$tmp/car.log"; exit 1; }
 
 collector() {
   "$bin" collect --mqtt "127.0.0.1:$cport" --pg "$conninfo" --flush-ms 100 >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
@@ -59,20 +48,7 @@ fleet_pids+=($!)
 
 # a 10-minute drive with two error frames (events) in its CAN log
 "$bin" synth --vehicle vw-beetle --seed 5 --duration 600 --bundle "$tmp/b" >/dev/null || { echo "FAIL: synth"; exit 1; }
-python3 - "$tmp/b/can.log" <<'PY'
-import sys
-p = sys.argv[1]
-lines = open(p).read().splitlines()
-t0 = float(lines[0].split()[0].strip("()"))
-ev = [(t0 + 200.0005, "can0 20000040#0000000000000000"), (t0 + 230.0005, "can0 20000100#0000000000000000")]
-out = []
-for l in lines:
-    t = float(l.split()[0].strip("()"))
-    while ev and ev[0][0] < t:
-        out.append("(%.6f) %s" % ev.pop(0))
-    out.append(l)
-open(p, "w").write("\n".join(out) + "\n")
-PY
+add_error_frames "$tmp/b/can.log"
 sleep 1
 "$bin" ingest "$tmp/b" --db "$tmp/car.db" --mqtt "127.0.0.1:$port" --vehicle-id c1 --speed 20 \
   --no-progress >"$tmp/ingest.txt" 2>&1 &
@@ -149,6 +125,14 @@ pgset = {({"s": "snapshot", "e": "event", "u": "session"}[r[0]], int(r[1])) for 
 check(ind == pgset, f"the independent subscriber saw the same {len(ind)} messages ({raw} deliveries)")
 sys.exit(0 if ok else 1)
 PY
+# what a dashboard on the central broker sees of the car: its retained status (forwarded with
+# the retained flag) and the bridge's own state
+mosquitto_sub -h 127.0.0.1 -p "$cport" -v --retained-only -W 2 -t 'evtelem/c1/status' -t 'evtelem/c1/state/+' \
+  -t '$SYS/broker/connection/evtelem-bridge-c1/state' >"$tmp/retained.txt" 2>/dev/null
+grep -qx "evtelem/c1/status offline" "$tmp/retained.txt" && grep -q "^evtelem/c1/state/speed_mps [0-9.]*$" "$tmp/retained.txt" &&
+  grep -qx '$SYS/broker/connection/evtelem-bridge-c1/state 1' "$tmp/retained.txt" &&
+  ok "the central broker holds the car's retained status and values and its bridge's state" ||
+  bad "retained on the central broker: $(cat "$tmp/retained.txt")"
 grep -q "kept our session" "$tmp/collect.log" && ok "the restarted collector found its session" ||
   bad "the restarted collector did not resume its session"
 

@@ -24,13 +24,7 @@ t0=$(date +%s)
 el() { echo $(($(date +%s) - t0)); }
 
 pg_start || { echo "FAIL: PostgreSQL did not start"; cat "$tmp/pg/server.log"; exit 1; }
-{ read -r cport; read -r wport; } < <(free_ports 2)
-cdir=$(broker_dir central)
-sed -e "s/^listener 1883\$/listener $cport 127.0.0.1/" -e "s/^listener 9001\$/listener $wport 127.0.0.1/" \
-  "$src/systemd/evtelem-central.conf" >"$tmp/central.conf"
-echo "persistence_location $cdir/" >>"$tmp/central.conf"
-broker_start central "$tmp/central.conf"
-wait_port "$cport" || { echo "FAIL: central broker"; cat "$tmp/central.log"; exit 1; }
+central_start || exit 1
 
 # the cars: a bundle (a different drive each; every fifth with two CAN error frames, which
 # become events), a broker with the bridge
@@ -40,28 +34,9 @@ for i in $(seq -w 1 "$cars"); do
     { echo "FAIL: synth"; exit 1; }
   p=${ports[$((10#$i - 1))]}
   echo "$p" >"$tmp/port$i"
-  d=$(broker_dir "car$i")
-  { echo "listener $p 127.0.0.1"; echo "allow_anonymous true"; echo "persistence_location $d/"
-    sed -e "s/CENTRAL_HOST:1883/127.0.0.1:$cport/" -e "s/CAR_ID/car$i/g" "$src/systemd/evtelem-bridge.conf"
-  } >"$tmp/car$i.conf"
-  broker_start "car$i" "$tmp/car$i.conf"
+  car_broker "car$i" "$p" "car$i"
 done
-python3 - "$tmp" "$cars" <<'PY'
-import sys
-tmp, cars = sys.argv[1], int(sys.argv[2])
-for i in range(5, cars + 1, 5):
-    p = f"{tmp}/b{i:0{len(str(cars))}d}/can.log"
-    lines = open(p).read().splitlines()
-    t0 = float(lines[0].split()[0].strip("()"))
-    ev = [(t0 + 100.0005, "can0 20000040#0000000000000000"), (t0 + 300.0005, "can0 20000100#0000000000000000")]
-    out = []
-    for l in lines:
-        t = float(l.split()[0].strip("()"))
-        while ev and ev[0][0] < t:
-            out.append("(%.6f) %s" % ev.pop(0))
-        out.append(l)
-    open(p, "w").write("\n".join(out) + "\n")
-PY
+add_error_frames $(for i in $(seq -w 5 5 "$cars"); do echo "$tmp/b$i/can.log"; done)
 for i in $(seq -w 1 "$cars"); do wait_port "$(cat "$tmp/port$i")" || { echo "FAIL: car broker $i"; exit 1; }; done
 echo "$(el) s: PostgreSQL, the central broker and $cars car brokers up"
 
