@@ -92,7 +92,10 @@ if(NOT ENABLE_SANITIZERS)
   set_tests_properties(fleet_50_cars PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77 LABELS slow)
 endif()
 
-# The collector's payload check (cmocka; both builds, so also under ASan and UBSan).
-add_executable(test_jsonscan fleet/test_jsonscan.c)
-target_link_libraries(test_jsonscan PRIVATE evtelem_pipeline PkgConfig::CMOCKA)
-add_test(NAME test_jsonscan COMMAND test_jsonscan)
+# The collector's payload check and the messages' seq across a restart (cmocka; both builds,
+# so also under ASan and UBSan).
+foreach(t test_jsonscan test_seq)
+  add_executable(${t} fleet/${t}.c)
+  target_link_libraries(${t} PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
+  add_test(NAME ${t} COMMAND ${t})
+endforeach()
