@@ -20,6 +20,7 @@ extern char **environ;
 #include "plot.h"
 #include "profile.h"
 #include "residual.h"
+#include "residual_pg.h"
 #include "units.h"
 
 #define MAX_SETS 64
@@ -33,7 +34,8 @@ static void usage(FILE *f)
 "\n"
 "SYNOPSIS\n"
 "    evtelem residual [--vehicle PRESET|FILE] (--drive FILE | --comparison FILE\n"
-"                     | --db FILE --session N)...\n"
+"                     | --db FILE --session N\n"
+"                     | --pg CONNINFO --vehicle-id ID --session N)...\n"
 "                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
 "                     [--effects NAME,...] [--set SECTION.KEY=VALUE]...\n"
 "\n"
@@ -54,8 +56,9 @@ static void usage(FILE *f)
 "\n"
 "OPTIONS\n"
 "    --vehicle PRESET|FILE   the declared vehicle (profile contract: docs/profile.md); with\n"
-"                            --db it defaults to the profile the first session ran with, and\n"
-"                            the session's profile overrides apply first (then --set's)\n"
+"                            --db or --pg it defaults to the profile the first session ran\n"
+"                            with, and the session's profile overrides apply first (then\n"
+"                            --set's)\n"
 "    --drive FILE            a drive table (repeatable): a CSV whose header names columns of\n"
 "                            the archive's export vocabulary (evtelem export --format csv):\n"
 "                            time t_s, mono_ns or utc_s; speed_mps, speed_kmh or speed_mph;\n"
@@ -74,6 +77,11 @@ static void usage(FILE *f)
 "    --db FILE --session N   sessions of the evtelem archive (--session repeatable), every\n"
 "                            aligned channel read directly on the archive's own grid (the\n"
 "                            rows shadow mode ran on)\n"
+"    --pg CONNINFO --vehicle-id ID --session N\n"
+"                            sessions of the fleet's central archive (PostgreSQL; a libpq\n"
+"                            CONNINFO such as 'host=hq dbname=evtelem'): evtelem push's\n"
+"                            full-rate rows read as --db reads a car's, else the 1 Hz\n"
+"                            snapshots evtelem collect stored (docs/fleet.md); not with --db\n"
 "    --json                  one JSON object: identified (effect, value, unit,\n"
 "                            ambiguous_with), reason, before, after, evaluation, candidates,\n"
 "                            effects and drives (docs/residual.md)\n"
@@ -533,8 +541,10 @@ int cmd_residual(int argc, char **argv)
         {"json-extended", no_argument, NULL, 'J'},
         {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
         {"effects", required_argument, NULL, 'E'},
+        {"pg", required_argument, NULL, 'g'},      {"vehicle-id", required_argument, NULL, 'i'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     const char *vehicle = NULL, *db = NULL, *plot = NULL, *apply = NULL;
+    const char *pg = NULL, *vehicle_id = NULL; /* --pg: the central archive instead of --db */
     const char *files[MAX_DRIVES];
     int kinds[MAX_DRIVES], n_files = 0, n_comparison = 0;
     long long sessions[MAX_DRIVES];
@@ -575,6 +585,8 @@ int cmd_residual(int argc, char **argv)
             }
             db = optarg;
             break;
+        case 'g': pg = optarg; break;
+        case 'i': vehicle_id = optarg; break;
         case 'n': {
             char *end;
             long long x = strtoll(optarg, &end, 10);
@@ -624,6 +636,13 @@ int cmd_residual(int argc, char **argv)
             return 2;
         }
     }
+    if ((pg && (db || !vehicle_id)) || (vehicle_id && !pg)) {
+        fputs("evtelem residual: --pg CONNINFO and --vehicle-id ID go together, instead of --db\n",
+              stderr);
+        return 2;
+    }
+    if (pg)
+        db = pg; /* the checks and the profile below apply to either archive */
     if (optind < argc || (n_files == 0 && !db) || (!vehicle && !db)) {
         fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
                 optind < argc ? "unexpected argument"
@@ -650,8 +669,11 @@ int cmd_residual(int argc, char **argv)
          * 2), unless --vehicle names another; the --set options apply on top */
         char *st_text = NULL;
         int k;
-        if (export_session_profile(db, sessions[0], session_profile, sizeof(session_profile),
-                                   &st_text, err, sizeof(err)) != 0) {
+        if ((pg ? residual_pg_profile(pg, vehicle_id, sessions[0], session_profile,
+                                      sizeof(session_profile), &st_text, err, sizeof(err))
+                : export_session_profile(db, sessions[0], session_profile,
+                                         sizeof(session_profile), &st_text, err,
+                                         sizeof(err))) != 0) {
             fprintf(stderr, "evtelem residual: %s\n", err);
             return 1;
         }
@@ -696,7 +718,9 @@ int cmd_residual(int argc, char **argv)
             r = kinds[i] == IN_COMPARISON ? drive_read_comparison(&drv[i], files[i], err, sizeof(err))
                                           : drive_read_file(&drv[i], files[i], err, sizeof(err));
         else
-            r = drive_read_db(&drv[i], db, sessions[i - (size_t)n_files], err, sizeof(err));
+            r = pg ? drive_read_pg(&drv[i], pg, vehicle_id, sessions[i - (size_t)n_files], err,
+                                   sizeof(err))
+                   : drive_read_db(&drv[i], db, sessions[i - (size_t)n_files], err, sizeof(err));
         if (r != 0 || drive_finish(&drv[i], 120.0, err, sizeof(err)) != 0) {
             fprintf(stderr, "evtelem residual: %s\n", err);
             goto out;

@@ -15,5 +15,7 @@ int cmd_ingest(int argc, char **argv);
 int cmd_sessions(int argc, char **argv);
 int cmd_export(int argc, char **argv);
 int cmd_report(int argc, char **argv);
+int cmd_collect(int argc, char **argv);
+int cmd_push(int argc, char **argv);
 
 #endif

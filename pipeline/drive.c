@@ -551,6 +551,57 @@ out:
     return rc;
 }
 
+/* --- rows from another reader --- */
+
+struct drive_rows {
+    struct acc a;
+    int failed;
+};
+
+struct drive_rows *drive_rows_begin(struct drive *dr, const char *source, double bin_s,
+                                    const int present[DRV_COUNT])
+{
+    struct drive_rows *w = calloc(1, sizeof(*w));
+    memset(dr, 0, sizeof(*dr));
+    if (!w)
+        return NULL;
+    snprintf(dr->source, sizeof(dr->source), "%s", source);
+    w->a.dr = dr;
+    w->a.bin = -1;
+    w->a.bin_s = bin_s > 0.0 ? bin_s : 1.0;
+    for (int c = 0; c < DRV_COUNT; c++)
+        w->a.present[c] = present[c] != 0;
+    return w;
+}
+
+int drive_rows_push(struct drive_rows *w, double t_s, const double v[DRV_COUNT])
+{
+    if (w->failed)
+        return -1;
+    if (push_row(&w->a, t_s, v) != 0) {
+        w->failed = 1;
+        return -1;
+    }
+    return 0;
+}
+
+int drive_rows_end(struct drive_rows *w, int ok, char *err, size_t len)
+{
+    struct drive *dr = w->a.dr;
+    int rc = -1;
+    if (w->failed)
+        snprintf(err, len, "%s: %s", dr->source, w->a.err);
+    else if (ok && acc_end(&w->a) != 0)
+        snprintf(err, len, "%s: %s", dr->source, w->a.err);
+    else if (ok)
+        rc = 0;
+    acc_free(&w->a);
+    free(w);
+    if (rc != 0)
+        drive_free(dr);
+    return rc;
+}
+
 /* --- the thesis's comparison file --- */
 
 int drive_read_comparison(struct drive *dr, const char *path, char *err, size_t len)

@@ -66,6 +66,18 @@ int drive_parse(struct drive *dr, const char *text, size_t len, const char *name
 int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
                   size_t len);
 
+/* Rows from a reader of its own (the central archive, residual_pg.c), read as drive_read_db
+ * reads a car's archive: begin (present[c] != 0 for the channels the source has; bin_s the
+ * step the rows are averaged into: the source's grid, or 1 s), push each row's time [s] and
+ * values (SI, NAN = not measured in that row; times non-decreasing), end. drive_rows_end
+ * frees w; with ok = 0 (the reader failed) or on its own failure it also frees dr and
+ * returns -1 (err says why when the failure was the rows'). */
+struct drive_rows;
+struct drive_rows *drive_rows_begin(struct drive *dr, const char *source, double bin_s,
+                                    const int present[DRV_COUNT]);
+int drive_rows_push(struct drive_rows *w, double t_s, const double v[DRV_COUNT]);
+int drive_rows_end(struct drive_rows *w, int ok, char *err, size_t len);
+
 /* Reads the thesis's comparison file (8 columns, 1 Hz, discharge negative), exactly as
  * `residual --comparison` always has: constant SOC or current columns are not measured. */
 int drive_read_comparison(struct drive *dr, const char *path, char *err, size_t len);

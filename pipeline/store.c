@@ -723,3 +723,13 @@ int store_close_orphans(struct store *st)
     n = sqlite3_changes(st->db);
     return n;
 }
+
+int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t *events)
+{
+    char sql[160];
+    snprintf(sql, sizeof(sql), "SELECT count(*) FROM samples WHERE session = %lld", (long long)id);
+    if (query_int(st, sql, "counting a session's samples", samples) != 0)
+        return -1;
+    snprintf(sql, sizeof(sql), "SELECT count(*) FROM events WHERE session = %lld", (long long)id);
+    return query_int(st, sql, "counting a session's events", events);
+}

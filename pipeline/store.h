@@ -123,6 +123,9 @@ struct store_stats {
 };
 void store_get_stats(struct store *st, struct store_stats *s);
 
+/* A session's committed samples and events (queued rows not counted). Returns 0, or -1. */
+int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t *events);
+
 /* Errors: every function that can fail returns -1 (or NULL) and sets this message, which
  * stays until the next failure; none fails silently. The message (the store's storage). */
 const char *store_error(struct store *st);

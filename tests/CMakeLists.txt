@@ -120,3 +120,26 @@ endif()
 # evtelem report and sim --report on the command line: usage errors, bad input, no partial file.
 add_test(NAME cli_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+
+# The fleet (issue 12): real PostgreSQL and mosquitto servers started privately, in the plain
+# build only. test_collect (about 60 s): one car through the shipped bridge and central broker
+# configurations, evtelem collect killed -9 mid-batch, evtelem push, residual --pg.
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME fleet_collect COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_collect.sh
+           $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fleet_collect PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # test_fleet (about 5 min): 50 cars on 50 bridged brokers for 10 minutes of drive at 4x,
+  # the central broker restarted, the collector killed -9, PostgreSQL stopped for 30 s;
+  # exact accounting, then push back-fills every full-rate row.
+  add_test(NAME fleet_50_cars COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_fleet.sh
+           $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fleet_50_cars PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77 LABELS slow)
+endif()
+
+# The collector's payload check and the messages' seq across a restart (cmocka; both builds,
+# so also under ASan and UBSan).
+foreach(t test_jsonscan test_seq)
+  add_executable(${t} fleet/${t}.c)
+  target_link_libraries(${t} PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
+  add_test(NAME ${t} COMMAND ${t})
+endforeach()

@@ -199,8 +199,8 @@ async function main() {
   const keys = await page.evaluate(() => window.evtelemDashboard.keys());
   const keySet = new Set(keys);
   L.check(keySet.size === keys.length, `no duplicated point on the page (${keys.length} held)`);
-  const session2 = keys.filter(k => k.startsWith('s2:'));
-  const sub2 = [...s2.unique.keys()].filter(k => k.startsWith('s2:'));
+  const session2 = keys.filter(k => /^[sq]2:/.test(k));
+  const sub2 = [...s2.unique.keys()].filter(k => /^[sq]2:/.test(k));
   const unknown = keys.filter(k => !s2.unique.has(k));
   L.check(unknown.length === 0, 'every point on the page was published (mosquitto_sub saw it)');
   L.check(session2.length >= 0.9 * sub2.length && session2.length <= sub2.length,
