@@ -11,10 +11,11 @@
 #include <sqlite3.h>
 
 #include "commands.h"
+#include "drive.h"
+#include "loop.h"
 #include "profile.h"
 #include "report.h"
 #include "residual.h"
-#include "residual_in.h"
 #include "sim.h"
 #include "units.h"
 
@@ -316,51 +317,65 @@ static void write_session_table(struct rjson *j, const struct session_info *s)
     rj_end_obj(j);
 }
 
-/* The residual loop on this session (as `evtelem residual --db`): the effect it finds. */
+/* The residual loop on this session (as `evtelem residual --db`): the effects it names. */
 static void write_finding(struct rjson *j, const char *db_path, long long id,
                           const struct ev_vehicle *veh, const char *live_effect, char *note,
                           size_t nlen)
 {
-    struct residual_in in;
-    struct ev_residual_opts ro;
-    static struct ev_residual_report rep;
+    struct drive dr;
+    struct ev_loop_opts lo;
+    static struct ev_loop_report rep;
+    struct ev_loop_drive_report per;
     char err[700];
 
     rj_begin_obj(j, NULL);
     rj_str(j, "title", "The loop's finding");
     rj_str(j, "key", "finding");
     rj_begin_arr(j, "rows");
-    if (residual_in_db(&in, db_path, id, err, sizeof(err)) != 0) {
-        rj_row_text(j, "Finding", "none: the session is too short or has no measured power",
-                    "finding.effect");
+    if (drive_read_db(&dr, db_path, id, err, sizeof(err)) != 0 ||
+        drive_finish(&dr, 120.0, err, sizeof(err)) != 0) {
+        rj_row_text(j, "Finding", "none: the session is too short or has nothing measured to "
+                                  "compare", "finding.effect");
         snprintf(note, nlen, "residual analysis: %s", err);
     } else {
-        ev_residual_defaults(&ro);
-        if (ev_residual_analyze(veh, &in.d, &ro, &rep) != 0) {
+        ev_loop_defaults(&lo);
+        if (ev_loop_analyze(veh, &dr.m, 1, &lo, &rep, &per) != 0) {
             rj_row_text(j, "Finding", "none: the analysis failed", "finding.effect");
         } else {
-            const struct ev_effect_info *e = rep.chosen >= 0 ? ev_effect_info(rep.chosen) : NULL;
+            const struct ev_loop_effect *top = rep.chosen >= 0 ? &rep.effects[0] : NULL;
+            const struct ev_effect_info *e = top ? ev_effect_info(top->effect) : NULL;
             rj_row_text(j, "Effect the model lacks", e ? e->name : "none found", "finding.effect");
             if (e) {
-                rj_row(j, "Its size", rep.cand[rep.chosen].value, "finding.value", 3);
+                rj_row(j, "Its size", top->value, "finding.value", 3);
                 rj_row_text(j, "Unit", e->unit, "finding.unit");
+            } else {
+                rj_row_text(j, "Why none", rep.reason[0] ? rep.reason : "-", "finding.reason");
             }
             rj_row_text(j, "Ambiguous with",
-                        rep.ambiguous_with >= 0 ? ev_effect_info(rep.ambiguous_with)->name : "-",
+                        top && top->ambiguous_with >= 0
+                            ? ev_effect_info(top->ambiguous_with)->name : "-",
                         "finding.ambiguous_with");
-            rj_row(j, "Energy error before [%]", rep.before_energy_error_pct,
+            for (int k = 1; k < rep.n_effects; k++) {
+                char label[64], key[64];
+                snprintf(label, sizeof(label), "Also: %s [%s]",
+                         ev_effect_info(rep.effects[k].effect)->name,
+                         ev_effect_info(rep.effects[k].effect)->unit);
+                snprintf(key, sizeof(key), "finding.effects.%d", k);
+                rj_row(j, label, rep.effects[k].value, key, 3);
+            }
+            rj_row(j, "Energy error before [%]", rep.before.energy_error_pct,
                    "finding.before_energy_error_pct", 2);
-            rj_row(j, "Energy error after [%]", rep.after_energy_error_pct,
+            rj_row(j, "Energy error after [%]", rep.after.energy_error_pct,
                    "finding.after_energy_error_pct", 2);
-            rj_row(j, "Power RMSE before [kW]", rep.before_power_rmse_kw,
+            rj_row(j, "Power RMSE before [kW]", rep.before.power_rmse_kw,
                    "finding.before_power_rmse_kw", 3);
-            rj_row(j, "Power RMSE after [kW]", rep.after_power_rmse_kw,
+            rj_row(j, "Power RMSE after [kW]", rep.after.power_rmse_kw,
                    "finding.after_power_rmse_kw", 3);
             rj_row_text(j, "Evaluation", "fit on the first 70 %, scored on the last 30 %",
                         "finding.evaluation");
         }
-        residual_in_free(&in);
     }
+    drive_free(&dr);
     rj_row_text(j, "Last live finding (model/effect)", live_effect ? live_effect : "-",
                 "finding.live");
     rj_end_arr(j);

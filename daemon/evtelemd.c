@@ -33,10 +33,12 @@
 #include <unistd.h>
 
 #include "dconf.h"
+#include "drive.h"
 #include "feed.h"
 #include "fileio.h"
 #include "live.h"
 #include "log.h"
+#include "loop.h"
 #include "notify.h"
 #include "output.h"
 #include "pipeline.h"
@@ -44,7 +46,6 @@
 #include "publish.h"
 #include "record.h"
 #include "residual.h"
-#include "residual_in.h"
 #include "sources.h"
 #include "store.h"
 
@@ -303,66 +304,94 @@ static void publish_health(struct daemon *d)
 
 /* --- the residual loop, live (issue 6) ---------------------------------------------------- */
 
-/* Runs the residual analysis on the open session's committed rows (1 Hz, as `evtelem residual
- * --db`) and publishes what it finds as model/effect (retained) and an "effect" event. The
- * analysis blocks the loop: about 0.2 s per hour of session here; the CAN receive buffer
- * (1 MiB) holds seconds of a full bus. */
+/* Appends ", \"key\": {energy_error_pct, power_rmse_kw, soc_rmse_pct}" to js (NaN is null). */
+static void effect_metrics(char *js, size_t cap, const char *key, const struct ev_loop_metrics *m)
+{
+    char a[32], b[32], c[32];
+    size_t k = strlen(js);
+    snprintf(js + k, cap - k, ", \"%s\": {\"energy_error_pct\": %s, \"power_rmse_kw\": %s, "
+                              "\"soc_rmse_pct\": %s}", key,
+             out_json_fmt(a, sizeof(a), m->energy_error_pct, 3),
+             out_json_fmt(b, sizeof(b), m->power_rmse_kw, 4),
+             out_json_fmt(c, sizeof(c), m->soc_rmse_pct, 3));
+}
+
+/* Runs the residual loop (model/loop.h, as `evtelem residual --db F --session N`) on the open
+ * session's committed rows, read on the archive's own grid, and publishes what it finds as
+ * model/effect (retained) and an "effect" event: the strongest effect as before (effect,
+ * value, unit, ambiguous_with), every named one in "effects", and the reason when none is.
+ * The analysis blocks the loop (bench/bench_loop: about 0.02 s per 30 min of drive); the CAN
+ * receive buffer (1 MiB) holds seconds of a full bus. */
 static void live_effect(struct daemon *d)
 {
     const struct pipeline_session *cur = pipeline_current(d->pl);
     double now = d->now.mono_s, ts = isfinite(utc_now(d)) ? utc_now(d) : now;
-    struct residual_in in;
-    struct ev_residual_opts ro;
-    static struct ev_residual_report rep;
-    char err[700], js[768];
+    struct drive dr;
+    struct ev_loop_opts lo;
+    static struct ev_loop_report rep;
+    struct ev_loop_drive_report per;
+    char err[700], js[2048], esc[300];
     double t0 = source_mono_s(); /* to say how long it blocked the loop */
+    size_t k;
 
     if (!cur || cur->t_end_s - cur->t_start_s < d->cf.residual_min_s)
         return;
     if (store_flush(d->st) != 0) /* the rows it could not write are counted as dropped */
         log_warnx("residual: %s", store_error(d->st));
-    if (residual_in_db(&in, d->cf.database, cur->id, err, sizeof(err)) != 0) {
+    if (drive_read_db(&dr, d->cf.database, cur->id, err, sizeof(err)) != 0 ||
+        drive_finish(&dr, 120.0, err, sizeof(err)) != 0) {
         log_warnx("residual: %s", err);
-        residual_in_free(&in);
+        drive_free(&dr);
         return;
     }
-    ev_residual_defaults(&ro);
-    if (ev_residual_analyze(&d->veh, &in.d, &ro, &rep) != 0) {
+    ev_loop_defaults(&lo);
+    if (ev_loop_analyze(&d->veh, &dr.m, 1, &lo, &rep, &per) != 0) {
         log_warnx("residual: session %lld: the analysis failed", (long long)cur->id);
-        residual_in_free(&in);
+        drive_free(&dr);
         return;
     }
     if (rep.chosen >= 0) {
-        const struct ev_effect_info *e = ev_effect_info(rep.chosen);
+        const struct ev_loop_effect *e = &rep.effects[0];
         snprintf(js, sizeof(js),
                  "{\"ts\": %.3f, \"session\": %lld, \"effect\": \"%s\", \"value\": %.6g, "
-                 "\"unit\": \"%s\", \"ambiguous_with\": %s%s%s, ", ts, (long long)cur->id,
-                 e->name, isfinite(rep.cand[rep.chosen].value) ? rep.cand[rep.chosen].value : 0.0, e->unit,
-                 rep.ambiguous_with >= 0 ? "\"" : "",
-                 rep.ambiguous_with >= 0 ? ev_effect_info(rep.ambiguous_with)->name : "null",
-                 rep.ambiguous_with >= 0 ? "\"" : "");
+                 "\"unit\": \"%s\", \"ambiguous_with\": %s%s%s", ts, (long long)cur->id,
+                 ev_effect_info(e->effect)->name, isfinite(e->value) ? e->value : 0.0,
+                 ev_effect_info(e->effect)->unit, e->ambiguous_with >= 0 ? "\"" : "",
+                 e->ambiguous_with >= 0 ? ev_effect_info(e->ambiguous_with)->name : "null",
+                 e->ambiguous_with >= 0 ? "\"" : "");
     } else {
         snprintf(js, sizeof(js), "{\"ts\": %.3f, \"session\": %lld, \"effect\": null, "
-                 "\"value\": null, \"unit\": null, \"ambiguous_with\": null, ", ts,
-                 (long long)cur->id);
+                 "\"value\": null, \"unit\": null, \"ambiguous_with\": null, \"reason\": \"%s\"",
+                 ts, (long long)cur->id, out_json_escape(esc, sizeof(esc), rep.reason));
     }
-    {
-        char b1[32], b2[32], a1[32], a2[32]; /* NaN (no energy, no held-out part) is null */
-        snprintf(js + strlen(js), sizeof(js) - strlen(js),
-                 "\"before\": {\"energy_error_pct\": %s, \"power_rmse_kw\": %s}, "
-                 "\"after\": {\"energy_error_pct\": %s, \"power_rmse_kw\": %s}, "
-                 "\"samples\": %zu, \"evaluation\": \"fit on the first 70 %%, scored on the last 30 %%\"}",
-                 out_json_fmt(b1, sizeof(b1), rep.before_energy_error_pct, 3),
-                 out_json_fmt(b2, sizeof(b2), rep.before_power_rmse_kw, 4),
-                 out_json_fmt(a1, sizeof(a1), rep.after_energy_error_pct, 3),
-                 out_json_fmt(a2, sizeof(a2), rep.after_power_rmse_kw, 4), rep.n);
+    k = strlen(js);
+    snprintf(js + k, sizeof(js) - k, ", \"effects\": [");
+    for (int i = 0; i < rep.n_effects; i++) {
+        const struct ev_loop_effect *e = &rep.effects[i];
+        char v[32], pm[32], f[32], t[32];
+        k = strlen(js);
+        snprintf(js + k, sizeof(js) - k,
+                 "%s{\"effect\": \"%s\", \"value\": %s, \"unit\": \"%s\", \"plus_minus\": %s, "
+                 "\"from_s\": %s, \"to_s\": %s}", i ? ", " : "", ev_effect_info(e->effect)->name,
+                 out_json_fmt(v, sizeof(v), e->value, 6), ev_effect_info(e->effect)->unit,
+                 out_json_fmt(pm, sizeof(pm), e->plus_minus, 6),
+                 out_json_fmt(f, sizeof(f), e->from_s, 1), out_json_fmt(t, sizeof(t), e->to_s, 1));
     }
+    k = strlen(js);
+    snprintf(js + k, sizeof(js) - k, "]");
+    effect_metrics(js, sizeof(js), "before", &rep.before);
+    effect_metrics(js, sizeof(js), "after", &rep.after);
+    k = strlen(js);
+    snprintf(js + k, sizeof(js) - k,
+             ", \"samples\": %zu, \"evaluation\": \"fit on the first 70 %%, scored on the last "
+             "30 %%\"}", rep.n_samples);
     if (d->pub)
         publish_now(d->pub, "model/effect", js, 1);
     pipeline_event(d->pl, now, NAN, "effect", js);
-    log_info("residual: session %lld, %zu s: %s (%.2f s)", (long long)cur->id, rep.n,
-           rep.chosen >= 0 ? ev_effect_info(rep.chosen)->name : "none", source_mono_s() - t0);
-    residual_in_free(&in);
+    log_info("residual: session %lld, %zu samples: %s (%.2f s)", (long long)cur->id,
+             rep.n_samples, rep.chosen >= 0 ? ev_effect_info(rep.chosen)->name : "none",
+             source_mono_s() - t0);
+    drive_free(&dr);
 }
 
 /* --- the loop ----------------------------------------------------------------------------- */

@@ -33,7 +33,6 @@ add_library(evtelem_pipeline STATIC
   presets.c
   profile.c
   publish.c
-  residual_in.c
   route.c
   src_file.c
   store.c

@@ -85,7 +85,8 @@ for i in \$(seq 100); do (echo >/dev/tcp/127.0.0.1/1883) 2>/dev/null && break; s
 mosquitto_sub -h 127.0.0.1 -c -i evtelem-faults -q 1 -t 'evtelem/#' -v >"$work/mqtt.txt" 2>&1 &
 $bin replay "$work/bundle" --can vcan0 --gps-pty "$work/gps" --start-delay 3 >"$work/replay.txt" 2>&1 & rp=\$!
 python3 $here/integration/wind_pty.py "$work/wind" & wp=\$!
-sleep 0.5
+# gpsd opens the pty once: wait until the replayer has made it (its start is slow in UML)
+for i in \$(seq 100); do [ -e "$work/gps" ] && break; sleep 0.1; done
 gpsd -N -n -S 2947 "$work/gps" >>"$work/gpsd.log" 2>&1 & gp=\$!
 start_daemon
 sleep 10
