@@ -444,24 +444,22 @@ int drive_is_table(const char *text, size_t len)
 
 /* --- the archive --- */
 
+const struct drive_column drive_archive_columns[DRIVE_ARCHIVE_NCOLUMNS] = {
+    {"speed_mps", DRV_SPEED, 1},       {"elevation_m", DRV_ELEV, 1},
+    {"lat", DRV_LAT, 1},               {"lon", DRV_LON, 1},
+    {"heading_deg", DRV_HEADING, 1},   {"pack_v", DRV_PACK_V, 1},
+    {"pack_a", DRV_PACK_A, 1},         {"power_kw", DRV_POWER, 1000},
+    {"energy_kwh", DRV_ENERGY, 1},     {"soc_pct", DRV_SOC, 1},
+    {"air_temp_c", DRV_AIR_T, 1},      {"pressure_kpa", DRV_PRESSURE, 1},
+    {"wind_u_mps", DRV_WIND_U, 1},     {"wind_v_mps", DRV_WIND_V, 1},
+    {"battery_temp_c", DRV_BATT_T, 1}, {"motor_rpm", DRV_RPM, 1},
+    {"grade", DRV_GRADE, 1}};
+
 int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
                   size_t len)
 {
-    /* the archive's columns in the order of the channels they fill */
-    static const struct {
-        const char *col;
-        int ch;
-        double scale;
-    } m[] = {{"speed_mps", DRV_SPEED, 1},       {"elevation_m", DRV_ELEV, 1},
-             {"lat", DRV_LAT, 1},               {"lon", DRV_LON, 1},
-             {"heading_deg", DRV_HEADING, 1},   {"pack_v", DRV_PACK_V, 1},
-             {"pack_a", DRV_PACK_A, 1},         {"power_kw", DRV_POWER, 1000},
-             {"energy_kwh", DRV_ENERGY, 1},     {"soc_pct", DRV_SOC, 1},
-             {"air_temp_c", DRV_AIR_T, 1},      {"pressure_kpa", DRV_PRESSURE, 1},
-             {"wind_u_mps", DRV_WIND_U, 1},     {"wind_v_mps", DRV_WIND_V, 1},
-             {"battery_temp_c", DRV_BATT_T, 1}, {"motor_rpm", DRV_RPM, 1},
-             {"grade", DRV_GRADE, 1}};
-    const int nm = (int)(sizeof(m) / sizeof(m[0]));
+    const struct drive_column *m = drive_archive_columns;
+    const int nm = DRIVE_ARCHIVE_NCOLUMNS;
     char sql[1024];
     size_t k;
     sqlite3 *db = NULL;

@@ -61,6 +61,16 @@ int drive_read_file(struct drive *dr, const char *path, char *err, size_t len);
 int drive_parse(struct drive *dr, const char *text, size_t len, const char *name, char *err,
                 size_t errlen);
 
+/* The archive's sample columns and the channels they fill (value x scale is SI), as
+ * drive_read_db reads them; the central archive (residual_pg.c) has the same columns. */
+struct drive_column {
+    const char *col;
+    int ch;                    /* enum drive_ch */
+    double scale;
+};
+#define DRIVE_ARCHIVE_NCOLUMNS 17
+extern const struct drive_column drive_archive_columns[DRIVE_ARCHIVE_NCOLUMNS];
+
 /* Reads a session of the archive on its own grid (the rows shadow mode ran on, 10 Hz by
  * default), every aligned channel and the archive's grade. Returns 0 or -1 (err). */
 int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,

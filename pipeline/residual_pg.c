@@ -1,5 +1,6 @@
 /* residual_pg: a central archive session read as a drive (pipeline/drive.h), as drive_read_db
- * reads a car's archive. */
+ * reads a car's archive: the same columns (drive_archive_columns; evtelem push copies them, the
+ * snapshots carry the same keys). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -9,23 +10,6 @@
 
 #include "pgarchive.h"
 #include "residual_pg.h"
-
-/* The archive's channels, in the order of drive_read_db's (the columns evtelem push copies
- * from a car's samples table; the snapshots carry the same keys). */
-static const struct {
-    const char *col;
-    int ch;
-    double scale;
-} chans[] = {{"speed_mps", DRV_SPEED, 1},       {"elevation_m", DRV_ELEV, 1},
-             {"lat", DRV_LAT, 1},               {"lon", DRV_LON, 1},
-             {"heading_deg", DRV_HEADING, 1},   {"pack_v", DRV_PACK_V, 1},
-             {"pack_a", DRV_PACK_A, 1},         {"power_kw", DRV_POWER, 1000},
-             {"energy_kwh", DRV_ENERGY, 1},     {"soc_pct", DRV_SOC, 1},
-             {"air_temp_c", DRV_AIR_T, 1},      {"pressure_kpa", DRV_PRESSURE, 1},
-             {"wind_u_mps", DRV_WIND_U, 1},     {"wind_v_mps", DRV_WIND_V, 1},
-             {"battery_temp_c", DRV_BATT_T, 1}, {"motor_rpm", DRV_RPM, 1},
-             {"grade", DRV_GRADE, 1}};
-#define N_CHANS ((int)(sizeof(chans) / sizeof(chans[0])))
 
 static double cell(PGresult *r, int row, int col)
 {
@@ -55,7 +39,7 @@ static PGresult *query(struct pga *a, const char *sql, const char *vid, int64_t 
 }
 
 /* The full-rate rows (evtelem push) when there are any, else the live snapshots (evtelem
- * collect, 1 Hz). Column 0 is the time in seconds, then the channels in chans[] order. */
+ * collect, 1 Hz). Column 0 is the time in seconds, then the channels in drive_archive_columns[] order. */
 static PGresult *session_rows(struct pga *a, const char *vid, int64_t session, int *snapshots,
                               char *err, size_t len)
 {
@@ -64,8 +48,8 @@ static PGresult *session_rows(struct pga *a, const char *vid, int64_t session, i
     PGresult *r;
 
     k = (size_t)snprintf(sql, sizeof(sql), "SELECT mono_ns / 1e9");
-    for (int i = 0; i < N_CHANS; i++)
-        k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", chans[i].col);
+    for (int i = 0; i < DRIVE_ARCHIVE_NCOLUMNS; i++)
+        k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", drive_archive_columns[i].col);
     snprintf(sql + k, sizeof(sql) - k,
              " FROM evtelem_samples WHERE vehicle_id = $1 AND session = $2 ORDER BY mono_ns");
     if (!(r = query(a, sql, vid, session, err, len)))
@@ -75,8 +59,8 @@ static PGresult *session_rows(struct pga *a, const char *vid, int64_t session, i
         return r;
     PQclear(r);
     k = (size_t)snprintf(sql, sizeof(sql), "SELECT (data->>'mono_s')::float8");
-    for (int i = 0; i < N_CHANS; i++)
-        k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", (data->>'%s')::float8", chans[i].col);
+    for (int i = 0; i < DRIVE_ARCHIVE_NCOLUMNS; i++)
+        k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", (data->>'%s')::float8", drive_archive_columns[i].col);
     snprintf(sql + k, sizeof(sql) - k,
              " FROM evtelem_snapshots WHERE vehicle_id = $1 AND session = $2 AND data ? "
              "'mono_s' ORDER BY (data->>'mono_s')::float8, seq");
@@ -125,8 +109,8 @@ int drive_read_pg(struct drive *dr, const char *conninfo, const char *vehicle_id
                 vehicle_id, (long long)session);
     snprintf(source, sizeof(source), "central archive %.400s session %lld", vehicle_id,
              (long long)session);
-    for (int i = 0; i < N_CHANS; i++)
-        present[chans[i].ch] = 1;
+    for (int i = 0; i < DRIVE_ARCHIVE_NCOLUMNS; i++)
+        present[drive_archive_columns[i].ch] = 1;
     if (!(w = drive_rows_begin(dr, source, snapshots ? 1.0 : grid_s(r), present))) {
         snprintf(err, len, "out of memory");
         PQclear(r);
@@ -136,8 +120,8 @@ int drive_read_pg(struct drive *dr, const char *conninfo, const char *vehicle_id
         double v[DRV_COUNT];
         for (int c = 0; c < DRV_COUNT; c++)
             v[c] = (double)NAN;
-        for (int j = 0; j < N_CHANS; j++)
-            v[chans[j].ch] = cell(r, i, j + 1) * chans[j].scale;
+        for (int j = 0; j < DRIVE_ARCHIVE_NCOLUMNS; j++)
+            v[drive_archive_columns[j].ch] = cell(r, i, j + 1) * drive_archive_columns[j].scale;
         ok = drive_rows_push(w, cell(r, i, 0), v) == 0;
     }
     PQclear(r);
