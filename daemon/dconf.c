@@ -51,7 +51,7 @@ static const struct dconf_key keys[] = {
     {"daemon", "vehicle", K_STR, 0, 0, "vw-beetle", 1, RESTART, F(vehicle), NULL},
     {"daemon", "vehicle_id", K_STR, 0, 0, "car", 1, RESTART, F(vehicle_id), check_name},
     {"daemon", "grid_hz", K_NUM, 1, 100, "10", 1, RESTART, F(grid_hz), NULL},
-    {"daemon", "max_wait_ms", K_NUM, 0, 5000, "50", 1e-3, RESTART, F(max_wait_s), NULL},
+    {"daemon", "max_wait_ms", K_NUM, 0, 5000, "1500", 1e-3, RESTART, F(max_wait_s), NULL},
     {"daemon", "quota_mb", K_NUM, 0, 1e7, "0", 1, RESTART, F(quota_mb), NULL},
     {"session", "start_after_s", K_NUM, 0, 10, "3", 1, RESTART, F(start_after_s), NULL},
     {"session", "stop_after_s", K_NUM, 1, 3600, "300", 1, RESTART, F(stop_after_s), NULL},

@@ -680,15 +680,19 @@ static int start_recording(struct daemon *d, char *err, size_t len)
     return 0;
 }
 
-/* The tick: at 10 Hz or faster on the grid itself, max_wait after each grid point, so a point is
- * processed (and its snapshot sent) the moment it is decided; slower grids tick every 100 ms. */
+/* The tick: at 10 Hz or faster on the grid itself, PIPE_LATE_S after each grid point (when a
+ * signal that has not come stops holding the point), so a point is processed (and its
+ * snapshot sent) the moment it is decided; slower grids tick every 100 ms. A point waiting
+ * for a signal's overdue sample is decided at the next wakeup after that (a source's data or
+ * this tick). */
 static int arm_tick(struct daemon *d)
 {
     double period = 1.0 / d->cf.grid_hz, now = d->now.mono_s;
     struct itimerspec its = {{0, 100000000L}, {0, 100000000L}};
     int flags = 0;
     if (d->cf.grid_hz >= 10.0) {
-        double first = ceil(now * d->cf.grid_hz) / d->cf.grid_hz + d->cf.max_wait_s;
+        double first = ceil(now * d->cf.grid_hz) / d->cf.grid_hz +
+                       fmin(PIPE_LATE_S, fmax(d->cf.max_wait_s, 0.0));
         while (first <= now)
             first += period;
         its.it_interval.tv_sec = 0;
@@ -760,6 +764,10 @@ static void stop_daemon(struct daemon *d)
                  (long long)t->frames, (long long)t->decoded, (long long)t->errors,
                  (long long)t->drops, (long long)t->reopens);
     }
+    /* the sources are done: the points still waiting for a signal's next sample take their
+     * last samples, as at the end of a recording */
+    for (int ch = 0; ch < PIPE_COUNT; ch++)
+        pipeline_end_channel(d->pl, (enum pipe_ch)ch);
     pipeline_run(d->pl, source_mono_s(), HUGE_VAL);
     if (pipeline_finish(d->pl) != 0)
         log_warnx("closing the session: %s", store_error(d->st));

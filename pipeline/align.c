@@ -6,6 +6,8 @@
 #include "align.h"
 
 #define PI 3.14159265358979323846
+#define ALIGN_INTERVALS 8 /* a signal's interval: the longest of its last 8 (one late sample
+                             or a report in two parts does not make it look faster) */
 
 struct stream {
     double t[ALIGN_RING], v[ALIGN_RING];
@@ -13,7 +15,9 @@ struct stream {
     double last_t;
     int ended;
     int absent;         /* no source provides it now (live; may come back) */
-    double wait_s;      /* live: the longest a grid point waits for this signal */
+    double iv_s[ALIGN_INTERVALS]; /* its last intervals within the staleness limit (ring) */
+    int iv_n, iv_i;
+    double gap_s;       /* the longest of them: when the next sample is due after the last */
 };
 
 struct aligner {
@@ -21,6 +25,7 @@ struct aligner {
     struct stream s[ALIGN_MAX_SIGNALS];
     int n;
     double period_s, start_s;
+    double wait_s, late_s;  /* live (align_set_max_wait); HUGE_VAL offline */
     long next_index, rejected;
 };
 
@@ -37,23 +42,16 @@ struct aligner *align_create(const struct align_def *defs, int n, double period_
     a->n = n;
     a->period_s = period_s;
     a->start_s = start_s;
-    for (int k = 0; k < n; k++) {
+    for (int k = 0; k < n; k++)
         a->s[k].last_t = -HUGE_VAL;
-        a->s[k].wait_s = HUGE_VAL;
-    }
+    a->wait_s = a->late_s = HUGE_VAL;
     return a;
 }
 
-void align_set_max_wait(struct aligner *a, double max_wait_s)
+void align_set_max_wait(struct aligner *a, double max_wait_s, double late_s)
 {
-    for (int k = 0; k < a->n; k++)
-        a->s[k].wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
-}
-
-void align_set_signal_max_wait(struct aligner *a, int k, double max_wait_s)
-{
-    if (k >= 0 && k < a->n)
-        a->s[k].wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
+    a->wait_s = max_wait_s >= 0.0 ? max_wait_s : HUGE_VAL;
+    a->late_s = late_s >= 0.0 ? late_s : HUGE_VAL;
 }
 
 void align_destroy(struct aligner *a)
@@ -92,6 +90,15 @@ int align_push(struct aligner *a, int k, double t_s, double value)
         return -1;
     }
     s = &a->s[k];
+    if (t_s - s->last_t <= a->def[k].stale_s) { /* an interval, not a gap */
+        s->iv_s[s->iv_i] = t_s - s->last_t;
+        s->iv_i = (s->iv_i + 1) % ALIGN_INTERVALS;
+        if (s->iv_n < ALIGN_INTERVALS)
+            s->iv_n++;
+        s->gap_s = 0.0;
+        for (int i = 0; i < s->iv_n; i++)
+            s->gap_s = fmax(s->gap_s, s->iv_s[i]);
+    }
     if (s->count == ALIGN_RING) { /* full: the oldest goes, counted as a loss */
         s->head = (s->head + 1) % ALIGN_RING;
         s->count--;
@@ -162,18 +169,28 @@ static double value_at(const struct align_def *def, const struct stream *s, doub
     }
 }
 
+/* Whether signal k no longer holds grid point t back at watermark w (see align.h). */
+static int decided(const struct aligner *a, int k, double t, double w)
+{
+    const struct stream *s = &a->s[k];
+    /* 1 ns of slack: a tick scheduled on a limit must not miss it by rounding */
+    double waited = w - t + 1e-9;
+
+    if (s->ended || s->absent || s->last_t >= t) /* a sample at or after t has come */
+        return 1;
+    if (waited >= a->def[k].stale_s || waited >= a->wait_s) /* none within the limit can come */
+        return 1;
+    /* live: its next sample is overdue (due at its last plus its interval, or at t) */
+    return w + 1e-9 >= fmax(t, s->last_t + s->gap_s) + a->late_s;
+}
+
 int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values)
 {
     double t = a->start_s + (double)a->next_index * a->period_s;
 
-    for (int k = 0; k < a->n; k++) {
-        const struct stream *s = &a->s[k];
-        /* decided: a sample at or after t has come, or none within the limit can come
-         * (1 ns of slack: a tick scheduled on the limit must not miss it by rounding) */
-        if (!s->ended && !s->absent && !(s->last_t >= t) &&
-            !(watermark_s - t + 1e-9 >= fmin(a->def[k].stale_s, s->wait_s)))
+    for (int k = 0; k < a->n; k++)
+        if (!decided(a, k, t, watermark_s))
             return 0;
-    }
     for (int k = 0; k < a->n; k++) {
         values[k] = value_at(&a->def[k], &a->s[k], t);
         trim(&a->s[k], t);

@@ -38,12 +38,18 @@ struct aligner;
 struct aligner *align_create(const struct align_def *defs, int n, double period_s, double start_s);
 void align_destroy(struct aligner *a);
 
-/* Live use: a grid point is decided at most max_wait_s after it (by the watermark) even if a
- * signal has not reached it yet; that signal then gives its last sample within the limit
- * instead of an interpolation (a gap's edge rule). Default: no limit (offline, exact). */
-void align_set_max_wait(struct aligner *a, double max_wait_s);
-/* The same for signal k alone (after align_set_max_wait, which sets every signal's). */
-void align_set_signal_max_wait(struct aligner *a, int k, double max_wait_s);
+/* Live use: a grid point waits for each signal's next sample only while that sample can still
+ * come in time, so that it is interpolated as offline (a 5 Hz GPS on a 10 Hz grid: every
+ * other point lies between two fixes, and holding the older one makes the speed a staircase
+ * and the model's acceleration alternate between 0 and double). A signal holds point t back
+ *   until late_s after its next sample is due (its last sample plus the longest of its last
+ *   8 intervals within its staleness limit; at t itself for a signal without a sample or an
+ *   interval yet), and
+ *   at most max_wait_s after t (the latency bound; a signal slower than that is held).
+ * A signal that stopped (a lost GPS, an unplugged sensor) thus holds points late_s after their
+ * time, not max_wait_s. When its wait is over the signal gives its last sample within the
+ * limit instead of an interpolation (a gap's edge rule). Default: no limit (offline, exact). */
+void align_set_max_wait(struct aligner *a, double max_wait_s, double late_s);
 
 /* Feeds one sample of signal k. Returns 0; -1 if it is not finite or goes back in time for its
  * signal (counted in align_rejected, never used). */

@@ -467,17 +467,10 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
     p->profile_sets = dup_or_null(o->profile_sets);
     p->o.summary_extra = p->summary_extra;
     p->al = align_create(channels, PIPE_COUNT, p->period_s, o->t_start_s);
-    if (p->al && o->max_wait_s > 0.0) {
-        align_set_max_wait(p->al, o->max_wait_s);
-        /* The controller's fast signals (stale within 1 s: pack voltage, current, rpm) wait up
-         * to 1.5 grid periods for the sample after a grid point: at 10 Hz that sample is up
-         * to 100 ms away, and without it the row holds the older value and the newer frame
-         * waits for the next row (bench/live_uml.sh measured p50 140 ms so). Rows still go
-         * out as soon as every channel has arrived; slow channels (GPS, wind) keep max_wait. */
-        for (int k = 0; k < PIPE_COUNT; k++)
-            if (channels[k].stale_s <= 1.0 && 1.5 * p->period_s > o->max_wait_s)
-                align_set_signal_max_wait(p->al, k, 1.5 * p->period_s);
-    }
+    /* live: a point waits for each signal's next sample while it can still come in time (a
+     * 5 Hz GPS up to ~200 ms), so that live rows are offline's rows (align.h) */
+    if (p->al && o->max_wait_s > 0.0)
+        align_set_max_wait(p->al, o->max_wait_s, fmin(PIPE_LATE_S, o->max_wait_s));
     p->hold_max = p->pre_need > p->stop_rows ? p->pre_need : p->stop_rows;
     if (p->o.auto_sessions && p->hold_max > HOLD_MAX) {
         snprintf(err, len, "session start/stop hysteresis: at most %.0f s at this grid",

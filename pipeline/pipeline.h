@@ -36,6 +36,11 @@ enum pipe_ch {
     PIPE_RPM, PIPE_BATT_T, PIPE_SOC, PIPE_WIND_ANGLE, PIPE_WIND_SPEED, PIPE_COUNT
 };
 
+/* Live: how long past its due time (its last sample plus its interval) a signal's next sample
+ * is waited for: its delivery through the kernel, gpsd and the loop. The daemon's tick runs
+ * this long after each grid point, when a signal without samples stops holding it. */
+#define PIPE_LATE_S 0.05
+
 struct pipeline_session {
     int64_t id;
     double t_start_s, t_end_s;             /* monotonic timeline, first and last row */
@@ -63,8 +68,9 @@ struct pipeline_opts {
     double stop_after_s;           /* 300 */
     double active_speed_mps;       /* 0.5 */
     double snapshot_hz;            /* MQTT snapshots per second (0 = 1; at most grid_hz) */
-    double max_wait_s;             /* live: decide a grid point at most this late (align.h);
-                                      0 = offline, wait for every signal */
+    double max_wait_s;             /* live: decide a grid point at most this late, and without
+                                      waiting for a signal PIPE_LATE_S past its next sample's
+                                      due time (align.h); 0 = offline, wait for every signal */
     int64_t session;               /* auto_sessions 0: an open session to use (its start is
                                       set at the close), or 0 to begin one */
     const char *summary_extra;     /* JSON members appended to every session summary, or NULL */

@@ -77,7 +77,7 @@ static void defaults(void **state)
     assert_string_equal(c.vehicle, "vw-beetle");
     assert_string_equal(c.vehicle_id, "car");
     assert_near(c.grid_hz, 10.0, 0);
-    assert_near(c.max_wait_s, 0.050, 1e-12); /* max_wait_ms 50 */
+    assert_near(c.max_wait_s, 1.5, 1e-12); /* max_wait_ms 1500 */
     assert_near(c.quota_mb, 0.0, 0);
     assert_near(c.start_after_s, 3.0, 0);
     assert_near(c.stop_after_s, 300.0, 0);

@@ -144,41 +144,94 @@ static void streaming_decisions(void **state)
     align_destroy(a);
 }
 
-/* Live: a fast signal waits 0.15 s for its next sample, a slow one 0.05 s; an absent signal
- * holds nothing back, and can come back. Values by hand. */
-static void per_signal_wait_and_absent(void **state)
+/* Live: each signal holds a point back until its next sample is overdue (late 1/16 s past its
+ * last sample plus its interval), at most max_wait; a stopped signal holds a point only 1/16 s;
+ * an absent one holds nothing and can come back. Times are binary fractions (exact); values
+ * by hand: fast = 1 + 4t, slow = 5 + 4t. */
+static void waits_follow_each_signals_interval(void **state)
 {
     struct align_def d[2] = {{"fast", ALIGN_LINEAR, 0.5}, {"slow", ALIGN_LINEAR, 2.0}};
-    struct aligner *a = align_create(d, 2, 0.1, 0.0);
+    struct aligner *a = align_create(d, 2, 0.25, 0.0);
     double t, v[2];
     (void)state;
     assert_non_null(a);
-    align_set_max_wait(a, 0.05);
-    align_set_signal_max_wait(a, 0, 0.15);
+    align_set_max_wait(a, 2.0, 0.0625);
     align_push(a, 0, 0.0, 1.0);
     align_push(a, 1, 0.0, 5.0);
     assert_int_equal(align_next(a, 0.0, &t, v), 1); /* t = 0: both have a sample at it */
-    /* t = 0.1 at watermark 0.16: the slow one has waited enough (0.06 >= 0.05), the fast
-     * one not (0.06 < 0.15) */
-    assert_int_equal(align_next(a, 0.16, &t, v), 0);
-    align_push(a, 0, 0.18, 2.8);
-    assert_int_equal(align_next(a, 0.18, &t, v), 1);
-    assert_near(t, 0.1, 1e-12);
-    assert_near(v[0], 1.0 + 1.8 * 0.1 / 0.18, 1e-12); /* 2.0: interpolated, not held */
-    assert_near(v[1], 5.0, 1e-12);                     /* held within its staleness */
-    /* t = 0.2: without a fast sample after it, decided at watermark 0.35 (0.15 later) */
-    assert_int_equal(align_next(a, 0.34, &t, v), 0);
-    assert_int_equal(align_next(a, 0.35, &t, v), 1);
-    assert_near(v[0], 2.8, 1e-12);
-    /* the slow signal absent: t = 0.3 goes as soon as the fast one passes it */
+    align_push(a, 0, 0.25, 2.0); /* fast: every 0.25 s */
+    align_push(a, 1, 0.5, 7.0);  /* slow: every 0.5 s */
+    assert_int_equal(align_next(a, 0.5, &t, v), 1);
+    assert_near(t, 0.25, 0);
+    assert_near(v[1], 6.0, 1e-12);
+    /* t = 0.5: fast's next sample is due at 0.5, so it may still come until 0.5625 */
+    assert_int_equal(align_next(a, 0.5, &t, v), 0);
+    align_push(a, 0, 0.5, 3.0);
+    assert_int_equal(align_next(a, 0.5, &t, v), 1);
+    /* t = 0.75 lies between two slow samples: the point waits for slow's next one (due at 1.0,
+     * overdue at 1.0625), not max_wait_ms after it as a fixed wait of 1/16 s would (that held
+     * 7.0, the staircase of a 5 Hz GPS on a 10 Hz grid) */
+    align_push(a, 0, 0.75, 4.0);
+    assert_int_equal(align_next(a, 1.0, &t, v), 0);
+    align_push(a, 0, 1.0, 5.0);
+    assert_int_equal(align_next(a, 1.0, &t, v), 0);
+    align_push(a, 1, 1.0, 9.0);
+    assert_int_equal(align_next(a, 1.0, &t, v), 1);
+    assert_near(t, 0.75, 0);
+    assert_near(v[0], 4.0, 1e-12);
+    assert_near(v[1], 8.0, 1e-12); /* interpolated */
+    assert_int_equal(align_next(a, 1.0, &t, v), 1);
+    assert_near(v[1], 9.0, 1e-12);
+    /* slow stops after 1.0: t = 1.25 waits until its sample due at 1.5 is overdue (1.5625),
+     * then holds 9.0; t = 1.5 goes at the same moment, and t = 1.75 1/16 s after its time */
+    align_push(a, 0, 1.25, 6.0);
+    align_push(a, 0, 1.5, 7.0);
+    assert_int_equal(align_next(a, 1.5, &t, v), 0);
+    assert_int_equal(align_next(a, 1.5625, &t, v), 1);
+    assert_near(t, 1.25, 0);
+    assert_near(v[1], 9.0, 1e-12);
+    assert_int_equal(align_next(a, 1.5625, &t, v), 1);
+    assert_near(t, 1.5, 0);
+    assert_int_equal(align_next(a, 1.5625, &t, v), 0); /* 1.75 is in the future */
+    align_push(a, 0, 1.75, 8.0);
+    assert_int_equal(align_next(a, 1.8, &t, v), 0);
+    assert_int_equal(align_next(a, 1.8125, &t, v), 1);
+    assert_near(v[0], 8.0, 1e-12);
+    assert_near(v[1], 9.0, 1e-12); /* 0.75 s old: within its limit */
+    /* slow absent: t = 2.0 goes as soon as fast passes it */
     align_set_absent(a, 1, 1);
-    align_push(a, 0, 0.31, 3.1);
-    assert_int_equal(align_next(a, 0.31, &t, v), 1);
-    assert_near(t, 0.3, 1e-12);
-    align_set_absent(a, 1, 0); /* back: t = 0.4 waits for it again (0.05) */
-    align_push(a, 0, 0.41, 4.1);
-    assert_int_equal(align_next(a, 0.42, &t, v), 0);
-    assert_int_equal(align_next(a, 0.45, &t, v), 1);
+    align_push(a, 0, 2.0, 9.0);
+    assert_int_equal(align_next(a, 2.0, &t, v), 1);
+    assert_near(t, 2.0, 0);
+    align_set_absent(a, 1, 0); /* back: t = 2.25 waits for it again, 1/16 s */
+    align_push(a, 0, 2.25, 10.0);
+    assert_int_equal(align_next(a, 2.3, &t, v), 0);
+    assert_int_equal(align_next(a, 2.3125, &t, v), 1);
+    align_destroy(a);
+}
+
+/* max_wait bounds the latency: a 1 Hz signal with max_wait 0.5 s is held at a point whose next
+ * sample is more than 0.5 s away, and interpolated where its sample is in by then. */
+static void max_wait_bounds_the_wait(void **state)
+{
+    struct align_def d = {"wind", ALIGN_LINEAR, 3.0};
+    struct aligner *a = align_create(&d, 1, 0.25, 0.0);
+    double t, v;
+    (void)state;
+    align_set_max_wait(a, 0.5, 0.0625);
+    align_push(a, 0, 0.0, 0.0);
+    align_push(a, 0, 1.0, 10.0);
+    for (int i = 0; i <= 4; i++)
+        assert_int_equal(align_next(a, 1.0, &t, &v), 1);
+    assert_near(v, 10.0, 0);
+    assert_int_equal(align_next(a, 1.74, &t, &v), 0); /* t = 1.25: due 2.0, but at most 0.5 s */
+    assert_int_equal(align_next(a, 1.75, &t, &v), 1);
+    assert_near(t, 1.25, 0);
+    assert_near(v, 10.0, 0); /* held */
+    align_push(a, 0, 2.0, 20.0);
+    assert_int_equal(align_next(a, 2.0, &t, &v), 1);
+    assert_near(t, 1.5, 0);
+    assert_near(v, 15.0, 1e-12); /* in by 2.0: interpolated */
     align_destroy(a);
 }
 
@@ -189,7 +242,8 @@ int main(void)
         cmocka_unit_test(never_outside_neighbours),
         cmocka_unit_test(hold_and_angles),
         cmocka_unit_test(streaming_decisions),
-        cmocka_unit_test(per_signal_wait_and_absent),
+        cmocka_unit_test(waits_follow_each_signals_interval),
+        cmocka_unit_test(max_wait_bounds_the_wait),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
