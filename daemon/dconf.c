@@ -366,6 +366,17 @@ static int cross_checks(struct ctx *x)
             return -1;
         }
     }
+    /* without a source the daemon would record nothing (and has nothing to wait for) */
+    if (s->n_can == 0 && !s->gpsd_enabled && !s->serial_path[0]) {
+        int line = line_of(x, "gpsd", "enabled");
+        char at[16] = "";
+        if (line > 0)
+            snprintf(at, sizeof(at), ":%d", line);
+        snprintf(x->err, x->len,
+                 "%s%s: no source: [gpsd] enabled = no, and neither [can] interfaces nor "
+                 "[serial] path is set (evtelemd would record nothing)", x->path, at);
+        return -1;
+    }
     if (c->snapshot_hz > c->grid_hz) {
         snprintf(x->err, x->len, "%s:%d: [mqtt] snapshot_hz: %g is more than [daemon] grid_hz %g",
                  x->path, line_of(x, "mqtt", "snapshot_hz"), c->snapshot_hz, c->grid_hz);

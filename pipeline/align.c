@@ -187,10 +187,19 @@ static int decided(const struct aligner *a, int k, double t, double w)
 int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values)
 {
     double t = a->start_s + (double)a->next_index * a->period_s;
+    int present = 0;
 
-    for (int k = 0; k < a->n; k++)
+    /* nothing to align (every signal absent), or a point in the future: none, so that a
+     * caller's loop over align_next ends (a daemon without sources must not spin) */
+    if (t > watermark_s)
+        return 0;
+    for (int k = 0; k < a->n; k++) {
+        present += !a->s[k].absent;
         if (!decided(a, k, t, watermark_s))
             return 0;
+    }
+    if (!present)
+        return 0;
     for (int k = 0; k < a->n; k++) {
         values[k] = value_at(&a->def[k], &a->s[k], t);
         trim(&a->s[k], t);

@@ -57,7 +57,9 @@ int align_push(struct aligner *a, int k, double t_s, double value);
 
 /* Emits the next grid point if it is decided given watermark_s (HUGE_VAL at the end of the
  * input). Writes its time and one value per signal (NAN = none) and returns 1; returns 0 if
- * the next point is not decided yet. */
+ * the next point is not decided yet, lies after the watermark, or if every signal is absent
+ * (nothing to align: no point is made up). With watermark HUGE_VAL and every signal ended,
+ * every later point is decided: the caller bounds the loop (pipeline_run's t_last_s). */
 int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values);
 
 /* Marks signal k's stream as ended: no more samples will come, so it holds no grid point back

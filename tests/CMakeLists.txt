@@ -143,3 +143,9 @@ foreach(t test_jsonscan test_seq)
   target_link_libraries(${t} PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
   add_test(NAME ${t} COMMAND ${t})
 endforeach()
+
+# evtelemd without a source: refused by -n and at the start (file:line, exit 1); sources that
+# provide no channel idle without CPU and stop on SIGTERM (about 5 s; both builds).
+add_test(NAME daemon_nosource COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_daemon_nosource.sh
+         ${CMAKE_BINARY_DIR})
+set_tests_properties(daemon_nosource PROPERTIES TIMEOUT 60)

@@ -158,6 +158,14 @@ static void errors(void **state)
     load_fails("[mqtt]\noutbox_max = 50\n",
                "2: [mqtt] outbox_max: '50' is not a number from 100 to 1e+08");
     load_fails("[gpsd]\nenabled = maybe\n", "2: [gpsd] enabled: yes or no");
+    /* no source at all (issue 15: it passed, then spun in the pipeline): named with the line
+     * that turned the default gpsd off; an empty [can] interfaces or [serial] path is none */
+    load_fails("[daemon]\nvehicle = vw-beetle\n[gpsd]\nenabled = no\n",
+               "4: no source: [gpsd] enabled = no, and neither [can] interfaces nor [serial] "
+               "path is set (evtelemd would record nothing)");
+    load_fails("[can]\ninterfaces =\n[serial]\npath =\n[gpsd]\nenabled = false\n",
+               "6: no source: [gpsd] enabled = no, and neither [can] interfaces nor [serial] "
+               "path is set (evtelemd would record nothing)");
     load_fails("[serial]\nbaud = 1200\n", "2: [serial] baud: 4800, 9600, 19200, 38400, 57600 or 115200");
     load_fails("[daemon]\nvehicle_id = my car\n",
                "2: [daemon] vehicle_id: a name without # + / \" \\ or spaces");

@@ -235,6 +235,32 @@ static void max_wait_bounds_the_wait(void **state)
     align_destroy(a);
 }
 
+/* Nothing to align: with every signal absent (a daemon without sources) no point is ever
+ * decided, whatever the watermark, so a caller's loop over align_next ends; and no point after
+ * the watermark is decided even when no signal holds it back. */
+static void no_signal_no_point(void **state)
+{
+    struct align_def d[2] = {{"a", ALIGN_LINEAR, 0.5}, {"b", ALIGN_LINEAR, 2.0}};
+    struct aligner *a = align_create(d, 2, 0.1, 100.0);
+    double t = -1.0, v[2];
+    (void)state;
+    align_set_max_wait(a, 1.5, 0.05);
+    align_set_absent(a, 0, 1);
+    align_set_absent(a, 1, 1);
+    assert_int_equal(align_next(a, 100.0, &t, v), 0);
+    assert_int_equal(align_next(a, 200.0, &t, v), 0);
+    assert_int_equal(align_next(a, HUGE_VAL, &t, v), 0);
+    assert_near(t, -1.0, 0); /* nothing written */
+    align_set_absent(a, 1, 0); /* one signal back (SIGHUP): the grid runs again */
+    align_push(a, 1, 100.0, 1.0);
+    assert_int_equal(align_next(a, 100.0, &t, v), 1);
+    assert_near(t, 100.0, 0);
+    align_end(a, 1); /* ended: holds nothing back, but the next point is still in the future */
+    assert_int_equal(align_next(a, 100.05, &t, v), 0);
+    assert_int_equal(align_next(a, 100.1, &t, v), 1);
+    align_destroy(a);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -244,6 +270,7 @@ int main(void)
         cmocka_unit_test(streaming_decisions),
         cmocka_unit_test(waits_follow_each_signals_interval),
         cmocka_unit_test(max_wait_bounds_the_wait),
+        cmocka_unit_test(no_signal_no_point),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
