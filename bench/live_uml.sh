@@ -13,8 +13,11 @@
 #    pack_v says which frames it includes (the after-sample of an interpolation included);
 #    each frame's latency is the arrival at a subscriber of the first snapshot including it
 #    minus its kernel receive time (candump's SO_TIMESTAMP), both CLOCK_REALTIME in the guest.
-#    Run CAN-only (rows go out when every configured channel has arrived) and with a GPS
-#    through gpsd (rows wait for the GPS up to max_wait_ms, 50, after their time).
+#    Run CAN-only (rows go out when every configured channel has arrived), with a GPS through
+#    gpsd at 5 Hz (a row waits for the fix after it, so that it is interpolated as offline:
+#    up to 200 ms), and at the default snapshot rate (1 Hz: a snapshot includes the frames of
+#    its second) CAN-only, with the GPS, and with the GPS and an anemometer at 1 Hz on a pty
+#    (a row waits for the wind sample after it too: up to 1 s).
 #
 # UML is one slow virtual CPU shared by the sender, the kernel, the broker and the daemon:
 # the figures are lower bounds for a Raspberry Pi 4, not its numbers. Prints figures; never
@@ -61,9 +64,10 @@ for k in range(1000):
     lines += ["(%.6f) vcan0 %s\n" % (t, status(k)), "(%.6f) vcan0 %s\n" % (t + 0.001, motor)]
 bundle("lat", lines)
 shutil.copy(w + "/gpsb/gps.nmea", w + "/lat/gps.nmea")
+shutil.copy(w + "/gpsb/wind.nmea", w + "/lat/wind.nmea")
 PY
 
-conf() { # conf NAME GPSD(yes|no) SNAPSHOT_HZ MQTT_HOST
+conf() { # conf NAME GPSD(yes|no) SNAPSHOT_HZ MQTT_HOST [SERIAL_PATH]
   cat >"$work/$1.conf" <<CONF
 [daemon]
 database = $work/$1.db
@@ -75,6 +79,8 @@ interfaces = vcan0
 [gpsd]
 enabled = $2
 host = 127.0.0.1
+[serial]
+path = ${5:-}
 [mqtt]
 host = $4
 snapshot_hz = $3
@@ -86,6 +92,9 @@ CONF
 conf rate no 1 ""
 conf lat_can no 10 127.0.0.1
 conf lat_gps yes 10 127.0.0.1
+conf lat_can1 no 1 127.0.0.1
+conf lat_gps1 yes 1 127.0.0.1
+conf lat_wind1 yes 1 127.0.0.1 "$work/wind"
 # the broker forwards to the subscriber without Nagle too (set_tcp_nodelay): the latency
 # measured is then evtelemd's, not the test subscriber's link
 printf 'listener 1883 127.0.0.1\nallow_anonymous true\nset_tcp_nodelay true\n' >"$work/mosquitto.conf"
@@ -119,20 +128,24 @@ sleep 0.5; cansend vcan0 18FF10EF#0000000000000000; sleep 1
 kill -TERM \$dp; wait \$dp
 mosquitto -c "$work/mosquitto.conf" >"$work/mosquitto.log" 2>&1 & bp=\$!
 sleep 0.5
-for v in lat_can lat_gps; do
+for v in lat_can lat_gps lat_can1 lat_gps1 lat_wind1; do
   mosquitto_sub -h 127.0.0.1 -t 'evtelem/bench/snapshot' -F '%U %p' >"$work/\$v.snap" 2>&1 & sp=\$!
   candump -L vcan0,18FF10EF:1FFFFFFF >"$work/\$v.frames" 2>&1 & cp=\$!
-  if [ \$v = lat_gps ]; then
-    $bin replay "$work/lat" --can vcan0 --gps-pty "$work/gps" --start-delay 3 >"$work/replay_\$v.txt" 2>&1 & rp=\$!
-    sleep 0.5; gpsd -N -n -S 2947 "$work/gps" >"$work/gpsd.log" 2>&1 & gp=\$!
-  else
-    $bin replay "$work/lat" --can vcan0 --start-delay 3 >"$work/replay_\$v.txt" 2>&1 & rp=\$!
-  fi
+  gp=
+  case \$v in
+  lat_gps*|lat_wind*)
+    extra=
+    [ \$v = lat_wind1 ] && extra="--wind-pty $work/wind"
+    $bin replay "$work/lat" --can vcan0 --gps-pty "$work/gps" \$extra --start-delay 3 >"$work/replay_\$v.txt" 2>&1 & rp=\$!
+    sleep 0.5; gpsd -N -n -S 2947 "$work/gps" >"$work/gpsd.log" 2>&1 & gp=\$! ;;
+  *)
+    $bin replay "$work/lat" --can vcan0 --start-delay 3 >"$work/replay_\$v.txt" 2>&1 & rp=\$! ;;
+  esac
   $daemon -c "$work/\$v.conf" >"$work/\$v.log" 2>&1 & dp=\$!
   wait \$rp
   sleep 1
   kill -TERM \$dp; wait \$dp
-  [ \$v = lat_gps ] && kill \$gp
+  [ -n "\$gp" ] && kill \$gp
   kill \$sp \$cp
 done
 kill \$bp
@@ -207,13 +220,15 @@ def latency(v):
     q = lambda p: lat[min(len(lat) - 1, int(p * len(lat)))] * 1000.0
     return len(lat), q(0.5), q(0.99), lat[-1] * 1000.0, len(snaps)
 
-print("B. frame kernel timestamp -> MQTT snapshot including it, 10 Hz rows, a snapshot per row")
-for v, what in (("lat_can", "CAN only"), ("lat_gps", "CAN + GPS through gpsd")):
+print("B. frame kernel timestamp -> MQTT snapshot including it, 10 Hz rows")
+for v, what in (("lat_can", "10/s, CAN only"), ("lat_gps", "10/s, CAN + GPS (gpsd)"),
+                ("lat_can1", "1/s, CAN only"), ("lat_gps1", "1/s, CAN + GPS"),
+                ("lat_wind1", "1/s, CAN + GPS + wind")):
     r = latency(v)
     if r is None:
         print("   %-24s no data" % what)
         continue
     n, p50, p99, mx, ns = r
-    print("   %-24s %5d frames, %4d snapshots: p50 %6.1f ms  p99 %6.1f ms  max %6.1f ms  "
-          "(target p99 < 100)" % (what, n, ns, p50, p99, mx))
+    print("   %-24s %5d frames, %4d snapshots: p50 %6.1f ms  p99 %6.1f ms  max %6.1f ms"
+          % (what, n, ns, p50, p99, mx))
 PY

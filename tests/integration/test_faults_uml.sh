@@ -80,8 +80,11 @@ ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "NO VCAN"
 mark() { read -r up _ </proc/uptime; echo "\$1 \$up" >>"$work/marks.txt"; }
 start_daemon() { $daemon -c "$work/evtelemd.conf" -v >>"$work/daemon.log" 2>&1 & dp=\$!; }
 mosquitto -c "$work/mosquitto.conf" >>"$work/mosquitto.log" 2>&1 & bp=\$!
-# mosquitto_sub does not retry its first connection: wait until the broker listens
-for i in \$(seq 100); do (echo >/dev/tcp/127.0.0.1/1883) 2>/dev/null && break; sleep 0.1; done
+# mosquitto_sub does not retry its first connection: wait until the broker takes a client (a
+# C client starts fast in UML, python takes ~1 s; the wait is marked)
+mark brokerwait
+for i in \$(seq 100); do mosquitto_pub -h 127.0.0.1 -p 1883 -t evtelem-probe -n 2>/dev/null && break; sleep 0.1; done
+mark broker
 mosquitto_sub -h 127.0.0.1 -c -i evtelem-faults -q 1 -t 'evtelem/#' -v >"$work/mqtt.txt" 2>&1 &
 $bin replay "$work/bundle" --can vcan0 --gps-pty "$work/gps" --start-delay 3 >"$work/replay.txt" 2>&1 & rp=\$!
 python3 $here/integration/wind_pty.py "$work/wind" & wp=\$!

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The live path on a real kernel (issue 5): inside User-Mode Linux (the host kernel has no CAN;
 # see docs/daemon.md), vcan0, a mosquitto broker, a real gpsd reading a pty, evtelemd, and
-# `evtelem replay` of a generated bundle (with a hidden heater the live residual loop must name). The archive evtelemd writes must match an offline
-# `evtelem ingest` of the same bundle: one session, the same distance and energy, the same
-# aligned speed and power row by row within the timing tolerance of a live system.
+# `evtelem replay` of a generated bundle (with a hidden heater the live residual loop must
+# name). The archive evtelemd writes must match an offline `evtelem ingest` of the same bundle:
+# one session, the same distance and energy, the same aligned speed, power and model power row
+# by row within the timing tolerance of a live system (the GPS's points interpolated, not held).
 # Usage: test_live_uml.sh BUILD_DIR. Exit 77 (skip, said loudly) only where UML cannot start.
 set -u
 build=$(cd "$1" && pwd)
@@ -70,7 +71,8 @@ done
 ip link set lo up
 ip link add dev vcan0 type vcan && ip link set up vcan0 || echo "NO VCAN"
 mosquitto -p 1883 >"$work/mosquitto.log" 2>&1 &
-sleep 0.5
+# mosquitto_sub does not retry its first connection: wait until the broker takes a client
+for i in \$(seq 100); do mosquitto_pub -h 127.0.0.1 -p 1883 -t evtelem-probe -n 2>/dev/null && break; sleep 0.1; done
 mosquitto_sub -h 127.0.0.1 -p 1883 -t 'evtelem/#' -v >"$work/mqtt.txt" 2>&1 &
 $bin replay "$work/bundle" --can vcan0 --gps-pty "$work/gps" --wind-pty "$work/wind" \
   --gps-offset $off --start-delay 4 >"$work/replay.txt" 2>&1 &
@@ -128,6 +130,21 @@ for t, v, p, mp in rl:
         bad_p += abs(p - ro[i][2]) > max(3.0, 0.25 * abs(ro[i][2]))
 print("rows live %d offline %d compared %d, speed off %d, power off %d" % (len(rl), len(ro), n, bad_v, bad_p))
 assert n >= 0.9 * len(ro) and bad_v <= 0.05 * n and bad_p <= 0.05 * n
+# the model row by row: a point between two GPS fixes is interpolated as offline, not held (a
+# held 5 Hz fix on the 10 Hz grid made the speed a staircase, 803 of 1556 moving rows equal to
+# the one before against offline's 50, and the model's power alternate, median row difference
+# 0.99 kW, energy +6 %; interpolated: 50 rows, 0.015 kW, +0.15 %)
+dm = sorted(abs(mp - ro[i][3]) for t, v, p, mp in rl
+            for i in [bisect.bisect_left(to, t - dt - 0.05)]
+            if i < len(ro) and abs(ro[i][0] - (t - dt)) <= 0.051 and mp is not None and ro[i][3] is not None)
+def stairs(r):
+    return sum(1 for a, b in zip(r, r[1:]) if a[1] is not None and b[1] is not None and b[1] > 1.0 and a[1] == b[1])
+print("model power, live minus offline row by row: median %.3f kW, p90 %.3f kW; speed equal to the "
+      "row before while moving: live %d, offline %d; model energy live %.4f offline %.4f kWh (%+.2f %%)"
+      % (dm[len(dm) // 2], dm[int(0.9 * len(dm))], stairs(rl), stairs(ro), sl["energy_model_kwh"],
+         so["energy_model_kwh"], 100.0 * (sl["energy_model_kwh"] / so["energy_model_kwh"] - 1.0)))
+assert dm[len(dm) // 2] < 0.3, "the model's power is not offline's row by row (held GPS fixes?)"
+assert stairs(rl) <= stairs(ro) + 0.05 * len(ro), "the live speed is a staircase (held GPS fixes)"
 # every source arrived: GPS through gpsd (position, trusted UTC), wind through the pty
 full = live.execute("SELECT count(lat), count(utc_s), count(wind_u_mps), count(pack_v), count(*) "
                     "FROM samples").fetchone()
