@@ -281,6 +281,8 @@ static nmea_status dec_rmc(fields *f, nmea_rmc *r)
     if (fchar(f, 10) == 'W')
         r->magvar_deg = -r->magvar_deg;
     r->mode = fchar(f, 11);
+    if (r->valid && (isnan(r->lat_deg) || isnan(r->lon_deg) || isnan(r->speed_mps)))
+        return NMEA_EEMPTY;
     return NMEA_OK;
 }
 
@@ -296,6 +298,10 @@ static nmea_status dec_gga(fields *f, nmea_gga *g)
     g->hdop = fnum(f, 7);
     g->alt_msl_m = fnum(f, 8);
     g->geoid_sep_m = fnum(f, 10);
+    /* (no altitude is a 2D fix, as the Saab R4 in gpsd's captures sends: the altitude is not
+     * given, the position is) */
+    if (g->quality > 0 && (isnan(g->lat_deg) || isnan(g->lon_deg)))
+        return NMEA_EEMPTY;
     return NMEA_OK;
 }
 
@@ -389,6 +395,8 @@ static nmea_status dec_mwv(fields *f, nmea_mwv *w)
         w->valid = false;
     if (w->angle_deg == 360)
         w->angle_deg = 0;
+    if (w->valid && isnan(w->speed_mps))
+        return NMEA_EEMPTY;
     return NMEA_OK;
 }
 
@@ -487,7 +495,7 @@ nmea_status nmea_decode(const char *line, size_t len, unsigned flags, nmea_msg *
     case NMEA_MDA: st = dec_mda(&f, &out->u.mda); break;
     case NMEA_UNKNOWN: return NMEA_OK;
     }
-    if (st == NMEA_OK && f.bad)
+    if (f.bad && (st == NMEA_OK || st == NMEA_EEMPTY)) /* a malformed field says more */
         st = NMEA_EFIELD;
     if (st != NMEA_OK) {
         memset(&out->u, 0, sizeof out->u);
@@ -505,6 +513,7 @@ const char *nmea_strerror(nmea_status st)
     case NMEA_ECHECKSUM: return "checksum mismatch or missing";
     case NMEA_EFIELD: return "malformed field";
     case NMEA_ETOOFEW: return "too few fields";
+    case NMEA_EEMPTY: return "a fix marked valid with empty fields";
     }
     return "unknown status";
 }

@@ -18,6 +18,11 @@
  * framed and checked but decoded as NMEA_UNKNOWN). Empty fields are "not given": doubles are
  * then NaN, and the has_* flags false.
  *
+ * A fix marked valid must carry what makes it one: RMC with status A needs latitude, longitude
+ * and speed (the course may be empty: receivers leave it out when stationary); GGA with a
+ * quality above 0 needs latitude and longitude (no altitude is a 2D fix); MWV valid (status A,
+ * or no status field) with a reference needs the wind speed. Otherwise NMEA_EEMPTY.
+ *
  * Units out: degrees (latitude north +, longitude east +), metres, m/s, degrees 0-360 for
  * courses and wind angles (MWV from the bow, clockwise; MWD from true or magnetic north),
  * degC, Pa, percent. Times are UTC fields as sent (no clock is read).
@@ -38,7 +43,10 @@ typedef enum {
     NMEA_EFRAME,     /* no leading '$'/'!', bad characters or too long */
     NMEA_ECHECKSUM,  /* checksum mismatch, or missing where required */
     NMEA_EFIELD,     /* a field of a known sentence is malformed */
-    NMEA_ETOOFEW     /* a known sentence has too few fields */
+    NMEA_ETOOFEW,    /* a known sentence has too few fields */
+    NMEA_EEMPTY      /* a fix marked valid with an empty field it needs: RMC status A, GGA
+                        quality > 0 or MWV status A without the position, speed or wind speed
+                        (a receiver's glitch; decoded, it would put NaN in a series) */
 } nmea_status;
 
 const char *nmea_strerror(nmea_status st);
