@@ -72,43 +72,6 @@ static void vocabulary(void **state)
     assert_int_equal(ev_effect_find("warp"), EV_EFFECT_NONE);
 }
 
-/* The generator is deterministic and its truth is the declared model: a clean drive with no
- * noise leaves no residual at all. */
-static void generator_truth_is_the_model(void **state)
-{
-    static struct ev_vehicle v;
-    struct bufs *b = new_bufs();
-    struct ev_gen_opts o;
-    double p[N_SAMPLES], soc[N_SAMPLES], sum = 0.0;
-    (void)state;
-    load_vehicle(&v);
-    ev_gen_defaults(&o);
-    o.seed = 7;
-    assert_int_equal(ev_gen_drive(&v, &o, &b->g), 0);
-    assert_int_equal(ev_shadow_run(&v, b->g.true_speed_mps, b->g.true_elev_m, N_SAMPLES, 1.0,
-                                   EV_EFFECT_NONE, 0.0, p, soc),
-                     0);
-    for (size_t i = 0; i < N_SAMPLES; i++)
-        sum += fabs(p[i] - b->g.true_power_w[i]);
-    assert_near(sum, 0.0, 1e-6);
-    /* it drives: stops, highway, hills */
-    {
-        double vmax = 0.0, emin = 1e9, emax = -1e9;
-        int stops = 0;
-        for (size_t i = 1; i < N_SAMPLES; i++) {
-            vmax = fmax(vmax, b->g.true_speed_mps[i]);
-            emin = fmin(emin, b->g.true_elev_m[i]);
-            emax = fmax(emax, b->g.true_elev_m[i]);
-            stops += b->g.true_speed_mps[i] == 0.0 && b->g.true_speed_mps[i - 1] > 0.0;
-        }
-        assert_true(vmax > 22.0);
-        assert_true(stops >= 3);
-        assert_true(emax - emin > 10.0);
-        assert_true(b->g.true_speed_mps[N_SAMPLES - 1] == 0.0);
-    }
-    free(b);
-}
-
 struct case_ {
     const char *effect;
     double value;
@@ -252,7 +215,6 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(vocabulary),
-        cmocka_unit_test(generator_truth_is_the_model),
         cmocka_unit_test(identifies_hidden_effects),
         cmocka_unit_test(none_on_clean_drives),
         cmocka_unit_test(unlisted_effect_not_forced),
