@@ -139,7 +139,7 @@ cd_status cd_parse_line_ex(const char *line, size_t len, unsigned flags, cd_line
         sec = sec * 10 + (uint64_t)(line[i] - '0');
         i++;
     }
-    if (i == d0 || i >= len || line[i] != '.')
+    if (i == d0 || i >= len || line[i] != '.' || sec >= CD_MAX_SEC)
         return CD_ESYNTAX;
     out->sec = sec;
     out->sec_digits = (uint8_t)(i - d0);

@@ -19,6 +19,10 @@
  *   123##1AABBCC           CAN FD: '##', one flags hex digit (1 BRS, 2 ESI), 0..64 bytes
  *                          (lengths 0..8, 12, 16, 20, 24, 32, 48, 64)
  *   20000080#0000000000000000  error frame: 8 digits with CAN_ERR_FLAG 0x20000000 set
+ * The seconds are below CD_MAX_SEC (2^32, the year 2106), so that a receive time keeps its
+ * microseconds as a double (its spacing there is 2^-20 s) and its nanoseconds fit an int64;
+ * a larger time stamp is refused as a syntax error (19 digits of seconds once made the
+ * ingest's grid, stepping a double by 1 s, stop advancing at 2^53).
  * A trailing " R" or " T" marks a received or transmitted frame (candump -x). Lines that are
  * empty or start with '#' are comments. Hex digits are read in either case and written upper.
  *
@@ -34,6 +38,7 @@ typedef enum {
     CD_ESPACE   /* formatting: output buffer too small */
 } cd_status;
 
+#define CD_MAX_SEC UINT64_C(4294967296) /* 2^32 s: receive times are below it */
 #define CD_ERR_FLAG 0x20000000u
 #define CD_FD_BRS 0x01u
 #define CD_FD_ESI 0x02u

@@ -62,22 +62,32 @@ static void next_day(nmea_utc *date)
     date->day = (uint8_t)d;
 }
 
-/* "(1700000000.123456) rest": the prefix time, and the rest of the line. */
-static double line_prefix(const char *line, const char **rest)
+/* "(1700000000.123456) rest": the prefix time *t (NAN without one) and the rest of the line.
+ * Returns 0, or -1 for a prefix that is not "(digits[.digits])" below CD_MAX_SEC (as in a
+ * candump log: a larger time would stall the grid, which steps in doubles). */
+static int line_prefix(const char *line, const char **rest, double *t)
 {
-    char *end;
-    double t;
+    const char *p = line + 1;
+    size_t digits = 0;
     *rest = line;
+    *t = NAN;
     if (line[0] != '(')
-        return NAN;
-    t = strtod(line + 1, &end);
-    if (end == line + 1 || *end != ')')
-        return NAN;
-    end++;
-    while (*end == ' ')
-        end++;
-    *rest = end;
-    return t;
+        return 0;
+    for (; *p >= '0' && *p <= '9'; p++)
+        digits++;
+    if (*p == '.')
+        for (p++; *p >= '0' && *p <= '9'; p++)
+            ;
+    if (digits == 0 || *p != ')')
+        return -1;
+    *t = strtod(line + 1, NULL);
+    if (!(*t < (double)CD_MAX_SEC))
+        return -1;
+    p++;
+    while (*p == ' ')
+        p++;
+    *rest = p;
+    return 0;
 }
 
 /* The signal map's values, noted for the OBD-II decoder (see src_can.c). ctx is the source. */
@@ -159,7 +169,10 @@ static int nmea_line(void *ctx, char *p, size_t sl, long line)
         }
         return 0;
     }
-    t = line_prefix(p, &rest);
+    if (line_prefix(p, &rest, &t) != 0) {
+        bad(s, line, "bad receive time: not (seconds) below 2^32");
+        return 0;
+    }
     ns = nmea_decode(rest, strlen(rest), 0, &m);
     if (ns != NMEA_OK) {
         bad(s, line, nmea_strerror(ns));
