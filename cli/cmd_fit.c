@@ -280,7 +280,9 @@ static int fit_coastdown(int argc, char **argv)
         goto out;
     }
     if (json) {
-        const double *x = &k.a_d, *s = &se.a_d;
+        /* by name: the struct's members are not an array (indexing one was undefined) */
+        const double x[7] = {k.a_d, k.b_d, k.a_rr, k.b_rr, k.d_rr, k.alpha, k.beta};
+        const double s[7] = {se.a_d, se.b_d, se.a_rr, se.b_rr, se.d_rr, se.alpha, se.beta};
         static const char *names[] = {"a_d", "b_d", "a_rr", "b_rr", "d_rr", "alpha", "beta"};
         printf("{\"runs\": %d, \"rms_mps\": ", n_runs);
         out_json_num(stdout, rms);

@@ -42,7 +42,8 @@ static void usage(FILE *f)
 "    --vehicle SPEC   the vehicle profile (default: bundle.ini's, else vw-beetle)\n"
 "    --grid-hz HZ     alignment grid, 1 to 100 (default 10)\n"
 "    --raw            also store the raw frames\n"
-"    --quota-mb MB    cap the archive's size (oldest sessions make way); default: the disk\n"
+"    --quota-mb MB    cap the archive's size, 1 to 10^9 MB (oldest sessions make way);\n"
+"                     default: the disk\n"
 "    --name NAME      name the session (shown by evtelem sessions; default bundle.ini's name)\n"
 "    --no-progress    no progress bar (none is drawn unless stderr is a terminal)\n"
 "    --mqtt HOST:PORT publish as it goes (topics in docs/pipeline.md): a snapshot per second\n"
@@ -125,13 +126,17 @@ int cmd_ingest(int argc, char **argv)
             }
             break;
         case 'r': io.keep_raw = 1; break;
-        case 'q':
-            so.quota_bytes = (int64_t)(strtod(optarg, &end) * 1048576.0);
-            if (end == optarg || *end || so.quota_bytes < 1048576) {
-                fprintf(stderr, "evtelem ingest: --quota-mb '%s': at least 1\n", optarg);
+        case 'q': {
+            /* checked as a double first: 1e13 or nan would overflow the int64 conversion */
+            double mb = strtod(optarg, &end);
+            if (end == optarg || *end || !(mb >= 1.0 && mb <= 1e9)) {
+                fprintf(stderr, "evtelem ingest: --quota-mb '%s': 1 to 1000000000 (MB)\n",
+                        optarg);
                 return 2;
             }
+            so.quota_bytes = (int64_t)(mb * 1048576.0);
             break;
+        }
         case 'n': io.progress = 0; break;
         case 'm': {
             const char *colon = strrchr(optarg, ':');

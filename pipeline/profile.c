@@ -21,7 +21,7 @@ enum ktype {
     K_DOUBLE,   /* double at off */
     K_INT,      /* int at off */
     K_BOOL,     /* int at off: yes/no, on/off, true/false, 1/0 */
-    K_AERO,     /* enum at off */
+    K_AERO,     /* the enums: aero_model, rolling_model, battery_model, payload_profile */
     K_ROLLING,
     K_BATTERY,
     K_PAYPROF,
@@ -420,12 +420,19 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
             return fail(ld, line, k->section, k->name, "'%s' is not yes or no", val);
         *(int *)(base + k->off) = b;
         return 0;
-    case K_AERO:
+    case K_AERO: /* through the enum fields themselves: an enum need not be an int */
+        if (strcmp(val, "traditional") == 0)
+            ld->v->aero_model = EV_AERO_TRADITIONAL;
+        else if (strcmp(val, "advanced") == 0)
+            ld->v->aero_model = EV_AERO_ADVANCED;
+        else
+            return fail(ld, line, k->section, k->name, "'%s' is not traditional or advanced", val);
+        return 0;
     case K_ROLLING:
         if (strcmp(val, "traditional") == 0)
-            *(int *)(base + k->off) = 0;
+            ld->v->rolling_model = EV_ROLLING_TRADITIONAL;
         else if (strcmp(val, "advanced") == 0)
-            *(int *)(base + k->off) = 1;
+            ld->v->rolling_model = EV_ROLLING_ADVANCED;
         else
             return fail(ld, line, k->section, k->name, "'%s' is not traditional or advanced", val);
         return 0;

@@ -76,3 +76,8 @@ endif()
 
 # The folder rule (includes point down, no folder over 25 C files): tests/layout/check.sh.
 add_test(NAME layout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layout/check.sh ${PROJECT_SOURCE_DIR})
+
+# Options out of range and the coastdown fit's JSON by name (issue 15).
+add_test(NAME cli_limits COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_limits.sh
+         $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_limits PROPERTIES SKIP_RETURN_CODE 77)
