@@ -123,6 +123,17 @@ static void effects_by_hand(void **state)
     /* drag area +0.2 m^2 */
     run(&v, sp, el, N_FLAT, ev_effect_find("drag_area"), 0.2, p, soc);
     assert_near(p[20], cruise_w(15.0, 0.2, 1200.0, 0.0, 0.9), 1e-9);
+    /* drag area with a tailwind faster than the car (20 m/s from behind at 15 m/s): the air
+     * meets the car at -5 m/s and the added area pushes too, 1/2 rho 0.2 (-5) |-5| */
+    {
+        static struct ev_vehicle w;
+        w = v;
+        w.env.wind_mps = 20.0;
+        w.env.wind_angle_deg = 0.0;
+        run(&w, sp, el, N_FLAT, ev_effect_find("drag_area"), 0.2, p, soc);
+        assert_near(p[20], cruise_w(-5.0, 0.2, 1200.0, 0.0, 0.9), 1e-9);
+        assert_true(cruise_w(-5.0, 0.2, 1200.0, 0.0, 0.9) < cruise_w(-5.0, 0.0, 1200.0, 0.0, 0.9));
+    }
     /* drivetrain 0.9: motor x transmission efficiency times 0.9 */
     run(&v, sp, el, N_FLAT, ev_effect_find("drivetrain"), 0.9, p, soc);
     assert_near(p[20], cruise_w(15.0, 0.0, 1200.0, 0.0, 0.81), 1e-9);

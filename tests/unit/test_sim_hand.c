@@ -189,12 +189,43 @@ static void idle_timer_resets_when_moving(void **state)
     assert_near(res.accessory_kwh, 1000.0 * 100.0 / 3.6e6, 1e-12);
 }
 
+/* At rest on a 5 % slope with an added rolling force (the residual loop's effect): the
+ * brakes hold the car, no wheel turns, so there is no grade or rolling force, no torque and
+ * no power but the accessories'. */
+static void at_rest_on_a_slope(void **state)
+{
+    static struct ev_vehicle v;
+    struct ev_derived d;
+    struct ev_state s;
+    struct ev_step_in in = {.dt_s = 1.0, .v_target_mps = 0.0, .mass_kg = 1000.0,
+                            .theta_rad = 0.05, .air_density_kg_m3 = RHO, .accessory_w = 400.0,
+                            .extra_force_n = 80.0};
+    struct ev_step_out out;
+    (void)state;
+    test_car(&v);
+    assert_int_equal(ev_derive(&v, &d), 0);
+    ev_state_init(&v, &d, &s);
+    ev_step(&v, &d, &s, &in, &out);
+    assert_near(out.f_grade_n, 0.0, 0.0);
+    assert_near(out.f_rolling_n, 0.0, 0.0);
+    assert_near(out.f_total_n, 0.0, 0.0);
+    assert_near(out.motor_torque_nm, 0.0, 0.0);
+    assert_near(out.p_batt_w, 400.0, 1e-12);
+    /* moving at 1 m/s on it: both forces are there */
+    s.v_mps = 1.0;
+    in.v_target_mps = 1.0;
+    ev_step(&v, &d, &s, &in, &out);
+    assert_near(out.f_grade_n, 1000.0 * G_ * sin(0.05), 1e-9);
+    assert_near(out.f_rolling_n, 0.01 * 1000.0 * G_ * cos(0.05) + 80.0, 1e-9);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(energy_accessories_resistance_gears),
         cmocka_unit_test(regen_clip_by_hand),
         cmocka_unit_test(idle_timer_resets_when_moving),
+        cmocka_unit_test(at_rest_on_a_slope),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
