@@ -26,7 +26,7 @@ endif()
 # A real mosquitto broker on a free loopback port, stopped for 30 s mid-replay (about 65 s).
 add_test(NAME mqtt_broker_outage COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_mqtt.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
-set_tests_properties(mqtt_broker_outage PROPERTIES TIMEOUT 300)
+set_tests_properties(mqtt_broker_outage PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 
 # systemd-analyze verify on the units.
 add_test(NAME systemd_verify COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/verify.sh

@@ -61,6 +61,7 @@ cat >"$work/guest.sh" <<GUEST
 #!/bin/bash
 export PATH=/usr/sbin:/usr/bin:/sbin:/bin
 exec >"$work/guest.log" 2>&1
+: >"$work/guest.started" # the host tells a UML that never started from a guest that failed
 mount -t proc proc /proc; mount -t sysfs sys /sys
 mkdir -p /dev/pts; mount -t devpts devpts /dev/pts
 mount -t tmpfs tmpfs /run
@@ -124,7 +125,11 @@ chmod +x "$work/guest.sh"
 timeout 900 linux.uml mem=768M root=/dev/root rootfstype=hostfs rootflags=/ rw \
   init="$work/guest.sh" con=null con0=fd:0,fd:1 </dev/null >"$work/console.txt" 2>&1
 [ -f "$work/guest.done" ] || {
-  [ -s "$work/guest.log" ] || skip "UML did not start: $(tail -3 "$work/console.txt")"
+  # a skip only when the guest's init never ran and the kernel did not even boot; a guest
+  # that started (even one that wrote nothing) and did not finish is a failure
+  [ -f "$work/guest.started" ] || grep -q "Linux version\|Kernel panic\|as init process" "$work/console.txt" ||
+    skip "UML did not start: $(tail -3 "$work/console.txt")"
+  [ -f "$work/guest.started" ] || fail "UML booted but did not run the guest: $(tail -5 "$work/console.txt")"
   fail "the guest did not finish"; }
 grep -q "NO VCAN\|insmod .* failed" "$work/guest.log" && fail "vcan could not be set up in UML"
 grep -q "daemon exit 0" "$work/daemon.rc" || fail "evtelemd did not stop cleanly"

@@ -6,10 +6,13 @@
 set -u
 bin=$1
 src=$2
-if ! command -v mosquitto >/dev/null || ! command -v mosquitto_sub >/dev/null; then
-  echo "SKIPPED test_mqtt: mosquitto and mosquitto-clients are not installed (.ci/deps installs them)"
-  exit 0
-fi
+# a missing tool is a skip (77, which ctest reports as skipped), never a pass
+for t in mosquitto mosquitto_sub python3; do
+  if ! command -v $t >/dev/null; then
+    echo "SKIPPED (loud) test_mqtt: $t is not installed (.ci/deps installs it)" >&2
+    exit 77
+  fi
+done
 tmp=$(mktemp -d)
 broker=
 sub=

@@ -16,7 +16,6 @@
 #include <sys/mount.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <cmocka.h>
@@ -201,11 +200,14 @@ static void quota_retention(void **state)
     assert_true(query_int(path, "SELECT min(id) FROM sessions") > 1);
 }
 
-/* kill -9 at random points, 100 times: integrity ok, every committed batch complete. */
+/* kill -9 at random points, 100 times: integrity ok, every committed batch complete. The kill
+ * times come from a seed: EVTELEM_TEST_SEED, or 1 (printed, so that a failure can be run
+ * again with the same kill times, as far as the machine's speed repeats). */
 static void crash_consistency(void **state)
 {
     char path[128];
-    struct timespec ts;
+    const char *seed_env = getenv("EVTELEM_TEST_SEED");
+    unsigned seed = seed_env ? (unsigned)strtoul(seed_env, NULL, 10) : 1u;
     (void)state;
     if (getenv("EVTELEM_EMULATED")) {
         /* a child forked under qemu-user never gets to its first commit (it spins inside the
@@ -214,8 +216,8 @@ static void crash_consistency(void **state)
         skip();
     }
     snprintf(path, sizeof(path), "%s/k.db", dir);
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    srand((unsigned)ts.tv_nsec);
+    print_message("crash_consistency: seed %u (EVTELEM_TEST_SEED)\n", seed);
+    srand(seed);
     store_close(open_store(path, 0)); /* the schema exists before the first kill */
     for (int run = 0; run < 100; run++) {
         pid_t pid = fork();
