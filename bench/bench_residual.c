@@ -26,8 +26,7 @@ int main(void)
     static struct ev_vehicle v;
     const size_t n = 3601;
     double *a = calloc(n * 10, sizeof(double)), ta[5], tg[5];
-    struct ev_gen_drive g = {n, a, a + n, a + 2 * n, a + 3 * n, a + 4 * n, a + 5 * n, a + 6 * n,
-                             a + 7 * n, a + 8 * n, a + 9 * n};
+    struct ev_gen_drive g;
     struct ev_gen_opts o;
     struct ev_residual_opts ro;
     struct ev_residual_report rep;
@@ -35,8 +34,11 @@ int main(void)
 
     if (!a || profile_load(&v, "gmc-jimmy", NULL, 0, err, sizeof(err)) != 0) {
         fprintf(stderr, "bench_residual: %s\n", a ? err : "out of memory");
+        free(a);
         return 1;
     }
+    g = (struct ev_gen_drive){n,         a,         a + n,     a + 2 * n, a + 3 * n, a + 4 * n,
+                              a + 5 * n, a + 6 * n, a + 7 * n, a + 8 * n, a + 9 * n};
     ev_gen_defaults(&o);
     o.effect = ev_effect_find("mass");
     o.value = 300.0;

@@ -212,7 +212,7 @@ static void json_string(FILE *out, const char *s)
 
 static void json_time(FILE *out, const cd_line *l)
 {
-    if (l && l->frac_digits)
+    if (l->frac_digits)
         fprintf(out, "%" PRIu64 ".%0*" PRIu32, l->sec, (int)l->frac_digits, l->frac);
     else
         fputs("null", out);
@@ -231,7 +231,10 @@ static void json_error(const decode_ctx *c, const cd_line *l, const char *fmt, .
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
     fputs("{\"t\": ", c->out);
-    json_time(c->out, l);
+    if (l) /* (NULL: a line that is not a candump line has no time) */
+        json_time(c->out, l);
+    else
+        fputs("null", c->out);
     fputs(", \"error\": ", c->out);
     json_string(c->out, msg);
     fputs("}\n", c->out);

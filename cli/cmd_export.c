@@ -91,7 +91,7 @@ int cmd_export(int argc, char **argv)
                         : fmt[0] == 'g'                ? EXPORT_GPX
                                                        : EXPORT_COMPARISON,
                         f, err, sizeof(err));
-    if ((out && fclose(f) != 0) || (!out && fflush(f) != 0)) {
+    if (out ? fclose(f) != 0 : fflush(stdout) != 0) { /* closing writes what is buffered */
         if (rc == 0)
             snprintf(err, sizeof(err), "%s: write failed: %s", out ? out : "stdout", strerror(errno));
         rc = -1;

@@ -113,6 +113,9 @@ int cmd_ingest(int argc, char **argv)
 
     optind = 1;
     opterr = 0;
+    /* --ha-discovery's value is optional, so its case tests optarg for NULL; the analyzer then
+     * keeps that NULL into the next option (it does not know getopt_long sets optarg) */
+    // NOLINTBEGIN(clang-analyzer-core.NonNullParamChecker,clang-analyzer-core.NullDereference)
     while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
         char *end;
         switch (c) {
@@ -211,6 +214,7 @@ int cmd_ingest(int argc, char **argv)
             return 2;
         }
     }
+    // NOLINTEND(clang-analyzer-core.NonNullParamChecker,clang-analyzer-core.NullDereference)
     if (optind + 1 != argc || !so.path) {
         fprintf(stderr, "evtelem ingest: %s\nTry 'evtelem ingest --help'.\n",
                 !so.path ? "--db is required" : "give exactly one BUNDLE folder");

@@ -992,7 +992,7 @@ static dbc_status finish(dbc_db *db)
     uint32_t cap = 16;
     while (cap < 2 * real + 1)
         cap *= 2;
-    db->hash = calloc(cap, sizeof *db->hash);
+    db->hash = calloc(cap, sizeof *db->hash); /* NOLINT(bugprone-sizeof-expression): of pointers */
     if (!db->hash)
         return DBC_ENOMEM;
     db->hash_mask = cap - 1;
@@ -1169,7 +1169,8 @@ const char *dbc_strerror(dbc_status st)
 
 bool dbc_extract(const dbc_signal *s, const uint8_t *data, size_t len, uint64_t *bits)
 {
-    if (s->need_bytes > len)
+    /* (dbc_load makes 1 to 64 bits and need_bytes >= 1; a signal made by hand may not) */
+    if (s->need_bytes > len || s->need_bytes == 0 || s->length_bits == 0 || !data)
         return false;
     unsigned n = s->length_bits;
     uint64_t v = 0;
@@ -1213,7 +1214,7 @@ static double raw_number(const dbc_signal *s, uint64_t bits)
         return d;
     }
     unsigned n = s->length_bits;
-    if (s->is_signed && n < 64 && (bits >> (n - 1)) & 1u)
+    if (s->is_signed && n >= 1 && n < 64 && (bits >> (n - 1)) & 1u)
         return (double)(int64_t)(bits | ~((UINT64_C(1) << n) - 1u));
     if (s->is_signed)
         return (double)(int64_t)bits;

@@ -153,13 +153,13 @@ static double max_grade_pct(const struct ev_vehicle *v)
 
     /* Peak of the combined torque profile in first gear, at crawling speeds upwards; the
      * tires' grip on the slope bounds it (a motor without a torque curve is grip-limited). */
-    for (double vel = 0.01; vel < 40.0; vel += 0.05) {
-        double f = tractive_n(v, eta_t, pmax, 0, vel, mass, 0.0);
+    for (int k = 0; k < 800; k++) { /* 0.01 to 39.96 m/s (a double counter would drift) */
+        double f = tractive_n(v, eta_t, pmax, 0, 0.01 + 0.05 * k, mass, 0.0);
         if (f > peak)
             peak = f;
     }
-    for (double deg = 0.0; deg < 60.0 + 1e-9; deg += 0.1) {
-        double th = deg * EV_PI / 180.0;
+    for (int k = 0; k <= 600; k++) { /* 0 to 60 degrees in tenths */
+        double deg = 0.1 * k, th = deg * EV_PI / 180.0;
         double f = fmin(peak, TIRE_GRIP * ev_normal_load_n(mass, th, 0.0));
         if (f <= road_load_n(v, mass, th, 0.01))
             break;

@@ -266,7 +266,7 @@ static size_t block_residuals(const struct work *w, int on_soc, size_t lo, size_
 static int fit_f(const gsl_vector *u, void *params, gsl_vector *f)
 {
     struct work *w = params;
-    double val[2];
+    double val[2] = {0.0, 0.0};
     size_t nb;
 
     for (int j = 0; j < w->k; j++)

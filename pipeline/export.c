@@ -308,7 +308,7 @@ static int xl_row(void *ctx, const struct second *s)
     if (c->row > 1)
         c->dist_mi += 0.5 * (s->speed_mps + c->prev_v) / EV_MI_TO_M;
     c->prev_v = s->speed_mps;
-    for (lxw_col_t k = 0; k < sizeof(v) / sizeof(v[0]); k++) {
+    for (lxw_col_t k = 0; k < sizeof(v) / sizeof(v[0]); k++) { // NOLINT(bugprone-too-small-loop-variable): 11
         double x = k == 3 ? c->dist_mi : v[k];
         if (isfinite(x))
             worksheet_write_number(c->ws, c->row, k, x, NULL);
@@ -389,7 +389,7 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
         sqlite3_finalize(q);
     }
     worksheet_set_column(res, 0, 0, 24, NULL);
-    for (lxw_col_t k = 0; k < sizeof(heads) / sizeof(heads[0]); k++)
+    for (lxw_col_t k = 0; k < sizeof(heads) / sizeof(heads[0]); k++) // NOLINT(bugprone-too-small-loop-variable): 11
         worksheet_write_string(ts, 0, k, heads[k], bold);
     c.ws = ts;
     c.row = 1;

@@ -147,7 +147,8 @@ const char *feed_error_event(const cd_frame *fr, const char *iface, char *detail
     /* a log may name its interface anything printable: escaped for the JSON */
     snprintf(detail, len, "{\"iface\": \"%s\", \"class\": \"0x%X\", \"data\": [%u, %u]}",
              out_json_escape(name, sizeof(name), iface),
-             (unsigned)cls, fr->len > 1 ? fr->data[1] : 0, fr->len > 2 ? fr->data[2] : 0);
+             (unsigned)cls, fr->len > 1 ? (unsigned)fr->data[1] : 0u,
+             fr->len > 2 ? (unsigned)fr->data[2] : 0u);
     return (cls & CAN_ERR_BUSOFF)      ? "bus_off"
            : (cls & CAN_ERR_RESTARTED) ? "bus_restarted"
            : (cls & CAN_ERR_CRTL)      ? "controller_problem"

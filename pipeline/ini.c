@@ -50,7 +50,7 @@ int ini_parse(const char *text, size_t len, ini_key_fn fn, void *ctx, int *bad_l
         char *s, *eq;
 
         line++;
-        if (n + 1 > cap) {
+        if (n >= cap) { /* room for n and the NUL (n + 1 could wrap) */
             char *nb = realloc(buf, n + 1);
             if (!nb) {
                 rc = -1;

@@ -400,12 +400,11 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
             ld->air_p_kpa = x;
         else if (strcmp(k->name, "payload_pct_gvwr") == 0)
             ld->payload_pct = x;
-        else if (k->type == K_MPH)
-            *(double *)(base + k->off) = x * EV_MPH_TO_MPS;
-        else if (k->type == K_PCT)
-            *(double *)(base + k->off) = x / 100.0;
-        else
-            *(double *)(base + k->off) = x;
+        else /* base + off is a double member of the vehicle (offsetof): */
+            /* cppcheck-suppress invalidPointerCast */
+            *(double *)(base + k->off) = k->type == K_MPH   ? x * EV_MPH_TO_MPS
+                                         : k->type == K_PCT ? x / 100.0
+                                                            : x;
         return 0;
     case K_INT:
         if (parse_num(val, &x) != 0 || x != floor(x))

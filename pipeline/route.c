@@ -109,7 +109,7 @@ int route_parse(const char *text, size_t len, const char *name, struct route_dat
         double v[ROUTE_COMPARISON_COLS];
 
         line++;
-        if (n + 1 > bufcap) {
+        if (n >= bufcap) { /* room for n and the NUL (n + 1 could wrap) */
             char *nb = realloc(buf, n + 1);
             if (!nb)
                 goto nomem;

@@ -336,7 +336,7 @@ int cmd_replay(int argc, char **argv)
                 wind_link ? "; wind pty " : "", wind_link ? wind_link : "",
                 loop ? "; looping" : "");
     t_start_wall = mono_s() + delay; /* a moment for the readers of the ptys to open them */
-    do {
+    do { // NOLINT(bugprone-infinite-loop): --loop replays until a signal stops it
         double base = t_start_wall + (double)loops * (span + 1.0) / speed;
         for (size_t i = 0; i < n_ev; i++) {
             const struct ev *e = &evs[i];

@@ -83,7 +83,7 @@ int synth_write_bundle(const char *dir, const struct ev_vehicle *v, const char *
 #define OPEN(fp, name)                                                                           \
     do {                                                                                         \
         snprintf(path, sizeof(path), "%s/%s", dir, name);                                        \
-        if (!(fp = fopen(path, "w"))) {                                                          \
+        if (!((fp) = fopen(path, "w"))) {                                                        \
             snprintf(err, len, "%s: %s", path, strerror(errno));                                 \
             goto out;                                                                            \
         }                                                                                        \

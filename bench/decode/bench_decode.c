@@ -86,8 +86,14 @@ int main(int argc, char **argv)
         nlines += log[i] == '\n';
     cd_frame *frames = malloc((nlines + 1) * sizeof *frames);
     dbc_value *vals = malloc((dbc_max_signals(db) + 1) * sizeof *vals);
-    if (!frames || !vals)
+    if (!frames || !vals) {
+        fprintf(stderr, "bench_decode: out of memory\n");
+        free(frames);
+        free(vals);
+        free(log);
+        dbc_free(db);
         return 1;
+    }
     int reps = argc > 3 ? atoi(argv[3]) : 5;
     if (reps < 1)
         reps = 1;

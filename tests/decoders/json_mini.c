@@ -178,11 +178,21 @@ char *read_file_all(const char *path, size_t *len)
     size_t cap = 65536, n = 0;
     char *b = malloc(cap);
     size_t r;
+    if (!b) {
+        fclose(f);
+        return NULL;
+    }
     while ((r = fread(b + n, 1, cap - n - 1, f)) > 0) {
         n += r;
         if (cap - n < 2) {
+            char *nb = realloc(b, cap * 2);
+            if (!nb) {
+                free(b);
+                fclose(f);
+                return NULL;
+            }
+            b = nb;
             cap *= 2;
-            b = realloc(b, cap);
         }
     }
     fclose(f);
