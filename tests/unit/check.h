@@ -5,6 +5,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 
 #define assert_near(a, b, tol)                                                                   \
     do {                                                                                         \
@@ -14,5 +15,20 @@
             fail();                                                                              \
         }                                                                                        \
     } while (0)
+
+/* A private folder per test group (several copies of the suite may run at once): the group's
+ * setup makes dir (at least 64 bytes) as /tmp/evtelem-<name>-XXXXXX, its teardown removes it. */
+static inline int check_tmpdir_make(char *dir, size_t len, const char *name)
+{
+    snprintf(dir, len, "/tmp/evtelem-%s-XXXXXX", name);
+    return mkdtemp(dir) ? 0 : -1;
+}
+
+static inline int check_tmpdir_remove(const char *dir)
+{
+    char cmd[128];
+    snprintf(cmd, sizeof(cmd), "rm -rf '%s'", dir);
+    return system(cmd) == 0 ? 0 : -1;
+}
 
 #endif

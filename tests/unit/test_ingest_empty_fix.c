@@ -16,6 +16,8 @@
 
 #include <cmocka.h>
 
+#include "check.h"
+
 #include "ingest.h"
 #include "store.h"
 
@@ -24,16 +26,13 @@ static char dir[64];
 static int setup(void **state)
 {
     (void)state;
-    snprintf(dir, sizeof(dir), "/tmp/evtelem-emptyfix-XXXXXX");
-    return mkdtemp(dir) ? 0 : -1;
+    return check_tmpdir_make(dir, sizeof(dir), "emptyfix");
 }
 
 static int teardown(void **state)
 {
-    char cmd[128];
     (void)state;
-    snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
-    return system(cmd) == 0 ? 0 : -1;
+    return check_tmpdir_remove(dir);
 }
 
 /* Copies src to dst, with extra written before line insert_at (1-based; 0: none). */

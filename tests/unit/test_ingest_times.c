@@ -15,6 +15,8 @@
 
 #include <cmocka.h>
 
+#include "check.h"
+
 #include "ingest.h"
 #include "store.h"
 
@@ -23,16 +25,13 @@ static char dir[64];
 static int setup(void **state)
 {
     (void)state;
-    snprintf(dir, sizeof(dir), "/tmp/evtelem-times-XXXXXX");
-    return mkdtemp(dir) ? 0 : -1;
+    return check_tmpdir_make(dir, sizeof(dir), "times");
 }
 
 static int teardown(void **state)
 {
-    char cmd[128];
     (void)state;
-    snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
-    return system(cmd) == 0 ? 0 : -1;
+    return check_tmpdir_remove(dir);
 }
 
 /* The first n lines of the sample drive's log, their "(seconds.frac)" prefix moved so that

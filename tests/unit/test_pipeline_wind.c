@@ -57,16 +57,13 @@ static char dir[64];
 static int setup(void **state)
 {
     (void)state;
-    snprintf(dir, sizeof(dir), "/tmp/evtelem-pipe-XXXXXX");
-    return mkdtemp(dir) ? 0 : -1;
+    return check_tmpdir_make(dir, sizeof(dir), "pipe");
 }
 
 static int teardown(void **state)
 {
-    char cmd[128];
     (void)state;
-    snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
-    return system(cmd) == 0 ? 0 : -1;
+    return check_tmpdir_remove(dir);
 }
 
 /* The speed at second k: up at 2 m/s^2 to 10 m/s, 10 m/s to 20 s, down at 2 m/s^2, stopped. */

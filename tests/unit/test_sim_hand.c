@@ -14,6 +14,7 @@
 
 #include "check.h"
 
+#include "powertrain.h"
 #include "sim.h"
 #include "vehicle.h"
 
@@ -219,6 +220,17 @@ static void at_rest_on_a_slope(void **state)
     assert_near(out.f_rolling_n, 0.01 * 1000.0 * G_ * cos(0.05) + 80.0, 1e-9);
 }
 
+/* Regen only below the SOC ceiling (Eq. 19; "regen only below this SOC", vehicle.h): at the
+ * ceiling itself none, just under it theta F V. */
+static void regen_ceiling(void **state)
+{
+    (void)state;
+    assert_near(ev_regen_power_w(0.3, -1000.0, 0.95, 0.95), 0.0, 0.0);
+    assert_near(ev_regen_power_w(0.3, -1000.0, 0.96, 0.95), 0.0, 0.0);
+    assert_near(ev_regen_power_w(0.3, -1000.0, 0.9499, 0.95), -300.0, 1e-12);
+    assert_near(ev_regen_power_w(0.3, 1000.0, 0.5, 0.95), 0.0, 0.0); /* driving: none */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -226,6 +238,7 @@ int main(void)
         cmocka_unit_test(regen_clip_by_hand),
         cmocka_unit_test(idle_timer_resets_when_moving),
         cmocka_unit_test(at_rest_on_a_slope),
+        cmocka_unit_test(regen_ceiling),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -22,18 +22,13 @@ static char dir[64], path[128];
 static int setup(void **state)
 {
     (void)state;
-    snprintf(dir, sizeof(dir), "/tmp/evtelem-columns-XXXXXX");
-    if (!mkdtemp(dir))
-        return -1;
-    return 0;
+    return check_tmpdir_make(dir, sizeof(dir), "columns");
 }
 
 static int teardown(void **state)
 {
-    char cmd[128];
     (void)state;
-    snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
-    return system(cmd) == 0 ? 0 : -1;
+    return check_tmpdir_remove(dir);
 }
 
 static struct store *open_store(void)
