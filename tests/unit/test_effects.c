@@ -63,13 +63,24 @@ static void load_text(struct ev_vehicle *v, const char *const *sets, int n)
     }
 }
 
+/* The presets as shipped use the traditional forces; the Beetle's profile also carries its
+ * coastdown coefficients (ch. 4 Table 2), so "vw-beetle advanced" runs the advanced drag and
+ * Grover rolling models. */
+#define N_CARS 3
+static const char *car_name[N_CARS] = {"gmc-jimmy", "vw-beetle", "vw-beetle advanced"};
+
 static void load_preset(struct ev_vehicle *v, const char *name)
 {
-    char err[512];
-    if (profile_load(v, name, NULL, 0, err, sizeof(err)) != 0) {
+    static const char *advanced[] = {"model.aero=advanced", "model.rolling=advanced"};
+    char err[512], preset[32];
+    int adv = strstr(name, " advanced") != NULL;
+    snprintf(preset, sizeof(preset), "%.*s", (int)strcspn(name, " "), name);
+    if (profile_load(v, preset, adv ? advanced : NULL, adv ? 2 : 0, err, sizeof(err)) != 0) {
         print_error("%s\n", err);
         fail();
     }
+    assert_int_equal(v->aero_model, adv ? EV_AERO_ADVANCED : EV_AERO_TRADITIONAL);
+    assert_int_equal(v->rolling_model, adv ? EV_ROLLING_ADVANCED : EV_ROLLING_TRADITIONAL);
 }
 
 /* 0 m/s, then 15 m/s for 50 s, then braking at 3 m/s^2 to rest, then stopped; flat. */
@@ -173,14 +184,13 @@ static void headwind_is_declared_wind_from_ahead(void **state)
 {
     static struct ev_vehicle v, w;
     static double sp[1200], el[1200], p0[1200], s0[1200], p1[1200], s1[1200];
-    const char *names[] = {"gmc-jimmy", "vw-beetle"};
     struct ev_gen_opts go;
     (void)state;
     ev_gen_defaults(&go);
     ev_gen_route(11, &go, 1200, sp, el);
-    for (int k = 0; k < 2; k++) {
+    for (int k = 0; k < N_CARS; k++) {
         for (int sign = -1; sign <= 1; sign += 2) {
-            load_preset(&v, names[k]);
+            load_preset(&v, car_name[k]);
             w = v;
             w.env.wind_mps = 3.0;
             w.env.wind_angle_deg = sign > 0 ? 180.0 : 0.0;
@@ -222,28 +232,27 @@ static void compare(const char *what, const double *pa, const double *sa, const 
 
 /* apply(effect) then the plain run == the shadow run with the effect, on a flat generated
  * drive (on a slope the applied rolling coefficient scales with cos theta, the added force does
- * not: equal only on the flat), for both presets and every effect. */
+ * not: equal only on the flat), for both presets, traditional and advanced, and every effect. */
 static void apply_round_trip(void **state)
 {
     static struct ev_vehicle v, a;
     static double sp[1200], el[1200], p0[1200], s0[1200], p1[1200], s1[1200];
-    const char *names[] = {"gmc-jimmy", "vw-beetle"};
     struct ev_gen_opts go;
     (void)state;
     ev_gen_defaults(&go);
     ev_gen_route(5, &go, 1200, sp, el);
     for (int i = 0; i < 1200; i++)
         el[i] = 0.0;
-    for (int k = 0; k < 2; k++) {
+    for (int k = 0; k < N_CARS; k++) {
         for (size_t c = 0; c < sizeof(rt_cases) / sizeof(rt_cases[0]); c++) {
             char what[96];
             int e = ev_effect_find(rt_cases[c].effect);
-            load_preset(&v, names[k]);
+            load_preset(&v, car_name[k]);
             a = v;
             ev_effect_apply(&a, e, rt_cases[c].value);
             run(&v, sp, el, 1200, e, rt_cases[c].value, p0, s0);
             run(&a, sp, el, 1200, EV_EFFECT_NONE, 0.0, p1, s1);
-            snprintf(what, sizeof(what), "%s %s %g", names[k], rt_cases[c].effect,
+            snprintf(what, sizeof(what), "%s %s %g", car_name[k], rt_cases[c].effect,
                      rt_cases[c].value);
             compare(what, p0, s0, p1, s1, 1200, 1e-6, 1e-12);
         }

@@ -1,7 +1,8 @@
 /* test_sim_hand: the simulator against hand calculations that share no code with it: battery
  * terminal energy with accessories, battery resistance (Eq. 18) and a two-speed gearbox that
  * shifts up and down (ch. 4 section 3.5) with an efficiency map; the regen current clip with
- * Eq. 17's 2 R I^2 loss; the idle-off timer reset by moving (section 3.9). */
+ * Eq. 17's 2 R I^2 loss; the idle-off timer reset by moving (section 3.9); at rest on a slope;
+ * the regen SOC ceiling; the voltage map at the string's C-rate; the yaw of the relative wind. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -14,6 +15,8 @@
 
 #include "check.h"
 
+#include "battery.h"
+#include "forces.h"
 #include "powertrain.h"
 #include "sim.h"
 #include "vehicle.h"
@@ -231,6 +234,46 @@ static void regen_ceiling(void **state)
     assert_near(ev_regen_power_w(0.3, 1000.0, 0.5, 0.95), 0.0, 0.0); /* driving: none */
 }
 
+/* The voltage map is read at the string's C-rate (ch. 4: the map is a cell's): a 10S2P pack of
+ * 100 Ah cells whose map falls 0.5 V per 1 C from 4.0 V; 100 A out of the pack is 50 A a
+ * string, 0.5 C: 10 x 3.75 = 37.5 V. Charging reads the open-circuit row: 40 V. */
+static void voltage_map_at_the_string_c_rate(void **state)
+{
+    struct ev_pack p;
+    (void)state;
+    memset(&p, 0, sizeof(p));
+    p.series = 10;
+    p.parallel = 2;
+    p.cell_capacity_ah = 100.0;
+    p.vmap.nx = p.vmap.ny = 2;
+    p.vmap.x[1] = 1.0; /* depth of discharge 0 .. 1 */
+    p.vmap.y[1] = 2.0; /* C-rate 0 .. 2 */
+    p.vmap.z[0][0] = p.vmap.z[0][1] = 4.0;
+    p.vmap.z[1][0] = p.vmap.z[1][1] = 3.0;
+    assert_near(ev_pack_map_voltage_v(&p, 0.8, 100.0), 37.5, 1e-12);
+    assert_near(ev_pack_map_voltage_v(&p, 0.8, 400.0), 30.0, 1e-12);
+    assert_near(ev_pack_map_voltage_v(&p, 0.8, -100.0), 40.0, 1e-12);
+}
+
+/* The relative wind (ch. 2 Eq. 3): at 10 m/s with 5 m/s blowing at 120 degrees from the
+ * direction of travel (from ahead and the side), the air meets the car along its axis at
+ * 10 - 5 cos 120 = 12.5 m/s and across it at 5 sin 120 = 4.330 m/s: yaw atan(4.330 / 12.5) =
+ * 19.107 degrees (not atan(4.330 / 10), the car's own speed). The yaw drag k_D (1 - cos 6 psi)
+ * with k_D 0.1, a_D 0.3, b_D 0.1 m/s, A 2 m^2: 1/2 rho A [(a_D + k_D (1 - cos 6 psi)) v_x^2 +
+ * b_D v_x]. */
+static void yaw_by_hand(void **state)
+{
+    struct ev_airflow air = ev_airflow(10.0, 5.0, 120.0 * PI_ / 180.0);
+    double yaw = atan(5.0 * sin(120.0 * PI_ / 180.0) / 12.5);
+    (void)state;
+    assert_near(air.v_x_mps, 12.5, 1e-12);
+    assert_near(yaw * 180.0 / PI_, 19.107, 1e-3);
+    assert_near(air.yaw_rad, yaw, 1e-12);
+    assert_near(ev_force_drag_advanced_n(RHO, 2.0, 0.3, 0.1, 0.1, air),
+                0.5 * RHO * 2.0 * ((0.3 + 0.1 * (1.0 - cos(6.0 * yaw))) * 12.5 * 12.5 + 0.1 * 12.5),
+                1e-9);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -239,6 +282,8 @@ int main(void)
         cmocka_unit_test(idle_timer_resets_when_moving),
         cmocka_unit_test(at_rest_on_a_slope),
         cmocka_unit_test(regen_ceiling),
+        cmocka_unit_test(voltage_map_at_the_string_c_rate),
+        cmocka_unit_test(yaw_by_hand),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
