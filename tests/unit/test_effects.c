@@ -63,24 +63,30 @@ static void load_text(struct ev_vehicle *v, const char *const *sets, int n)
     }
 }
 
-/* The presets as shipped use the traditional forces; the Beetle's profile also carries its
- * coastdown coefficients (ch. 4 Table 2), so "vw-beetle advanced" runs the advanced drag and
- * Grover rolling models. */
-#define N_CARS 3
-static const char *car_name[N_CARS] = {"gmc-jimmy", "vw-beetle", "vw-beetle advanced"};
+/* The presets as shipped use the traditional forces and carry no payload, with the pack as
+ * rated; the Beetle's profile also carries its coastdown coefficients (ch. 4 Table 2), so
+ * "vw-beetle advanced" runs the advanced drag and Grover rolling models; "gmc-jimmy loaded"
+ * has 150 kg of cargo and an aged pack (90 % capacity), which an applied effect adds to. */
+#define N_CARS 4
+static const char *car_name[N_CARS] = {"gmc-jimmy", "vw-beetle", "vw-beetle advanced",
+                                       "gmc-jimmy loaded"};
 
 static void load_preset(struct ev_vehicle *v, const char *name)
 {
     static const char *advanced[] = {"model.aero=advanced", "model.rolling=advanced"};
+    static const char *loaded[] = {"vehicle.payload_kg=150", "battery.capacity_factor=0.9"};
     char err[512], preset[32];
-    int adv = strstr(name, " advanced") != NULL;
+    int adv = strstr(name, " advanced") != NULL, load = strstr(name, " loaded") != NULL;
     snprintf(preset, sizeof(preset), "%.*s", (int)strcspn(name, " "), name);
-    if (profile_load(v, preset, adv ? advanced : NULL, adv ? 2 : 0, err, sizeof(err)) != 0) {
+    if (profile_load(v, preset, adv ? advanced : load ? loaded : NULL, adv || load ? 2 : 0, err,
+                     sizeof(err)) != 0) {
         print_error("%s\n", err);
         fail();
     }
     assert_int_equal(v->aero_model, adv ? EV_AERO_ADVANCED : EV_AERO_TRADITIONAL);
     assert_int_equal(v->rolling_model, adv ? EV_ROLLING_ADVANCED : EV_ROLLING_TRADITIONAL);
+    assert_near(v->body.payload_kg, load ? 150.0 : 0.0, 0.0);
+    assert_near(v->pack.capacity_factor, load ? 0.9 : 1.0, 0.0);
 }
 
 /* 0 m/s, then 15 m/s for 50 s, then braking at 3 m/s^2 to rest, then stopped; flat. */
@@ -232,7 +238,8 @@ static void compare(const char *what, const double *pa, const double *sa, const 
 
 /* apply(effect) then the plain run == the shadow run with the effect, on a flat generated
  * drive (on a slope the applied rolling coefficient scales with cos theta, the added force does
- * not: equal only on the flat), for both presets, traditional and advanced, and every effect. */
+ * not: equal only on the flat), for both presets, traditional and advanced, loaded and aged,
+ * and every effect. */
 static void apply_round_trip(void **state)
 {
     static struct ev_vehicle v, a;
