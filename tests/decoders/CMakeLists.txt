@@ -18,6 +18,7 @@ dec_test(test_dec_obd)
 dec_test(test_dec_nmea_frames)
 dec_test(test_dec_candump_time)
 dec_test(test_dec_dbc_extract)
+dec_test(test_dec_isotp_long)
 
 # The real binary: cantools' decode fixtures byte for byte, the JSON contract, exit statuses.
 find_program(DEC_PYTHON3 python3)

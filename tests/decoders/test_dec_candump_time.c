@@ -61,11 +61,30 @@ static void microseconds_survive(void **state)
     }
 }
 
+/* Nine fraction digits are nanoseconds, six microseconds; a raw DLC is 9..F (8 is a plain
+ * 8-byte frame and is written without one). */
+static void fraction_digits_and_raw_dlc(void **state)
+{
+    cd_line l;
+    (void)state;
+    assert_int_equal(parse("(1600000000.123456789) can1 7DF#R", &l), CD_OK);
+    assert_int_equal(cd_time_ns(&l), INT64_C(1600000000123456789));
+    assert_true(fabs(cd_time_s(&l) - 1600000000.123456789) < 1e-6);
+    assert_int_equal(parse("(1600000000.123456) can1 7DF#R", &l), CD_OK);
+    assert_int_equal(cd_time_ns(&l), INT64_C(1600000000123456000));
+    assert_true(fabs(cd_time_s(&l) - 1600000000.123456) < 1e-6);
+    assert_int_equal(parse("(1.000001) can0 123#1122334455667788_9", &l), CD_OK);
+    assert_int_equal(l.frame.raw_dlc, 9);
+    assert_int_equal(parse("(1.000001) can0 123#1122334455667788_8", &l), CD_ESYNTAX);
+    assert_int_equal(parse("(1.000001) can0 123#1122334455667788_0", &l), CD_ESYNTAX);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(bound),
         cmocka_unit_test(microseconds_survive),
+        cmocka_unit_test(fraction_digits_and_raw_dlc),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
