@@ -162,6 +162,11 @@ static double value_at(const struct align_def *def, const struct stream *s, doub
     }
 }
 
+double align_next_time(const struct aligner *a)
+{
+    return a->start_s + (double)a->next_index * a->period_s;
+}
+
 int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values)
 {
     double t = a->start_s + (double)a->next_index * a->period_s;

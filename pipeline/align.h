@@ -62,6 +62,9 @@ void align_end(struct aligner *a, int k);
  * it; unlike align_end this can be undone when a source appears (SIGHUP). */
 void align_set_absent(struct aligner *a, int k, int absent);
 
+/* The time of the grid point align_next() decides next (it may not be decided yet). */
+double align_next_time(const struct aligner *a);
+
 /* Samples rejected (not finite, back in time, or pushed out of a full ring while the grid still
  * needed them). */
 long align_rejected(const struct aligner *a);

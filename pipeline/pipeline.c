@@ -554,10 +554,9 @@ long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)
     long n = 0;
     long per_s = (long)llround(p->o.grid_hz);
 
-    while (align_next(p->al, watermark_s, &tg, vals)) {
+    /* (a point after t_last_s stays for the next call: taking it to look would lose it) */
+    while (align_next_time(p->al) <= t_last_s && align_next(p->al, watermark_s, &tg, vals)) {
         struct row r;
-        if (tg > t_last_s)
-            break;
         compute(p, tg, vals, &r);
         route_row(p, &r);
         n++;

@@ -125,7 +125,13 @@ static void drive(const char *db_path, int apparent)
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         pipeline_end_channel(p, (enum pipe_ch)ch);
     /* (the input has ended: without a last time the grid would run on past it) */
-    assert_int_equal(pipeline_run(p, HUGE_VAL, N - 1), N);
+    assert_int_equal(pipeline_run(p, HUGE_VAL, 10.0), 11);
+    /* distance by the trapezoid rule: 25 m up to 10 m/s in 5 s, then 5 s at 10 m/s (the sum
+     * of the speeds, 30 + 50 m, would agree only where the speed returns to where it was) */
+    assert_non_null(pipeline_current(p));
+    assert_near(pipeline_current(p)->distance_km, 0.075, 1e-12);
+    assert_int_equal(pipeline_run(p, HUGE_VAL, N - 1), N - 11);
+    assert_near(pipeline_current(p)->distance_km, 0.2, 1e-12); /* 25 + 150 + 25 m */
     assert_int_equal(pipeline_finish(p), 0);
     pipeline_destroy(p);
     store_close(st);
