@@ -100,10 +100,58 @@ static void empty_fix_is_a_bad_line(void **state)
     assert_string_equal(sum.first_error, dst);
 }
 
+/* The GPS logger 30 s further off (+32.5 s in all): beyond the +-30 s search, whose best is
+ * then at its edge, however well it correlates. Not trusted: the offset is 0 and said so. */
+static void offset_beyond_the_search_not_trusted(void **state)
+{
+    char src[512], dst[512], line[512], err[512];
+    struct store *st;
+    struct store_opts so = {dst, 0, 0};
+    struct ingest_opts io;
+    struct ingest_summary sum;
+    FILE *in, *out;
+    (void)state;
+    snprintf(dst, sizeof(dst), "%s/far", dir);
+    assert_int_equal(mkdir(dst, 0700), 0);
+    snprintf(src, sizeof(src), "%s/data/sample/beetle-drive/can.log", SOURCE_DIR);
+    snprintf(dst, sizeof(dst), "%s/far/can.log", dir);
+    copy(src, dst, 0, NULL);
+    snprintf(src, sizeof(src), "%s/data/sample/beetle-drive/gps.nmea", SOURCE_DIR);
+    snprintf(dst, sizeof(dst), "%s/far/gps.nmea", dir);
+    in = fopen(src, "r");
+    out = fopen(dst, "w");
+    assert_non_null(in);
+    assert_non_null(out);
+    while (fgets(line, sizeof(line), in)) { /* "(1700000002.530000) $GP..." + 30 s */
+        char *close = strchr(line, ')');
+        assert_true(line[0] == '(' && close);
+        fprintf(out, "(%.6f%s", strtod(line + 1, NULL) + 30.0, close);
+    }
+    fclose(in);
+    assert_int_equal(fclose(out), 0);
+    snprintf(dst, sizeof(dst), "%s/far.db", dir);
+    if (store_open(&st, &so, err, sizeof(err)) != 0)
+        fail_msg("%s", err);
+    memset(&io, 0, sizeof(io));
+    snprintf(src, sizeof(src), "%s/far", dir);
+    io.bundle = src;
+    io.grid_hz = 10.0;
+    io.vehicle = "vw-beetle";
+    if (ingest_bundle(st, &io, &sum, err, sizeof(err)) != 0)
+        fail_msg("%s", err);
+    store_close(st);
+    printf("offset %.3f s, correlation %.4f, rejected %d\n", sum.gps_offset_s,
+           sum.gps_offset_corr, sum.gps_offset_rejected);
+    assert_true(sum.gps_offset_estimated);
+    assert_true(sum.gps_offset_rejected);
+    assert_near(sum.gps_offset_s, 0.0, 0.0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(empty_fix_is_a_bad_line),
+        cmocka_unit_test(offset_beyond_the_search_not_trusted),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

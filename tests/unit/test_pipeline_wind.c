@@ -141,14 +141,15 @@ static void check(const char *db_path)
 {
     sqlite3 *db;
     sqlite3_stmt *s;
-    double e_model_j = 0.0, e_meas_j = 0.0, e_model_peak_kwh = -1e9;
+    double e_model_j = 0.0, e_meas_j = 0.0, e_model_peak_kwh = -1e9, removed_ah = 10.0;
     int k = 0;
 
     assert_int_equal(sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
     assert_int_equal(sqlite3_prepare_v2(db,
                                         "SELECT s.mono_ns, s.wind_u_mps, s.wind_v_mps, s.power_kw, "
-                                        "s.energy_kwh, m.power_kw, m.energy_kwh FROM samples s JOIN "
-                                        "model m USING (session, mono_ns) ORDER BY s.mono_ns",
+                                        "s.energy_kwh, m.power_kw, m.energy_kwh, "
+                                        "m.soc_measured_current_pct FROM samples s JOIN model m "
+                                        "USING (session, mono_ns) ORDER BY s.mono_ns",
                                         -1, &s, NULL),
                      SQLITE_OK);
     while (sqlite3_step(s) == SQLITE_ROW) {
@@ -164,6 +165,10 @@ static void check(const char *db_path)
         e_model_j += model_w(k);
         assert_near(sqlite3_column_double(s, 6), e_model_j / 3.6e6, 1e-12);
         e_model_peak_kwh = fmax(e_model_peak_kwh, sqlite3_column_double(s, 6));
+        /* ch. 3 SOC from the measured current: 90 % of 100 Ah at the start (10 Ah removed),
+         * k = 1 and one string: each second removes amps / 3600 Ah (charge returns alike) */
+        removed_ah += amps_at(k) / 3600.0;
+        assert_near(sqlite3_column_double(s, 7), 100.0 * (1.0 - removed_ah / 100.0), 1e-9);
         k++;
     }
     sqlite3_finalize(s);
