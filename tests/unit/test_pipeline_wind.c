@@ -1,8 +1,9 @@
 /* test_pipeline_wind: the pipeline (alignment, wind, shadow model, archive) against a drive
  * worked by hand: a car heading east into a 5 m/s wind from ahead, accelerating, cruising and
  * braking with regen, at 1 Hz. The model's power and signed energy (regen returns energy), the
- * measured energy (signed too) and the stored wind vector are read back with plain SQL. The
- * wind arrives once as true wind and once as the apparent wind the car feels. */
+ * measured energy (signed too), the chapter 3 SOC, the residual and its running statistics,
+ * the distance and the stored wind vector are read back with plain SQL. The wind arrives once
+ * as true wind and once as the apparent wind the car feels. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -142,14 +143,17 @@ static void check(const char *db_path)
     sqlite3 *db;
     sqlite3_stmt *s;
     double e_model_j = 0.0, e_meas_j = 0.0, e_model_peak_kwh = -1e9, removed_ah = 10.0;
+    double mean_kw = 0.0, var_kw2 = 0.0;
     int k = 0;
 
     assert_int_equal(sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
     assert_int_equal(sqlite3_prepare_v2(db,
                                         "SELECT s.mono_ns, s.wind_u_mps, s.wind_v_mps, s.power_kw, "
                                         "s.energy_kwh, m.power_kw, m.energy_kwh, "
-                                        "m.soc_measured_current_pct FROM samples s JOIN model m "
-                                        "USING (session, mono_ns) ORDER BY s.mono_ns",
+                                        "m.soc_measured_current_pct, m.residual_kw, "
+                                        "m.residual_mean_kw, m.residual_sd_kw, m.range_km "
+                                        "FROM samples s JOIN model m USING (session, mono_ns) "
+                                        "ORDER BY s.mono_ns",
                                         -1, &s, NULL),
                      SQLITE_OK);
     while (sqlite3_step(s) == SQLITE_ROW) {
@@ -169,6 +173,18 @@ static void check(const char *db_path)
          * k = 1 and one string: each second removes amps / 3600 Ah (charge returns alike) */
         removed_ah += amps_at(k) / 3600.0;
         assert_near(sqlite3_column_double(s, 7), 100.0 * (1.0 - removed_ah / 100.0), 1e-9);
+        /* the residual (measured - model) and its running mean and spread over about a
+         * minute: exponential with weight dt / 60 s, the spread about the updated mean */
+        {
+            double res = p_meas_w / 1000.0 - model_w(k) / 1000.0, w = 1.0 / 60.0;
+            mean_kw += w * (res - mean_kw);
+            var_kw2 += w * ((res - mean_kw) * (res - mean_kw) - var_kw2);
+            assert_near(sqlite3_column_double(s, 8), res, 1e-9);
+            assert_near(sqlite3_column_double(s, 9), mean_kw, 1e-9);
+            assert_near(sqlite3_column_double(s, 10), sqrt(var_kw2), 1e-9);
+        }
+        /* no range from the first 200 m: it is estimated from the consumption after 1 km */
+        assert_int_equal(sqlite3_column_type(s, 11), SQLITE_NULL);
         k++;
     }
     sqlite3_finalize(s);
