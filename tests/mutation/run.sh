@@ -22,7 +22,13 @@
 # links it are rebuilt); everything runs under nice. The tests run in two stages, cheap ones
 # first, each stopping at the first failure. About 30 s per caught mutant, 60 s per survivor.
 set -uo pipefail
-src=$(cd "$(dirname "$0")/../.." && pwd)
+# bash reads a script as it runs: run a copy, so that editing this file meanwhile is safe
+if [ -z "${MUT_RUNNING_COPY:-}" ]; then
+  copy=$(mktemp "${TMPDIR:-/tmp}/evtelem-mutation-run.XXXXXX")
+  cp "$0" "$copy"
+  MUT_RUNNING_COPY=$copy MUT_SRC=$(cd "$(dirname "$0")/../.." && pwd) exec bash "$copy" "$@"
+fi
+src=$MUT_SRC
 list=$src/tests/mutation/mutants.txt
 filter=""
 report=""
@@ -42,7 +48,11 @@ command -v python3 > /dev/null || { echo "run.sh: python3 is needed to apply mut
 exclude=${MUT_TESTS_EXCLUDE:-'_uml|mqtt|daemon_host|package|slow|layout|man_pages|systemd_verify'}
 slow='^(cli|test_store|test_residual)$' # the second stage
 scratch=$(mktemp -d "${TMPDIR:-/tmp}/evtelem-mutation.XXXXXX")
-[ "${MUT_KEEP:-0}" = 1 ] || trap 'rm -rf "$scratch"' EXIT
+if [ "${MUT_KEEP:-0}" = 1 ]; then
+  trap 'rm -f "$MUT_RUNNING_COPY"' EXIT
+else
+  trap 'rm -rf "$scratch"; rm -f "$MUT_RUNNING_COPY"' EXIT
+fi
 tree=$scratch/tree
 build=$scratch/build
 report=${report:-$scratch/report.txt}
@@ -70,8 +80,13 @@ if [ $check_only = 1 ]; then
   tree=$src
 else
   mkdir -p "$tree"
-  # the working tree as it is (tracked and new files, not the build output)
-  (cd "$src" && git ls-files -z -co --exclude-standard | xargs -0 cp --parents -t "$tree")
+  # the working tree as it is (tracked and new files, not the build output); outside a git
+  # checkout (an exported old release, to score its tests), everything but build folders
+  if git -C "$src" rev-parse --is-inside-work-tree > /dev/null 2>&1; then
+    (cd "$src" && git ls-files -z -co --exclude-standard | xargs -0 cp --parents -t "$tree")
+  else
+    (cd "$src" && find . -path './build*' -prune -o -type f -print0 | xargs -0 cp --parents -t "$tree")
+  fi
   echo "mutation: scratch copy in $scratch; configuring and building the unmutated tree"
   if ! nice -n 15 cmake -S "$tree" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo > "$log" 2>&1 ||
      ! nice -n 15 cmake --build "$build" -j2 >> "$log" 2>&1; then
