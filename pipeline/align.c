@@ -184,6 +184,11 @@ static int decided(const struct aligner *a, int k, double t, double w)
     return w + 1e-9 >= fmax(t, s->last_t + s->gap_s) + a->late_s;
 }
 
+double align_next_time(const struct aligner *a)
+{
+    return a->start_s + (double)a->next_index * a->period_s;
+}
+
 int align_next(struct aligner *a, double watermark_s, double *t_grid_s, double *values)
 {
     double t = a->start_s + (double)a->next_index * a->period_s;

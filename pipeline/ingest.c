@@ -262,7 +262,7 @@ double ingest_xcorr_offset(const double *ta, const double *va, size_t na, const 
          k += pass ? 1 : 5) {
         double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0, c;
         for (size_t i = 0; i < n; i++) {
-            double x = a[i], y = b[i + k];
+            double x = a[i], y = b[i + k]; // NOLINT(clang-analyzer-core.uninitialized.Assign): i + k < n + 2 nl + 1, all written
             sa += x;
             sb += y;
             saa += x * x;
@@ -675,7 +675,12 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
     rc_ctx.pl = pl;
     for (int k = 0; k < r->n_step_details; k++)
         pipeline_event(pl, r->t_start, NAN, "clock_step", r->step_detail[k]);
-    for (double target = r->t_start; target <= r->t_end + 20.0; target += 1.0) {
+    /* an integer count of seconds: a float counter stops advancing where += 1.0 rounds away
+     * (the receive times are bounded far below that, CD_MAX_SEC, but the loop need not care) */
+    for (long step = 0;; step++) {
+        double target = r->t_start + (double)step;
+        if (target > r->t_end + 20.0)
+            break;
         for (int ch = 0; ch < PIPE_COUNT; ch++) {
             while (idx[ch] < in->ch[ch].n && in->ch[ch].t[idx[ch]] <= target) {
                 pipeline_push(pl, ch, in->ch[ch].t[idx[ch]], in->ch[ch].v[idx[ch]]);

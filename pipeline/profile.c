@@ -22,7 +22,7 @@ enum ktype {
     K_DOUBLE,   /* double at off */
     K_INT,      /* int at off */
     K_BOOL,     /* int at off: yes/no, on/off, true/false, 1/0 */
-    K_AERO,     /* enum at off */
+    K_AERO,     /* the enums: aero_model, rolling_model, battery_model, payload_profile */
     K_ROLLING,
     K_BATTERY,
     K_PAYPROF,
@@ -424,12 +424,11 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
             ld->rl_lbf[1] = x;
         else if (strcmp(k->name, "c_lbf_per_mph2") == 0)
             ld->rl_lbf[2] = x;
-        else if (k->type == K_MPH)
-            *(double *)(base + k->off) = x * EV_MPH_TO_MPS;
-        else if (k->type == K_PCT)
-            *(double *)(base + k->off) = x / 100.0;
-        else
-            *(double *)(base + k->off) = x;
+        else /* base + off is a double member of the vehicle (offsetof): */
+            /* cppcheck-suppress invalidPointerCast */
+            *(double *)(base + k->off) = k->type == K_MPH   ? x * EV_MPH_TO_MPS
+                                         : k->type == K_PCT ? x / 100.0
+                                                            : x;
         return 0;
     case K_INT:
         if (parse_num(val, &x) != 0 || x != floor(x))
@@ -444,12 +443,19 @@ static int apply_key(struct loader *ld, int line, const struct key *k, const cha
             return fail(ld, line, k->section, k->name, "'%s' is not yes or no", val);
         *(int *)(base + k->off) = b;
         return 0;
-    case K_AERO:
+    case K_AERO: /* through the enum fields themselves: an enum need not be an int */
+        if (strcmp(val, "traditional") == 0)
+            ld->v->aero_model = EV_AERO_TRADITIONAL;
+        else if (strcmp(val, "advanced") == 0)
+            ld->v->aero_model = EV_AERO_ADVANCED;
+        else
+            return fail(ld, line, k->section, k->name, "'%s' is not traditional or advanced", val);
+        return 0;
     case K_ROLLING:
         if (strcmp(val, "traditional") == 0)
-            *(int *)(base + k->off) = 0;
+            ld->v->rolling_model = EV_ROLLING_TRADITIONAL;
         else if (strcmp(val, "advanced") == 0)
-            *(int *)(base + k->off) = 1;
+            ld->v->rolling_model = EV_ROLLING_ADVANCED;
         else
             return fail(ld, line, k->section, k->name, "'%s' is not traditional or advanced", val);
         return 0;
