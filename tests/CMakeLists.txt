@@ -23,10 +23,13 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/decoders/CMakeLists.txt)
   add_subdirectory(decoders)
 endif()
 
+# Tests labelled slow (the real servers and UML, minutes each) run last in CI: `ctest -LE slow`
+# first, `ctest -L slow` after everything else.
+
 # A real mosquitto broker on a free loopback port, stopped for 30 s mid-replay (about 65 s).
 add_test(NAME mqtt_broker_outage COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_mqtt.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
-set_tests_properties(mqtt_broker_outage PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+set_tests_properties(mqtt_broker_outage PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77 LABELS slow)
 
 # systemd-analyze verify on the units.
 add_test(NAME systemd_verify COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/verify.sh
@@ -47,17 +50,17 @@ if(NOT ENABLE_SANITIZERS)
   # Skipped (77, with a loud message) only where UML cannot start.
   add_test(NAME live_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_live_uml.sh
            ${CMAKE_BINARY_DIR})
-  set_tests_properties(live_uml PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
+  set_tests_properties(live_uml PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77 LABELS slow)
 
   # The faults of a car against the running daemon, in UML (about 4 min; see the script).
   add_test(NAME faults_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_faults_uml.sh
            ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(faults_uml PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77)
+  set_tests_properties(faults_uml PROPERTIES TIMEOUT 1200 SKIP_RETURN_CODE 77 LABELS slow)
 
   # The OBD-II poller against a simulated ECU on vcan0, in UML (about 100 s; see the script).
   add_test(NAME obd_uml COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_obd_uml.sh
            ${CMAKE_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
-  set_tests_properties(obd_uml PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+  set_tests_properties(obd_uml PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77 LABELS slow)
 endif()
 
 # The man pages format cleanly and name every configuration key, command and option.
