@@ -10,8 +10,8 @@ foreach(t IN LISTS DEC_FUZZ_TARGETS)
 endforeach()
 
 # The daemon's text parsers (INI reader, route files, vehicle profiles with the embedded
-# presets): evtelem_pipeline brings the model, the decoders and GSL.
-set(DAEMON_FUZZ_TARGETS ini route profile obdpoll)
+# presets, the fleet collector's payload check): evtelem_pipeline brings the model, the decoders and GSL.
+set(DAEMON_FUZZ_TARGETS ini route profile obdpoll jsonscan)
 foreach(t IN LISTS DAEMON_FUZZ_TARGETS)
   add_executable(daemon_fuzz_replay_${t} replay.c fuzz_${t}.c)
   target_include_directories(daemon_fuzz_replay_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

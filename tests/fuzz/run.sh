@@ -5,12 +5,13 @@
 #   FUZZ_TARGETS="dbc nmea"   limits the targets (default: all, decoders then daemon parsers)
 #   FUZZ_SECONDS=N            seconds per target for every target
 #   FUZZ_SECONDS_<target>=N   seconds for one target (wins over FUZZ_SECONDS)
-# Without either, decoder targets get 60 s and the daemon parsers (ini route profile) 30 s.
+# Without either, decoder targets get 60 s and the daemon parsers (ini route profile obdpoll
+# jsonscan) 30 s.
 # tests/fuzz/<target>.dict, when present, is passed as the libFuzzer dictionary.
 # FUZZ_JOBS is not used (one core per target).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-targets=${FUZZ_TARGETS:-"dbc frame isotp nmea candump ini route profile obdpoll"}
+targets=${FUZZ_TARGETS:-"dbc frame isotp nmea candump ini route profile obdpoll jsonscan"}
 out=${FUZZ_BUILD_DIR:-build-fuzz}
 cc=${FUZZ_CC:-clang}
 mkdir -p "$out/artifacts"
@@ -58,6 +59,8 @@ srcs_for() {
   case "$1" in
     ini)
       srcs=(pipeline/ini.c); libs=(-lm); extra=(-Ipipeline) ;;
+    jsonscan) # the collector's payload check: network input from any client of the central broker
+      srcs=(pipeline/jsonscan.c); libs=(-lm); extra=(-Ipipeline) ;;
     route | profile)
       [ "$embedded" = 1 ] || embed_all
       srcs=(pipeline/fileio.c pipeline/ini.c pipeline/presets.c pipeline/profile.c pipeline/route.c model/*.c
@@ -72,7 +75,7 @@ srcs_for() {
 
 secs_for() {
   local var="FUZZ_SECONDS_$1" def=60
-  case "$1" in ini | route | profile | obdpoll) def=30 ;; esac
+  case "$1" in ini | route | profile | obdpoll | jsonscan) def=30 ;; esac
   echo "${!var:-${FUZZ_SECONDS:-$def}}"
 }
 

@@ -1,7 +1,6 @@
 /* fuzz_jsonscan: libFuzzer target for the collector's payload check (network input from any
- * MQTT client of the central broker). Build and run with clang:
- *   clang -g -O1 -fsanitize=fuzzer,address,undefined -Ipipeline -Itests/fuzz \
- *     tests/fleet/fuzz_jsonscan.c pipeline/jsonscan.c -o fuzz_jsonscan && ./fuzz_jsonscan
+ * MQTT client of the central broker); built and run by tests/fuzz/run.sh, its corpus replayed by
+ * ctest (daemon_fuzz_corpus_jsonscan).
  * An accepted payload is also checked against the grammar's cheapest invariants: it starts
  * with '{' after blanks, ends with '}' before blanks, and holds no byte below 0x20 but blanks. */
 #include <stdlib.h>
