@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "args.h"
 #include "collect.h"
 #include "commands.h"
 
@@ -93,26 +94,11 @@ int cmd_collect(int argc, char **argv)
     optind = 1;
     while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
         switch (c) {
-        case 'm': {
-            const char *colon = strrchr(optarg, ':');
-            long port = 1883;
-            if (colon) {
-                port = strtol(colon + 1, &end, 10);
-                if (end == colon + 1 || *end || port < 1 || port > 65535) {
-                    fprintf(stderr, "evtelem collect: --mqtt '%s': HOST:PORT\n", optarg);
-                    return 2;
-                }
-            }
-            snprintf(host, sizeof(host), "%.*s", colon ? (int)(colon - optarg) : (int)strlen(optarg),
-                     optarg);
-            if (!host[0]) {
-                fprintf(stderr, "evtelem collect: --mqtt '%s': HOST:PORT\n", optarg);
+        case 'm':
+            if (args_host_port("collect", "mqtt", optarg, host, sizeof(host), &o.port) != 0)
                 return 2;
-            }
             o.host = host;
-            o.port = (int)port;
             break;
-        }
         case 'g': o.conninfo = optarg; break;
         case 't':
             if (!optarg[0] || strpbrk(optarg, "+#")) {

@@ -8,6 +8,7 @@
 
 #include <sqlite3.h>
 
+#include "args.h"
 #include "commands.h"
 #include "pipeline.h"
 #include "ingest.h"
@@ -141,22 +142,11 @@ int cmd_ingest(int argc, char **argv)
             break;
         }
         case 'n': io.progress = 0; break;
-        case 'm': {
-            const char *colon = strrchr(optarg, ':');
-            long port = 1883;
-            if (colon) {
-                port = strtol(colon + 1, &end, 10);
-                if (end == colon + 1 || *end || port < 1 || port > 65535) {
-                    fprintf(stderr, "evtelem ingest: --mqtt '%s': HOST:PORT\n", optarg);
-                    return 2;
-                }
-            }
-            snprintf(host, sizeof(host), "%.*s", colon ? (int)(colon - optarg) : (int)strlen(optarg),
-                     optarg);
+        case 'm':
+            if (args_host_port("ingest", "mqtt", optarg, host, sizeof(host), &po.port) != 0)
+                return 2;
             po.host = host;
-            po.port = (int)port;
             break;
-        }
         case 't':
         case 'i':
             /* a publish topic takes no wildcards; quotes would break the JSON that names it */

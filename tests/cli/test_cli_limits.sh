@@ -24,6 +24,25 @@ done
 "$bin" ingest "$src/data/sample/beetle-drive" --db "$tmp/q.db" --quota-mb 64 --no-progress \
   > "$tmp/out" 2> "$tmp/err" || bad "--quota-mb 64: $(cat "$tmp/err")"
 
+# --mqtt HOST[:PORT], one parser for ingest and collect: an empty host, a port out of range or
+# not digits is a usage error (exit 2) before anything is opened
+for c in ingest collect; do
+  for a in ':1883' 'localhost:0' 'localhost:65536' 'localhost:+1883' 'localhost: 1883' \
+           'localhost:1883.5' 'localhost:'; do
+    if [ $c = ingest ]; then
+      "$bin" ingest "$src/data/sample/beetle-drive" --db "$tmp/m.db" --mqtt "$a" --no-progress \
+        > "$tmp/out" 2> "$tmp/err"
+    else
+      "$bin" collect --mqtt "$a" --pg "host=/nonexistent" > "$tmp/out" 2> "$tmp/err"
+    fi
+    rc=$?
+    if [ $rc != 2 ] || ! grep -q -- "evtelem $c: --mqtt '$a': " "$tmp/err"; then
+      bad "$c --mqtt '$a': exit $rc, $(cat "$tmp/err")"
+    fi
+    [ -e "$tmp/m.db" ] && bad "$c --mqtt '$a' created the archive"
+  done
+done
+
 # fit coastdown: two runs of a 1500/1700 kg car (Cd A 0.6 m^2, crr 0.012) at two pressures;
 # the JSON coefficients by name against the text output's, to its 4-5 digits
 python3 - "$tmp" <<'PY'
