@@ -263,28 +263,14 @@ int drive_parse(struct drive *dr, const char *text, size_t len, const char *name
     a.dr = dr;
     a.bin = -1;
     a.bin_s = 1.0;
-    while (pos < len) {
-        const char *nl = memchr(text + pos, '\n', len - pos);
-        size_t n = nl ? (size_t)(nl - text - pos) : len - pos;
+    for (;;) {
         char *f[MAX_FIELDS];
-        int nf;
-        line++;
-        if (n + 1 > bufcap) {
-            char *nb = realloc(buf, n + 1);
-            if (!nb) {
-                snprintf(err, errlen, "%s:%d: out of memory", name, line);
-                goto out;
-            }
-            buf = nb;
-            bufcap = n + 1;
-        }
-        if (memchr(text + pos, '\0', n)) {
-            snprintf(err, errlen, "%s:%d: NUL byte: not a text file", name, line);
+        int nf, got = route_next_line(text, len, &pos, &line, &buf, &bufcap, name, err, errlen);
+
+        if (got < 0)
             goto out;
-        }
-        memcpy(buf, text + pos, n);
-        buf[n] = '\0';
-        pos += n + (nl ? 1 : 0);
+        if (got == 0)
+            break;
         nf = route_split(buf, f, MAX_FIELDS);
         if (nf == 0 || f[0][0] == '#')
             continue;

@@ -90,6 +90,36 @@ static int grow(struct route_data *r, size_t *cap)
     return 0;
 }
 
+int route_next_line(const char *text, size_t len, size_t *pos, int *line, char **buf,
+                    size_t *bufcap, const char *name, char *err, size_t errlen)
+{
+    const char *nl;
+    size_t n;
+
+    if (*pos >= len)
+        return 0;
+    nl = memchr(text + *pos, '\n', len - *pos);
+    n = nl ? (size_t)(nl - text - *pos) : len - *pos;
+    ++*line;
+    if (n >= *bufcap) { /* room for n and the NUL (n + 1 could wrap) */
+        char *nb = realloc(*buf, n + 1);
+        if (!nb) {
+            snprintf(err, errlen, "%s:%d: out of memory", name, *line);
+            return -1;
+        }
+        *buf = nb;
+        *bufcap = n + 1;
+    }
+    if (memchr(text + *pos, '\0', n)) {
+        snprintf(err, errlen, "%s:%d: NUL byte: not a text file", name, *line);
+        return -1;
+    }
+    memcpy(*buf, text + *pos, n);
+    (*buf)[n] = '\0';
+    *pos += n + (nl ? 1 : 0);
+    return 1;
+}
+
 int route_parse(const char *text, size_t len, const char *name, struct route_data *r,
                 char *err, size_t errlen)
 {
@@ -100,28 +130,15 @@ int route_parse(const char *text, size_t len, const char *name, struct route_dat
 
     memset(r, 0, sizeof(*r));
     snprintf(r->name, sizeof(r->name), "%s", name);
-    while (pos < len) {
-        const char *nl = memchr(text + pos, '\n', len - pos);
-        size_t n = nl ? (size_t)(nl - text - pos) : len - pos;
+    for (;;) {
         char *f[MAX_FIELDS];
-        int nf;
+        int nf, got = route_next_line(text, len, &pos, &line, &buf, &bufcap, name, err, errlen);
         double v[ROUTE_COMPARISON_COLS];
 
-        line++;
-        if (n >= bufcap) { /* room for n and the NUL (n + 1 could wrap) */
-            char *nb = realloc(buf, n + 1);
-            if (!nb)
-                goto nomem;
-            buf = nb;
-            bufcap = n + 1;
-        }
-        if (memchr(text + pos, '\0', n)) {
-            snprintf(err, errlen, "%s:%d: NUL byte: not a text file", name, line);
+        if (got < 0)
             goto fail;
-        }
-        memcpy(buf, text + pos, n);
-        buf[n] = '\0';
-        pos += n + (nl ? 1 : 0);
+        if (got == 0)
+            break;
         nf = route_split(buf, f, MAX_FIELDS);
         if (nf == 0 || f[0][0] == '#')
             continue;

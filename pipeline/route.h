@@ -49,6 +49,13 @@ void route_free(struct route_data *r);
  * count (0 for a blank line). */
 int route_split(char *s, char **f, int max);
 
+/* A text's lines, one at a time, for the table readers: text[0..len) from *pos. The next line
+ * goes into *buf (grown as needed, NUL-terminated; the caller frees it), *pos and *line (1 for
+ * the first) advance. Returns 1 with a line, 0 at the end, -1 with err set to "NAME:LINE: why"
+ * on a NUL byte (not a text file) or out of memory. */
+int route_next_line(const char *text, size_t len, size_t *pos, int *line, char **buf,
+                    size_t *bufcap, const char *name, char *err, size_t errlen);
+
 /* The one grade conditioning (model/grade.h) on the route's elevation, in place: what sim,
  * residual and fit drive on. *clamped_raw receives how many steps of the raw elevation would
  * hit the model's 35 % grade clamp; returns how many of the conditioned profile still do, or
