@@ -20,6 +20,7 @@
 #include <cmocka.h>
 
 #include "check.h"
+#include "plain_car.h"
 
 #include "drivegen.h"
 #include "profile.h"
@@ -32,26 +33,8 @@
 /* A plain car: 1200 kg, C_D A 0.3 x 2 m^2, mu 0.01, 90 % motor, one reduction gear
  * (eta_t = 0.99^3), no battery resistance, 360 V, 100 Ah, k = 1, regen ratio 0, at 90 % SOC
  * (below the 95 % regen ceiling), no accessories, calm. */
-static const char *plain_profile = "[vehicle]\n"
-                                   "mass_unloaded_kg = 1000\n"
-                                   "battery_mass_kg = 200\n"
-                                   "frontal_area_m2 = 2.0\n"
-                                   "cd = 0.3\n"
-                                   "crr = 0.01\n"
-                                   "tire_radius_m = 0.3\n"
-                                   "[drivetrain]\n"
-                                   "gear_ratios = 1\n"
-                                   "final_drive = 8\n"
-                                   "[motor]\n"
-                                   "efficiency = 0.9\n"
-                                   "current_limit_a = 100000\n"
-                                   "[battery]\n"
-                                   "series = 100\n"
-                                   "parallel = 1\n"
-                                   "cell_voltage_v = 3.6\n"
-                                   "cell_capacity_ah = 100\n"
-                                   "cell_resistance_ohm = 0\n"
-                                   "peukert_k = 1.0\n"
+static const char *plain_profile = PLAIN_CAR_MOTOR
+                                   PLAIN_CAR_BATTERY
                                    "initial_soc_pct = 90\n";
 
 static void load_text(struct ev_vehicle *v, const char *const *sets, int n)

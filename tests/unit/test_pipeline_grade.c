@@ -17,6 +17,7 @@
 #include <sqlite3.h>
 
 #include "check.h"
+#include "plain_car.h"
 
 #include "pipeline.h"
 #include "profile.h"
@@ -24,26 +25,8 @@
 
 #define N 20
 
-static const char *profile = "[vehicle]\n"
-                             "mass_unloaded_kg = 1000\n"
-                             "battery_mass_kg = 200\n"
-                             "frontal_area_m2 = 2.0\n"
-                             "cd = 0.3\n"
-                             "crr = 0.01\n"
-                             "tire_radius_m = 0.3\n"
-                             "[drivetrain]\n"
-                             "gear_ratios = 1\n"
-                             "final_drive = 8\n"
-                             "[motor]\n"
-                             "efficiency = 0.9\n"
-                             "current_limit_a = 100000\n"
-                             "[battery]\n"
-                             "series = 100\n"
-                             "parallel = 1\n"
-                             "cell_voltage_v = 3.6\n"
-                             "cell_capacity_ah = 100\n"
-                             "cell_resistance_ohm = 0\n"
-                             "peukert_k = 1.0\n"
+static const char *profile = PLAIN_CAR_MOTOR
+                             PLAIN_CAR_BATTERY
                              "initial_soc_pct = 90\n";
 
 static char dir[64];

@@ -17,6 +17,7 @@
 #include <sqlite3.h>
 
 #include "check.h"
+#include "plain_car.h"
 
 #include "pipeline.h"
 #include "profile.h"
@@ -29,28 +30,10 @@
 /* 1200 kg, C_D A 0.3 x 2 m^2, mu 0.01, a 90 % motor with one reduction gear (eta_t 0.99^3),
  * regen ratio 0.3 (a 1000 A limit that never binds), no battery resistance, 360 V, at 90 % SOC (below the 95 % regen ceiling),
  * no accessories. */
-static const char *profile = "[vehicle]\n"
-                             "mass_unloaded_kg = 1000\n"
-                             "battery_mass_kg = 200\n"
-                             "frontal_area_m2 = 2.0\n"
-                             "cd = 0.3\n"
-                             "crr = 0.01\n"
-                             "tire_radius_m = 0.3\n"
-                             "[drivetrain]\n"
-                             "gear_ratios = 1\n"
-                             "final_drive = 8\n"
-                             "[motor]\n"
-                             "efficiency = 0.9\n"
-                             "current_limit_a = 100000\n"
+static const char *profile = PLAIN_CAR_MOTOR
                              "regen_ratio = 0.3\n"
                              "regen_current_limit_a = 1000\n"
-                             "[battery]\n"
-                             "series = 100\n"
-                             "parallel = 1\n"
-                             "cell_voltage_v = 3.6\n"
-                             "cell_capacity_ah = 100\n"
-                             "cell_resistance_ohm = 0\n"
-                             "peukert_k = 1.0\n"
+                             PLAIN_CAR_BATTERY
                              "initial_soc_pct = 90\n";
 
 static char dir[64];
