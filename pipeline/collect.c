@@ -160,7 +160,9 @@ static void add_message(struct collector *c, const struct mosquitto_message *msg
         snprintf(reason, sizeof(reason), "not a snapshot, event or session summary");
         goto reject;
     }
-    if (!(m.vehicle_id = own[0] = dupn(vid, vl)) || !(m.payload = own[2] = dupn(payload, plen)))
+    /* the topic too: a payload the server refuses becomes a reject, which needs it */
+    if (!(m.vehicle_id = own[0] = dupn(vid, vl)) || !(m.payload = own[2] = dupn(payload, plen)) ||
+        !(m.topic = own[3] = strdup(t)))
         goto oom;
     goto keep;
 reject:

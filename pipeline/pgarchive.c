@@ -463,6 +463,8 @@ int pga_write_batch(struct pga *a, const struct pga_msg *m, size_t n,
             struct pga_msg rej = m[i];
             rej.kind = PGA_REJECT;
             rej.reason = e1;
+            if (!rej.topic) /* evtelem_rejected.topic is NOT NULL: a NULL would fail for ever */
+                rej.topic = "";
             if (write_once(a, &rej, 1, r, err, len) != 0)
                 return -1;
         }

@@ -43,7 +43,8 @@ struct pga_msg {
     const char *name;          /* the event's name (event/<name>) */
     const char *payload;       /* JSON already checked (jsonscan) except for PGA_REJECT */
     size_t len;
-    const char *topic, *reason; /* PGA_REJECT: the topic and why it could not be stored */
+    const char *topic;         /* the message's topic (a PGA_REJECT's must be set) */
+    const char *reason;        /* PGA_REJECT: why it could not be stored */
 };
 
 struct pga_batch_result {

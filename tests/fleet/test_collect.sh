@@ -142,12 +142,19 @@ pubc -t evtelem/x1/snapshot -m 'not json'
 pubc -t evtelem/x1/snapshot -m '{"ts": 1800000000, "session": 1}'
 pubc -t evtelem/x1/snapshot -m '{"ts": 1800000000.5, "session": 1, "seq": 7, "speed_mps": 3}'
 pubc -t evtelem/x1/snapshot -m '{"ts": 1800000000.5, "session": 1, "seq": 7, "speed_mps": 3}'
-sleep 2
+# valid JSON that jsonb refuses (a number beyond numeric's range): kept as a reject with the
+# server's reason, and the collector goes on (it once retried the batch for ever: the reject
+# had no topic, which evtelem_rejected requires)
+pubc -t evtelem/x1/snapshot -m '{"ts": 1800000001, "session": 1, "seq": 8, "x": 1e999999}'
+pubc -t evtelem/x1/snapshot -m '{"ts": 1800000001.5, "session": 1, "seq": 9, "speed_mps": 4}'
+sleep 3
 rej=$(sql "SELECT reason FROM evtelem_rejected ORDER BY id")
 echo "$rej" | grep -q "payload byte 0: not a JSON object" && echo "$rej" | grep -q 'no "seq"' &&
-  [ "$(echo "$rej" | wc -l)" -eq 2 ] && ok "two bad messages kept with their reasons" || bad "rejects: $rej"
-[ "$(sql "SELECT count(*) FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 1 ] &&
-  [ "$(sql "SELECT to_char(ts AT TIME ZONE 'UTC', 'YYYY-MM') FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 2027-01 ] &&
+  [ "$(echo "$rej" | wc -l)" -eq 3 ] && ok "three bad messages kept with their reasons" || bad "rejects: $rej"
+[ "$(sql "SELECT topic FROM evtelem_rejected ORDER BY id DESC LIMIT 1")" = evtelem/x1/snapshot ] &&
+  ok "a payload the server refused is kept with its topic" || bad "the server's reject: $rej"
+[ "$(sql "SELECT count(*) FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 2 ] &&
+  [ "$(sql "SELECT DISTINCT to_char(ts AT TIME ZONE 'UTC', 'YYYY-MM') FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 2027-01 ] &&
   [ "$(sql "SELECT count(*) FROM pg_inherits WHERE inhparent = 'evtelem_snapshots'::regclass")" = 3 ] &&
   ok "a duplicate stored once, in its month's partition (made on demand)" || bad "duplicate or partition"
 
