@@ -751,12 +751,14 @@ int drive_finish(struct drive *dr, double min_s, char *err, size_t len)
         }
     }
     /* the archive's grade is the road shadow mode drove (the same conditioning, causal):
-     * integrated over the distance into the profile the model reads */
-    if (dr->ch[DRV_GRADE]) {
+     * integrated over the distance into the profile the model reads. A gap adds no distance
+     * (one NaN speed would make every later point NaN); a grade column with no value (the
+     * central archive's snapshots have none) leaves the measured elevation. */
+    if (dr->ch[DRV_GRADE] && !(constant(dr->ch[DRV_GRADE], n, &c) && !isfinite(c))) {
         double z = dr->elev[0];
         for (size_t i = 0; i < n; i++) {
             double g = dr->ch[DRV_GRADE][i];
-            if (i > 0)
+            if (i > 0 && isfinite(sp[i - 1]) && isfinite(sp[i]))
                 z += (isfinite(g) ? g : 0.0) * 0.5 * (sp[i - 1] + sp[i]) * dr->dt_s;
             dr->elev[i] = z;
         }

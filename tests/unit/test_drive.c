@@ -142,12 +142,64 @@ static void sniffing(void **state)
     assert_false(drive_is_table("0 300\n", 6));
 }
 
+/* The archive's grade integrated over the distance (drive_rows, as the archive readers fill a
+ * drive), by hand: 10 m/s up 5 % is 0.5 m a second. A gap (no rows 5..12 s) adds no distance:
+ * steps 1..4 and 14..19 are 10 s of travel, 5 m, from the measured 100 m; one NaN speed once
+ * made every later elevation NaN. A grade column with no value (a central archive's
+ * snapshots carry none) leaves the measured elevation, 100 + t m, not a flat road. */
+static void archive_grade(void **state)
+{
+    int present[DRV_COUNT] = {0};
+    double v[DRV_COUNT];
+    char err[512];
+    struct drive dr;
+    struct drive_rows *w;
+    (void)state;
+    present[DRV_SPEED] = present[DRV_GRADE] = present[DRV_ELEV] = present[DRV_POWER] = 1;
+    assert_non_null(w = drive_rows_begin(&dr, "grade", 1.0, present));
+    for (int t = 0; t < 20; t++) {
+        if (t >= 5 && t <= 12)
+            continue;
+        for (int c = 0; c < DRV_COUNT; c++)
+            v[c] = NAN;
+        v[DRV_SPEED] = 10.0;
+        v[DRV_GRADE] = 0.05;
+        v[DRV_ELEV] = 100.0;
+        v[DRV_POWER] = 5000.0 + 10.0 * t;
+        assert_int_equal(drive_rows_push(w, t, v), 0);
+    }
+    assert_int_equal(drive_rows_end(w, 1, err, sizeof(err)), 0);
+    assert_int_equal(drive_finish(&dr, 0.0, err, sizeof(err)), 0);
+    assert_int_equal(dr.n, 20);
+    for (size_t i = 0; i < dr.n; i++)
+        assert_true(isfinite(dr.elev[i]));
+    assert_near(dr.elev[0], 100.0, 1e-9);
+    assert_near(dr.elev[4], 102.0, 1e-9);
+    assert_near(dr.elev[19], 105.0, 1e-9);
+    drive_free(&dr);
+
+    assert_non_null(w = drive_rows_begin(&dr, "no grade", 1.0, present));
+    for (int t = 0; t < 10; t++) {
+        for (int c = 0; c < DRV_COUNT; c++)
+            v[c] = NAN;
+        v[DRV_SPEED] = 10.0;
+        v[DRV_ELEV] = 100.0 + t;
+        v[DRV_POWER] = 5000.0 + 10.0 * t;
+        assert_int_equal(drive_rows_push(w, t, v), 0);
+    }
+    assert_int_equal(drive_rows_end(w, 1, err, sizeof(err)), 0);
+    assert_int_equal(drive_finish(&dr, 0.0, err, sizeof(err)), 0);
+    assert_near(dr.elev[0], 100.0, 1e-9);
+    assert_near(dr.elev[9], 109.0, 1e-9);
+    drive_free(&dr);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(resampling),        cmocka_unit_test(refusals),
         cmocka_unit_test(zeros_and_nothing), cmocka_unit_test(derived_channels),
-        cmocka_unit_test(sniffing),
+        cmocka_unit_test(sniffing),          cmocka_unit_test(archive_grade),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
