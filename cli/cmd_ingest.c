@@ -50,7 +50,7 @@ static void usage(FILE *f)
 "    --mqtt HOST:PORT publish as it goes (topics in docs/pipeline.md): a snapshot per second\n"
 "                     at QoS 1 through the archive's outbox (nothing lost while the broker is\n"
 "                     away), retained state/ and model/ values, events, the session summary\n"
-"    --topic-root T   default evtelem/<vehicle id>; --vehicle-id defaults to the profile's\n"
+"    --topic-root T   default evtelem/<vehicle id>; --vehicle-id ID defaults to car\n"
 "    --ha-discovery[=PREFIX]\n"
 "                     publish Home Assistant discovery configs (retained, on every connect)\n"
 "                     under PREFIX (default homeassistant) for the state/ and model/ values\n"

@@ -301,7 +301,8 @@ static int same_session(struct pusher *p, const char *vid, const struct car_sess
 /* One session: metadata, then its rows after what the central archive already holds. */
 static int push_session(struct pusher *p, const struct car_session *cs, char *err, size_t len)
 {
-    const char *vid = p->o->vehicle_id ? p->o->vehicle_id : cs->vehicle ? cs->vehicle : "";
+    /* the MQTT default (publish.c): the id the car's snapshots and events arrive under */
+    const char *vid = p->o->vehicle_id ? p->o->vehicle_id : "car";
     char sql[2048];
     sqlite3_stmt *s;
     int64_t car_rows, have = 0, max_seq = -1, from;
