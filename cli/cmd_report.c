@@ -153,6 +153,7 @@ static long load_rows(sqlite3 *db, long long id, struct rcols *t, struct model_i
     sqlite3_stmt *q;
     size_t cap = 0;
     double t0 = NAN, t_prev = NAN, v_prev = NAN, dist_km = 0.0;
+    int step;
 
     if (sqlite3_prepare_v2(db,
             "SELECT s.mono_ns, s.speed_mps, s.elevation_m, s.soc_pct, s.energy_kwh, s.power_kw, "
@@ -165,7 +166,7 @@ static long load_rows(sqlite3 *db, long long id, struct rcols *t, struct model_i
         return -1;
     }
     sqlite3_bind_int64(q, 1, id);
-    while (sqlite3_step(q) == SQLITE_ROW) {
+    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
         long r = rc_row(t);
         double tm = (double)sqlite3_column_int64(q, 0) / 1e9, v = col_num(q, 1);
         double soc_can = col_num(q, 3);
@@ -212,6 +213,11 @@ static long load_rows(sqlite3 *db, long long id, struct rcols *t, struct model_i
         mi->wind_u[r] = col_num(q, 12);
         mi->wind_v[r] = col_num(q, 13);
         mi->heading[r] = col_num(q, 14);
+    }
+    if (step != SQLITE_DONE) { /* a damaged file must not make a short report that says ok */
+        snprintf(err, len, "reading the samples: %s", sqlite3_errmsg(db));
+        sqlite3_finalize(q);
+        return -1;
     }
     sqlite3_finalize(q);
     return (long)t->n;
@@ -281,8 +287,9 @@ static void write_events(struct rjson *j, sqlite3 *db, long long id, char **effe
             "SELECT (e.mono_ns - s.start_mono_ns) / 1e9, e.name, e.detail FROM events e "
             "JOIN sessions s ON s.id = e.session WHERE e.session = ? ORDER BY e.mono_ns LIMIT 1000",
             -1, &q, NULL) == SQLITE_OK) {
+        int step;
         sqlite3_bind_int64(q, 1, id);
-        while (sqlite3_step(q) == SQLITE_ROW) {
+        while ((step = sqlite3_step(q)) == SQLITE_ROW) {
             const char *name = (const char *)sqlite3_column_text(q, 1);
             const char *detail = (const char *)sqlite3_column_text(q, 2);
             rj_begin_obj(j, NULL);
@@ -295,6 +302,9 @@ static void write_events(struct rjson *j, sqlite3 *db, long long id, char **effe
                 *effect = strdup(detail);
             }
         }
+        if (step != SQLITE_DONE) /* said: the report then lists only the events before it */
+            fprintf(stderr, "evtelem report: reading the events: %s (the events list is cut "
+                    "short)\n", sqlite3_errmsg(db));
         sqlite3_finalize(q);
     }
     rj_end_arr(j);
