@@ -298,8 +298,10 @@ static int fit_coastdown(int argc, char **argv)
         }
         {
             size_t raw;
-            if (route_condition_grade(&route, &raw) < 0)
+            if (route_condition_grade(&route, &raw) < 0) {
+                fprintf(stderr, "evtelem fit coastdown: %s: out of memory\n", detect);
                 goto out;
+            }
         }
         /* the file's current is the pack's (discharge negative): take off the accessories,
          * which keep drawing while the motor coasts */
@@ -338,8 +340,10 @@ static int fit_coastdown(int argc, char **argv)
                 fprintf(stderr, "evtelem fit coastdown: %s\n", err);
                 goto out;
             }
-            if (condition_run(t) != 0)
+            if (condition_run(t) != 0) {
+                fprintf(stderr, "evtelem fit coastdown: %s: out of memory\n", argv[i]);
                 goto out;
+            }
             if (t->cols >= 5) {
                 wind_rad[n_runs] = malloc(t->n * sizeof(double));
                 if (!wind_rad[n_runs])

@@ -352,10 +352,13 @@ static void live_effect(struct daemon *d)
     }
     if (rep.chosen >= 0) {
         const struct ev_loop_effect *e = &rep.effects[0];
+        char val[32] = "null"; /* not 0: a retained zero would say "none of it", measured */
+        if (isfinite(e->value))
+            snprintf(val, sizeof(val), "%.6g", e->value);
         snprintf(js, sizeof(js),
-                 "{\"ts\": %.3f, \"session\": %lld, \"effect\": \"%s\", \"value\": %.6g, "
+                 "{\"ts\": %.3f, \"session\": %lld, \"effect\": \"%s\", \"value\": %s, "
                  "\"unit\": \"%s\", \"ambiguous_with\": %s%s%s", ts, (long long)cur->id,
-                 ev_effect_info(e->effect)->name, isfinite(e->value) ? e->value : 0.0,
+                 ev_effect_info(e->effect)->name, val,
                  ev_effect_info(e->effect)->unit, e->ambiguous_with >= 0 ? "\"" : "",
                  e->ambiguous_with >= 0 ? ev_effect_info(e->ambiguous_with)->name : "null",
                  e->ambiguous_with >= 0 ? "\"" : "");
@@ -774,7 +777,8 @@ static void stop_daemon(struct daemon *d)
         log_warnx("closing the session: %s", store_error(d->st));
 }
 
-/* Frees what setup made, in reverse; the publisher first drains the outbox (2 s at most). */
+/* Frees what setup made, in reverse; the publisher first drains the outbox (2 s), then says
+ * offline (up to 1.5 s more). */
 static void cleanup(struct daemon *d)
 {
     sources_clear(&d->srcs);

@@ -120,7 +120,8 @@ static int eval_step(const struct ev_vehicle *v, const struct ev_derived *d,
     o->motor_efficiency = ev_motor_efficiency(m, o->motor_torque_nm, o->motor_speed_rpm);
     if (in->drivetrain_delta != 0.0) {
         /* the whole motor x transmission chain scaled: fold the factor into the motor
-         * (regen is Eq. 19's ratio of the wheel power and does not pass through it) */
+         * (regen is Eq. 19's ratio of the wheel power and does not pass through it, except
+         * with [motor] regen_through_drivetrain, where the scaled motor loses on regen too) */
         double eta = o->motor_efficiency * (1.0 + in->drivetrain_delta);
         o->motor_efficiency = eta < 0.05 ? 0.05 : eta > 1.0 ? 1.0 : eta;
     }
