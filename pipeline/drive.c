@@ -16,7 +16,7 @@
 #include "units.h"
 
 #define MAX_FIELDS 64
-#define MAX_SAMPLES 1000000 /* 11.5 days at 1 Hz */
+#define MAX_SAMPLES 1000000 /* bins: 11.5 days at 1 Hz, 27.8 h of an archive's 10 Hz grid */
 
 /* The vocabulary: column name, channel, factor to SI. */
 static const struct col {
@@ -124,7 +124,8 @@ static int push_row(struct acc *a, double t, const double *v)
     }
     b = (long)floor((t - a->dr->t0_s) / a->bin_s + 1e-6);
     if (b >= MAX_SAMPLES) {
-        snprintf(a->err, sizeof(a->err), "more than %d s of drive", MAX_SAMPLES);
+        snprintf(a->err, sizeof(a->err), "more than %.0f s of drive (%d samples of %g s)",
+                 MAX_SAMPLES * a->bin_s, MAX_SAMPLES, a->bin_s);
         return -1;
     }
     if (b > a->bin) {
