@@ -8,6 +8,7 @@
 
 #include <sqlite3.h>
 
+#include "archive.h"
 #include "commands.h"
 #include "pipeline.h"
 #include "ingest.h"
@@ -241,6 +242,11 @@ int cmd_ingest(int argc, char **argv)
         return 1;
     }
     rc = ingest_bundle(st, &io, &sum, err, sizeof(err));
+    if (store_damaged(st)) { /* not a full disk: the file itself is broken */
+        fprintf(stderr, "evtelem ingest: %s: the archive is damaged (%s); restore it from a copy\n",
+                so.path, store_error(st));
+        rc = 2;
+    }
     if (io.pub) {
         struct publish_stats ps;
         int64_t left = publish_drain(io.pub, 30000);
@@ -256,7 +262,8 @@ int cmd_ingest(int argc, char **argv)
     store_close(st);
     if (rc != 0) {
         free(closed.s);
-        fprintf(stderr, "evtelem ingest: %s\n", err);
+        if (rc != 2) /* 2: reported above */
+            fprintf(stderr, "evtelem ingest: %s\n", err);
         return 1;
     }
     for (size_t k = 0; k < closed.n; k++) {
@@ -307,6 +314,8 @@ int cmd_sessions(int argc, char **argv)
     sqlite3 *db;
     sqlite3_stmt *q;
     const char *path = NULL;
+    char err[1024];
+    int rc;
 
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--db") == 0 && i + 1 < argc)
@@ -325,9 +334,8 @@ int cmd_sessions(int argc, char **argv)
         fputs("usage: evtelem sessions --db FILE\n", stderr);
         return 2;
     }
-    if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        fprintf(stderr, "evtelem sessions: %s: %s\n", path, sqlite3_errmsg(db));
-        sqlite3_close(db);
+    if (archive_open_ro(path, &db, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem sessions: %s\n", err);
         return 1;
     }
     if (sqlite3_prepare_v2(db,
@@ -338,7 +346,7 @@ int cmd_sessions(int argc, char **argv)
         sqlite3_close(db);
         return 1;
     }
-    while (sqlite3_step(q) == SQLITE_ROW) {
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
         printf("%lld", (long long)sqlite3_column_int64(q, 0));
         if (sqlite3_column_type(q, 1) != SQLITE_NULL)
             printf("\t%.0f", sqlite3_column_double(q, 1));
@@ -352,7 +360,10 @@ int cmd_sessions(int argc, char **argv)
                (const char *)sqlite3_column_text(q, 4),
                sqlite3_column_type(q, 5) != SQLITE_NULL ? (const char *)sqlite3_column_text(q, 5) : "");
     }
+    if (rc != SQLITE_DONE) /* a read error part way: the list above is not the whole archive */
+        fprintf(stderr, "evtelem sessions: %s: reading the sessions: %s\n", path,
+                sqlite3_errmsg(db));
     sqlite3_finalize(q);
     sqlite3_close(db);
-    return 0;
+    return rc == SQLITE_DONE ? 0 : 1;
 }

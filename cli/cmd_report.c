@@ -10,6 +10,7 @@
 
 #include <sqlite3.h>
 
+#include "archive.h"
 #include "commands.h"
 #include "drive.h"
 #include "loop.h"
@@ -517,8 +518,8 @@ int cmd_report(int argc, char **argv)
     memset(&si, 0, sizeof(si));
     memset(&t, 0, sizeof(t));
     memset(&mi, 0, sizeof(mi));
-    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        fprintf(stderr, "evtelem report: %s: %s\n", db_path, sqlite3_errmsg(db));
+    if (archive_open_ro(db_path, &db, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem report: %s\n", err);
         goto done;
     }
     if (load_session(db, db_path, session, &si, err, sizeof(err)) != 0) {

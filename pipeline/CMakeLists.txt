@@ -20,6 +20,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_dbc.c dbc ${dbc_defaults})
 
 add_library(evtelem_pipeline STATIC
   align.c
+  archive.c
   drive.c
   export.c
   feed.c

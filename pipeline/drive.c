@@ -9,6 +9,7 @@
 
 #include <sqlite3.h>
 
+#include "archive.h"
 #include "drive.h"
 #include "fileio.h"
 #include "forces.h"
@@ -473,10 +474,8 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
     a.dr = dr;
     a.bin = -1;
     a.bin_s = 1.0;
-    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, db ? sqlite3_errmsg(db) : "out of memory");
+    if (archive_open_ro(db_path, &db, err, len) != 0)
         goto out;
-    }
     k = (size_t)snprintf(sql, sizeof(sql), "SELECT mono_ns");
     for (int i = 0; i < nm; i++)
         k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", m[i].col);

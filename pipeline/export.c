@@ -8,6 +8,7 @@
 
 #include <sqlite3.h>
 
+#include "archive.h"
 #include "civil.h"
 #include "export.h"
 #include "units.h"
@@ -192,11 +193,8 @@ int export_exists(const char *db_path, int64_t session, char *err, size_t len)
 {
     sqlite3 *db;
     int rc;
-    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        sqlite3_close(db);
+    if (archive_open_ro(db_path, &db, err, len) != 0)
         return -1;
-    }
     rc = session_check(db, session, err, len);
     sqlite3_close(db);
     return rc == 1 ? 0 : -1;
@@ -211,11 +209,8 @@ int export_session_profile(const char *db_path, int64_t session, char *profile, 
 
     *sets_text = NULL;
     profile[0] = '\0';
-    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        sqlite3_close(db);
+    if (archive_open_ro(db_path, &db, err, len) != 0)
         return -1;
-    }
     if (session_check(db, session, err, len) != 1)
         goto out;
     /* profile_sets arrived with schema version 2 */
@@ -252,11 +247,8 @@ int export_session(const char *db_path, int64_t session, enum export_format fmt,
     sqlite3 *db;
     int rc = -1;
 
-    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        sqlite3_close(db);
+    if (archive_open_ro(db_path, &db, err, len) != 0)
         return -1;
-    }
     if (session_check(db, session, err, len) != 1) {
         sqlite3_close(db);
         return -1;
@@ -331,11 +323,8 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
     struct xl_ctx c = {0};
     int rc;
 
-    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        sqlite3_close(db);
+    if (archive_open_ro(db_path, &db, err, len) != 0)
         return -1;
-    }
     if (session_check(db, session, err, len) != 1) {
         sqlite3_close(db);
         return -1;

@@ -9,6 +9,7 @@
 
 #include <sqlite3.h>
 
+#include "archive.h"
 #include "embedded.h"
 #include "store.h"
 
@@ -75,17 +76,25 @@ struct store {
     int version;
     int64_t outbox_rows;       /* rows in the outbox table: counted at open, then kept */
     int64_t outbox_last_id;    /* the newest committed outbox row's id */
+    int damaged;               /* a statement met SQLITE_CORRUPT or SQLITE_NOTADB */
 };
 
 static int set_err(struct store *st, const char *what)
 {
     snprintf(st->err, sizeof(st->err), "%s: %s", what, st->db ? sqlite3_errmsg(st->db) : "?");
+    if (st->db && archive_rc_corrupt(sqlite3_extended_errcode(st->db)))
+        st->damaged = 1;
     return -1;
 }
 
 const char *store_error(struct store *st)
 {
     return st->err;
+}
+
+int store_damaged(struct store *st)
+{
+    return st->damaged;
 }
 
 void *store_db(struct store *st)
@@ -100,6 +109,8 @@ static int exec(struct store *st, const char *sql)
     if (rc != SQLITE_OK) {
         snprintf(st->err, sizeof(st->err), "%s", msg ? msg : sqlite3_errstr(rc));
         sqlite3_free(msg);
+        if (archive_rc_corrupt(rc))
+            st->damaged = 1;
     }
     return rc;
 }
@@ -229,6 +240,12 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
         snprintf(err, len, "%s: out of memory", o->path);
         return -1;
     }
+    /* another application's file, a newer schema or a damaged archive is refused before the
+     * first pragma that writes (journal_mode), so that a refused file keeps every byte */
+    if (archive_check_file(o->path, 1, err, len) != 0) {
+        store_close(st);
+        return -1;
+    }
     if (sqlite3_open_v2(o->path, &st->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
         SQLITE_OK) {
         snprintf(err, len, "%s: %s", o->path, st->db ? sqlite3_errmsg(st->db) : "cannot open");
@@ -236,6 +253,10 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
         return -1;
     }
     sqlite3_busy_timeout(st->db, 2000);
+    if (archive_check_db(st->db, o->path, err, len) != 0) {
+        store_close(st);
+        return -1;
+    }
     if (exec(st, "PRAGMA journal_mode = WAL") != SQLITE_OK ||
         exec(st, "PRAGMA synchronous = NORMAL") != SQLITE_OK ||
         exec(st, "PRAGMA foreign_keys = ON") != SQLITE_OK ||

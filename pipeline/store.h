@@ -130,6 +130,10 @@ int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t
  * stays until the next failure; none fails silently. The message (the store's storage). */
 const char *store_error(struct store *st);
 
+/* 1 once any statement found the file damaged (SQLITE_CORRUPT, SQLITE_NOTADB): the caller
+ * stops and reports it (exit 1), it is not a full disk. store_error() has the message. */
+int store_damaged(struct store *st);
+
 /* For the tools: the raw handle (sqlite3 *), owned by the store. */
 void *store_db(struct store *st);
 

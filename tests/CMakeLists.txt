@@ -157,3 +157,10 @@ set_tests_properties(daemon_nosource PROPERTIES TIMEOUT 60)
 add_test(NAME cli_limits COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_limits.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_limits PROPERTIES SKIP_RETURN_CODE 77)
+
+# An archive is only ever one of ours (issue 15 item 5): another application's database, a
+# newer schema, a text file, a FIFO and a damaged archive are refused by ingest, sessions,
+# export, residual and evtelemd, each file left byte for byte (about 10 s; both builds).
+add_test(NAME archive_guard COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_archive_guard.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(archive_guard PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)

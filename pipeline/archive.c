@@ -1,0 +1,249 @@
+/* archive: refuses files that are not evtelem archives before anything writes to them. */
+#include <ctype.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <sqlite3.h>
+
+#include "archive.h"
+#include "embedded.h"
+#include "store.h"
+
+int archive_rc_corrupt(int rc)
+{
+    return (rc & 0xff) == SQLITE_CORRUPT || (rc & 0xff) == SQLITE_NOTADB;
+}
+
+int archive_check_file(const char *path, int may_create, char *err, size_t len)
+{
+    unsigned char h[100];
+    struct stat sb;
+    ssize_t n;
+    uint32_t version;
+    int fd;
+
+    if (stat(path, &sb) != 0) {
+        if (errno == ENOENT && may_create)
+            return 0;
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (!S_ISREG(sb.st_mode)) {
+        snprintf(err, len, "%s: not a regular file, so not an evtelem archive", path);
+        return -1;
+    }
+    if (sb.st_size == 0)
+        return 0; /* SQLite's own empty database: a new archive */
+    /* O_NONBLOCK: the file may have been swapped for a FIFO since stat */
+    fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    n = read(fd, h, sizeof(h));
+    close(fd);
+    if (n < 0) {
+        snprintf(err, len, "%s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (n < (ssize_t)sizeof(h) || memcmp(h, "SQLite format 3", 16) != 0) {
+        snprintf(err, len, "%s: not an SQLite database (no SQLite header), so not an evtelem "
+                 "archive; refused, the file is not changed", path);
+        return -1;
+    }
+    /* the header's user_version (offset 60, big-endian) is the schema version (store.c) */
+    version = (uint32_t)h[60] << 24 | (uint32_t)h[61] << 16 | (uint32_t)h[62] << 8 | h[63];
+    if (version > (uint32_t)store_schema_latest()) {
+        snprintf(err, len, "%s: the archive has schema version %lu, newer than this build's %d "
+                 "(use a newer evtelem); refused, the file is not changed", path,
+                 (unsigned long)version, store_schema_latest());
+        return -1;
+    }
+    return 0;
+}
+
+/* 1 when name is a table some schema/ file creates ("CREATE TABLE [IF NOT EXISTS] name"). */
+static int our_table(const char *name)
+{
+    size_t nl = strlen(name);
+    for (const struct embedded_file *f = schema_files; f->name; f++) {
+        for (const char *p = f->data; *p; p++) {
+            if (strncasecmp(p, "CREATE TABLE", 12) != 0)
+                continue;
+            p += 12;
+            while (isspace((unsigned char)*p))
+                p++;
+            if (strncasecmp(p, "IF NOT EXISTS", 13) == 0) {
+                p += 13;
+                while (isspace((unsigned char)*p))
+                    p++;
+            }
+            if (strncasecmp(p, name, nl) == 0 && !isalnum((unsigned char)p[nl]) && p[nl] != '_')
+                return 1;
+            if (!*p)
+                break;
+        }
+    }
+    return 0;
+}
+
+static int db_fail(sqlite3 *db, const char *path, const char *what, int rc, char *err, size_t len)
+{
+    snprintf(err, len, "%s: %s: %s%s", path, what, sqlite3_errmsg(db),
+             archive_rc_corrupt(rc) ? " (the archive is damaged; restore it from a copy)" : "");
+    return -1;
+}
+
+int archive_check_db(sqlite3 *db, const char *path, char *err, size_t len)
+{
+    sqlite3_stmt *q;
+    int rc, tables = 0, sessions = 0, foreign = 0, ok = 1, findings = 0;
+    int64_t version = 0;
+    char first_foreign[128] = "", problem[256] = "";
+
+    rc = sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &q, NULL);
+    if (rc == SQLITE_OK && (rc = sqlite3_step(q)) == SQLITE_ROW)
+        version = sqlite3_column_int64(q, 0);
+    sqlite3_finalize(q);
+    if (rc != SQLITE_ROW)
+        return db_fail(db, path, "reading the schema version", rc, err, len);
+    if (version > store_schema_latest()) {
+        snprintf(err, len, "%s: the archive has schema version %lld, newer than this build's %d "
+                 "(use a newer evtelem); refused, the file is not changed", path,
+                 (long long)version, store_schema_latest());
+        return -1;
+    }
+    rc = sqlite3_prepare_v2(db, "SELECT name FROM sqlite_schema WHERE type = 'table' AND name "
+                            "NOT LIKE 'sqlite\\_%' ESCAPE '\\' ORDER BY name", -1, &q, NULL);
+    if (rc != SQLITE_OK)
+        return db_fail(db, path, "reading the tables", rc, err, len);
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        const char *name = (const char *)sqlite3_column_text(q, 0);
+        tables++;
+        if (name && strcmp(name, "sessions") == 0)
+            sessions = 1;
+        if (name && !our_table(name) && foreign++ == 0)
+            snprintf(first_foreign, sizeof(first_foreign), "%.100s", name);
+    }
+    sqlite3_finalize(q);
+    if (rc != SQLITE_DONE)
+        return db_fail(db, path, "reading the tables", rc, err, len);
+    if (foreign)
+        snprintf(problem, sizeof(problem), "it has %d table%s evtelem does not make (%s%s)",
+                 foreign, foreign > 1 ? "s" : "", first_foreign, foreign > 1 ? ", ..." : "");
+    else if (tables > 0 && (version == 0 || !sessions))
+        snprintf(problem, sizeof(problem), "%s", version == 0 ? "it has tables but no schema "
+                 "version" : "it has no sessions table");
+    if (problem[0]) {
+        snprintf(err, len, "%s: not an evtelem archive: %s; refused, the file is not changed",
+                 path, problem);
+        return -1;
+    }
+    if (tables == 0)
+        return 0; /* a new archive: nothing to check */
+    rc = sqlite3_prepare_v2(db, "PRAGMA quick_check", -1, &q, NULL);
+    if (rc != SQLITE_OK)
+        return db_fail(db, path, "checking the archive", rc, err, len);
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        const char *m = (const char *)sqlite3_column_text(q, 0);
+        if (m && strcmp(m, "ok") != 0) {
+            if (ok) {
+                /* the first finding, on one line ("*** in database main ***\nPage 10: ...") */
+                const char *line = strncmp(m, "***", 3) == 0 && strchr(m, '\n') ? strchr(m, '\n') + 1 : m;
+                snprintf(problem, sizeof(problem), "%.*s", (int)strcspn(line, "\n"), line);
+            }
+            ok = 0;
+            findings++;
+        }
+    }
+    sqlite3_finalize(q);
+    if (rc != SQLITE_DONE)
+        return db_fail(db, path, "checking the archive (quick_check)", rc, err, len);
+    if (!ok) {
+        snprintf(err, len, "%s: the archive is damaged (quick_check: %s%s); restore it from a copy",
+                 path, problem, findings > 1 ? ", and more" : "");
+        return -1;
+    }
+    return 0;
+}
+
+/* 1 when the file is in WAL mode (header bytes 18 and 19 are 2) and has no -wal beside it:
+ * no writer has it open, so an immutable read sees all of it and creates no -wal or -shm. */
+static int wal_at_rest(const char *path)
+{
+    unsigned char h[20];
+    char wal[4200];
+    struct stat sb;
+    ssize_t n;
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0)
+        return 0;
+    n = read(fd, h, sizeof(h));
+    close(fd);
+    if (n != (ssize_t)sizeof(h) || h[18] != 2 || h[19] != 2)
+        return 0;
+    if ((size_t)snprintf(wal, sizeof(wal), "%s-wal", path) >= sizeof(wal))
+        return 0;
+    return stat(wal, &sb) != 0 && errno == ENOENT;
+}
+
+/* path as an SQLite URI with immutable=1 (RFC 3986 escapes for ?, #, % and the rest). */
+static int immutable_uri(const char *path, char *out, size_t len)
+{
+    static const char hex[] = "0123456789ABCDEF";
+    size_t k = (size_t)snprintf(out, len, "file:");
+    for (const unsigned char *p = (const unsigned char *)path; *p; p++) {
+        if (k + 4 >= len)
+            return -1;
+        if (isalnum(*p) || strchr("/-._~", *p))
+            out[k++] = (char)*p;
+        else {
+            out[k++] = '%';
+            out[k++] = hex[*p >> 4];
+            out[k++] = hex[*p & 15];
+        }
+    }
+    return (size_t)snprintf(out + k, len - k, "?immutable=1") < len - k ? 0 : -1;
+}
+
+int archive_open_ro(const char *path, sqlite3 **db, char *err, size_t len)
+{
+    char uri[12800];
+    int checked = 0;
+
+    *db = NULL;
+    if (archive_check_file(path, 0, err, len) != 0)
+        return -1;
+    /* a WAL file nobody has open is checked without the -wal and -shm an ordinary reader
+     * creates, so that a refused file is left exactly as it was */
+    if (wal_at_rest(path) && immutable_uri(path, uri, sizeof(uri)) == 0 &&
+        sqlite3_open_v2(uri, db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL) == SQLITE_OK) {
+        int rc = archive_check_db(*db, path, err, len);
+        sqlite3_close(*db);
+        *db = NULL;
+        if (rc != 0)
+            return -1;
+        checked = 1;
+    } else if (*db) {
+        sqlite3_close(*db);
+        *db = NULL;
+    }
+    if (sqlite3_open_v2(path, db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s: %s", path, *db ? sqlite3_errmsg(*db) : "out of memory");
+        sqlite3_close(*db);
+        *db = NULL;
+        return -1;
+    }
+    if (!checked && archive_check_db(*db, path, err, len) != 0) {
+        sqlite3_close(*db);
+        *db = NULL;
+        return -1;
+    }
+    return 0;
+}

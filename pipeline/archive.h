@@ -1,0 +1,35 @@
+/* archive: is a file one of our SQLite archives? Checked before anything writes to it.
+ *
+ * Every command that opens an archive (ingest and evtelemd through store_open; sessions,
+ * export, residual and report read-only) asks here first, so that another application's
+ * database, a newer schema, a file that is not SQLite at all or a corrupt archive is refused
+ * with a message naming the file, and the refused file is left byte for byte as it was (no
+ * journal_mode, no migration, no -wal/-shm for a file in rollback mode).
+ *
+ * One thread; no state. err receives "PATH: what is wrong". */
+#ifndef EVTELEM_ARCHIVE_H
+#define EVTELEM_ARCHIVE_H
+
+#include <stddef.h>
+
+typedef struct sqlite3 sqlite3;
+
+/* Before opening: path must be absent (a new archive; only when may_create), empty, or a
+ * regular file with the SQLite header and a user_version this build knows. Reads the first
+ * 100 bytes only. Returns 0, or -1 with err set. */
+int archive_check_file(const char *path, int may_create, char *err, size_t len);
+
+/* On an open handle, before any statement that writes: the tables are evtelem's (an empty
+ * database is a new archive), the schema version is not newer than this build's, and
+ * PRAGMA quick_check passes. Returns 0, or -1 with err set. */
+int archive_check_db(sqlite3 *db, const char *path, char *err, size_t len);
+
+/* Opens an existing archive read-only after both checks. Returns 0 with *db set (the caller
+ * closes it), or -1 with err set and *db NULL. */
+int archive_open_ro(const char *path, sqlite3 **db, char *err, size_t len);
+
+/* 1 when an SQLite result code (primary or extended) says the file is damaged
+ * (SQLITE_CORRUPT, SQLITE_NOTADB). */
+int archive_rc_corrupt(int rc);
+
+#endif

@@ -1,0 +1,112 @@
+#!/usr/bin/env bash
+# test_archive_guard (issue 15 item 5): an archive is only ever one of ours. Files made here
+# with python3's sqlite3 module (not our code): another application's database (a `users`
+# table), one with a newer schema (user_version 99), a text file, a FIFO, and a copy of a real
+# archive with bytes overwritten at the samples table's root page. ingest, sessions, export,
+# residual, report and evtelemd refuse each with exit 1 and a message naming the file, and the
+# refused file keeps every byte and its mtime, with no -wal or -shm beside it (before the fix,
+# ingest added our tables beside `users` and switched the file to WAL; a corrupt archive was
+# ingested into with exit 0; sessions stopped silently at a read error).
+# Usage: test_archive_guard.sh BUILD_DIR SOURCE_DIR
+set -u
+build=$(cd "$1" && pwd)
+src=$2
+bin=$build/evtelem
+tmp=$(mktemp -d)
+dp=
+cleanup() { [ -n "$dp" ] && kill -9 "$dp" 2>/dev/null; rm -rf "$tmp"; }
+trap cleanup EXIT
+command -v python3 > /dev/null || { echo "SKIPPED: test_archive_guard needs python3" >&2; exit 77; }
+fails=0
+bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+bundle=$src/data/sample/beetle-drive
+
+python3 - "$tmp" <<'PY'
+import sqlite3, sys
+d = sys.argv[1]
+c = sqlite3.connect(f"{d}/foreign.db")
+c.execute("CREATE TABLE users (id INTEGER PRIMARY KEY, name TEXT)")
+c.execute("INSERT INTO users VALUES (1, 'ada')")
+c.commit(); c.close()
+# the same in WAL mode: a reader would leave -wal and -shm beside it
+c = sqlite3.connect(f"{d}/foreignwal.db")
+c.execute("PRAGMA journal_mode = WAL")
+c.execute("CREATE TABLE users (id INTEGER PRIMARY KEY, name TEXT)")
+c.commit(); c.close()
+# ours in every table name, but from a future release
+c = sqlite3.connect(f"{d}/newer.db")
+c.execute("CREATE TABLE sessions (id INTEGER PRIMARY KEY)")
+c.execute("PRAGMA user_version = 99")
+c.commit(); c.close()
+# no tables of ours at all, but a schema version: still not an archive
+c = sqlite3.connect(f"{d}/versioned.db")
+c.execute("CREATE TABLE orders (id INTEGER)")
+c.execute("PRAGMA user_version = 1")
+c.commit(); c.close()
+PY
+printf 'hello, not a database\n%.0s' $(seq 20) > "$tmp/text.db"
+mkfifo "$tmp/fifo.db"
+
+# a real archive, then a copy damaged at the samples table's root page (found with sqlite3)
+"$bin" ingest "$bundle" --db "$tmp/good.db" --no-progress > /dev/null 2> "$tmp/err" ||
+  bad "ingest into a new archive: $(cat "$tmp/err")"
+python3 - "$tmp" <<'PY'
+import shutil, sqlite3, sys
+d = sys.argv[1]
+shutil.copy(f"{d}/good.db", f"{d}/corrupt.db")
+c = sqlite3.connect(f"file:{d}/good.db?mode=ro", uri=True)
+page = c.execute("PRAGMA page_size").fetchone()[0]
+root = c.execute("SELECT rootpage FROM sqlite_schema WHERE name = 'samples'").fetchone()[0]
+c.close()
+with open(f"{d}/corrupt.db", "r+b") as f:
+    f.seek((root - 1) * page)
+    f.write(b"\xff" * 64)
+PY
+
+stamp() { [ -p "$1" ] && echo fifo || { sha256sum < "$1"; stat -c %Y.%y "$1"; }; }
+# run NAME WANT CMD...: exit 1, WANT and the file's name in stderr, the file unchanged
+check() {
+  local f=$1 want=$2; shift 2
+  local before after rc
+  before=$(stamp "$tmp/$f")
+  timeout 20 "$@" > "$tmp/out" 2> "$tmp/err"; rc=$?
+  after=$(stamp "$tmp/$f")
+  [ $rc = 1 ] || bad "$f: $(basename "$1") $2: exit $rc, want 1 ($(head -c 300 "$tmp/err"))"
+  grep -qF "$tmp/$f" "$tmp/err" || bad "$f: $(basename "$1") $2: the message names no file: $(cat "$tmp/err")"
+  grep -qiF "$want" "$tmp/err" || bad "$f: $(basename "$1") $2: want '$want' in: $(cat "$tmp/err")"
+  [ "$before" = "$after" ] || bad "$f: $(basename "$1") $2 changed the file"
+  for x in -wal -shm -journal; do
+    [ -e "$tmp/$f$x" ] && { bad "$f: $(basename "$1") $2 left $f$x"; rm -f "$tmp/$f$x"; }
+  done
+}
+
+for f in foreign.db:"not an evtelem archive" foreignwal.db:"not an evtelem archive" versioned.db:"not an evtelem archive" \
+         newer.db:"newer than this build" text.db:"not an SQLite database" \
+         fifo.db:"not a regular file" corrupt.db:"damaged"; do
+  name=${f%%:*} want=${f#*:}
+  check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress
+  check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress --raw
+  check "$name" "$want" "$bin" sessions --db "$tmp/$name"
+  check "$name" "$want" "$bin" export --db "$tmp/$name" --session 1 --format csv
+  check "$name" "$want" "$bin" residual --db "$tmp/$name" --session 1
+done
+grep -q "users" <(python3 -c "import sqlite3,sys; print([r[0] for r in sqlite3.connect('$tmp/foreign.db').execute('select name from sqlite_schema')])") ||
+  bad "foreign.db lost its users table"
+python3 -c "import sqlite3,sys; sys.exit(len(sqlite3.connect('$tmp/foreign.db').execute('select * from sqlite_schema').fetchall()) != 1)" ||
+  bad "foreign.db has tables beside users"
+
+# evtelemd opens through the same store_open: it refuses the foreign file at the start
+: > "$tmp/empty.map"
+printf '[daemon]\ndatabase = %s/foreign.db\n[can]\ninterfaces = evtnone0\nsignal_map = %s/empty.map\n[gpsd]\nenabled = no\n' \
+  "$tmp" "$tmp" > "$tmp/d.conf"
+check foreign.db "not an evtelem archive" "$build/evtelemd" -c "$tmp/d.conf"
+
+# the good archive still works, and a new empty file is a new archive
+"$bin" sessions --db "$tmp/good.db" > "$tmp/out" 2> "$tmp/err" || bad "sessions on good.db: $(cat "$tmp/err")"
+[ "$(wc -l < "$tmp/out")" = 1 ] || bad "sessions on good.db: $(cat "$tmp/out")"
+: > "$tmp/empty.db"
+"$bin" ingest "$bundle" --db "$tmp/empty.db" --no-progress > /dev/null 2> "$tmp/err" ||
+  bad "ingest into an empty file: $(cat "$tmp/err")"
+
+[ $fails = 0 ] || { echo "$fails failures"; exit 1; }
+echo "archive guard: ok"
