@@ -1,12 +1,47 @@
 /* cmd_export: `evtelem export`, a session in another format. */
 #include <errno.h>
 #include <getopt.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "commands.h"
 #include "export.h"
+
+/* A temporary file beside out (same folder, so rename is atomic), with the mode a new file
+ * gets from the umask. Returns the stream, or NULL with errno set; tmp receives its name. */
+static FILE *open_beside(const char *out, char *tmp, size_t len)
+{
+    mode_t mask = umask(0);
+    FILE *f;
+    int fd;
+
+    umask(mask);
+    if ((size_t)snprintf(tmp, len, "%s.tmp.XXXXXX", out) >= len) {
+        errno = ENAMETOOLONG;
+        return NULL;
+    }
+    if ((fd = mkstemp(tmp)) < 0)
+        return NULL;
+    if (fchmod(fd, 0666 & ~mask) != 0 || !(f = fdopen(fd, "w"))) {
+        int e = errno;
+        close(fd);
+        unlink(tmp);
+        errno = e;
+        return NULL;
+    }
+    return f;
+}
+
+/* 1 when out should be replaced by rename: absent or a regular file. */
+static int replace_by_rename(const char *out)
+{
+    struct stat sb;
+    return stat(out, &sb) != 0 || S_ISREG(sb.st_mode);
+}
 
 static void usage(FILE *f)
 {
@@ -20,7 +55,13 @@ static void usage(FILE *f)
           "    voltage V, current A, power kW, energy kWh; discharge negative), which evtelem sim\n"
           "    --route and evtelem residual --comparison read back. gpx: the track at 1 Hz.\n"
           "    xlsx: the thesis's Output Results workbook (a results sheet, a time-series sheet);\n"
-          "    needs -o. Standard output without -o.\n",
+          "    needs -o. Standard output without -o.\n\n"
+          "    -o FILE is written as a temporary file beside it (FILE.tmp.XXXXXX) and renamed\n"
+          "    over FILE only once complete: on any failure FILE is left as it was and the\n"
+          "    temporary file removed. A FILE that is not a regular file (/dev/stdout, a FIFO)\n"
+          "    is written directly.\n\n"
+          "EXIT STATUS\n"
+          "    0 written, 1 failure (no such session, a refused archive, a write error), 2 usage.\n",
           f);
 }
 
@@ -33,7 +74,7 @@ int cmd_export(int argc, char **argv)
                                          {NULL, 0, NULL, 0}};
     const char *db = NULL, *fmt = NULL, *out = NULL;
     long long session = -1;
-    char err[640];
+    char err[640], tmp[PATH_MAX + 16];
     FILE *f = stdout;
     int c, rc;
 
@@ -72,8 +113,19 @@ int cmd_export(int argc, char **argv)
             fputs("evtelem export: xlsx needs -o FILE.xlsx\n", stderr);
             return 2;
         }
-        if (export_xlsx(db, session, out, err, sizeof(err)) != 0) {
+        /* libxlsxwriter writes the file at the end; a temporary name keeps an old FILE whole */
+        if ((size_t)snprintf(tmp, sizeof(tmp), "%s.tmp.xlsx", out) >= sizeof(tmp)) {
+            fprintf(stderr, "evtelem export: %s: %s\n", out, strerror(ENAMETOOLONG));
+            return 1;
+        }
+        if (export_xlsx(db, session, tmp, err, sizeof(err)) != 0) {
+            unlink(tmp);
             fprintf(stderr, "evtelem export: %s\n", err);
+            return 1;
+        }
+        if (rename(tmp, out) != 0) {
+            fprintf(stderr, "evtelem export: %s: %s\n", out, strerror(errno));
+            unlink(tmp);
             return 1;
         }
         return 0;
@@ -82,7 +134,8 @@ int cmd_export(int argc, char **argv)
         fprintf(stderr, "evtelem export: --format '%s': csv, xlsx, comparison or gpx\n", fmt);
         return 2;
     }
-    if (out && !(f = fopen(out, "w"))) {
+    tmp[0] = '\0';
+    if (out && !(f = replace_by_rename(out) ? open_beside(out, tmp, sizeof(tmp)) : fopen(out, "w"))) {
         fprintf(stderr, "evtelem export: %s: %s\n", out, strerror(errno));
         return 1;
     }
@@ -96,8 +149,18 @@ int cmd_export(int argc, char **argv)
             snprintf(err, sizeof(err), "%s: write failed: %s", out ? out : "stdout", strerror(errno));
         rc = -1;
     }
+    if (rc == 0 && tmp[0] && rename(tmp, out) != 0) {
+        snprintf(err, sizeof(err), "%s: %s", out, strerror(errno));
+        rc = -1;
+    }
     if (rc != 0) {
-        fprintf(stderr, "evtelem export: %s\n", err);
+        if (tmp[0])
+            unlink(tmp); /* FILE itself was never touched */
+        if (out && strncmp(err, "write failed", 12) == 0)
+            fprintf(stderr, "evtelem export: %s: %s%s\n", out, err,
+                    tmp[0] ? "; the file is left as it was" : "");
+        else
+            fprintf(stderr, "evtelem export: %s\n", err);
         return 1;
     }
     return 0;

@@ -39,7 +39,7 @@ struct dconf_key {
 
 #define F(field) offsetof(struct dconf, field), sizeof(((struct dconf *)0)->field)
 
-static key_fn check_name, check_topic, check_prefix, check_ifname;
+static key_fn check_name, check_topic, check_prefix, check_ifname, check_nonempty;
 static key_fn parse_ifaces, parse_mode, parse_pids, parse_reqid, parse_port, parse_baud;
 
 /* Every key, once. docs/evtelemd.conf.md and evtelemd.conf(5) say the same (tests/man/check.sh
@@ -47,8 +47,8 @@ static key_fn parse_ifaces, parse_mode, parse_pids, parse_reqid, parse_port, par
 static const struct dconf_key keys[] = {
     /* section, key, kind, lo, hi, default, scale, applied, field, parser or check */
     {"daemon", "database", K_STR, 0, 0, "/var/lib/evtelem/evtelem.db", 1, RESTART,
-     F(database), NULL},
-    {"daemon", "vehicle", K_STR, 0, 0, "vw-beetle", 1, RESTART, F(vehicle), NULL},
+     F(database), check_nonempty},
+    {"daemon", "vehicle", K_STR, 0, 0, "vw-beetle", 1, RESTART, F(vehicle), check_nonempty},
     {"daemon", "vehicle_id", K_STR, 0, 0, "car", 1, RESTART, F(vehicle_id), check_name},
     {"daemon", "grid_hz", K_NUM, 1, 100, "10", 1, RESTART, F(grid_hz), NULL},
     {"daemon", "max_wait_ms", K_NUM, 0, 5000, "1500", 1e-3, RESTART, F(max_wait_s), NULL},
@@ -113,6 +113,29 @@ static int num(const struct dconf_key *k, const char *v, double *out, char *why,
         return -1;
     }
     *out = d;
+    return 0;
+}
+
+/* The same, a whole number (a port of 1883.5 is a mistake, not 1883). */
+static int whole(const struct dconf_key *k, const char *v, double *out, char *why, size_t len)
+{
+    if (num(k, v, out, why, len) != 0)
+        return -1;
+    if (*out != floor(*out)) {
+        snprintf(why, len, "'%.30s' is not a whole number from %g to %g", v, k->lo, k->hi);
+        return -1;
+    }
+    return 0;
+}
+
+static int check_nonempty(struct dconf *c, const struct dconf_key *k, const char *v, char *why,
+                          size_t len)
+{
+    (void)c, (void)k;
+    if (!*v) {
+        snprintf(why, len, "empty (leave the key out for the default)");
+        return -1;
+    }
     return 0;
 }
 
@@ -227,7 +250,7 @@ static int parse_port(struct dconf *c, const struct dconf_key *k, const char *v,
                       size_t len)
 {
     double d;
-    if (num(k, v, &d, why, len) != 0)
+    if (whole(k, v, &d, why, len) != 0)
         return -1;
     snprintf(field(c, k), k->size, "%d", (int)d);
     return 0;
@@ -271,7 +294,7 @@ static int set_key(struct dconf *c, const struct dconf_key *k, const char *v, ch
     case K_NUM:
     case K_INT:
     case K_LONG:
-        if (num(k, v, &d, why, len) != 0)
+        if ((k->kind == K_NUM ? num : whole)(k, v, &d, why, len) != 0)
             return -1;
         if (k->kind == K_NUM)
             *(double *)f = d * k->scale;
@@ -304,6 +327,7 @@ struct ctx {
     char *err;
     size_t len;
     int line[N_KEYS]; /* where each key was set (0: the default), for the cross-key checks */
+    int set_line[DCONF_MAX_SETS]; /* where each [set] override was given */
 };
 
 static int key_error(struct ctx *x, int line, const char *sec, const char *key, const char *why)
@@ -320,15 +344,26 @@ static int on_key(void *vctx, int line, const char *sec, const char *key, const 
     char why[200];
 
     if (k) {
+        /* a key given twice: which one was meant is not ours to guess */
+        if (x->line[k - keys]) {
+            snprintf(why, sizeof(why), "given again (first on line %d)", x->line[k - keys]);
+            return key_error(x, line, sec, key, why);
+        }
         if (set_key(c, k, v, why, sizeof(why)) != 0)
             return key_error(x, line, sec, key, why);
         x->line[k - keys] = line;
         return 0;
     }
     if (!strcmp(sec, "set")) {
-        size_t n = strlen(key) + strlen(v) + 2;
+        size_t n = strlen(key) + strlen(v) + 2, kl = strlen(key);
+        for (int i = 0; i < c->n_sets; i++)
+            if (!strncmp(c->sets[i], key, kl) && c->sets[i][kl] == '=') {
+                snprintf(why, sizeof(why), "given again (first on line %d)", x->set_line[i]);
+                return key_error(x, line, sec, key, why);
+            }
         if (c->n_sets == DCONF_MAX_SETS || !(c->sets[c->n_sets] = malloc(n)))
             return key_error(x, line, sec, key, "too many overrides");
+        x->set_line[c->n_sets] = line;
         snprintf(c->sets[c->n_sets++], n, "%s=%s", key, v);
         return 0;
     }
@@ -387,7 +422,7 @@ static int cross_checks(struct ctx *x)
 
 int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
 {
-    struct ctx x = {c, path, err, len, {0}};
+    struct ctx x = {c, path, err, len, {0}, {0}};
     size_t n;
     char *text, why[200];
     int bad = 0, rc;
@@ -401,7 +436,8 @@ int dconf_load(struct dconf *c, const char *path, char *err, size_t len)
         }
     text = fileio_read(path, (size_t)1 << 20, &n);
     if (!text) {
-        snprintf(err, len, "%s: %s", path, strerror(errno));
+        snprintf(err, len, "%s: %s%s", path, fileio_strerror(errno),
+                 errno == EFBIG ? " (over 1 MiB)" : "");
         return -1;
     }
     rc = ini_parse(text, n, on_key, &x, &bad);

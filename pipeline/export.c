@@ -275,10 +275,13 @@ int export_session(const char *db_path, int64_t session, enum export_format fmt,
         fputs("</trkseg></trk>\n</gpx>\n", f);
         break;
     }
-    sqlite3_close(db);
-    if (rc == 0 && ferror(f)) {
-        snprintf(err, len, "write failed: %s", strerror(errno));
-        rc = -1;
+    {
+        int werr = errno; /* the failed write's, before sqlite3_close can change it */
+        sqlite3_close(db);
+        if (rc == 0 && ferror(f)) {
+            snprintf(err, len, "write failed: %s", strerror(werr));
+            rc = -1;
+        }
     }
     return rc;
 }

@@ -1,14 +1,51 @@
 /* fileio: whole-file reads. */
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "fileio.h"
 
+/* A regular file only: O_NONBLOCK so that a FIFO without a writer cannot block the open, then
+ * fstat (a directory, FIFO or device is refused: it would read as empty or never end). */
+static FILE *open_regular(const char *path)
+{
+    struct stat sb;
+    FILE *f;
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0)
+        return NULL;
+    if (fstat(fd, &sb) != 0) {
+        int e = errno;
+        close(fd);
+        errno = e;
+        return NULL;
+    }
+    if (!S_ISREG(sb.st_mode)) {
+        close(fd);
+        errno = S_ISDIR(sb.st_mode) ? EISDIR : EINVAL;
+        return NULL;
+    }
+    if (!(f = fdopen(fd, "rb"))) {
+        int e = errno;
+        close(fd);
+        errno = e;
+    }
+    return f;
+}
+
+const char *fileio_strerror(int e)
+{
+    return e == EINVAL ? "not a regular file (a FIFO or a device)"
+           : e == EFBIG ? "too big" : strerror(e);
+}
+
 char *fileio_read(const char *path, size_t max_bytes, size_t *len)
 {
-    FILE *f = fopen(path, "rb");
+    FILE *f = open_regular(path);
     char *buf = NULL;
     size_t cap = 0, n = 0;
 
@@ -57,7 +94,7 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
 int fileio_lines_open(struct fileio_lines *l, const char *path)
 {
     memset(l, 0, sizeof(*l));
-    l->f = fopen(path, "rb");
+    l->f = open_regular(path);
     if (!l->f)
         return -1;
     l->buf = malloc(CHUNK + MAX_LINE + 1);

@@ -5,8 +5,13 @@
 #include <stddef.h>
 
 /* Reads path into a new NUL-terminated buffer (the caller frees it); *len gets the byte count
- * without the NUL. Files over max_bytes fail with EFBIG. Returns NULL with errno set. */
+ * without the NUL. Files over max_bytes fail with EFBIG. Returns NULL with errno set. Here and
+ * in fileio_lines_open only regular files are read: a directory fails with EISDIR, a FIFO or
+ * device with EINVAL (opened without blocking, so a FIFO with no writer cannot hang us). */
 char *fileio_read(const char *path, size_t max_bytes, size_t *len);
+
+/* strerror, with EINVAL and EFBIG worded for the errors above. Static storage. */
+const char *fileio_strerror(int e);
 
 /* The same, a chunk at a time (for sources that yield between chunks). */
 struct fileio_lines {

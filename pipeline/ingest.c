@@ -1,5 +1,6 @@
 /* ingest: a recorded bundle through decode, offsets, alignment, shadow model, archive. */
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -62,16 +63,30 @@ struct cfg {
     char vehicle[512], dbc[512], map[512], name[256];
     double gps_offset_s, wind_offset_s;
     char *sets[MAX_SETS];
+    int set_line[MAX_SETS];    /* bundle.ini's line of each [set] override */
     int n_sets;
-    char err[256];
+    int key_line[6];           /* [bundle] key -> its line, for duplicates (0 = not seen) */
+    char err[512];
 };
 
 static int cfg_key(void *ctx, int line, const char *section, const char *key, const char *value)
 {
+    static const char *const bundle_keys[6] = {"vehicle", "dbc", "signal_map", "name",
+                                               "gps_offset_s", "wind_offset_s"};
     struct cfg *c = ctx;
 
     if (strcmp(section, "bundle") == 0) {
         char *end;
+        /* a key given twice is an error: which one was meant is not ours to guess */
+        for (int k = 0; k < 6; k++)
+            if (strcmp(key, bundle_keys[k]) == 0) {
+                if (c->key_line[k]) {
+                    snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [bundle] %s given again "
+                             "(first on line %d)", line, key, c->key_line[k]);
+                    return 1;
+                }
+                c->key_line[k] = line;
+            }
         if (strcmp(key, "vehicle") == 0)
             snprintf(c->vehicle, sizeof(c->vehicle), "%s", value);
         else if (strcmp(key, "dbc") == 0)
@@ -95,11 +110,18 @@ static int cfg_key(void *ctx, int line, const char *section, const char *key, co
         return 0;
     }
     if (strcmp(section, "set") == 0) {
-        size_t n = strlen(key) + strlen(value) + 2;
+        size_t n = strlen(key) + strlen(value) + 2, kl = strlen(key);
+        for (int i = 0; i < c->n_sets; i++)
+            if (strncmp(c->sets[i], key, kl) == 0 && c->sets[i][kl] == '=') {
+                snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [set] %.200s given again "
+                         "(first on line %d)", line, key, c->set_line[i]);
+                return 1;
+            }
         if (c->n_sets == MAX_SETS || !(c->sets[c->n_sets] = malloc(n))) {
             snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [set] too many overrides", line);
             return 1;
         }
+        c->set_line[c->n_sets] = line;
         snprintf(c->sets[c->n_sets++], n, "%s=%s", key, value);
         return 0;
     }
@@ -110,6 +132,20 @@ static int cfg_key(void *ctx, int line, const char *section, const char *key, co
 static char *read_whole(const char *path, size_t *len)
 {
     return fileio_read(path, (size_t)1 << 20, len); /* bundle.ini */
+}
+
+/* BUNDLE/NAME into out, or -1 with a message when it does not fit (a cut path would name
+ * another file: a missing gps.nmea is allowed, so it would be dropped without a word). */
+static int bundle_path(char *out, size_t n, const char *bundle, const char *name, char *err,
+                       size_t len)
+{
+    int w = snprintf(out, n, "%s/%s", bundle, name);
+    if (w < 0 || (size_t)w >= n) {
+        snprintf(err, len, "%.200s...: the path of %.100s in the bundle is %d bytes, longer "
+                 "than the system's limit (%zu)", bundle, name, w, n - 1);
+        return -1;
+    }
+    return 0;
 }
 
 struct rec_event {
@@ -457,14 +493,21 @@ static void on_session_end(void *ctx, const struct pipeline_session *s)
 static int load_config(const struct ingest_opts *o, struct cfg *c, struct ev_vehicle *veh,
                        char *err, size_t len)
 {
-    char path[1100], perr[640], *text;
+    char path[PATH_MAX], perr[640], *text;
     size_t tlen;
 
     memset(c, 0, sizeof(*c));
     c->gps_offset_s = c->wind_offset_s = NAN;
     snprintf(c->vehicle, sizeof(c->vehicle), "vw-beetle");
-    snprintf(path, sizeof(path), "%s/bundle.ini", o->bundle);
-    if ((text = read_whole(path, &tlen))) {
+    if (bundle_path(path, sizeof(path), o->bundle, "bundle.ini", err, len) != 0)
+        return -1;
+    if (!(text = read_whole(path, &tlen)) && errno != ENOENT) {
+        /* a bundle.ini too big, a directory or a FIFO is not a bundle without one */
+        snprintf(err, len, "%s: %s%s", path, fileio_strerror(errno),
+                 errno == EFBIG ? " (over 1 MiB)" : "");
+        return -1;
+    }
+    if (text) {
         int bad = 0, rc = ini_parse(text, tlen, cfg_key, c, &bad);
         free(text);
         if (rc != 0) {
@@ -477,9 +520,25 @@ static int load_config(const struct ingest_opts *o, struct cfg *c, struct ev_veh
     }
     if (o->vehicle)
         snprintf(c->vehicle, sizeof(c->vehicle), "%s", o->vehicle);
-    snprintf(path, sizeof(path), "%s/%s", o->bundle, c->vehicle);
+    if (bundle_path(path, sizeof(path), o->bundle, c->vehicle, err, len) != 0)
+        return -1;
     if (profile_load(veh, access(path, R_OK) == 0 && !o->vehicle ? path : c->vehicle,
                      (const char *const *)c->sets, c->n_sets, perr, sizeof(perr)) != 0) {
+        /* "--set KEY=VALUE: why" names the override the way the command line does; one of
+         * bundle.ini's gets its file and line instead */
+        for (int i = 0; i < c->n_sets; i++) {
+            size_t n = strlen(c->sets[i]);
+            const char *p = perr;
+            if (strncmp(p, "--set ", 6) != 0)
+                break;
+            p += 6 + (p[6] == '\'');
+            if (strncmp(p, c->sets[i], n) == 0 && (p[n] == ':' || p[n] == '\'')) {
+                p += n + (p[n] == '\'');
+                snprintf(err, len, "%s/bundle.ini:%d: [set] %s%s", o->bundle, c->set_line[i],
+                         c->sets[i], p);
+                return -1;
+            }
+        }
         snprintf(err, len, "%s", perr);
         return -1;
     }
@@ -491,16 +550,27 @@ static int load_config(const struct ingest_opts *o, struct cfg *c, struct ev_veh
 static int open_feed(const struct ingest_opts *o, const struct cfg *c, struct feed *feed,
                      char *err, size_t len)
 {
-    char dpath[1100], mpath[1100], gpath[1100];
+    char dpath[PATH_MAX], mpath[PATH_MAX], gpath[PATH_MAX];
     struct stat sb;
 
-    snprintf(dpath, sizeof(dpath), "%s/%s", o->bundle, c->dbc);
-    snprintf(mpath, sizeof(mpath), "%s/%s", o->bundle, c->map);
+    if (bundle_path(dpath, sizeof(dpath), o->bundle, c->dbc, err, len) != 0 ||
+        bundle_path(mpath, sizeof(mpath), o->bundle, c->map, err, len) != 0)
+        return -1;
+    /* the logs are checked here, before a session is begun: a FIFO or a folder named can.log
+     * is refused without leaving an empty session behind (the reader refuses them too) */
+    for (int k = 0; k < 3; k++) {
+        static const char *const logs[3] = {"wind.nmea", "can.log", "gps.nmea"};
+        if (bundle_path(gpath, sizeof(gpath), o->bundle, logs[k], err, len) != 0)
+            return -1;
+        if (stat(gpath, &sb) == 0 && !S_ISREG(sb.st_mode)) {
+            snprintf(err, len, "%s: %s", gpath, fileio_strerror(S_ISDIR(sb.st_mode) ? EISDIR : EINVAL));
+            return -1;
+        }
+    }
     if (feed_open(feed, c->dbc[0] ? dpath : NULL, c->map[0] ? mpath : NULL, err, len) != 0)
         return -1;
     /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log (a
      * recording made without gpsd has an empty one) */
-    snprintf(gpath, sizeof(gpath), "%s/gps.nmea", o->bundle);
     feed->obd.speed_to_pipeline = stat(gpath, &sb) != 0 || sb.st_size == 0;
     return 0;
 }
@@ -517,12 +587,13 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
     long *counts[3][2] = {{&sum->can_frames, &sum->can_decoded},
                           {&gps_lines, &sum->gps_fixes},
                           {&wind_lines, &sum->wind_samples}};
-    char path[1100];
+    char path[PATH_MAX];
 
     for (int k = 0; k < 3; k++) {
-        snprintf(path, sizeof(path), "%s/%s", o->bundle, names[k]);
+        if (bundle_path(path, sizeof(path), o->bundle, names[k], err, len) != 0)
+            return -1;
         if (read_log(in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
-            snprintf(err, len, "%s: %s", path, strerror(errno));
+            snprintf(err, len, "%s: %s", path, fileio_strerror(errno));
             return -1;
         }
     }
@@ -714,7 +785,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     struct pipeline *pl = NULL;
     struct feed feed;
     int feed_is_open = 0, rc = -1;
-    char src[1100], step_detail[3][96];
+    char src[PATH_MAX + 8], step_detail[3][96];
     char *sets_text = NULL;
     double period = 1.0 / (o->grid_hz > 0 ? o->grid_hz : 10.0);
     struct run_spec run = {&c, &veh, src, NULL, NULL, step_detail, 0, HUGE_VAL, -HUGE_VAL};

@@ -4,6 +4,7 @@
  * power loss) make a line bad. Times are the file's own (the receive-time prefix, or for GPS
  * lines without one the sentences' UTC with the RMC date or gpsfake's "# Date:" comment). */
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,7 +17,7 @@
 #include "source.h"
 
 struct file_priv {
-    char path[1024];
+    char path[PATH_MAX];
     enum src_file_kind kind;
     const struct feed *feed;
     struct fileio_lines lines;
@@ -223,7 +224,7 @@ static int file_open(struct source *s, char *err, size_t len)
     struct file_priv *c = s->priv;
     if (fileio_lines_open(&c->lines, c->path) != 0) {
         int e = errno;
-        snprintf(err, len, "%s: %s", c->path, strerror(e));
+        snprintf(err, len, "%s: %s", c->path, fileio_strerror(e));
         errno = e; /* the caller tells a missing file (ENOENT) from the rest */
         return -1;
     }

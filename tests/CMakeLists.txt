@@ -164,3 +164,10 @@ set_tests_properties(cli_limits PROPERTIES SKIP_RETURN_CODE 77)
 add_test(NAME archive_guard COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_archive_guard.sh
          ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(archive_guard PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# Small input mistakes (issue 15 item 8): bundle.ini too big or a folder, long bundle paths, a
+# FIFO can.log, export -o on failure, evtelemd.conf's empty database, duplicate keys and
+# fractional ports, bundle.ini [set] with file:line (about 10 s; both builds).
+add_test(NAME cli_small_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_small_inputs.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_small_inputs PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
