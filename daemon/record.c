@@ -1,5 +1,6 @@
 /* record: a live run as a bundle. */
 #include <errno.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -9,14 +10,19 @@
 #include "record.h"
 
 struct recorder {
-    char path[1024];
+    char path[PATH_MAX];
     FILE *can, *gps, *wind;
     int failed;
 };
 
+static const char *name_of(const struct recorder *r, const FILE *f)
+{
+    return f == r->can ? "can.log" : f == r->gps ? "gps.nmea" : "wind.nmea";
+}
+
 static FILE *create(struct recorder *r, const char *name, char *err, size_t len)
 {
-    char p[1100];
+    char p[PATH_MAX + 16];
     FILE *f;
     snprintf(p, sizeof(p), "%s/%s", r->path, name);
     f = fopen(p, "w");
@@ -34,7 +40,11 @@ struct recorder *record_open(const char *dir, const char *name, const char *vehi
         snprintf(err, len, "out of memory");
         return NULL;
     }
-    snprintf(r->path, sizeof(r->path), "%s/%s", dir, name);
+    if ((size_t)snprintf(r->path, sizeof(r->path), "%s/%s", dir, name) >= sizeof(r->path)) {
+        snprintf(err, len, "%.200s...: [record] dir is too long a path", dir);
+        free(r);
+        return NULL;
+    }
     if (mkdir(dir, 0750) != 0 && errno != EEXIST) {
         snprintf(err, len, "%s: %s", dir, strerror(errno));
         free(r);
@@ -76,11 +86,12 @@ struct recorder *record_open(const char *dir, const char *name, const char *vehi
     return r;
 }
 
+/* errno is the failed write's when ferror is first seen (called right after the write) */
 static void check(struct recorder *r, FILE *f)
 {
     if (ferror(f) && !r->failed) {
         r->failed = 1;
-        log_warn("recording to %s stopped", r->path);
+        log_warn("%s/%s: recording stopped", r->path, name_of(r, f));
     }
 }
 
@@ -107,12 +118,17 @@ void record_flush(struct recorder *r)
 {
     if (!r || r->failed)
         return;
+    /* each checked at once, so that the message has that file's errno */
     fflush(r->can);
-    fflush(r->gps);
-    fflush(r->wind);
     check(r, r->can);
-    check(r, r->gps);
-    check(r, r->wind);
+    if (!r->failed) {
+        fflush(r->gps);
+        check(r, r->gps);
+    }
+    if (!r->failed) {
+        fflush(r->wind);
+        check(r, r->wind);
+    }
 }
 
 const char *record_path(const struct recorder *r)
@@ -120,15 +136,29 @@ const char *record_path(const struct recorder *r)
     return r->path;
 }
 
-void record_close(struct recorder *r)
+/* fclose writes the last buffered second: on a full SD card that is where it fails */
+static int close_one(struct recorder *r, FILE *f)
 {
+    int bad;
+    if (!f)
+        return 0;
+    bad = ferror(f);
+    if (fclose(f) != 0 && !bad) {
+        log_warn("%s/%s: the last buffered data was not written", r->path, name_of(r, f));
+        return -1;
+    }
+    return bad ? -1 : 0;
+}
+
+int record_close(struct recorder *r)
+{
+    int rc = 0;
     if (!r)
-        return;
-    if (r->can)
-        fclose(r->can);
-    if (r->gps)
-        fclose(r->gps);
-    if (r->wind)
-        fclose(r->wind);
+        return 0;
+    /* a recording that already stopped was said once, by check() */
+    rc |= close_one(r, r->can);
+    rc |= close_one(r, r->gps);
+    rc |= close_one(r, r->wind);
     free(r);
+    return rc ? -1 : 0;
 }

@@ -21,6 +21,8 @@ void record_line(struct recorder *r, const char *kind, double t_s, const char *l
 void record_flush(struct recorder *r);
 /* The bundle's folder (for messages). */
 const char *record_path(const struct recorder *r);
-void record_close(struct recorder *r);
+/* Closes the files (writing what is buffered) and frees r. Returns 0, or -1 when anything of
+ * the recording was not written (each failing file logged with its errno). NULL is ignored. */
+int record_close(struct recorder *r);
 
 #endif

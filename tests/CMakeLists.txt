@@ -171,3 +171,11 @@ set_tests_properties(archive_guard PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
 add_test(NAME cli_small_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_small_inputs.sh
          ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_small_inputs PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# evtelemd's recording: the last buffered second, written at close, on a full filesystem (a
+# private tmpfs; skips with 77 where mount is not allowed; both builds, under a second).
+add_executable(test_record_full daemon/test_record_full.c)
+target_link_libraries(test_record_full PRIVATE evtelemd_core m)
+add_test(NAME record_full COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon/test_record_full.sh
+         $<TARGET_FILE:test_record_full>)
+set_tests_properties(record_full PROPERTIES TIMEOUT 60 SKIP_RETURN_CODE 77)
