@@ -11,3 +11,6 @@ target_link_libraries(bench_loop PRIVATE evtelem_pipeline m)
 # bench/fleet.sh's simulated fleet (libmosquitto through the pipeline library's link)
 add_executable(bench_fleet_load fleet_load.c)
 target_link_libraries(bench_fleet_load PRIVATE evtelem_pipeline m)
+# bench/raw.sh's storage floor: the same frames, parsed and inserted, nothing else
+add_executable(bench_raw_baseline raw_baseline.c)
+target_link_libraries(bench_raw_baseline PRIVATE evtelem_pipeline m)
