@@ -322,7 +322,10 @@ int cmd_sessions(int argc, char **argv)
             path = argv[++i];
         else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             puts("usage: evtelem sessions --db FILE\n\nOne line per session of the archive: id, "
-                 "start (UTC when known), duration, vehicle, source, name.");
+                 "start (UTC when known), duration, vehicle, source, name.\n\nExit status: 0; 1 when FILE is "
+                 "not an evtelem archive (another application's database, a newer schema,\nnot "
+                 "SQLite), is damaged, or a read fails part way (the list printed is then "
+                 "incomplete);\n2 usage.");
             return 0;
         } else {
             fprintf(stderr, "evtelem sessions: unexpected '%s'\nusage: evtelem sessions --db FILE\n",
