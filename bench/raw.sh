@@ -41,8 +41,8 @@ run() { # run NAME CMD...: CPU seconds (user + sys) and peak RSS (kB) into NAME_
   read -r u s rss < "$tmp/t"
   eval "${name}_cpu=$(awk -v a="$u" -v b="$s" 'BEGIN { print a + b }') ${name}_rss=$rss"
 }
-# interleaved, twice, the faster of each kept: the machine is shared
-for i in 1 2; do
+# interleaved, three times, the fastest of each kept: the machine is shared
+for i in 1 2 3; do
   rm -f "$tmp"/*.db*
   run plain$i "$bin" ingest "$tmp/b" --db "$tmp/p.db" --no-progress
   run raw$i "$bin" ingest "$tmp/b" --db "$tmp/r.db" --no-progress --raw
@@ -51,13 +51,14 @@ done
 stored=$(python3 -c "import sqlite3; print(sqlite3.connect('$tmp/r.db').execute('select count(*) from frames').fetchone()[0])")
 floor_stored=$(python3 -c "import sqlite3; print(sqlite3.connect('$tmp/f.db').execute('select count(*) from frames').fetchone()[0])")
 
-python3 - "$frames" "$stored" "$floor_stored" "$plain1_cpu" "$plain2_cpu" "$raw1_cpu" "$raw2_cpu" \
-  "$floor1_cpu" "$floor2_cpu" "$plain1_rss" "$plain2_rss" "$raw1_rss" "$raw2_rss" "$floor1_rss" \
-  "$floor2_rss" <<'PY'
+python3 - "$frames" "$stored" "$floor_stored" "$plain1_cpu" "$plain2_cpu" "$plain3_cpu" \
+  "$raw1_cpu" "$raw2_cpu" "$raw3_cpu" "$floor1_cpu" "$floor2_cpu" "$floor3_cpu" "$plain1_rss" \
+  "$plain2_rss" "$plain3_rss" "$raw1_rss" "$raw2_rss" "$raw3_rss" "$floor1_rss" "$floor2_rss" \
+  "$floor3_rss" <<'PY'
 import sys
 f, stored, fstored = map(int, sys.argv[1:4])
-p, r, b = (min(map(float, sys.argv[i:i + 2])) for i in (4, 6, 8))
-pr, rr, br = (max(map(float, sys.argv[i:i + 2])) / 1024 for i in (10, 12, 14))
+p, r, b = (min(map(float, sys.argv[i:i + 3])) for i in (4, 7, 10))
+pr, rr, br = (max(map(float, sys.argv[i:i + 3])) / 1024 for i in (13, 16, 19))
 print(f"{f} CAN frames (1 h drive, NetGain 20/s + other ECUs); frames stored: --raw {stored}, floor {fstored}")
 for name, c, m in (("evtelem ingest (no --raw)", p, pr), ("evtelem ingest --raw", r, rr),
                    ("floor: parse + prepared batched insert", b, br)):

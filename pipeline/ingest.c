@@ -192,7 +192,8 @@ static void note_event(void *ctx, double t_s, const char *name, const char *deta
     in->n_ev++;
 }
 
-/* --raw: every frame into the session, flushed every 1000 */
+/* --raw: every frame into the session, 4096 to a transaction (a quarter of the commits of
+ * 1000, each of which rewrites the last pages of the table and its index; bench/raw.sh) */
 static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
 {
     struct inputs *in = ctx;
@@ -202,7 +203,7 @@ static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame 
         return;
     store_add_frame(in->st, in->session, (int64_t)llround(t_s * 1e9), iface,
                     f->id | (f->extended ? 0x80000000u : 0), flags, f->data, f->len);
-    if (++in->raw_frames % 1000 == 0 && store_flush(in->st) != 0)
+    if (++in->raw_frames % 4096 == 0 && store_flush(in->st) != 0)
         in->sum->dropped_batches++;
 }
 

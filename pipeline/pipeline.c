@@ -561,6 +561,9 @@ long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)
     double vals[PIPE_COUNT], tg;
     long n = 0;
     long per_s = (long)llround(p->o.grid_hz);
+    /* offline without MQTT nothing waits for a batch: ten seconds of data per transaction
+     * (a tenth of the commits, each of which rewrites the tables' last pages; bench/raw.sh) */
+    long flush_every = per_s * (p->o.pub || p->o.max_wait_s > 0.0 ? 1 : 10);
 
     /* (a point after t_last_s stays for the next call: taking it to look would lose it) */
     while (align_next_time(p->al) <= t_last_s && align_next(p->al, watermark_s, &tg, vals)) {
@@ -569,7 +572,8 @@ long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)
         route_row(p, &r);
         n++;
         if (++p->steps % per_s == 0) {
-            store_flush(p->o.st); /* one transaction per second of data */
+            if (p->steps % flush_every == 0)
+                store_flush(p->o.st); /* one transaction per second of data (live) */
             if (p->o.on_second)
                 p->o.on_second(p->o.ctx, tg, r.smp.utc_s);
         }

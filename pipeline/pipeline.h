@@ -75,7 +75,8 @@ struct pipeline_opts {
                                       set at the close), or 0 to begin one */
     const char *summary_extra;     /* JSON members appended to every session summary, or NULL */
     /* called after each second of data is committed (pacing, MQTT service, health), and when
-     * a session closes (its summary JSON already stored and published); either may be NULL */
+     * a session closes (its summary JSON already stored and published); either may be NULL.
+     * Offline without MQTT (no pub, max_wait_s 0) rows are committed every 10 s of data. */
     void (*on_second)(void *ctx, double t_s, double utc_s);
     void (*on_session_end)(void *ctx, const struct pipeline_session *s);
     void *ctx;
