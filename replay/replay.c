@@ -5,6 +5,7 @@
  * produced it. */
 #define _GNU_SOURCE /* Linux interfaces: SocketCAN, ptys */
 #include <errno.h>
+#include <limits.h>
 #include <fcntl.h>
 #include <getopt.h>
 #include <math.h>
@@ -215,7 +216,7 @@ int cmd_replay(int argc, char **argv)
     int n_map = 0, loop = 0, quiet = 0, rc = 1, c;
     const char *gps_link = NULL, *wind_link = NULL, *bundle;
     double speed = 1.0, gps_off = NAN, delay = 0.2;
-    char *text[3] = {NULL, NULL, NULL}, path[1100], err[512];
+    char *text[3] = {NULL, NULL, NULL}, path[PATH_MAX], err[512];
     size_t tlen[3] = {0, 0, 0}, n_ev = 0, cap = 0;
     struct ev *evs = NULL;
     long skipped = 0, sent = 0, lines = 0, late = 0, dropped = 0, send_err = 0, loops = 0;
@@ -282,13 +283,25 @@ int cmd_replay(int argc, char **argv)
         return 2;
     }
     bundle = argv[optind];
+    /* 20 bytes: "/bundle.ini" and the longest log name; a cut path would name another file */
+    if (strlen(bundle) + 20 >= sizeof(path)) {
+        fprintf(stderr, "evtelem replay: %.200s...: a path longer than the system's limit\n", bundle);
+        return 1;
+    }
     snprintf(path, sizeof(path), "%s/bundle.ini", bundle);
     {
         size_t n;
         char *ini = fileio_read(path, (size_t)1 << 20, &n);
-        int bad;
-        if (ini)
-            ini_parse(ini, n, offsets_key, &bo, &bad);
+        int bad = 0;
+        if (!ini && errno != ENOENT) { /* too big, a folder or a FIFO: not "no bundle.ini" */
+            fprintf(stderr, "evtelem replay: %s: %s\n", path, fileio_strerror(errno));
+            return 1;
+        }
+        if (ini && ini_parse(ini, n, offsets_key, &bo, &bad) != 0) {
+            fprintf(stderr, "evtelem replay: %s:%d: syntax error\n", path, bad);
+            free(ini);
+            return 1;
+        }
         free(ini);
     }
     if (isfinite(gps_off))
@@ -305,7 +318,7 @@ int cmd_replay(int argc, char **argv)
             snprintf(path, sizeof(path), "%s/%s", bundle, names[k]);
             text[k] = fileio_read(path, SIZE_MAX / 2, &tlen[k]); /* all of it (4 GiB overflows a 32-bit size_t) */
             if (!text[k]) {
-                fprintf(stderr, "evtelem replay: %s: %s\n", path, strerror(errno));
+                fprintf(stderr, "evtelem replay: %s: %s\n", path, fileio_strerror(errno));
                 goto out;
             }
             if (index_lines(text[k], tlen[k], k, shift[k], &evs, &n_ev, &cap, &skipped) != 0) {

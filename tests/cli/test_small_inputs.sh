@@ -34,6 +34,10 @@ bundle dir
 rm "$tmp/dir/bundle.ini"; mkdir "$tmp/dir/bundle.ini"
 expect "$tmp/dir/bundle.ini: Is a directory" "$bin" ingest "$tmp/dir" --db "$tmp/a.db" --no-progress
 
+# replay reads bundle.ini too (its clock offsets): the same errors, before any interface
+expect "$tmp/big/bundle.ini: too big" "$bin" replay "$tmp/big" --can evtnone0
+expect "$tmp/dir/bundle.ini: Is a directory" "$bin" replay "$tmp/dir" --can evtnone0
+
 # a FIFO as can.log: refused at once, no writer needed
 bundle fifo
 rm "$tmp/fifo/can.log"; mkfifo "$tmp/fifo/can.log"
