@@ -157,3 +157,25 @@ set_tests_properties(daemon_nosource PROPERTIES TIMEOUT 60)
 add_test(NAME cli_limits COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_limits.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_limits PROPERTIES SKIP_RETURN_CODE 77)
+
+# An archive is only ever one of ours (issue 15 item 5): another application's database, a
+# newer schema, a text file, a FIFO and a damaged archive are refused by ingest, sessions,
+# export, residual and evtelemd, each file left byte for byte (about 10 s; both builds).
+add_test(NAME archive_guard COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_archive_guard.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(archive_guard PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# Small input mistakes (issue 15 item 8): bundle.ini too big or a folder, long bundle paths, a
+# FIFO can.log, export -o on failure, evtelemd.conf's empty database, duplicate keys and
+# fractional ports, bundle.ini [set] with file:line (about 10 s; both builds).
+add_test(NAME cli_small_inputs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_small_inputs.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_small_inputs PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# evtelemd's recording: the last buffered second, written at close, on a full filesystem (a
+# private tmpfs; skips with 77 where mount is not allowed; both builds, under a second).
+add_executable(test_record_full daemon/test_record_full.c)
+target_link_libraries(test_record_full PRIVATE evtelemd_core m)
+add_test(NAME record_full COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon/test_record_full.sh
+         $<TARGET_FILE:test_record_full>)
+set_tests_properties(record_full PROPERTIES TIMEOUT 60 SKIP_RETURN_CODE 77)
