@@ -107,7 +107,7 @@ int cmd_ingest(int argc, char **argv)
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
-    struct store_opts so = {NULL, 0, 0};
+    struct store_opts so = {NULL, 0, 0, 0};
     struct ingest_summary sum;
     struct store *st;
     char err[1024];

@@ -610,7 +610,7 @@ static void read_boot_id(char *out, size_t len)
 
 static int open_archive(struct daemon *d, char *err, size_t len)
 {
-    struct store_opts so = {d->cf.database, (int64_t)(d->cf.quota_mb * 1048576.0), 0};
+    struct store_opts so = {d->cf.database, (int64_t)(d->cf.quota_mb * 1048576.0), 0, 1};
     int n;
     if (store_open(&d->st, &so, err, len) != 0)
         return -1;

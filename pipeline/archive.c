@@ -100,7 +100,7 @@ static int db_fail(sqlite3 *db, const char *path, const char *what, int rc, char
     return -1;
 }
 
-int archive_check_db(sqlite3 *db, const char *path, char *err, size_t len)
+int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len)
 {
     sqlite3_stmt *q;
     int rc, tables = 0, sessions = 0, foreign = 0, ok = 1, findings = 0;
@@ -147,7 +147,8 @@ int archive_check_db(sqlite3 *db, const char *path, char *err, size_t len)
     }
     if (tables == 0)
         return 0; /* a new archive: nothing to check */
-    rc = sqlite3_prepare_v2(db, "PRAGMA quick_check", -1, &q, NULL);
+    rc = sqlite3_prepare_v2(db, only_sessions ? "PRAGMA quick_check(sessions)" : "PRAGMA quick_check",
+                            -1, &q, NULL);
     if (rc != SQLITE_OK)
         return db_fail(db, path, "checking the archive", rc, err, len);
     while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
@@ -224,7 +225,7 @@ int archive_open_ro(const char *path, sqlite3 **db, char *err, size_t len)
      * creates, so that a refused file is left exactly as it was */
     if (wal_at_rest(path) && immutable_uri(path, uri, sizeof(uri)) == 0 &&
         sqlite3_open_v2(uri, db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL) == SQLITE_OK) {
-        int rc = archive_check_db(*db, path, err, len);
+        int rc = archive_check_db(*db, path, 0, err, len);
         sqlite3_close(*db);
         *db = NULL;
         if (rc != 0)
@@ -240,7 +241,7 @@ int archive_open_ro(const char *path, sqlite3 **db, char *err, size_t len)
         *db = NULL;
         return -1;
     }
-    if (!checked && archive_check_db(*db, path, err, len) != 0) {
+    if (!checked && archive_check_db(*db, path, 0, err, len) != 0) {
         sqlite3_close(*db);
         *db = NULL;
         return -1;

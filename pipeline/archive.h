@@ -21,8 +21,11 @@ int archive_check_file(const char *path, int may_create, char *err, size_t len);
 
 /* On an open handle, before any statement that writes: the tables are evtelem's (an empty
  * database is a new archive), the schema version is not newer than this build's, and
- * PRAGMA quick_check passes. Returns 0, or -1 with err set. */
-int archive_check_db(sqlite3 *db, const char *path, char *err, size_t len);
+ * PRAGMA quick_check passes: of the whole file, or with only_sessions of the sessions table
+ * and its indexes (the daemon's start: a whole check reads every page, 1.6 s for 265 MB here,
+ * minutes for a Pi's multi-GB archive on an SD card, past systemd's start timeout; damage
+ * elsewhere shows as SQLITE_CORRUPT when the run reaches it). Returns 0, or -1 with err set. */
+int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len);
 
 /* Opens an existing archive read-only after both checks. Returns 0 with *db set (the caller
  * closes it), or -1 with err set and *db NULL. */

@@ -253,7 +253,7 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
         return -1;
     }
     sqlite3_busy_timeout(st->db, 2000);
-    if (archive_check_db(st->db, o->path, err, len) != 0) {
+    if (archive_check_db(st->db, o->path, o->check_sessions_only, err, len) != 0) {
         store_close(st);
         return -1;
     }

@@ -61,6 +61,14 @@ c.close()
 with open(f"{d}/corrupt.db", "r+b") as f:
     f.seek((root - 1) * page)
     f.write(b"\xff" * 64)
+# and one damaged at the sessions table's root page: what evtelemd checks at its start
+shutil.copy(f"{d}/good.db", f"{d}/corruptsessions.db")
+c = sqlite3.connect(f"file:{d}/good.db?mode=ro", uri=True)
+root = c.execute("SELECT rootpage FROM sqlite_schema WHERE name = 'sessions'").fetchone()[0]
+c.close()
+with open(f"{d}/corruptsessions.db", "r+b") as f:
+    f.seek((root - 1) * page)
+    f.write(b"\xff" * 64)
 PY
 
 stamp() { [ -p "$1" ] && echo fifo || { sha256sum < "$1"; stat -c %Y.%y "$1"; }; }
@@ -100,6 +108,11 @@ python3 -c "import sqlite3,sys; sys.exit(len(sqlite3.connect('$tmp/foreign.db').
 printf '[daemon]\ndatabase = %s/foreign.db\n[can]\ninterfaces = evtnone0\nsignal_map = %s/empty.map\n[gpsd]\nenabled = no\n' \
   "$tmp" "$tmp" > "$tmp/d.conf"
 check foreign.db "not an evtelem archive" "$build/evtelemd" -c "$tmp/d.conf"
+# and a damaged sessions table (evtelemd checks that table alone at its start: a whole check
+# reads every page, minutes for a multi-GB archive on an SD card, past systemd's start timeout)
+sed "s|foreign.db|corruptsessions.db|" "$tmp/d.conf" > "$tmp/d2.conf"
+check corruptsessions.db "damaged" "$build/evtelemd" -c "$tmp/d2.conf"
+check corruptsessions.db "damaged" "$bin" sessions --db "$tmp/corruptsessions.db"
 
 # the good archive still works, and a new empty file is a new archive
 "$bin" sessions --db "$tmp/good.db" > "$tmp/out" 2> "$tmp/err" || bad "sessions on good.db: $(cat "$tmp/err")"

@@ -37,7 +37,7 @@ static void comparison_by_hand(void **state)
 {
     char path[128], err[512], line[256];
     struct store *st;
-    struct store_opts so = {path, 0, 0};
+    struct store_opts so = {path, 0, 0, 0};
     struct store_session ss = {NULL, "car", NULL, "test", NULL, NULL, 0, NAN};
     int64_t id;
     FILE *f;

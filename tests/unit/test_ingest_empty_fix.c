@@ -56,7 +56,7 @@ static void empty_fix_is_a_bad_line(void **state)
 {
     char src[512], dst[512], err[512];
     struct store *st;
-    struct store_opts so = {dst, 0, 0};
+    struct store_opts so = {dst, 0, 0, 0};
     struct ingest_opts io;
     struct ingest_summary sum;
     (void)state;
@@ -106,7 +106,7 @@ static void offset_beyond_the_search_not_trusted(void **state)
 {
     char src[512], dst[512], line[512], err[512];
     struct store *st;
-    struct store_opts so = {dst, 0, 0};
+    struct store_opts so = {dst, 0, 0, 0};
     struct ingest_opts io;
     struct ingest_summary sum;
     FILE *in, *out;

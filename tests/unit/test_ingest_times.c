@@ -66,7 +66,7 @@ static int ingest(const char *bundle, struct ingest_summary *sum, char *err, siz
 {
     char db[512];
     struct store *st;
-    struct store_opts so = {db, 0, 0};
+    struct store_opts so = {db, 0, 0, 0};
     struct ingest_opts io;
     int rc;
     snprintf(db, sizeof(db), "%s.db", bundle);

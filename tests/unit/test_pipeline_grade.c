@@ -48,7 +48,7 @@ static void ramp_by_hand(void **state)
     static struct ev_vehicle v;
     struct store *st;
     char path[128], err[512];
-    struct store_opts so = {path, 0, 0};
+    struct store_opts so = {path, 0, 0, 0};
     struct pipeline_opts po;
     struct pipeline *p;
     sqlite3 *db;

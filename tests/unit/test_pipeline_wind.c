@@ -78,7 +78,7 @@ static void drive(const char *db_path, int apparent)
 {
     static struct ev_vehicle v;
     struct store *st;
-    struct store_opts so = {db_path, 0, 0};
+    struct store_opts so = {db_path, 0, 0, 0};
     struct pipeline_opts po;
     struct pipeline *p;
     char err[512];

@@ -92,7 +92,7 @@ static struct store_sample sample_at(int64_t mono_ns)
 static struct store *open_store(const char *path, int64_t quota)
 {
     struct store *st;
-    struct store_opts o = {path, quota, 0};
+    struct store_opts o = {path, quota, 0, 0};
     char err[512];
     if (store_open(&st, &o, err, sizeof(err)) != 0) {
         print_error("%s\n", err);
@@ -133,7 +133,7 @@ static void migrations(void **state)
     {
         sqlite3 *db;
         struct store *st;
-        struct store_opts o = {path, 0, 0};
+        struct store_opts o = {path, 0, 0, 0};
         assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
         assert_int_equal(sqlite3_exec(db, "PRAGMA user_version = 999", NULL, NULL, NULL), SQLITE_OK);
         sqlite3_close(db);
@@ -224,7 +224,7 @@ static void crash_consistency(void **state)
         assert_true(pid >= 0);
         if (pid == 0) {
             struct store *st;
-            struct store_opts o = {path, 0, 0};
+            struct store_opts o = {path, 0, 0, 0};
             struct store_session s = {NULL, "car", NULL, "crash", NULL, NULL, (int64_t)run << 40, (double)NAN};
             char err[512];
             int64_t id;
@@ -281,7 +281,7 @@ static void full_disk(void **state)
     if (pid == 0) {
         char mnt[128], path[160], err[512];
         struct store *st;
-        struct store_opts o = {path, 0, 0};
+        struct store_opts o = {path, 0, 0, 0};
         struct store_stats stats;
         int flush_fail = 0;
         snprintf(mnt, sizeof(mnt), "%s/tmpfs", dir);

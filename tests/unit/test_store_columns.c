@@ -34,7 +34,7 @@ static int teardown(void **state)
 static struct store *open_store(void)
 {
     struct store *st;
-    struct store_opts o = {path, 0, 0};
+    struct store_opts o = {path, 0, 0, 0};
     char err[512];
     if (store_open(&st, &o, err, sizeof(err)) != 0) {
         print_error("%s\n", err);

@@ -66,7 +66,7 @@ static long root_offset(const char *table)
 
 static void damaged_during_a_run(void **state)
 {
-    struct store_opts o = {path, 0, 0};
+    struct store_opts o = {path, 0, 0, 0};
     struct store_session ss = {"d", "car", NULL, "test", NULL, NULL, 0, 0.0};
     struct store *st;
     char err[512];
