@@ -8,7 +8,8 @@
 #     -k REGEX  only the mutants whose id or description matches (grep -E)
 #     -o FILE   also write the report there (default: the scratch folder's report.txt)
 #     -l LIST   the mutant list (default: tests/mutation/mutants.txt)
-#   MUT_TESTS_EXCLUDE  ctest -E of what is never run (default: servers, UML, packaging, layout)
+#   MUT_TESTS_EXCLUDE  ctest -E of what is never run (default: servers, UML, browsers, the
+#                      fleet, packaging, layout)
 #   MUT_KEEP=1         keep the scratch folder
 #
 # The list: one mutant per line, four fields separated by " | ": the file, an exact fragment of
@@ -45,7 +46,7 @@ done
 [ -f "$list" ] || { echo "run.sh: no mutant list $list" >&2; exit 2; }
 command -v python3 > /dev/null || { echo "run.sh: python3 is needed to apply mutants" >&2; exit 2; }
 
-exclude=${MUT_TESTS_EXCLUDE:-'_uml|mqtt|daemon_host|package|slow|layout|man_pages|systemd_verify'}
+exclude=${MUT_TESTS_EXCLUDE:-'_uml|mqtt|daemon_host|daemon_faults|package|slow|layout|man_pages|systemd_verify|browser|fleet'}
 slow='^(cli|test_store|test_residual)$' # the second stage
 scratch=$(mktemp -d "${TMPDIR:-/tmp}/evtelem-mutation.XXXXXX")
 if [ "${MUT_KEEP:-0}" = 1 ]; then
@@ -87,6 +88,8 @@ else
   else
     (cd "$src" && find . -path './build*' -prune -o -type f -print0 | xargs -0 cp --parents -t "$tree")
   fi
+  # the installed npm packages (ignored by git; the reports embed their chart code)
+  [ -d "$src/node_modules" ] && [ ! -e "$tree/node_modules" ] && ln -s "$src/node_modules" "$tree/node_modules"
   echo "mutation: scratch copy in $scratch; configuring and building the unmutated tree"
   if ! nice -n 15 cmake -S "$tree" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo > "$log" 2>&1 ||
      ! nice -n 15 cmake --build "$build" -j2 >> "$log" 2>&1; then
