@@ -1,11 +1,13 @@
 /* store: the SQLite archive with batched writes, schema migrations and a size quota. */
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
+#include <unistd.h>
 
 #include <sqlite3.h>
 
@@ -13,6 +15,18 @@
 #include "store.h"
 
 #define MAX_EVICT 8
+
+/* Retention deletes a session a step at a time, each step one transaction of at most
+ * chunk_rows rows of one table, then a checkpoint that empties the WAL (field notes: one
+ * transaction for a whole session grows the WAL to the session's size, and on a full disk the
+ * delete that should make room fails). Measured here (4 KiB pages, bench/retention.sh): a
+ * step of 1000 rows writes 181 KB of WAL for samples, 119 KB for model (about 160 and 116 B
+ * per row plus ~30 KB of interior and freelist pages); 100 rows, 29 KB. A 2 h drive (72,000
+ * rows of each) takes 144 steps. */
+#define CHUNK_ROWS_MAX 1000
+#define CHUNK_ROWS_MIN 50
+#define STEP_WAL_PER_ROW_B 300  /* the measured worst (~290 B/row at 100 rows), rounded up */
+#define PROACTIVE_STEPS 8       /* steps per flush while the headroom is short */
 
 enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT };
 
@@ -24,9 +38,10 @@ enum {
 
 static const char *query_sql[Q_COUNT] = {
     "INSERT INTO sessions (name, vehicle, profile, source, boot_id, start_mono_ns, start_utc_s, "
-    "profile_sets) VALUES (?,?,?,?,?,?,?,?)",
+    "profile_sets, state, writer) VALUES (?,?,?,?,?,?,?,?,'open',?)",
     "UPDATE sessions SET start_mono_ns = ?, start_utc_s = ? WHERE id = ?",
-    "UPDATE sessions SET end_mono_ns = ?, end_utc_s = ?, summary = ? WHERE id = ?",
+    "UPDATE sessions SET end_mono_ns = ?, end_utc_s = ?, summary = ?, state = 'complete', "
+    "writer = NULL WHERE id = ?",
     "SELECT id, topic, payload, qos, retain FROM outbox WHERE id > ? ORDER BY id LIMIT ?",
     "DELETE FROM outbox WHERE id = ?",
     "DELETE FROM outbox WHERE id IN (SELECT id FROM outbox ORDER BY qos, id LIMIT ?)",
@@ -75,7 +90,18 @@ struct store {
     int version;
     int64_t outbox_rows;       /* rows in the outbox table: counted at open, then kept */
     int64_t outbox_last_id;    /* the newest committed outbox row's id */
+    int64_t max_pages;         /* the quota in pages */
+    int64_t headroom_pages;    /* free pages kept inside the quota before a batch is written */
+    int chunk_rows;            /* rows per retention step (its WAL fits the reserve) */
+    int64_t victim;            /* the session retention is deleting, or 0 */
+    int victim_table;          /* the table its steps have reached */
+    char writer[64];           /* "<boot id> <pid>", stored with the sessions this store opens */
+    struct {
+        int64_t session, rows;
+    } dropped[8];              /* rows the archive could not take, by session (the latest 8) */
 };
+
+static int evict_step(struct store *st);
 
 static int set_err(struct store *st, const char *what)
 {
@@ -175,13 +201,20 @@ static int migrate(struct store *st)
     return 0;
 }
 
-/* Caps the file below the free space so that SQLITE_FULL comes while the disk has room. */
+/* Caps the file below the free space so that SQLITE_FULL comes while the disk has room, and
+ * sizes what the WAL may need. The reserve (kept free outside the quota, for the WAL and the
+ * shm file) is a property of the disk, not of how full it is at this open: 4 MiB, or a quarter
+ * of the space the archive can have (its file and WAL plus the free space) on a small disk.
+ * (It was a quarter of the free space at open: a full disk left a reserve near 0 and the next
+ * delete could not fit its WAL.) Inside it: the autocheckpoint at a quarter, the largest
+ * transaction (a retention step: chunk_rows x STEP_WAL_PER_ROW_B, also a quarter; a batch of
+ * a second of data is ~10 KB, --raw's 1000 frames ~100 KB), the rest slack. */
 static int apply_quota(struct store *st, const struct store_opts *o)
 {
-    char dir[4096], *slash, sql[96];
+    char dir[4096], *slash, sql[96], wal[4200];
     struct statvfs fs;
     struct stat sb;
-    int64_t page, have = 0, free_b, quota, reserve;
+    int64_t page, have = 0, free_b, quota, reserve, ckpt_pages;
 
     if (query_int(st, "PRAGMA page_size", "reading page_size", &page) != 0)
         return -1;
@@ -194,30 +227,60 @@ static int apply_quota(struct store *st, const struct store_opts *o)
         strcpy(dir, ".");
     if (stat(o->path, &sb) == 0)
         have = (int64_t)sb.st_size;
+    snprintf(wal, sizeof(wal), "%s-wal", o->path);
+    if (stat(wal, &sb) == 0)
+        have += (int64_t)sb.st_size; /* checkpointed into the file, then truncated */
     if (statvfs(dir, &fs) != 0) {
         snprintf(st->err, sizeof(st->err), "%.300s: %s", dir, strerror(errno));
         return -1;
     }
     free_b = (int64_t)fs.f_bavail * (int64_t)fs.f_frsize;
-    /* room left for the WAL and the checkpoint: 8 MiB, or a quarter of a small disk */
-    reserve = o->reserve_bytes > 0 ? o->reserve_bytes : (free_b / 4 < (8 << 20) ? free_b / 4 : 8 << 20);
+    reserve = o->reserve_bytes > 0 ? o->reserve_bytes
+              : (have + free_b) / 4 < (4 << 20) ? (have + free_b) / 4 : 4 << 20;
     quota = have + free_b - reserve;
     if (o->quota_bytes > 0 && o->quota_bytes < quota)
         quota = o->quota_bytes;
     if (quota < 64 * page)
         quota = 64 * page;
     st->stats.quota_bytes = quota;
-    snprintf(sql, sizeof(sql), "PRAGMA max_page_count = %lld", (long long)(quota / page));
+    st->max_pages = quota / page;
+    /* room kept free before a batch: 1/32 of the quota, 16 pages to 1 MiB (a batch is less) */
+    st->headroom_pages = quota / 32 / page;
+    if (st->headroom_pages < 16)
+        st->headroom_pages = 16;
+    if (st->headroom_pages > (1 << 20) / page)
+        st->headroom_pages = (1 << 20) / page;
+    st->chunk_rows = (int)(reserve / 4 / STEP_WAL_PER_ROW_B);
+    if (st->chunk_rows > CHUNK_ROWS_MAX)
+        st->chunk_rows = CHUNK_ROWS_MAX;
+    if (st->chunk_rows < CHUNK_ROWS_MIN)
+        st->chunk_rows = CHUNK_ROWS_MIN;
+    snprintf(sql, sizeof(sql), "PRAGMA max_page_count = %lld", (long long)st->max_pages);
     if (exec(st, sql) != SQLITE_OK)
         return -1;
-    /* The WAL lives outside max_page_count: keep it inside the reserve (checkpoint at half of
-     * it, truncate back to a quarter). */
+    /* The WAL lives outside max_page_count: keep it inside the reserve (checkpoint at a
+     * quarter of it, truncate back to a quarter). */
+    ckpt_pages = reserve / 4 / page;
     snprintf(sql, sizeof(sql), "PRAGMA wal_autocheckpoint = %lld",
-             (long long)(reserve / 2 / page < 1000 ? (reserve / 2 / page > 16 ? reserve / 2 / page : 16) : 1000));
+             (long long)(ckpt_pages < 16 ? 16 : ckpt_pages > 1000 ? 1000 : ckpt_pages));
     if (exec(st, sql) != SQLITE_OK)
         return -1;
     snprintf(sql, sizeof(sql), "PRAGMA journal_size_limit = %lld", (long long)(reserve / 4));
     return exec(st, sql) == SQLITE_OK ? 0 : -1;
+}
+
+/* "<boot id> <pid>": who writes a session (kept with it while it is open). */
+static void read_writer(struct store *st)
+{
+    char boot[64] = "unknown";
+    FILE *f = fopen("/proc/sys/kernel/random/boot_id", "r");
+    if (f) {
+        if (!fgets(boot, sizeof(boot), f))
+            snprintf(boot, sizeof(boot), "unknown");
+        fclose(f);
+        boot[strcspn(boot, "\n")] = '\0';
+    }
+    snprintf(st->writer, sizeof(st->writer), "%.40s %ld", boot, (long)getpid());
 }
 
 int store_open(struct store **out, const struct store_opts *o, char *err, size_t len)
@@ -245,6 +308,7 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
         store_close(st);
         return -1;
     }
+    read_writer(st);
     for (int k = 0; k < S_COUNT; k++)
         if (sqlite3_prepare_v3(st->db, insert_sql[k], -1, SQLITE_PREPARE_PERSISTENT, &st->ins[k],
                                NULL) != SQLITE_OK) {
@@ -284,6 +348,8 @@ void store_close(struct store *st)
         return;
     if (st->db && st->nq)
         store_flush(st);
+    while (st->db && st->victim && evict_step(st) > 0)
+        ; /* a session being deleted goes whole, not half */
     free_queue(st);
     free(st->q);
     for (int k = 0; k < S_COUNT; k++)
@@ -483,32 +549,130 @@ static int write_row(struct store *st, const struct qrow *r)
     return rc;
 }
 
-/* Deletes the oldest closed session and its rows. Returns 0, or -1 if there is none. */
-static int evict_oldest(struct store *st)
+/* Empties the WAL into the file after a retention step. A reader holding a snapshot makes it
+ * SQLITE_BUSY (the WAL is then reused from its start once the reader moves on): not an error. */
+static int checkpoint(struct store *st)
 {
-    static const char *tables[] = {"frames", "lines", "signals", "samples", "model", "events"};
-    int64_t id;
-    char sql[128];
+    int rc = sqlite3_wal_checkpoint_v2(st->db, NULL, SQLITE_CHECKPOINT_TRUNCATE, NULL, NULL);
+    return rc == SQLITE_OK || rc == SQLITE_BUSY ? 0 : set_err(st, "checkpointing after a delete");
+}
 
-    if (query_int(st, "SELECT min(id) FROM sessions WHERE end_mono_ns IS NOT NULL",
-                  "finding a session to delete", &id) != 0 || id <= 0)
-        return -1;
-    if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK)
-        return -1;
-    for (size_t k = 0; k < sizeof(tables) / sizeof(tables[0]); k++) {
-        snprintf(sql, sizeof(sql), "DELETE FROM %s WHERE session = %lld", tables[k], (long long)id);
-        if (exec(st, sql) != SQLITE_OK) {
-            rollback(st);
+/* One retention step: marks the oldest closed session (complete, truncated or interrupted, by
+ * age) 'deleting', or goes on with the one marked; deletes at most chunk_rows rows of one of its
+ * tables, or at the end the session's row; then checkpoints. Each step is its own transaction
+ * (a crash between steps leaves a 'deleting' session, finished by the next step). Returns 1
+ * after a step, 0 when no session is left to delete, -1 with the message set. */
+static int evict_step(struct store *st)
+{
+    static const char *const del[] = {
+        "DELETE FROM frames WHERE rowid IN (SELECT rowid FROM frames WHERE session = ?1 LIMIT ?2)",
+        "DELETE FROM lines WHERE rowid IN (SELECT rowid FROM lines WHERE session = ?1 LIMIT ?2)",
+        "DELETE FROM signals WHERE rowid IN (SELECT rowid FROM signals WHERE session = ?1 LIMIT ?2)",
+        "DELETE FROM events WHERE rowid IN (SELECT rowid FROM events WHERE session = ?1 LIMIT ?2)",
+        "DELETE FROM samples WHERE session = ?1 AND mono_ns IN (SELECT mono_ns FROM samples "
+        "WHERE session = ?1 LIMIT ?2)",
+        "DELETE FROM model WHERE session = ?1 AND mono_ns IN (SELECT mono_ns FROM model "
+        "WHERE session = ?1 LIMIT ?2)",
+        "DELETE FROM sessions WHERE id = ?1",
+    };
+    const int n_del = (int)(sizeof(del) / sizeof(del[0]));
+    sqlite3_stmt *q;
+    int rc;
+
+    if (st->victim == 0) {
+        int64_t id;
+        char sql[96];
+        if (query_int(st, "SELECT coalesce((SELECT min(id) FROM sessions WHERE state = "
+                          "'deleting'), (SELECT min(id) FROM sessions WHERE end_mono_ns IS NOT "
+                          "NULL AND state <> 'open'))", "finding a session to delete", &id) != 0)
             return -1;
+        if (id <= 0)
+            return 0;
+        snprintf(sql, sizeof(sql), "UPDATE sessions SET state = 'deleting' WHERE id = %lld",
+                 (long long)id);
+        if (exec(st, sql) != SQLITE_OK)
+            return set_err(st, "marking a session for deletion");
+        st->victim = id;
+        st->victim_table = 0;
+    }
+    while (st->victim_table < n_del) {
+        int last = st->victim_table == n_del - 1;
+        if (sqlite3_prepare_v2(st->db, del[st->victim_table], -1, &q, NULL) != SQLITE_OK)
+            return set_err(st, "deleting an old session");
+        sqlite3_bind_int64(q, 1, st->victim);
+        if (!last)
+            sqlite3_bind_int(q, 2, st->chunk_rows);
+        rc = sqlite3_step(q);
+        sqlite3_finalize(q);
+        if (rc != SQLITE_DONE)
+            return set_err(st, "deleting an old session");
+        if (last) {
+            st->stats.evicted_sessions++;
+            st->victim = 0;
+            return checkpoint(st) == 0 ? 1 : -1;
         }
+        if (sqlite3_changes(st->db) > 0)
+            return checkpoint(st) == 0 ? 1 : -1;
+        st->victim_table++; /* this table holds no more of it */
     }
-    snprintf(sql, sizeof(sql), "DELETE FROM sessions WHERE id = %lld", (long long)id);
-    if (exec(st, sql) != SQLITE_OK || exec(st, "COMMIT") != SQLITE_OK) {
-        rollback(st);
+    return 1;
+}
+
+/* Free pages inside the quota (never-used ones and the freelist's), or -1. */
+static int64_t free_pages(struct store *st)
+{
+    int64_t used, freelist;
+    if (query_int(st, "PRAGMA page_count", "reading page_count", &used) != 0 ||
+        query_int(st, "PRAGMA freelist_count", "reading freelist_count", &freelist) != 0)
         return -1;
+    return st->max_pages - used + freelist;
+}
+
+/* Retention steps until the headroom is free and no session is half deleted, at most max_steps
+ * of them. Returns 1 if the headroom is free, 0 if it is not (no session left to delete, or
+ * the steps ran out), -1 with the message set. */
+static int make_room(struct store *st, int max_steps)
+{
+    for (int k = 0;; k++) {
+        int64_t f = free_pages(st);
+        int rc;
+        if (f < 0)
+            return -1;
+        if (f >= st->headroom_pages && st->victim == 0)
+            return 1;
+        if (k == max_steps)
+            return f >= st->headroom_pages;
+        if ((rc = evict_step(st)) <= 0)
+            return rc;
     }
-    exec(st, "PRAGMA wal_checkpoint(TRUNCATE)");
-    st->stats.evicted_sessions++;
+}
+
+/* Counts a dropped batch's rows against their sessions (the latest 8 sessions are kept). */
+static void note_dropped(struct store *st)
+{
+    const size_t n = sizeof(st->dropped) / sizeof(st->dropped[0]);
+    for (size_t i = 0; i < st->nq; i++) {
+        int64_t id = st->q[i].session;
+        size_t k;
+        if (id <= 0 || st->q[i].kind == S_OUTBOX)
+            continue;
+        for (k = 0; k < n && st->dropped[k].session != id; k++)
+            ;
+        if (k == n) { /* a new one replaces the oldest */
+            memmove(&st->dropped[1], &st->dropped[0], (n - 1) * sizeof(st->dropped[0]));
+            st->dropped[0].session = id;
+            st->dropped[0].rows = 0;
+            k = 0;
+        }
+        st->dropped[k].rows++;
+    }
+}
+
+static int64_t dropped_rows_of(struct store *st, int64_t id)
+{
+    for (size_t k = 0; k < sizeof(st->dropped) / sizeof(st->dropped[0]); k++)
+        if (st->dropped[k].session == id)
+            return st->dropped[k].rows;
     return 0;
 }
 
@@ -518,6 +682,9 @@ int store_flush(struct store *st)
 
     if (st->nq == 0)
         return 0;
+    /* room made before it is needed: a few steps per batch while the headroom is short (a
+     * failure here is kept in the message; the batch is still written if it fits) */
+    make_room(st, PROACTIVE_STEPS);
     for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
         int rc = exec(st, "BEGIN IMMEDIATE");
         int64_t outbox_n = 0, outbox_last = 0;
@@ -546,10 +713,12 @@ int store_flush(struct store *st)
         }
         set_err(st, "writing a batch");
         rollback(st);
-        if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
+        /* full: delete whole sessions, a step at a time, until the headroom is free */
+        if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
             break;
     }
     st->stats.dropped_rows += (int64_t)st->nq;
+    note_dropped(st);
     free_queue(st);
     return -1;
 }
@@ -571,13 +740,14 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
         sqlite3_bind_int64(q, 6, s->start_mono_ns);
         bind_real(q, 7, s->start_utc_s);
         sqlite3_bind_text(q, 8, s->profile_sets, -1, SQLITE_TRANSIENT);
+        sqlite3_bind_text(q, 9, st->writer, -1, SQLITE_STATIC);
         rc = sqlite3_step(q);
         sqlite3_reset(q);
         if (rc == SQLITE_DONE) {
             *id = sqlite3_last_insert_rowid(st->db);
             return 0;
         }
-        if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
+        if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
             break;
     }
     return set_err(st, "starting a session");
@@ -597,14 +767,117 @@ int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns,
     return rc == SQLITE_DONE ? 0 : set_err(st, "starting a session");
 }
 
+/* Closes a session from the rows it holds: its extent (first and last row; with no samples,
+ * its frames' or events'), and a summary computed from them, marked with the state and why. */
+static int close_from_rows(struct store *st, int64_t id, const char *state, const char *why)
+{
+    static const char *const sql =
+        "SELECT (SELECT count(*) FROM samples WHERE session = ?1), "
+        "coalesce((SELECT min(mono_ns) FROM samples WHERE session = ?1), (SELECT min(mono_ns) "
+        "FROM frames WHERE session = ?1), (SELECT min(mono_ns) FROM events WHERE session = ?1), "
+        "(SELECT start_mono_ns FROM sessions WHERE id = ?1)), "
+        "coalesce((SELECT max(mono_ns) FROM samples WHERE session = ?1), (SELECT max(mono_ns) "
+        "FROM frames WHERE session = ?1), (SELECT max(mono_ns) FROM events WHERE session = ?1), "
+        "(SELECT start_mono_ns FROM sessions WHERE id = ?1)), "
+        "(SELECT utc_s FROM samples WHERE session = ?1 ORDER BY mono_ns LIMIT 1), "
+        "(SELECT utc_s FROM samples WHERE session = ?1 ORDER BY mono_ns DESC LIMIT 1), "
+        "(SELECT energy_kwh FROM samples WHERE session = ?1 AND energy_kwh IS NOT NULL ORDER BY "
+        "mono_ns LIMIT 1), "
+        "(SELECT energy_kwh FROM samples WHERE session = ?1 AND energy_kwh IS NOT NULL ORDER BY "
+        "mono_ns DESC LIMIT 1), "
+        "(SELECT energy_kwh FROM model WHERE session = ?1 AND energy_kwh IS NOT NULL ORDER BY "
+        "mono_ns LIMIT 1), "
+        "(SELECT energy_kwh FROM model WHERE session = ?1 AND energy_kwh IS NOT NULL ORDER BY "
+        "mono_ns DESC LIMIT 1), "
+        "(SELECT soc_measured_current_pct FROM model WHERE session = ?1 AND "
+        "soc_measured_current_pct IS NOT NULL ORDER BY mono_ns LIMIT 1), "
+        "(SELECT soc_measured_current_pct FROM model WHERE session = ?1 AND "
+        "soc_measured_current_pct IS NOT NULL ORDER BY mono_ns DESC LIMIT 1), "
+        /* distance: each row's speed over the step before it (holes of over 2 s not bridged) */
+        "(SELECT sum(speed_mps * dt) FROM (SELECT speed_mps, (mono_ns - lag(mono_ns) OVER "
+        "(ORDER BY mono_ns)) / 1e9 AS dt FROM samples WHERE session = ?1) WHERE dt > 0 AND "
+        "dt <= 2.0)";
+    sqlite3_stmt *q;
+    int64_t n, t0, t1, lost;
+    double v[9];
+    char js[1024], num[3][32];
+    int rc;
+
+    store_flush(st); /* what it cannot take is counted (lost) */
+    lost = dropped_rows_of(st, id);
+    if (sqlite3_prepare_v2(st->db, sql, -1, &q, NULL) != SQLITE_OK)
+        return set_err(st, "reading a session's rows");
+    sqlite3_bind_int64(q, 1, id);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        set_err(st, "reading a session's rows");
+        sqlite3_finalize(q);
+        return -1;
+    }
+    n = sqlite3_column_int64(q, 0);
+    t0 = sqlite3_column_int64(q, 1);
+    t1 = sqlite3_column_int64(q, 2);
+    for (int k = 0; k < 9; k++)
+        v[k] = sqlite3_column_type(q, 3 + k) == SQLITE_NULL ? (double)NAN
+                                                         : sqlite3_column_double(q, 3 + k);
+    sqlite3_finalize(q);
+    /* v: utc first, last; energy measured first, last; model first, last; soc first, last;
+     * distance m. Energies over the rows held: last minus first of the running sums. */
+    {
+        double e = v[3] - v[2], m = v[5] - v[4];
+        const double x[3] = {isfinite(e) && e > 0.0 && isfinite(m) ? (m - e) / e * 100.0
+                                                                  : (double)NAN,
+                             v[6], v[7]};
+        for (int k = 0; k < 3; k++) {
+            if (isfinite(x[k]))
+                snprintf(num[k], sizeof(num[k]), "%.2f", x[k]);
+            else
+                snprintf(num[k], sizeof(num[k]), "null");
+        }
+        snprintf(js, sizeof(js),
+                 "{\"state\": \"%s\", \"duration_s\": %.1f, \"distance_km\": %.3f, "
+                 "\"energy_measured_kwh\": %.4f, \"energy_model_kwh\": %.4f, "
+                 "\"energy_error_pct\": %s, \"soc_start_pct\": %s, \"soc_end_pct\": %s, "
+                 "\"samples\": %lld, \"session\": %lld, \"rows_lost\": %lld, \"from_rows\": true, "
+                 "\"detail\": \"%.300s\"}",
+                 state, (double)(t1 - t0) / 1e9, isfinite(v[8]) ? v[8] / 1000.0 : 0.0,
+                 isfinite(e) ? e : 0.0, isfinite(m) ? m : 0.0, num[0], num[1], num[2],
+                 (long long)n, (long long)id, (long long)lost, why ? why : "");
+    }
+    for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
+        if (sqlite3_prepare_v2(st->db,
+                               "UPDATE sessions SET start_mono_ns = ?, end_mono_ns = ?, "
+                               "start_utc_s = coalesce(?, start_utc_s), end_utc_s = ?, "
+                               "summary = ?, state = ?, writer = NULL WHERE id = ?",
+                               -1, &q, NULL) != SQLITE_OK)
+            return set_err(st, "closing a session");
+        sqlite3_bind_int64(q, 1, t0);
+        sqlite3_bind_int64(q, 2, t1);
+        bind_real(q, 3, v[0]);
+        bind_real(q, 4, v[1]);
+        sqlite3_bind_text(q, 5, js, -1, SQLITE_STATIC);
+        sqlite3_bind_text(q, 6, state, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(q, 7, id);
+        rc = sqlite3_step(q);
+        sqlite3_finalize(q);
+        if (rc == SQLITE_DONE)
+            return 0;
+        if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
+            break;
+    }
+    return set_err(st, "closing a session");
+}
+
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json)
 {
     sqlite3_stmt *q = st->qs[Q_SESSION_END];
     int rc = SQLITE_ERROR;
 
-    if (store_flush(st) != 0)
-        return -1;
+    /* rows the archive could not take make it truncated: summary and extent from its rows */
+    store_flush(st);
+    if (dropped_rows_of(st, id) > 0)
+        return close_from_rows(st, id, "truncated",
+                               "the archive was full and no closed session was left to delete");
     for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
         sqlite3_reset(q);
         sqlite3_bind_int64(q, 1, end_mono_ns);
@@ -615,10 +888,28 @@ int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double 
         sqlite3_reset(q);
         if (rc == SQLITE_DONE)
             return 0;
-        if ((rc & 0xff) != SQLITE_FULL || evict_oldest(st) != 0)
+        if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
             break;
     }
     return set_err(st, "closing a session");
+}
+
+int store_session_interrupt(struct store *st, int64_t id, const char *why)
+{
+    return close_from_rows(st, id, "interrupted", why);
+}
+
+/* A session's writer ("<boot id> <pid>") still runs: same boot, and the pid exists. */
+static int writer_alive(const struct store *st, const char *writer)
+{
+    const char *sp = writer ? strrchr(writer, ' ') : NULL;
+    const char *mine = strrchr(st->writer, ' ');
+    long pid;
+    if (!sp || !mine || sp - writer != mine - st->writer ||
+        strncmp(writer, st->writer, (size_t)(sp - writer)) != 0 || strstr(writer, "unknown"))
+        return 0; /* another boot (or unknown): it is gone */
+    pid = strtol(sp + 1, NULL, 10);
+    return pid > 0 && (kill((pid_t)pid, 0) == 0 || errno == EPERM);
 }
 
 int store_outbox_add(struct store *st, const char *topic, const char *payload, int qos, int retain)
@@ -714,14 +1005,26 @@ void store_get_stats(struct store *st, struct store_stats *s)
 
 int store_close_orphans(struct store *st)
 {
-    int n;
-    if (exec(st, "UPDATE sessions SET end_mono_ns = coalesce((SELECT max(mono_ns) FROM samples "
-                 "WHERE session = sessions.id), start_mono_ns), summary = coalesce(summary, "
-                 "'{\"closed\": \"at the next start (the daemon stopped without closing it)\"}') "
-                 "WHERE end_mono_ns IS NULL") != SQLITE_OK)
-        return set_err(st, "closing sessions left open");
-    n = sqlite3_changes(st->db);
-    return n;
+    sqlite3_stmt *q;
+    int64_t ids[64];
+    int n = 0, closed = 0, rc;
+
+    /* (64 at a time: more are closed by the next call) */
+    if (sqlite3_prepare_v2(st->db, "SELECT id, writer FROM sessions WHERE end_mono_ns IS NULL "
+                                   "ORDER BY id", -1, &q, NULL) != SQLITE_OK)
+        return set_err(st, "finding sessions left open");
+    while (n < 64 && (rc = sqlite3_step(q)) == SQLITE_ROW)
+        if (!writer_alive(st, (const char *)sqlite3_column_text(q, 1)))
+            ids[n++] = sqlite3_column_int64(q, 0);
+    sqlite3_finalize(q);
+    for (int k = 0; k < n; k++) {
+        if (close_from_rows(st, ids[k], "interrupted",
+                            "closed at a later start: its writer stopped without closing it "
+                            "(killed, crashed or a power cut)") != 0)
+            return -1;
+        closed++;
+    }
+    return closed;
 }
 
 int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t *events)

@@ -6,8 +6,13 @@
  * complete or absent after a crash (WAL, synchronous=NORMAL: at most the last batch is lost
  * on power loss, never the file). The database never wedges on a full disk: its size is
  * capped with max_page_count below the free space, so SQLITE_FULL arrives while the disk still
- * has room; the store then deletes the oldest closed session and writes the batch again
- * (field notes: on a really full disk even DELETE fails in WAL mode).
+ * has room. Room is made before it is needed: while fewer than a headroom of pages is free
+ * inside the quota, each flush first runs a few retention steps, each deleting at most a chunk
+ * of the oldest closed session's rows in its own transaction, then emptying the WAL, so that no
+ * step's WAL outgrows the reserve (field notes: on a really full disk even DELETE fails in WAL
+ * mode, and one transaction deleting a session grows the WAL to the session's size). On
+ * SQLITE_FULL the steps go on until the headroom is free, and the batch is written again.
+ * A session whose rows the archive could not take is closed 'truncated' (schema/003).
  *
  * One thread. Ownership: the store owns its handle and queue; strings passed in are copied. */
 #ifndef EVTELEM_STORE_H
@@ -52,12 +57,20 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
  * needed). utc NAN = unknown. */
 int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns, double start_utc_s);
 
-/* Closes a session with its summary JSON (copied; may be NULL). Flushes first. */
+/* Closes a session with its summary JSON (copied; may be NULL), as 'complete'; if the archive
+ * dropped some of its rows, as 'truncated' with a summary computed from the rows it holds.
+ * Flushes first. */
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json);
 
-/* Closes the sessions a crash or power cut left open (end = their last sample). Returns how
- * many, or -1. */
+/* Closes a session cut short (SIGINT, SIGTERM, a failed ingest) as 'interrupted': its extent
+ * and summary computed from the rows it holds, why (copied; may be NULL) in the summary's
+ * "detail". Flushes first. Returns 0, or -1. */
+int store_session_interrupt(struct store *st, int64_t id, const char *why);
+
+/* Closes the sessions a crash, kill -9 or power cut left open, as 'interrupted' with their true
+ * extent and a summary from their rows; a session whose writer still runs (same boot, its pid
+ * alive: an ingest beside the daemon) is left alone. Returns how many, or -1. */
 int store_close_orphans(struct store *st);
 
 /* One aligned sample: NAN for a value that is not measured or stale (stored as NULL). */

@@ -157,3 +157,12 @@ set_tests_properties(daemon_nosource PROPERTIES TIMEOUT 60)
 add_test(NAME cli_limits COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_cli_limits.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli_limits PROPERTIES SKIP_RETURN_CODE 77)
+
+# Retention on a full 64 MiB tmpfs, filled about three times over by the real binary (issue 15
+# item 1; root and unshare, else skipped loudly; ~30 s; plain build: the ASan build is slower
+# and adds nothing to a shell test of the binary).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME cli_fulldisk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_fulldisk.sh
+           $<TARGET_FILE:evtelem>)
+  set_tests_properties(cli_fulldisk PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()

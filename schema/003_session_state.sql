@@ -1,0 +1,13 @@
+-- evtelem archive, version 3: what a session's rows are, and who writes it (issue 15).
+--   state: 'open' while it is written; 'complete'; 'truncated' (the archive could not take some
+--   of its rows: its summary is computed from the rows it holds); 'interrupted' (its ingest or
+--   daemon stopped before the end: SIGINT, SIGTERM, kill -9, a power cut; summary and extent
+--   from its rows); 'deleting' (retention is deleting it a step at a time: its rows are going).
+--   writer: "<boot id> <pid>" of the process writing an open session, so that a later start
+--   tells a live writer from a dead one (kill -9, a power cut) before it closes the session.
+ALTER TABLE sessions ADD COLUMN state TEXT NOT NULL DEFAULT 'complete';
+ALTER TABLE sessions ADD COLUMN writer TEXT;
+UPDATE sessions SET state = 'open' WHERE end_mono_ns IS NULL;
+-- closed by an earlier build at the next start, or after a failed ingest: cut short
+UPDATE sessions SET state = 'interrupted'
+ WHERE summary LIKE '{"closed": "at the next start%' OR summary LIKE '{"error": "ingest failed"}';

@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# test_fulldisk: `evtelem ingest` on a small filesystem of its own (a 64 MiB tmpfs in a private
+# mount namespace), filled several times over by drives of varied length: every new session
+# must be stored whole (its rows: 10 Hz x its duration, by hand), the sessions retention left
+# must be whole too, and integrity_check must pass after every ingest (issue 15, item 1).
+# Usage: test_fulldisk.sh PATH/TO/evtelem [SEED]
+set -u
+bin=$1
+seed=${2:-$(( $(date +%s) % 100000 ))}
+if [ "${EVTELEM_IN_NS:-}" != 1 ]; then
+  [ "$(id -u)" = 0 ] || { echo "SKIPPED: test_fulldisk needs root (a private tmpfs)" >&2; exit 77; }
+  command -v unshare > /dev/null || { echo "SKIPPED: test_fulldisk needs unshare" >&2; exit 77; }
+  command -v python3 > /dev/null || { echo "SKIPPED: test_fulldisk needs python3" >&2; exit 77; }
+  EVTELEM_IN_NS=1 exec unshare -m --propagation private "$0" "$bin" "$seed"
+  echo "SKIPPED: test_fulldisk: unshare -m failed" >&2
+  exit 77
+fi
+tmp=$(mktemp -d)
+trap 'umount "$tmp/disk" 2>/dev/null; rm -rf "$tmp"' EXIT
+mkdir "$tmp/disk"
+if ! mount -t tmpfs -o size=64m tmpfs "$tmp/disk"; then
+  echo "SKIPPED: test_fulldisk: cannot mount a 64 MiB tmpfs" >&2
+  exit 77
+fi
+echo "test_fulldisk: seed $seed"
+fails=0
+bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+
+# drives of 5 min to 2 h (a 2 h drive is ~19 MB in the archive: three fill the disk); the
+# first four are the issue's (four 2 h drives, then a 5 min one)
+durations="7200 7200 7200 7200 300"
+RANDOM=$seed
+for k in $(seq 1 12); do durations="$durations $(( (RANDOM % 24 + 1) * 300 ))"; done
+echo "test_fulldisk: drives (s): $durations"
+
+k=0
+for d in $durations; do
+  k=$((k + 1))
+  "$bin" synth --vehicle vw-beetle --seed $((seed + k)) --duration "$d" --bundle "$tmp/b$k" \
+    > /dev/null 2>&1 || { bad "synth $k"; continue; }
+  timeout 120 "$bin" ingest "$tmp/b$k" --db "$tmp/disk/a.db" --no-progress > "$tmp/out" 2> "$tmp/err"
+  rc=$?
+  rm -rf "$tmp/b$k"
+  [ $rc = 0 ] || bad "ingest $k ($d s): exit $rc: $(cat "$tmp/err")"
+  # the new session: 10 Hz over d seconds (the grid's first and last points: d x 10 + 1)
+  python3 - "$tmp/disk/a.db" "$d" "$k" <<'PY' || bad "ingest $k ($d s): see above"
+import json, sqlite3, sys
+db, d, k = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+c = sqlite3.connect(db)
+ok = True
+def fail(msg):
+    global ok
+    ok = False
+    print(f"FAIL: ingest {k} ({d} s): {msg}")
+ic = c.execute("PRAGMA integrity_check").fetchone()[0]
+if ic != "ok":
+    fail(f"integrity_check: {ic}")
+cols = [r[1] for r in c.execute("PRAGMA table_info(sessions)")]
+state = "state" in cols
+sid, summ = c.execute("SELECT id, summary FROM sessions ORDER BY id DESC LIMIT 1").fetchone()
+n = c.execute("SELECT count(*) FROM samples WHERE session = ?", (sid,)).fetchone()[0]
+if abs(n - (10 * d + 1)) > 1:
+    fail(f"session {sid} holds {n} samples, not {10 * d + 1}")
+# every session left: its summary's sample count is its rows', and it says it is complete
+for sid, summ, st in c.execute("SELECT id, summary, %s FROM sessions" % ("state" if state else "NULL")):
+    rows = c.execute("SELECT count(*) FROM samples WHERE session = ?", (sid,)).fetchone()[0]
+    s = json.loads(summ) if summ else {}
+    if s.get("samples") != rows:
+        fail(f"session {sid}: summary says {s.get('samples')} samples, it holds {rows}")
+    if state and st != "complete":  # not even "deleting": retention finishes a session it starts
+        fail(f"session {sid}: state {st}")
+used = c.execute("SELECT page_count * page_size FROM pragma_page_count, pragma_page_size").fetchone()[0]
+print(f"  ingest {k}: {d} s, session {sid}, {n} samples; {c.execute('SELECT count(*) FROM sessions').fetchone()[0]} sessions, archive {used / 1048576:.1f} MiB")
+sys.exit(0 if ok else 1)
+PY
+done
+df -k "$tmp/disk" | tail -1
+[ $fails = 0 ] && echo "test_fulldisk: all $k ingests stored" || echo "test_fulldisk: $fails failures (seed $seed)"
+[ $fails = 0 ]
