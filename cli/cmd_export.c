@@ -67,6 +67,7 @@ int cmd_export(int argc, char **argv)
         fprintf(stderr, "evtelem export: %s\n", err);
         return 1;
     }
+    export_warn_state("evtelem export", db, session);
     if (strcmp(fmt, "xlsx") == 0) {
         if (!out) {
             fputs("evtelem export: xlsx needs -o FILE.xlsx\n", stderr);

@@ -1,6 +1,7 @@
 /* cmd_ingest: `evtelem ingest` (a recorded bundle into the archive) and `evtelem sessions`. */
 #include <getopt.h>
 #include <math.h>
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,6 +12,7 @@
 #include "commands.h"
 #include "pipeline.h"
 #include "ingest.h"
+#include "output.h"
 #include "publish.h"
 #include "store.h"
 
@@ -60,9 +62,27 @@ static void usage(FILE *f)
 "                     when it has been inactive for --stop-after seconds (default 300); rows\n"
 "                     between sessions are not stored\n"
 "\n"
+"INTERRUPTION\n"
+"    SIGINT (Ctrl-C) or SIGTERM stops the ingest after the batch it is writing: the session\n"
+"    is closed with state 'interrupted' (evtelem sessions shows it), its extent and summary\n"
+"    computed from the rows it holds, and the exit status is 128 + the signal's number. A\n"
+"    session left open by an ingest or evtelemd that was killed (kill -9, a power cut) is\n"
+"    closed the same way by the next ingest into the archive (an open session whose writer\n"
+"    still runs is left alone). Interrupted sessions are deleted by age like the others when\n"
+"    the archive is full.\n"
+"\n"
 "EXIT STATUS\n"
-"    0 ingested (bad lines are counted and reported with file:line), 1 failure, 2 usage.\n",
+"    0 ingested (bad lines are counted and reported with file:line), 1 failure (also when the\n"
+"    archive was full and no closed session was left to delete: the session is stored as\n"
+"    'truncated'), 2 usage, 130 stopped by SIGINT, 143 by SIGTERM.\n",
         f);
+}
+
+static volatile sig_atomic_t stop_signal;
+
+static void on_stop(int sig)
+{
+    stop_signal = sig;
 }
 
 /* The sessions an ingest closed, printed after it (the progress bar owns the terminal). */
@@ -101,7 +121,7 @@ int cmd_ingest(int argc, char **argv)
         {"stop-after", required_argument, NULL, 'B'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL, 0, 0.0, 0.0, print_session,
-                             NULL};
+                             NULL, NULL};
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
@@ -231,10 +251,27 @@ int cmd_ingest(int argc, char **argv)
         fprintf(stderr, "evtelem ingest: %s: not a readable folder\n", io.bundle);
         return 1;
     }
+    {
+        /* no SA_RESTART: a blocking read returns, and the loops look at the flag */
+        struct sigaction sa;
+        memset(&sa, 0, sizeof(sa));
+        sa.sa_handler = on_stop;
+        sigemptyset(&sa.sa_mask);
+        sigaction(SIGINT, &sa, NULL);
+        sigaction(SIGTERM, &sa, NULL);
+        io.stop = &stop_signal;
+    }
     if (store_open(&st, &so, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem ingest: %s\n", err);
         return 1;
     }
+    rc = store_close_orphans(st);
+    if (rc < 0)
+        fprintf(stderr, "evtelem ingest: closing the sessions an earlier run left open: %s\n",
+                store_error(st));
+    else if (rc > 0)
+        fprintf(stderr, "evtelem ingest: %d sessions left open by a run that was killed closed "
+                        "as interrupted (their rows kept)\n", rc);
     if (po.host && publish_create(&io.pub, st, &po, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem ingest: %s\n", err);
         store_close(st);
@@ -252,6 +289,22 @@ int cmd_ingest(int argc, char **argv)
         mq_acked = ps.acked;
         mq_dropped = ps.dropped;
         mq_left = left;
+    }
+    if (rc == 0 && sum.interrupted) {
+        int64_t n = 0, ev = 0;
+        if (sum.session > 0)
+            store_session_counts(st, sum.session, &n, &ev);
+        store_close(st);
+        free(closed.s);
+        if (sum.session > 0)
+            fprintf(stderr, "evtelem ingest: interrupted by %s: session %lld closed as "
+                            "interrupted with the %lld samples it holds\n",
+                    sum.interrupted == SIGINT ? "SIGINT" : "SIGTERM", (long long)sum.session,
+                    (long long)n);
+        else
+            fprintf(stderr, "evtelem ingest: interrupted by %s between sessions\n",
+                    sum.interrupted == SIGINT ? "SIGINT" : "SIGTERM");
+        return 128 + sum.interrupted;
     }
     store_close(st);
     if (rc != 0) {
@@ -292,8 +345,8 @@ int cmd_ingest(int argc, char **argv)
         printf("  %ld bad input lines skipped; the first: %s\n", sum.parse_errors, sum.first_error);
     if (sum.rows_dropped > 0) {
         fprintf(stderr, "evtelem ingest: the archive could not take %ld rows (%ld batches): it is "
-                        "full and no closed session is left to make room\n", sum.rows_dropped,
-                sum.dropped_batches);
+                        "full and no closed session is left to make room; the session is stored "
+                        "as truncated\n", sum.rows_dropped, sum.dropped_batches);
         return 1;
     }
     if (mq_acked >= 0)
@@ -304,25 +357,34 @@ int cmd_ingest(int argc, char **argv)
 
 int cmd_sessions(int argc, char **argv)
 {
+    static const char *const usage_line = "usage: evtelem sessions --db FILE [--json]\n";
     sqlite3 *db;
     sqlite3_stmt *q;
     const char *path = NULL;
+    int json = 0, n = 0, has_state;
 
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--db") == 0 && i + 1 < argc)
             path = argv[++i];
+        else if (strcmp(argv[i], "--json") == 0)
+            json = 1;
         else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-            puts("usage: evtelem sessions --db FILE\n\nOne line per session of the archive: id, "
-                 "start (UTC when known), duration, vehicle, source, name.");
+            printf("%s\nOne line per session of the archive, tab-separated: id, start (UTC epoch "
+                   "s when known, else -), duration (or 'open'), vehicle, source, name, state.\n"
+                   "State: open (being written), complete, truncated (the archive was full: "
+                   "some rows were not stored), interrupted (SIGINT, SIGTERM, kill -9 or a "
+                   "power cut: its extent and summary come from the rows it holds), deleting "
+                   "(retention is deleting it).\n--json: one array of objects with the keys "
+                   "id, start_utc_s, duration_s, vehicle, source, name, state, samples (null "
+                   "where unknown).\n", usage_line);
             return 0;
         } else {
-            fprintf(stderr, "evtelem sessions: unexpected '%s'\nusage: evtelem sessions --db FILE\n",
-                    argv[i]);
+            fprintf(stderr, "evtelem sessions: unexpected '%s'\n%s", argv[i], usage_line);
             return 2;
         }
     }
     if (!path) {
-        fputs("usage: evtelem sessions --db FILE\n", stderr);
+        fputs(usage_line, stderr);
         return 2;
     }
     if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
@@ -330,15 +392,51 @@ int cmd_sessions(int argc, char **argv)
         sqlite3_close(db);
         return 1;
     }
+    /* an archive before schema 3 has no state: its sessions are open or closed */
+    has_state = sqlite3_prepare_v2(db, "SELECT state FROM sessions", -1, &q, NULL) == SQLITE_OK;
+    sqlite3_finalize(q);
     if (sqlite3_prepare_v2(db,
-                           "SELECT id, start_utc_s, (end_mono_ns - start_mono_ns) / 1e9, vehicle, "
-                           "source, name FROM sessions ORDER BY id",
+                           has_state
+                               ? "SELECT id, start_utc_s, (end_mono_ns - start_mono_ns) / 1e9, "
+                                 "vehicle, source, name, state, (SELECT count(*) FROM samples "
+                                 "WHERE session = sessions.id) FROM sessions ORDER BY id"
+                               : "SELECT id, start_utc_s, (end_mono_ns - start_mono_ns) / 1e9, "
+                                 "vehicle, source, name, CASE WHEN end_mono_ns IS NULL THEN "
+                                 "'open' ELSE 'complete' END, (SELECT count(*) FROM samples "
+                                 "WHERE session = sessions.id) FROM sessions ORDER BY id",
                            -1, &q, NULL) != SQLITE_OK) {
         fprintf(stderr, "evtelem sessions: %s: %s\n", path, sqlite3_errmsg(db));
         sqlite3_close(db);
         return 1;
     }
+    if (json)
+        putchar('[');
     while (sqlite3_step(q) == SQLITE_ROW) {
+        const char *name = sqlite3_column_type(q, 5) != SQLITE_NULL
+                               ? (const char *)sqlite3_column_text(q, 5) : NULL;
+        if (json) {
+            printf("%s\n  {\"id\": %lld, \"start_utc_s\": ", n++ ? "," : "",
+                   (long long)sqlite3_column_int64(q, 0));
+            for (int c = 1; c <= 2; c++) {
+                if (sqlite3_column_type(q, c) != SQLITE_NULL)
+                    printf(c == 1 ? "%.3f" : "%.1f", sqlite3_column_double(q, c));
+                else
+                    fputs("null", stdout);
+                fputs(c == 1 ? ", \"duration_s\": " : ", \"vehicle\": ", stdout);
+            }
+            out_json_str(stdout, (const char *)sqlite3_column_text(q, 3));
+            fputs(", \"source\": ", stdout);
+            out_json_str(stdout, (const char *)sqlite3_column_text(q, 4));
+            fputs(", \"name\": ", stdout);
+            if (name)
+                out_json_str(stdout, name);
+            else
+                fputs("null", stdout);
+            fputs(", \"state\": ", stdout);
+            out_json_str(stdout, (const char *)sqlite3_column_text(q, 6));
+            printf(", \"samples\": %lld}", (long long)sqlite3_column_int64(q, 7));
+            continue;
+        }
         printf("%lld", (long long)sqlite3_column_int64(q, 0));
         if (sqlite3_column_type(q, 1) != SQLITE_NULL)
             printf("\t%.0f", sqlite3_column_double(q, 1));
@@ -348,10 +446,12 @@ int cmd_sessions(int argc, char **argv)
             printf("\t%.0f s", sqlite3_column_double(q, 2));
         else
             printf("\topen");
-        printf("\t%s\t%s\t%s\n", (const char *)sqlite3_column_text(q, 3),
-               (const char *)sqlite3_column_text(q, 4),
-               sqlite3_column_type(q, 5) != SQLITE_NULL ? (const char *)sqlite3_column_text(q, 5) : "");
+        printf("\t%s\t%s\t%s\t%s\n", (const char *)sqlite3_column_text(q, 3),
+               (const char *)sqlite3_column_text(q, 4), name ? name : "",
+               (const char *)sqlite3_column_text(q, 6));
     }
+    if (json)
+        puts(n ? "\n]" : "]");
     sqlite3_finalize(q);
     sqlite3_close(db);
     return 0;

@@ -714,6 +714,8 @@ int cmd_residual(int argc, char **argv)
     }
     for (size_t i = 0; i < nd; i++) {
         int r;
+        if (i >= (size_t)n_files && !pg) /* a session cut short is said to be so */
+            export_warn_state("evtelem residual", db, sessions[i - (size_t)n_files]);
         if (i < (size_t)n_files)
             r = kinds[i] == IN_COMPARISON ? drive_read_comparison(&drv[i], files[i], err, sizeof(err))
                                           : drive_read_file(&drv[i], files[i], err, sizeof(err));

@@ -401,3 +401,44 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
     }
     return rc;
 }
+
+int export_session_state(const char *db_path, int64_t session, char *state, size_t len)
+{
+    sqlite3 *db;
+    sqlite3_stmt *q;
+    int rc = -1;
+
+    snprintf(state, len, "complete"); /* before schema 3: closed sessions had no state */
+    if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+        sqlite3_close(db);
+        return -1;
+    }
+    if (sqlite3_prepare_v2(db, "SELECT state FROM sessions WHERE id = ?", -1, &q, NULL) ==
+        SQLITE_OK) {
+        sqlite3_bind_int64(q, 1, session);
+        if (sqlite3_step(q) == SQLITE_ROW) {
+            snprintf(state, len, "%s", (const char *)sqlite3_column_text(q, 0));
+            rc = 0;
+        }
+        sqlite3_finalize(q);
+    } else
+        rc = 0;
+    sqlite3_close(db);
+    return rc;
+}
+
+void export_warn_state(const char *prog, const char *db_path, int64_t session)
+{
+    char state[32];
+    if (export_session_state(db_path, session, state, sizeof(state)) != 0 ||
+        strcmp(state, "complete") == 0)
+        return;
+    fprintf(stderr, "%s: warning: session %lld is %s: %s\n", prog, (long long)session, state,
+            strcmp(state, "interrupted") == 0
+                ? "its recording was cut short (SIGINT, SIGTERM, kill -9 or a power cut); its "
+                  "rows end where it stopped"
+            : strcmp(state, "truncated") == 0
+                ? "the archive was full and some of its rows were not stored"
+            : strcmp(state, "open") == 0 ? "it is still being written"
+                                         : "retention is deleting it");
+}

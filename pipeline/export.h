@@ -30,4 +30,11 @@ int export_session(const char *db_path, int64_t session, enum export_format fmt,
 int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, char *err,
                 size_t len);
 
+/* A session's state (schema/003: open, complete, truncated, interrupted, deleting; "complete"
+ * in an older archive) into state. Returns 0, or -1 if the archive or session is missing. */
+int export_session_state(const char *db_path, int64_t session, char *state, size_t len);
+
+/* Warns on stderr ("PROG: warning: session N is interrupted: ...") unless it is complete. */
+void export_warn_state(const char *prog, const char *db_path, int64_t session);
+
 #endif

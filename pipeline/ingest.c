@@ -156,6 +156,11 @@ static void note_event(void *ctx, double t_s, const char *name, const char *deta
     in->n_ev++;
 }
 
+static int stopping(const struct ingest_opts *o)
+{
+    return o->stop && *o->stop;
+}
+
 /* --raw: every frame into the session, flushed every 1000 */
 static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
 {
@@ -178,8 +183,8 @@ static int ev_cmp(const void *a, const void *b)
 
 /* Reads one recording through its source (src_file.c) into the series. A missing file is no
  * error (a bundle may lack the wind or the GPS). Returns 0, or -1 with errno. */
-static int read_log(struct inputs *in, const char *path, enum src_file_kind kind,
-                    const struct feed *feed, long *frames, long *decoded)
+static int read_log(const struct ingest_opts *o, struct inputs *in, const char *path,
+                    enum src_file_kind kind, const struct feed *feed, long *frames, long *decoded)
 {
     const struct sink k = {
         .push = push_series,
@@ -200,7 +205,7 @@ static int read_log(struct inputs *in, const char *path, enum src_file_kind kind
         s->ops->destroy(s);
         return rc;
     }
-    while (!s->ended && rc == 0 && !in->oom)
+    while (!s->ended && rc == 0 && !in->oom && !stopping(o))
         rc = s->ops->ready(s, 0);
     *frames += (long)s->st.frames;
     *decoded += (long)s->st.decoded;
@@ -357,7 +362,7 @@ static void pace(const struct ingest_opts *o, double wall0, double drive_s)
     double due = wall0 + drive_s / o->speed;
     for (;;) {
         double left = due - mono_now_s();
-        if (left <= 0.0)
+        if (left <= 0.0 || stopping(o))
             return;
         if (o->pub)
             publish_service(o->pub, (int)(left * 1000.0) + 1);
@@ -521,10 +526,12 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
 
     for (int k = 0; k < 3; k++) {
         snprintf(path, sizeof(path), "%s/%s", o->bundle, names[k]);
-        if (read_log(in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
+        if (read_log(o, in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
             snprintf(err, len, "%s: %s", path, strerror(errno));
             return -1;
         }
+        if (stopping(o))
+            return 0;
     }
     if (in->n_ev > 1) /* (in->ev is NULL when there are none) */
         qsort(in->ev, in->n_ev, sizeof(in->ev[0]), ev_cmp);
@@ -681,6 +688,11 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
         double target = r->t_start + (double)step;
         if (target > r->t_end + 20.0)
             break;
+        if (stopping(o)) { /* the batches so far are stored; the caller closes the session */
+            sum->session = pipeline_session(pl);
+            store_flush(st);
+            return 0;
+        }
         for (int ch = 0; ch < PIPE_COUNT; ch++) {
             while (idx[ch] < in->ch[ch].n && in->ch[ch].t[idx[ch]] <= target) {
                 pipeline_push(pl, ch, in->ch[ch].t[idx[ch]], in->ch[ch].v[idx[ch]]);
@@ -749,6 +761,10 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     }
     if (read_inputs(o, &in, &feed, err, len) != 0)
         goto out;
+    if (stopping(o)) {
+        rc = 0;
+        goto out;
+    }
     if ((run.n_step_details = tidy_inputs(&in, step_detail)) < 0) {
         snprintf(err, len, "out of memory");
         goto out;
@@ -771,11 +787,24 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     }
     rc = 0;
 out:
-    if (rc != 0 && pl && pipeline_session(pl) > 0)
-        pipeline_finish(pl); /* closed, so that retention can delete it */
-    else if (rc != 0 && !pl && sum->session > 0) {
-        /* closed, so that retention can delete it; its summary says why it is short */
-        store_session_end(st, sum->session, 0, NAN, "{\"error\": \"ingest failed\"}");
+    if (rc == 0 && stopping(o)) {
+        /* SIGINT or SIGTERM: the open session (if any) closed as interrupted, from its rows */
+        char why[64];
+        snprintf(why, sizeof(why), "stopped by signal %d (%s)", (int)*o->stop,
+                 *o->stop == SIGINT ? "SIGINT" : *o->stop == SIGTERM ? "SIGTERM" : "signal");
+        sum->interrupted = (int)*o->stop;
+        if (pl && pipeline_session(pl) > 0)
+            sum->session = pipeline_session(pl);
+        else if (pl || o->split)
+            sum->session = 0; /* between sessions: the closed ones are complete */
+        if (sum->session > 0 && store_session_interrupt(st, sum->session, why) != 0) {
+            snprintf(err, len, "%s", store_error(st));
+            rc = -1;
+        }
+    } else if (rc != 0 && (pl ? pipeline_session(pl) : sum->session) > 0) {
+        /* closed, so that retention can delete it; state and summary say it is short */
+        store_session_interrupt(st, pl ? pipeline_session(pl) : sum->session,
+                                "the ingest failed (its error message says why)");
     }
     pipeline_destroy(pl);
     free(sets_text);

@@ -17,6 +17,7 @@
 #ifndef EVTELEM_INGEST_H
 #define EVTELEM_INGEST_H
 
+#include <signal.h>
 #include <stdint.h>
 
 #include "pipeline.h"
@@ -37,6 +38,9 @@ struct ingest_opts {
     /* called for every session closed, or NULL */
     void (*on_session)(void *ctx, const struct pipeline_session *s);
     void *ctx;
+    /* set (to the signal's number) by a SIGINT or SIGTERM handler, or NULL: the ingest stops
+     * after the batch it is in and closes the open session as interrupted (its rows kept) */
+    volatile sig_atomic_t *stop;
 };
 
 /* Inputs and clocks of the whole bundle; the session fields are those of the last session
@@ -60,9 +64,12 @@ struct ingest_summary {
     long clock_steps;                       /* backward time steps found in the logs */
     int gps_offset_rejected;                /* the estimate was not trusted (see the summary) */
     char first_error[256];                  /* "file:line: why" of the first bad input */
+    int interrupted;                        /* the signal that stopped it (*stop), or 0 */
 };
 
-/* Ingests the bundle into st as one new session. Returns 0, or -1 with a message in err. */
+/* Ingests the bundle into st as one new session. Returns 0 (also when *o->stop stopped it:
+ * then sum->interrupted is the signal and sum->session the session closed as interrupted), or
+ * -1 with a message in err (the session begun is closed as interrupted). */
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len);
 

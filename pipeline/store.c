@@ -618,14 +618,16 @@ static int evict_step(struct store *st)
     return 1;
 }
 
-/* Free pages inside the quota (never-used ones and the freelist's), or -1. */
-static int64_t free_pages(struct store *st)
+/* Free pages inside the quota (never-used ones and the freelist's) into *out: negative when
+ * the file is over a quota lowered since it grew. Returns 0, or -1 with the message set. */
+static int free_pages(struct store *st, int64_t *out)
 {
     int64_t used, freelist;
     if (query_int(st, "PRAGMA page_count", "reading page_count", &used) != 0 ||
         query_int(st, "PRAGMA freelist_count", "reading freelist_count", &freelist) != 0)
         return -1;
-    return st->max_pages - used + freelist;
+    *out = st->max_pages - used + freelist;
+    return 0;
 }
 
 /* Retention steps until the headroom is free and no session is half deleted, at most max_steps
@@ -634,9 +636,9 @@ static int64_t free_pages(struct store *st)
 static int make_room(struct store *st, int max_steps)
 {
     for (int k = 0;; k++) {
-        int64_t f = free_pages(st);
+        int64_t f;
         int rc;
-        if (f < 0)
+        if (free_pages(st, &f) != 0)
             return -1;
         if (f >= st->headroom_pages && st->victim == 0)
             return 1;

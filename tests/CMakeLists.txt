@@ -166,3 +166,12 @@ if(NOT ENABLE_SANITIZERS)
            $<TARGET_FILE:evtelem>)
   set_tests_properties(cli_fulldisk PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
+
+# SIGINT, SIGTERM and kill -9 at random points of a 3 h ingest (seed printed): the session is
+# closed as interrupted with its rows' extent; export and residual warn; retention by age
+# (issue 15 items 2-3; ~40 s; plain build, as above).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME cli_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_interrupt.sh
+           $<TARGET_FILE:evtelem>)
+  set_tests_properties(cli_interrupt PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()

@@ -75,5 +75,26 @@ sys.exit(0 if ok else 1)
 PY
 done
 df -k "$tmp/disk" | tail -1
+
+# item 2: a drive larger than the whole quota, with nothing to delete, is cut short: exit 1,
+# state truncated, and its summary says what its rows say (it said 72000 samples, 7199.9 s)
+"$bin" synth --vehicle vw-beetle --seed "$seed" --duration 7200 --bundle "$tmp/big" > /dev/null 2>&1
+"$bin" ingest "$tmp/big" --db "$tmp/disk/t.db" --quota-mb 6 --no-progress > /dev/null 2> "$tmp/err"
+rc=$?
+[ $rc = 1 ] && grep -q "stored as truncated" "$tmp/err" || bad "truncated: exit $rc: $(cat "$tmp/err")"
+python3 - "$tmp/disk/t.db" <<'PY' || bad "truncated session"
+import json, sqlite3, sys
+c = sqlite3.connect(sys.argv[1])
+state, t0, t1, summ = c.execute("SELECT state, start_mono_ns, end_mono_ns, summary FROM sessions").fetchone()
+n, r0, r1 = c.execute("SELECT count(*), min(mono_ns), max(mono_ns) FROM samples").fetchone()
+s = json.loads(summ)
+print(f"  truncated: {state}, {n} samples of 72001, summary {s['samples']} samples, {s['duration_s']} s")
+assert state == "truncated", state
+assert 0 < n < 72001 and s["samples"] == n, (n, s)
+assert (t0, t1) == (r0, r1) and abs(s["duration_s"] - (r1 - r0) / 1e9) < 0.06, (t0, t1, r0, r1, s)
+assert s["rows_lost"] > 0 and s["state"] == "truncated", s
+assert c.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+PY
+"$bin" sessions --db "$tmp/disk/t.db" | grep -q "truncated$" || bad "sessions does not say truncated"
 [ $fails = 0 ] && echo "test_fulldisk: all $k ingests stored" || echo "test_fulldisk: $fails failures (seed $seed)"
 [ $fails = 0 ]
