@@ -252,12 +252,14 @@ int cmd_ingest(int argc, char **argv)
         return 1;
     }
     {
-        /* no SA_RESTART: a blocking read returns, and the loops look at the flag */
-        struct sigaction sa;
+        /* no SA_RESTART: a blocking read returns, and the loops look at the flag. A SIGINT
+         * ignored at start (a background job of a script, nohup) stays ignored. */
+        struct sigaction sa, was;
         memset(&sa, 0, sizeof(sa));
         sa.sa_handler = on_stop;
         sigemptyset(&sa.sa_mask);
-        sigaction(SIGINT, &sa, NULL);
+        if (sigaction(SIGINT, NULL, &was) != 0 || was.sa_handler != SIG_IGN)
+            sigaction(SIGINT, &sa, NULL);
         sigaction(SIGTERM, &sa, NULL);
         io.stop = &stop_signal;
     }

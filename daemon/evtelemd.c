@@ -615,7 +615,7 @@ static int open_archive(struct daemon *d, char *err, size_t len)
     if (n < 0)
         log_warnx("closing the sessions an earlier run left open: %s", store_error(d->st));
     else if (n > 0)
-        log_info("%d sessions left open by an earlier run closed at their last sample", n);
+        log_info("%d sessions left open by an earlier run closed as interrupted (their rows' extent)", n);
     return 0;
 }
 

@@ -62,6 +62,7 @@ PY
 
 sid=0
 killed=0
+set -m # job control: a background job's SIGINT is not ignored (evtelem keeps an ignored one)
 for round in $(seq 1 9); do
   case $((RANDOM % 3)) in 0) sig=INT ;; 1) sig=TERM ;; *) sig=KILL ;; esac
   delay=$(printf '0.%02d' $((RANDOM % 100)))
