@@ -28,6 +28,7 @@ static void usage(FILE *f)
 "                   [--mqtt HOST:PORT [--topic-root T] [--vehicle-id ID]\n"
 "                    [--mqtt-user U --mqtt-password P] [--mqtt-cafile F] [--ha-discovery[=PREFIX]]]\n"
 "                   [--realtime | --speed X] [--split [--start-after S] [--stop-after S]]\n"
+"                   [--force]\n"
 "\n"
 "DESCRIPTION\n"
 "    Decodes BUNDLE's can.log (candump -l, with the bundle's DBC and signal map, or the\n"
@@ -61,6 +62,13 @@ static void usage(FILE *f)
 "                     controller on the CAN) for --start-after seconds (default 3) and ends\n"
 "                     when it has been inactive for --stop-after seconds (default 300); rows\n"
 "                     between sessions are not stored\n"
+"    --force          store the bundle even if the archive holds it completely already.\n"
+"                     Without it, a bundle (identified by a hash of its files' names, sizes\n"
+"                     and contents) stored completely before is not stored again: ingest says\n"
+"                     so and exits 0. An interrupted or truncated session of the same bundle is\n"
+"                     deleted once the bundle has been stored whole. The options (--vehicle,\n"
+"                     --grid-hz, --split, ...) are not part of the identity: give --force to\n"
+"                     store the same bundle again with other ones.\n"
 "\n"
 "INTERRUPTION\n"
 "    SIGINT (Ctrl-C) or SIGTERM stops the ingest after the batch it is writing: the session\n"
@@ -118,10 +126,10 @@ int cmd_ingest(int argc, char **argv)
         {"realtime", no_argument, NULL, 'R'},      {"speed", required_argument, NULL, 's'},
         {"name", required_argument, NULL, 'N'},    {"ha-discovery", optional_argument, NULL, 'H'},
         {"split", no_argument, NULL, 'S'},         {"start-after", required_argument, NULL, 'A'},
-        {"stop-after", required_argument, NULL, 'B'},
+        {"stop-after", required_argument, NULL, 'B'}, {"force", no_argument, NULL, 'F'},
         {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
     struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL, 0, 0.0, 0.0, print_session,
-                             NULL, NULL};
+                             NULL, NULL, 0};
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
@@ -206,6 +214,7 @@ int cmd_ingest(int argc, char **argv)
             po.ha_prefix = optarg ? optarg : "homeassistant";
             break;
         case 'S': io.split = 1; break;
+        case 'F': io.force = 1; break;
         case 'A':
         case 'B': {
             double x = strtod(optarg, &end);
@@ -292,6 +301,14 @@ int cmd_ingest(int argc, char **argv)
         mq_dropped = ps.dropped;
         mq_left = left;
     }
+    if (rc == 0 && sum.already > 0) {
+        store_close(st);
+        free(closed.s);
+        printf("%s: already stored completely as session %lld (same content, %s); not stored "
+               "again (--force stores it again)\n", io.bundle, (long long)sum.already,
+               sum.bundle_hash);
+        return 0;
+    }
     if (rc == 0 && sum.interrupted) {
         int64_t n = 0, ev = 0;
         if (sum.session > 0)
@@ -351,6 +368,9 @@ int cmd_ingest(int argc, char **argv)
                         "as truncated\n", sum.rows_dropped, sum.dropped_batches);
         return 1;
     }
+    if (sum.replaced > 0)
+        printf("  %ld interrupted or truncated sessions of the same bundle replaced by this one\n",
+               sum.replaced);
     if (mq_acked >= 0)
         printf("  mqtt: %lld messages acknowledged by the broker, %lld dropped, %lld waiting\n",
                mq_acked, mq_dropped, mq_left);

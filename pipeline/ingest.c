@@ -4,6 +4,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <dirent.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -444,6 +445,8 @@ static void on_session_end(void *ctx, const struct pipeline_session *s)
 
     if (sum->session == 0 || r->o->split)
         sum->session = s->id; /* with --split: the last one */
+    if (r->o->split) /* (one session: set when it began) */
+        store_session_set_hash(r->st, s->id, sum->bundle_hash);
     sum->duration_s = s->t_end_s - s->t_start_s;
     sum->start_utc_s = s->start_utc_s;
     sum->distance_km = s->distance_km;
@@ -717,6 +720,92 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
     return 0;
 }
 
+static int name_cmp(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+#define FNV64_OFFSET 0xcbf29ce484222325ull
+#define FNV64_PRIME 0x100000001b3ull
+
+static uint64_t fnv1a(uint64_t h, const void *p, size_t n)
+{
+    const unsigned char *b = p;
+    for (size_t i = 0; i < n; i++)
+        h = (h ^ b[i]) * FNV64_PRIME;
+    return h;
+}
+
+int ingest_bundle_hash(const char *dir, char *out, size_t len, char *err, size_t elen)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    char **names = NULL, path[4200];
+    size_t n = 0, cap = 0;
+    uint64_t h = FNV64_OFFSET, total = 0;
+    int rc = -1;
+    static unsigned char buf[1 << 16];
+
+    if (!d) {
+        snprintf(err, elen, "%s: %s", dir, strerror(errno));
+        return -1;
+    }
+    while ((e = readdir(d))) {
+        if (e->d_name[0] == '.')
+            continue;
+        if (n == cap) {
+            size_t nc = cap ? 2 * cap : 16;
+            char **a = realloc(names, nc * sizeof(*a));
+            if (!a)
+                goto oom;
+            names = a;
+            cap = nc;
+        }
+        if (!(names[n] = strdup(e->d_name)))
+            goto oom;
+        n++;
+    }
+    if (n > 1)
+        qsort(names, n, sizeof(*names), name_cmp);
+    for (size_t i = 0; i < n; i++) {
+        struct stat sb;
+        FILE *f;
+        size_t got;
+        uint64_t size;
+        snprintf(path, sizeof(path), "%s/%s", dir, names[i]);
+        if (stat(path, &sb) != 0 || !S_ISREG(sb.st_mode))
+            continue; /* (a FIFO or a folder is not content: the ingest says what it is) */
+        if (!(f = fopen(path, "rb"))) {
+            snprintf(err, elen, "%s: %s", path, strerror(errno));
+            goto out;
+        }
+        size = (uint64_t)sb.st_size;
+        h = fnv1a(h, names[i], strlen(names[i]) + 1);
+        h = fnv1a(h, &size, sizeof(size));
+        while ((got = fread(buf, 1, sizeof(buf), f)) > 0) {
+            h = fnv1a(h, buf, got);
+            total += got;
+        }
+        if (ferror(f)) {
+            snprintf(err, elen, "%s: %s", path, strerror(errno));
+            fclose(f);
+            goto out;
+        }
+        fclose(f);
+    }
+    snprintf(out, len, "fnv1a64:%016llx:%llu", (unsigned long long)h, (unsigned long long)total);
+    rc = 0;
+    goto out;
+oom:
+    snprintf(err, elen, "%s: out of memory", dir);
+out:
+    closedir(d);
+    for (size_t i = 0; i < n; i++)
+        free(names[i]);
+    free(names);
+    return rc;
+}
+
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len)
 {
@@ -745,12 +834,26 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         goto out;
     }
     snprintf(src, sizeof(src), "bundle:%s", o->bundle);
+    if (ingest_bundle_hash(o->bundle, sum->bundle_hash, sizeof(sum->bundle_hash), err, len) != 0)
+        goto out;
+    if (!o->force) { /* stored completely already: not again (idempotent) */
+        int64_t partial;
+        if (store_bundle_find(st, sum->bundle_hash, &sum->already, &partial) != 0) {
+            snprintf(err, len, "%s", store_error(st));
+            goto out;
+        }
+        if (sum->already > 0) {
+            rc = 0;
+            goto out;
+        }
+    }
     sets_text = profile_sets_join((const char *const *)c.sets, c.n_sets);
     run.sets_text = sets_text;
     run.name = o->name ? o->name : c.name[0] ? c.name : NULL;
     if (!o->split) { /* one session, begun now: the raw frames are stored into it as read */
         struct store_session ss = {run.name, veh.name, c.vehicle, src, NULL, sets_text, 0, NAN};
-        if (store_session_begin(st, &ss, &sum->session) != 0) {
+        if (store_session_begin(st, &ss, &sum->session) != 0 ||
+            store_session_set_hash(st, sum->session, sum->bundle_hash) != 0) {
             snprintf(err, len, "%s", store_error(st));
             goto out;
         }
@@ -786,6 +889,15 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         sum->dropped_batches = (long)(ss2.dropped_rows > 0); /* the store counts rows */
     }
     rc = 0;
+    if (!stopping(o) && sum->rows_dropped == 0) {
+        /* stored whole: an interrupted or truncated ingest of the same bundle is replaced */
+        int n = store_bundle_drop_partial(st, sum->bundle_hash, sum->session);
+        if (n < 0) {
+            snprintf(err, len, "%s", store_error(st));
+            rc = -1;
+        } else
+            sum->replaced = n;
+    }
 out:
     if (rc == 0 && stopping(o)) {
         /* SIGINT or SIGTERM: the open session (if any) closed as interrupted, from its rows */
@@ -797,7 +909,8 @@ out:
             sum->session = pipeline_session(pl);
         else if (pl || o->split)
             sum->session = 0; /* between sessions: the closed ones are complete */
-        if (sum->session > 0 && store_session_interrupt(st, sum->session, why) != 0) {
+        if (sum->session > 0 && (store_session_set_hash(st, sum->session, sum->bundle_hash) != 0 ||
+                                 store_session_interrupt(st, sum->session, why) != 0)) {
             snprintf(err, len, "%s", store_error(st));
             rc = -1;
         }

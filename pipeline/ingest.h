@@ -41,6 +41,7 @@ struct ingest_opts {
     /* set (to the signal's number) by a SIGINT or SIGTERM handler, or NULL: the ingest stops
      * after the batch it is in and closes the open session as interrupted (its rows kept) */
     volatile sig_atomic_t *stop;
+    int force;                 /* store a bundle again even if it is stored completely */
 };
 
 /* Inputs and clocks of the whole bundle; the session fields are those of the last session
@@ -65,6 +66,11 @@ struct ingest_summary {
     int gps_offset_rejected;                /* the estimate was not trusted (see the summary) */
     char first_error[256];                  /* "file:line: why" of the first bad input */
     int interrupted;                        /* the signal that stopped it (*stop), or 0 */
+    int64_t already;                        /* the bundle is stored completely as this
+                                               session: nothing was stored (without force) */
+    long replaced;                          /* interrupted or truncated sessions of the same
+                                               bundle deleted after it was stored whole */
+    char bundle_hash[64];                   /* "fnv1a64:<hex>:<bytes>" */
 };
 
 /* Ingests the bundle into st as one new session. Returns 0 (also when *o->stop stopped it:
@@ -72,6 +78,12 @@ struct ingest_summary {
  * -1 with a message in err (the session begun is closed as interrupted). */
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
                   char *err, size_t len);
+
+/* The bundle's identity: FNV-1a 64 over the names, sizes and contents of the folder's
+ * regular files in name order, and their total size: "fnv1a64:<16 hex>:<bytes>" into out
+ * (at least 48 bytes). A content identity against accidents (the same drive ingested twice),
+ * not against an adversary. Returns 0, or -1 with a message in err. */
+int ingest_bundle_hash(const char *dir, char *out, size_t len, char *err, size_t elen);
 
 /* Offset (seconds) that best aligns b onto a (b's clock minus a's), by cross-correlation of the
  * two series resampled at step_s, searched over +-max_lag_s; *corr gets the correlation.

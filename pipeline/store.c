@@ -1038,3 +1038,81 @@ int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t
     snprintf(sql, sizeof(sql), "SELECT count(*) FROM events WHERE session = %lld", (long long)id);
     return query_int(st, sql, "counting a session's events", events);
 }
+
+int store_session_set_hash(struct store *st, int64_t id, const char *hash)
+{
+    sqlite3_stmt *q;
+    int rc;
+    if (sqlite3_prepare_v2(st->db, "UPDATE sessions SET bundle_hash = ? WHERE id = ?", -1, &q,
+                           NULL) != SQLITE_OK)
+        return set_err(st, "storing a bundle's hash");
+    sqlite3_bind_text(q, 1, hash, -1, SQLITE_STATIC);
+    sqlite3_bind_int64(q, 2, id);
+    rc = sqlite3_step(q);
+    sqlite3_finalize(q);
+    return rc == SQLITE_DONE ? 0 : set_err(st, "storing a bundle's hash");
+}
+
+int store_bundle_find(struct store *st, const char *hash, int64_t *complete_id, int64_t *others)
+{
+    sqlite3_stmt *q;
+    int rc;
+    *complete_id = 0;
+    *others = 0;
+    if (sqlite3_prepare_v2(st->db, "SELECT (SELECT min(id) FROM sessions WHERE bundle_hash = ?1 "
+                                   "AND state = 'complete'), (SELECT count(*) FROM sessions "
+                                   "WHERE bundle_hash = ?1 AND state IN ('interrupted', "
+                                   "'truncated'))", -1, &q, NULL) != SQLITE_OK)
+        return set_err(st, "looking for a bundle");
+    sqlite3_bind_text(q, 1, hash, -1, SQLITE_STATIC);
+    rc = sqlite3_step(q);
+    if (rc == SQLITE_ROW) {
+        *complete_id = sqlite3_column_int64(q, 0);
+        *others = sqlite3_column_int64(q, 1);
+    }
+    sqlite3_finalize(q);
+    return rc == SQLITE_ROW ? 0 : set_err(st, "looking for a bundle");
+}
+
+int store_bundle_drop_partial(struct store *st, const char *hash, int64_t keep_id)
+{
+    int n = 0;
+    for (;;) {
+        int64_t id;
+        char sql[200];
+        int rc;
+        sqlite3_stmt *q;
+        if (st->victim) { /* retention's half-deleted session first: it goes whole */
+            while ((rc = evict_step(st)) > 0 && st->victim)
+                ;
+            if (rc < 0)
+                return -1;
+        }
+        if (sqlite3_prepare_v2(st->db, "SELECT min(id) FROM sessions WHERE bundle_hash = ? AND "
+                                       "state IN ('interrupted', 'truncated') AND id <> ?",
+                               -1, &q, NULL) != SQLITE_OK)
+            return set_err(st, "looking for a bundle");
+        sqlite3_bind_text(q, 1, hash, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(q, 2, keep_id);
+        rc = sqlite3_step(q);
+        id = rc == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
+        sqlite3_finalize(q);
+        if (rc != SQLITE_ROW)
+            return set_err(st, "looking for a bundle");
+        if (id <= 0)
+            return n;
+        /* deleted as retention deletes: marked, then in bounded steps */
+        snprintf(sql, sizeof(sql), "UPDATE sessions SET state = 'deleting' WHERE id = %lld",
+                 (long long)id);
+        if (exec(st, sql) != SQLITE_OK)
+            return set_err(st, "replacing a cut-short session");
+        st->victim = id;
+        st->victim_table = 0;
+        while ((rc = evict_step(st)) > 0 && st->victim)
+            ;
+        if (rc < 0)
+            return -1;
+        st->stats.evicted_sessions--; /* replaced, not evicted */
+        n++;
+    }
+}

@@ -139,6 +139,14 @@ void store_get_stats(struct store *st, struct store_stats *s);
 /* A session's committed samples and events (queued rows not counted). Returns 0, or -1. */
 int store_session_counts(struct store *st, int64_t id, int64_t *samples, int64_t *events);
 
+/* Re-ingest (schema/003 bundle_hash): stores a session's bundle hash (borrowed); finds the
+ * first complete session of a hash (*complete_id, 0 if none) and counts its interrupted or
+ * truncated ones (*others); deletes those (except keep_id), in retention's bounded steps,
+ * returning how many. All return 0 (or the count), or -1 with the message set. */
+int store_session_set_hash(struct store *st, int64_t id, const char *hash);
+int store_bundle_find(struct store *st, const char *hash, int64_t *complete_id, int64_t *others);
+int store_bundle_drop_partial(struct store *st, const char *hash, int64_t keep_id);
+
 /* Errors: every function that can fail returns -1 (or NULL) and sets this message, which
  * stays until the next failure; none fails silently. The message (the store's storage). */
 const char *store_error(struct store *st);

@@ -11,3 +11,7 @@ UPDATE sessions SET state = 'open' WHERE end_mono_ns IS NULL;
 -- closed by an earlier build at the next start, or after a failed ingest: cut short
 UPDATE sessions SET state = 'interrupted'
  WHERE summary LIKE '{"closed": "at the next start%' OR summary LIKE '{"error": "ingest failed"}';
+-- bundle_hash: what `evtelem ingest` read, "fnv1a64:<hex>:<bytes>" over the bundle folder's
+-- files (names, sizes, contents), so that a bundle stored completely is not stored again.
+ALTER TABLE sessions ADD COLUMN bundle_hash TEXT;
+CREATE INDEX sessions_bundle_hash ON sessions(bundle_hash);

@@ -175,3 +175,11 @@ if(NOT ENABLE_SANITIZERS)
            $<TARGET_FILE:evtelem>)
   set_tests_properties(cli_interrupt PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
+
+# Re-ingest is idempotent: a bundle stored whole is not stored again (--force does), an
+# interrupted one is replaced (issue 15 item 4; ~35 s; plain build, as above).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME cli_reingest COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_reingest.sh
+           $<TARGET_FILE:evtelem>)
+  set_tests_properties(cli_reingest PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# test_reingest: ingesting a bundle is idempotent (issue 15, item 4). A bundle stored completely
+# is not stored again (exit 0, said so), also from another folder with the same files; --force
+# stores it again; one changed byte makes it another bundle; an interrupted ingest (SIGTERM, and
+# kill -9) is replaced by the complete one, its rows gone. Counts checked in SQL.
+# Usage: test_reingest.sh PATH/TO/evtelem
+set -u
+bin=$1
+command -v python3 > /dev/null || { echo "SKIPPED: test_reingest needs python3" >&2; exit 77; }
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+fails=0
+bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+db=$tmp/a.db
+q() { python3 -c "import sqlite3, sys; print(sqlite3.connect(sys.argv[1]).execute(sys.argv[2]).fetchone()[0])" "$db" "$1"; }
+ing() { "$bin" ingest "$@" --db "$db" --no-progress > "$tmp/out" 2> "$tmp/err"; }
+
+"$bin" synth --vehicle vw-beetle --seed 3 --duration 600 --bundle "$tmp/b" > /dev/null
+ing "$tmp/b" || bad "first ingest: $(cat "$tmp/err")"
+ing "$tmp/b"; rc=$?
+[ $rc = 0 ] || bad "second ingest: exit $rc"
+grep -q "already stored completely as session 1" "$tmp/out" || bad "second ingest said: $(cat "$tmp/out")"
+[ "$(q 'SELECT count(*) FROM sessions')" = 1 ] || bad "a second session was stored"
+[ "$(q 'SELECT count(*) FROM samples')" = 6001 ] || bad "rows: $(q 'SELECT count(*) FROM samples')"
+
+cp -r "$tmp/b" "$tmp/same" # the same files elsewhere: the same bundle
+ing "$tmp/same" && grep -q "already stored completely as session 1" "$tmp/out" || bad "copy: $(cat "$tmp/out")"
+
+ing "$tmp/b" --force || bad "--force: $(cat "$tmp/err")"
+[ "$(q 'SELECT count(*) FROM sessions')" = 2 ] || bad "--force did not store it again"
+
+# one byte changed (a digit of a wind speed): another bundle
+python3 - "$tmp/same/wind.nmea" <<'PY'
+import sys
+b = bytearray(open(sys.argv[1], "rb").read())
+i = b.index(b",", 40) + 1
+b[i] = ord("1") if b[i] != ord("1") else ord("2")
+open(sys.argv[1], "wb").write(b)
+PY
+ing "$tmp/same" || bad "changed bundle: $(cat "$tmp/err")"
+[ "$(q 'SELECT count(*) FROM sessions')" = 3 ] || bad "the changed bundle was not stored"
+
+# interrupted, then stored whole: the interrupted session is replaced
+"$bin" synth --vehicle vw-beetle --seed 4 --duration 7200 --bundle "$tmp/big" > /dev/null
+for sig in TERM KILL; do
+  set -m
+  "$bin" ingest "$tmp/big" --db "$db" --no-progress > /dev/null 2>&1 & pid=$!
+  sleep 1.0
+  kill -s $sig $pid
+  wait $pid 2> /dev/null
+  set +m
+  cut=$(q 'SELECT max(id) FROM sessions')
+  n_cut=$(q "SELECT count(*) FROM samples WHERE session = $cut")
+  [ "$n_cut" -gt 0 ] && [ "$n_cut" -lt 72001 ] || bad "SIG$sig: session $cut holds $n_cut samples"
+  ing "$tmp/big" || bad "after SIG$sig: $(cat "$tmp/err")"
+  grep -q "1 interrupted or truncated sessions of the same bundle replaced" "$tmp/out" ||
+    bad "after SIG$sig: $(cat "$tmp/out")"
+  [ "$(q "SELECT count(*) FROM sessions WHERE id = $cut")" = 0 ] || bad "SIG$sig: session $cut kept"
+  [ "$(q "SELECT count(*) FROM samples WHERE session = $cut")" = 0 ] || bad "SIG$sig: its rows kept"
+  new=$(q 'SELECT max(id) FROM sessions')
+  n=$(q "SELECT count(*) FROM samples WHERE session = $new")
+  [ "$(q "SELECT state FROM sessions WHERE id = $new")" = complete ] && [ $((n - 72001)) -le 1 ] &&
+    [ $((72001 - n)) -le 1 ] || bad "SIG$sig: the whole one: $n samples"
+  ing "$tmp/big" && grep -q "already stored completely as session $new" "$tmp/out" || bad "big again"
+  python3 -c "import sqlite3,sys; c=sqlite3.connect(sys.argv[1]); c.execute('DELETE FROM model WHERE session=$new'); c.execute('DELETE FROM samples WHERE session=$new'); c.execute('DELETE FROM sessions WHERE id=$new'); c.commit()" "$db"
+done
+[ "$(q 'PRAGMA integrity_check')" = ok ] || bad "integrity_check"
+[ $fails = 0 ] && echo "test_reingest: ok" || echo "test_reingest: $fails failures"
+[ $fails = 0 ]
