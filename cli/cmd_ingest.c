@@ -66,9 +66,10 @@ static void usage(FILE *f)
 "                     Without it, a bundle (identified by a hash of its files' names, sizes\n"
 "                     and contents) stored completely before is not stored again: ingest says\n"
 "                     so and exits 0. An interrupted or truncated session of the same bundle is\n"
-"                     deleted once the bundle has been stored whole. The options (--vehicle,\n"
-"                     --grid-hz, --split, ...) are not part of the identity: give --force to\n"
-"                     store the same bundle again with other ones.\n"
+"                     deleted once the bundle has been stored whole (not with --force, which\n"
+"                     replaces nothing). The options (--vehicle, --grid-hz, --split, ...) are\n"
+"                     not part of the identity: give --force to store the same bundle again\n"
+"                     with other ones.\n"
 "\n"
 "INTERRUPTION\n"
 "    SIGINT (Ctrl-C) or SIGTERM stops the ingest after the batch it is writing: the session\n"
@@ -392,7 +393,8 @@ int cmd_sessions(int argc, char **argv)
             json = 1;
         else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             printf("%s\nOne line per session of the archive, tab-separated: id, start (UTC epoch "
-                   "s when known, else -), duration (or 'open'), vehicle, source, name, state.\n"
+                   "s when known, else -), duration ('open' while open; followed by the state "
+                   "when it is not complete: '1872 s interrupted'), vehicle, source, name.\n"
                    "State: open (being written), complete, truncated (the archive was full: "
                    "some rows were not stored), interrupted (SIGINT, SIGTERM, kill -9 or a "
                    "power cut: its extent and summary come from the rows it holds), deleting "
@@ -464,13 +466,17 @@ int cmd_sessions(int argc, char **argv)
             printf("\t%.0f", sqlite3_column_double(q, 1));
         else
             printf("\t-");
-        if (sqlite3_column_type(q, 2) != SQLITE_NULL)
+        /* the state where "open" always was, after the duration when it is not complete:
+         * the columns (and a complete session's line) stay as they were */
+        if (sqlite3_column_type(q, 2) == SQLITE_NULL)
+            printf("\topen");
+        else if (strcmp((const char *)sqlite3_column_text(q, 6), "complete") == 0)
             printf("\t%.0f s", sqlite3_column_double(q, 2));
         else
-            printf("\topen");
-        printf("\t%s\t%s\t%s\t%s\n", (const char *)sqlite3_column_text(q, 3),
-               (const char *)sqlite3_column_text(q, 4), name ? name : "",
-               (const char *)sqlite3_column_text(q, 6));
+            printf("\t%.0f s %s", sqlite3_column_double(q, 2),
+                   (const char *)sqlite3_column_text(q, 6));
+        printf("\t%s\t%s\t%s\n", (const char *)sqlite3_column_text(q, 3),
+               (const char *)sqlite3_column_text(q, 4), name ? name : "");
     }
     if (json)
         puts(n ? "\n]" : "]");

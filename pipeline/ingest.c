@@ -692,6 +692,7 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
         if (target > r->t_end + 20.0)
             break;
         if (stopping(o)) { /* the batches so far are stored; the caller closes the session */
+            sum->interrupted = (int)*o->stop;
             sum->session = pipeline_session(pl);
             store_flush(st);
             return 0;
@@ -865,6 +866,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     if (read_inputs(o, &in, &feed, err, len) != 0)
         goto out;
     if (stopping(o)) {
+        sum->interrupted = (int)*o->stop;
         rc = 0;
         goto out;
     }
@@ -889,7 +891,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         sum->dropped_batches = (long)(ss2.dropped_rows > 0); /* the store counts rows */
     }
     rc = 0;
-    if (!stopping(o) && sum->rows_dropped == 0) {
+    if (!sum->interrupted && !o->force && sum->rows_dropped == 0) {
         /* stored whole: an interrupted or truncated ingest of the same bundle is replaced */
         int n = store_bundle_drop_partial(st, sum->bundle_hash, sum->session);
         if (n < 0) {
@@ -899,12 +901,13 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
             sum->replaced = n;
     }
 out:
-    if (rc == 0 && stopping(o)) {
-        /* SIGINT or SIGTERM: the open session (if any) closed as interrupted, from its rows */
+    if (rc == 0 && sum->interrupted) {
+        /* SIGINT or SIGTERM before the end: the open session (if any) closed as interrupted,
+         * from its rows (a signal after the last batch cut nothing: the ingest is complete) */
         char why[64];
-        snprintf(why, sizeof(why), "stopped by signal %d (%s)", (int)*o->stop,
-                 *o->stop == SIGINT ? "SIGINT" : *o->stop == SIGTERM ? "SIGTERM" : "signal");
-        sum->interrupted = (int)*o->stop;
+        snprintf(why, sizeof(why), "stopped by signal %d (%s)", sum->interrupted,
+                 sum->interrupted == SIGINT ? "SIGINT" : sum->interrupted == SIGTERM ? "SIGTERM"
+                                                                                : "signal");
         if (pl && pipeline_session(pl) > 0)
             sum->session = pipeline_session(pl);
         else if (pl || o->split)

@@ -65,7 +65,9 @@ struct ingest_summary {
     long clock_steps;                       /* backward time steps found in the logs */
     int gps_offset_rejected;                /* the estimate was not trusted (see the summary) */
     char first_error[256];                  /* "file:line: why" of the first bad input */
-    int interrupted;                        /* the signal that stopped it (*stop), or 0 */
+    int interrupted;                        /* the signal that stopped it before the end
+                                               (*stop), or 0 (also for one after the last
+                                               batch: nothing was cut) */
     int64_t already;                        /* the bundle is stored completely as this
                                                session: nothing was stored (without force) */
     long replaced;                          /* interrupted or truncated sessions of the same

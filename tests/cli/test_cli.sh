@@ -170,7 +170,7 @@ expect 1 "bundle.ini:3: \[bundle\] colour: unknown key" -- "$bin" ingest "$tmp/b
 # Session names: bundle.ini's name=, and --name over it
 printf '[bundle]\nname = from the ini\n' >"$tmp/bun/bundle.ini"
 expect 0 "" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --no-progress
-expect 0 "" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --no-progress --name "Lawrence loop"
+expect 0 "" -- "$bin" ingest "$tmp/bun" --db "$tmp/p.db" --no-progress --name "Lawrence loop" --force
 "$bin" sessions --db "$tmp/p.db" >"$tmp/sess.txt"
 grep -q "^2	.*	from the ini$" "$tmp/sess.txt" && grep -q "^3	.*	Lawrence loop$" "$tmp/sess.txt" &&
   [ "$(wc -l <"$tmp/sess.txt")" -eq 3 ] && ok || bad "session names: $(cat "$tmp/sess.txt")"

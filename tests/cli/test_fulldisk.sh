@@ -95,6 +95,7 @@ assert (t0, t1) == (r0, r1) and abs(s["duration_s"] - (r1 - r0) / 1e9) < 0.06, (
 assert s["rows_lost"] > 0 and s["state"] == "truncated", s
 assert c.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
 PY
-"$bin" sessions --db "$tmp/disk/t.db" | grep -q "truncated$" || bad "sessions does not say truncated"
+"$bin" sessions --db "$tmp/disk/t.db" | awk -F'\t' '$3 ~ /^[0-9]+ s truncated$/' | grep -q . ||
+  bad "sessions does not say truncated: $("$bin" sessions --db "$tmp/disk/t.db")"
 [ $fails = 0 ] && echo "test_fulldisk: all $k ingests stored" || echo "test_fulldisk: $fails failures (seed $seed)"
 [ $fails = 0 ]

@@ -67,7 +67,7 @@ for round in $(seq 1 9); do
   case $((RANDOM % 3)) in 0) sig=INT ;; 1) sig=TERM ;; *) sig=KILL ;; esac
   delay=$(printf '0.%02d' $((RANDOM % 100)))
   delay=$(( RANDOM % 4 )).${delay#0.}
-  "$bin" ingest "$tmp/b" --db "$db" --no-progress > "$tmp/out" 2> "$tmp/err" &
+  "$bin" ingest "$tmp/b" --db "$db" --no-progress --force > "$tmp/out" 2> "$tmp/err" &
   pid=$!
   sleep "$delay"
   kill -s $sig $pid 2> /dev/null
@@ -101,19 +101,21 @@ for round in $(seq 1 9); do
       python3 "$tmp/check.py" "$db" interrupted $sid || bad "round $round" ;;
     KILL)
       [ $rc = 137 ] || bad "round $round: kill -9: exit $rc"
-      "$bin" sessions --db "$db" | tail -1 | grep -q "open$" || bad "round $round: not open"
+      "$bin" sessions --db "$db" | tail -1 | awk -F'\t' '$3 == "open"' | grep -q . ||
+        bad "round $round: not open"
       killed=1 ;;
   esac
 done
 
 # a whole ingest: it closes what the last kill left, and is complete itself
-"$bin" ingest "$tmp/b" --db "$db" --no-progress > "$tmp/out" 2> "$tmp/err" || bad "final: $(cat "$tmp/err")"
+"$bin" ingest "$tmp/b" --db "$db" --no-progress --force > "$tmp/out" 2> "$tmp/err" || bad "final: $(cat "$tmp/err")"
 sid=$((sid + 1))
 [ $killed = 1 ] && { python3 "$tmp/check.py" "$db" interrupted $((sid - 1)) || bad "final: $((sid - 1))"; }
 python3 "$tmp/check.py" "$db" complete $sid || bad "final ingest"
 "$bin" sessions --db "$db" > "$tmp/list"
 cat "$tmp/list"
-[ "$(grep -c 'open$' "$tmp/list")" = 0 ] || bad "a session is still open"
+[ "$(awk -F'\t' '$3 == "open"' "$tmp/list" | wc -l)" = 0 ] || bad "a session is still open"
+awk -F'\t' '$3 ~ / s interrupted$/' "$tmp/list" | grep -q . || bad "sessions shows no interrupted one"
 "$bin" sessions --db "$db" --json | python3 -c "
 import json, sys
 s = json.load(sys.stdin)

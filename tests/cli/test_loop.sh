@@ -131,7 +131,7 @@ assert abs(d['before']['energy_error_pct'] - s['energy_error_pct']) <= 2.0
 assert d['identified'] is None or d['identified']['effect'] != 'headwind'
 PY
 # two sessions of one archive pool
-"$bin" ingest "$tmp/wb" --db "$tmp/wb.db" --no-progress >/dev/null 2>&1
+"$bin" ingest "$tmp/wb" --db "$tmp/wb.db" --no-progress --force >/dev/null 2>&1
 expect 0 "" -- "$bin" residual --db "$tmp/wb.db" --session 1 --session 2 --json
 check "$tmp/out" "len(d['drives'])==2" "two sessions"
 
