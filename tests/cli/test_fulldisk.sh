@@ -74,6 +74,29 @@ print(f"  ingest {k}: {d} s, session {sid}, {n} samples; {c.execute('SELECT coun
 sys.exit(0 if ok else 1)
 PY
 done
+# --quota-mb below the file: the file cannot shrink, so retention frees pages inside it until
+# the pages in use fit the quota; new drives are stored whole and the pages in use stay under it
+for d in 7200 3600 7200; do
+  k=$((k + 1))
+  "$bin" synth --vehicle vw-beetle --seed $((seed + k)) --duration "$d" --bundle "$tmp/b$k" \
+    > /dev/null 2>&1
+  timeout 120 "$bin" ingest "$tmp/b$k" --db "$tmp/disk/a.db" --quota-mb 30 --no-progress \
+    > /dev/null 2> "$tmp/err" || bad "quota ingest $k: $(cat "$tmp/err")"
+  rm -rf "$tmp/b$k"
+  python3 - "$tmp/disk/a.db" "$d" <<'PY' || bad "quota ingest $k ($d s)"
+import sqlite3, sys
+c = sqlite3.connect(sys.argv[1])
+d = int(sys.argv[2])
+sid, state = c.execute("SELECT id, state FROM sessions ORDER BY id DESC LIMIT 1").fetchone()
+n = c.execute("SELECT count(*) FROM samples WHERE session = ?", (sid,)).fetchone()[0]
+used = c.execute("SELECT (page_count - freelist_count) * page_size FROM pragma_page_count, "
+                 "pragma_freelist_count, pragma_page_size").fetchone()[0]
+print(f"  --quota-mb 30: session {sid} {state}, {n} samples; pages in use {used / 1048576:.1f} MiB")
+assert state == "complete" and abs(n - (10 * d + 1)) <= 1, (state, n)
+assert used <= 30 * 1048576, used
+assert c.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+PY
+done
 df -k "$tmp/disk" | tail -1
 
 # item 2: a drive larger than the whole quota, with nothing to delete, is cut short: exit 1,
