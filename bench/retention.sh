@@ -4,7 +4,8 @@
 # side by side with rows/s into an archive with room (a 512 MiB tmpfs), in one run,
 # alternating, 3 times each; and the largest WAL seen while deleting (polled every 10 ms)
 # against the reserve (4 MiB). Prints figures and ratios; never fails on time. Needs root
-# (private tmpfs mounts). Usage: bench/retention.sh [BUILD_DIR]
+# (private tmpfs mounts). One bundle is stored again and again: --force (re-ingest is
+# idempotent otherwise). Usage: bench/retention.sh [BUILD_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=$(realpath "${1:-build}/evtelem")
@@ -19,7 +20,7 @@ mount -t tmpfs -o size=64m tmpfs "$tmp/full"
 mount -t tmpfs -o size=512m tmpfs "$tmp/room"
 
 "$bin" synth --vehicle vw-beetle --seed 42 --duration 7200 --bundle "$tmp/b" > /dev/null
-for k in 1 2 3; do "$bin" ingest "$tmp/b" --db "$tmp/full/a.db" --no-progress > /dev/null; done
+for k in 1 2 3; do "$bin" ingest "$tmp/b" --db "$tmp/full/a.db" --no-progress --force > /dev/null; done
 
 now() { date +%s.%N; }
 rows() { # rows written by the newest session of archive $1: its samples and model rows
@@ -27,7 +28,7 @@ rows() { # rows written by the newest session of archive $1: its samples and mod
 }
 walmax=0
 ingest() { # ingest DB: the bundle into DB, its WAL polled meanwhile (both cases alike)
-  "$bin" ingest "$tmp/b" --db "$1" --no-progress > /dev/null & pid=$!
+  "$bin" ingest "$tmp/b" --db "$1" --no-progress --force > /dev/null & pid=$!
   while kill -0 $pid 2> /dev/null; do
     w=$(stat -c %s "$1-wal" 2> /dev/null || echo 0)
     [ "$1" = "$tmp/full/a.db" ] && [ "$w" -gt $walmax ] && walmax=$w
