@@ -92,7 +92,7 @@ async function main() {
   // phase 1: the sample drive at 20x, paused for 7 s in the middle
   const db = path.join(dir, 'a.db');
   const ingestArgs = (speed) => ['ingest', bundle, '--db', db, '--mqtt', `127.0.0.1:${tcp}`, '--vehicle-id', VID,
-                                 '--speed', String(speed), '--no-progress'];
+                                 '--speed', String(speed), '--no-progress', '--force']; // one bundle, two sessions
   const t0 = Date.now();
   let ingest = spawn(evtelem, ingestArgs(20), { stdio: ['ignore', 'ignore', fs.openSync(path.join(dir, 'ingest1.log'), 'w')] });
   procs.push(() => ingest);
