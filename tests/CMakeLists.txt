@@ -183,3 +183,11 @@ if(NOT ENABLE_SANITIZERS)
            $<TARGET_FILE:evtelem>)
   set_tests_properties(cli_reingest PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
+
+# evtelemd's start closes what a killed ingest left open, as interrupted with its rows' extent,
+# and leaves a running ingest's session alone (issue 15 item 3; ~7 s; plain build, as above).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME daemon_orphans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_daemon_orphans.sh
+           ${CMAKE_BINARY_DIR})
+  set_tests_properties(daemon_orphans PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+endif()
