@@ -218,6 +218,10 @@ static int apply_quota(struct store *st, const struct store_opts *o)
 
     if (query_int(st, "PRAGMA page_size", "reading page_size", &page) != 0)
         return -1;
+    if (page <= 0) { /* (SQLite's pages are 512 to 65536 bytes: never, but divided by below) */
+        snprintf(st->err, sizeof(st->err), "page_size %lld", (long long)page);
+        return -1;
+    }
 
     snprintf(dir, sizeof(dir), "%s", o->path);
     slash = strrchr(dir, '/');
