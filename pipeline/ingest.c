@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <dirent.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -192,6 +193,11 @@ static void note_event(void *ctx, double t_s, const char *name, const char *deta
     in->n_ev++;
 }
 
+static int stopping(const struct ingest_opts *o)
+{
+    return o->stop && *o->stop;
+}
+
 /* --raw: every frame into the session, 4096 to a transaction (a quarter of the commits of
  * 1000, each of which rewrites the last pages of the table and its index; bench/raw.sh) */
 static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
@@ -215,8 +221,8 @@ static int ev_cmp(const void *a, const void *b)
 
 /* Reads one recording through its source (src_file.c) into the series. A missing file is no
  * error (a bundle may lack the wind or the GPS). Returns 0, or -1 with errno. */
-static int read_log(struct inputs *in, const char *path, enum src_file_kind kind,
-                    const struct feed *feed, long *frames, long *decoded)
+static int read_log(const struct ingest_opts *o, struct inputs *in, const char *path,
+                    enum src_file_kind kind, const struct feed *feed, long *frames, long *decoded)
 {
     const struct sink k = {
         .push = push_series,
@@ -237,7 +243,7 @@ static int read_log(struct inputs *in, const char *path, enum src_file_kind kind
         s->ops->destroy(s);
         return rc;
     }
-    while (!s->ended && rc == 0 && !in->oom)
+    while (!s->ended && rc == 0 && !in->oom && !stopping(o))
         rc = s->ops->ready(s, 0);
     *frames += (long)s->st.frames;
     *decoded += (long)s->st.decoded;
@@ -394,7 +400,7 @@ static void pace(const struct ingest_opts *o, double wall0, double drive_s)
     double due = wall0 + drive_s / o->speed;
     for (;;) {
         double left = due - mono_now_s();
-        if (left <= 0.0)
+        if (left <= 0.0 || stopping(o))
             return;
         if (o->pub)
             publish_service(o->pub, (int)(left * 1000.0) + 1);
@@ -476,6 +482,8 @@ static void on_session_end(void *ctx, const struct pipeline_session *s)
 
     if (sum->session == 0 || r->o->split)
         sum->session = s->id; /* with --split: the last one */
+    if (r->o->split) /* (one session: set when it began) */
+        store_session_set_hash(r->st, s->id, sum->bundle_hash);
     sum->duration_s = s->t_end_s - s->t_start_s;
     sum->start_utc_s = s->start_utc_s;
     sum->distance_km = s->distance_km;
@@ -593,10 +601,12 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
     for (int k = 0; k < 3; k++) {
         if (bundle_path(path, sizeof(path), o->bundle, names[k], err, len) != 0)
             return -1;
-        if (read_log(in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
+        if (read_log(o, in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
             snprintf(err, len, "%s: %s", path, fileio_strerror(errno));
             return -1;
         }
+        if (stopping(o))
+            return 0;
     }
     if (in->n_ev > 1) /* (in->ev is NULL when there are none) */
         qsort(in->ev, in->n_ev, sizeof(in->ev[0]), ev_cmp);
@@ -753,6 +763,12 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
         double target = r->t_start + (double)step;
         if (target > r->t_end + 20.0)
             break;
+        if (stopping(o)) { /* the batches so far are stored; the caller closes the session */
+            sum->interrupted = (int)*o->stop;
+            sum->session = pipeline_session(pl);
+            store_flush(st);
+            return 0;
+        }
         for (int ch = 0; ch < PIPE_COUNT; ch++) {
             while (idx[ch] < in->ch[ch].n && in->ch[ch].t[idx[ch]] <= target) {
                 pipeline_push(pl, ch, in->ch[ch].t[idx[ch]], in->ch[ch].v[idx[ch]]);
@@ -775,6 +791,92 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
     sum->samples = pipeline_steps(pl);
     sum->sessions = pipeline_sessions_closed(pl);
     return 0;
+}
+
+static int name_cmp(const void *a, const void *b)
+{
+    return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+#define FNV64_OFFSET 0xcbf29ce484222325ull
+#define FNV64_PRIME 0x100000001b3ull
+
+static uint64_t fnv1a(uint64_t h, const void *p, size_t n)
+{
+    const unsigned char *b = p;
+    for (size_t i = 0; i < n; i++)
+        h = (h ^ b[i]) * FNV64_PRIME;
+    return h;
+}
+
+int ingest_bundle_hash(const char *dir, char *out, size_t len, char *err, size_t elen)
+{
+    DIR *d = opendir(dir);
+    struct dirent *e;
+    char **names = NULL, path[4200];
+    size_t n = 0, cap = 0;
+    uint64_t h = FNV64_OFFSET, total = 0;
+    int rc = -1;
+    static unsigned char buf[1 << 16];
+
+    if (!d) {
+        snprintf(err, elen, "%s: %s", dir, strerror(errno));
+        return -1;
+    }
+    while ((e = readdir(d))) {
+        if (e->d_name[0] == '.')
+            continue;
+        if (n == cap) {
+            size_t nc = cap ? 2 * cap : 16;
+            char **a = realloc(names, nc * sizeof(*a));
+            if (!a)
+                goto oom;
+            names = a;
+            cap = nc;
+        }
+        if (!(names[n] = strdup(e->d_name)))
+            goto oom;
+        n++;
+    }
+    if (n > 1)
+        qsort(names, n, sizeof(*names), name_cmp);
+    for (size_t i = 0; i < n; i++) {
+        struct stat sb;
+        FILE *f;
+        size_t got;
+        uint64_t size;
+        snprintf(path, sizeof(path), "%s/%s", dir, names[i]);
+        if (stat(path, &sb) != 0 || !S_ISREG(sb.st_mode))
+            continue; /* (a FIFO or a folder is not content: the ingest says what it is) */
+        if (!(f = fopen(path, "rb"))) {
+            snprintf(err, elen, "%s: %s", path, strerror(errno));
+            goto out;
+        }
+        size = (uint64_t)sb.st_size;
+        h = fnv1a(h, names[i], strlen(names[i]) + 1);
+        h = fnv1a(h, &size, sizeof(size));
+        while ((got = fread(buf, 1, sizeof(buf), f)) > 0) {
+            h = fnv1a(h, buf, got);
+            total += got;
+        }
+        if (ferror(f)) {
+            snprintf(err, elen, "%s: %s", path, strerror(errno));
+            fclose(f);
+            goto out;
+        }
+        fclose(f);
+    }
+    snprintf(out, len, "fnv1a64:%016llx:%llu", (unsigned long long)h, (unsigned long long)total);
+    rc = 0;
+    goto out;
+oom:
+    snprintf(err, elen, "%s: out of memory", dir);
+out:
+    closedir(d);
+    for (size_t i = 0; i < n; i++)
+        free(names[i]);
+    free(names);
+    return rc;
 }
 
 int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_summary *sum,
@@ -805,12 +907,26 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         goto out;
     }
     snprintf(src, sizeof(src), "bundle:%s", o->bundle);
+    if (ingest_bundle_hash(o->bundle, sum->bundle_hash, sizeof(sum->bundle_hash), err, len) != 0)
+        goto out;
+    if (!o->force) { /* stored completely already: not again (idempotent) */
+        int64_t partial;
+        if (store_bundle_find(st, sum->bundle_hash, &sum->already, &partial) != 0) {
+            snprintf(err, len, "%s", store_error(st));
+            goto out;
+        }
+        if (sum->already > 0) {
+            rc = 0;
+            goto out;
+        }
+    }
     sets_text = profile_sets_join((const char *const *)c.sets, c.n_sets);
     run.sets_text = sets_text;
     run.name = o->name ? o->name : c.name[0] ? c.name : NULL;
     if (!o->split) { /* one session, begun now: the raw frames are stored into it as read */
         struct store_session ss = {run.name, veh.name, c.vehicle, src, NULL, sets_text, 0, NAN};
-        if (store_session_begin(st, &ss, &sum->session) != 0) {
+        if (store_session_begin(st, &ss, &sum->session) != 0 ||
+            store_session_set_hash(st, sum->session, sum->bundle_hash) != 0) {
             snprintf(err, len, "%s", store_error(st));
             goto out;
         }
@@ -821,6 +937,11 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     }
     if (read_inputs(o, &in, &feed, err, len) != 0)
         goto out;
+    if (stopping(o)) {
+        sum->interrupted = (int)*o->stop;
+        rc = 0;
+        goto out;
+    }
     if ((run.n_step_details = tidy_inputs(&in, step_detail)) < 0) {
         snprintf(err, len, "out of memory");
         goto out;
@@ -842,12 +963,36 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         sum->dropped_batches = (long)(ss2.dropped_rows > 0); /* the store counts rows */
     }
     rc = 0;
+    if (!sum->interrupted && !o->force && sum->rows_dropped == 0) {
+        /* stored whole: an interrupted or truncated ingest of the same bundle is replaced */
+        int n = store_bundle_drop_partial(st, sum->bundle_hash, sum->session);
+        if (n < 0) {
+            snprintf(err, len, "%s", store_error(st));
+            rc = -1;
+        } else
+            sum->replaced = n;
+    }
 out:
-    if (rc != 0 && pl && pipeline_session(pl) > 0)
-        pipeline_finish(pl); /* closed, so that retention can delete it */
-    else if (rc != 0 && !pl && sum->session > 0) {
-        /* closed, so that retention can delete it; its summary says why it is short */
-        store_session_end(st, sum->session, 0, NAN, "{\"error\": \"ingest failed\"}");
+    if (rc == 0 && sum->interrupted) {
+        /* SIGINT or SIGTERM before the end: the open session (if any) closed as interrupted,
+         * from its rows (a signal after the last batch cut nothing: the ingest is complete) */
+        char why[64];
+        snprintf(why, sizeof(why), "stopped by signal %d (%s)", sum->interrupted,
+                 sum->interrupted == SIGINT ? "SIGINT" : sum->interrupted == SIGTERM ? "SIGTERM"
+                                                                                : "signal");
+        if (pl && pipeline_session(pl) > 0)
+            sum->session = pipeline_session(pl);
+        else if (pl || o->split)
+            sum->session = 0; /* between sessions: the closed ones are complete */
+        if (sum->session > 0 && (store_session_set_hash(st, sum->session, sum->bundle_hash) != 0 ||
+                                 store_session_interrupt(st, sum->session, why) != 0)) {
+            snprintf(err, len, "%s", store_error(st));
+            rc = -1;
+        }
+    } else if (rc != 0 && (pl ? pipeline_session(pl) : sum->session) > 0) {
+        /* closed, so that retention can delete it; state and summary say it is short */
+        store_session_interrupt(st, pl ? pipeline_session(pl) : sum->session,
+                                "the ingest failed (its error message says why)");
     }
     pipeline_destroy(pl);
     free(sets_text);

@@ -179,3 +179,37 @@ target_link_libraries(test_record_full PRIVATE evtelemd_core m)
 add_test(NAME record_full COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/daemon/test_record_full.sh
          $<TARGET_FILE:test_record_full>)
 set_tests_properties(record_full PROPERTIES TIMEOUT 60 SKIP_RETURN_CODE 77)
+
+# Retention on a full 64 MiB tmpfs, filled about three times over by the real binary (issue 15
+# item 1; root and unshare, else skipped loudly; ~30 s; plain build: the ASan build is slower
+# and adds nothing to a shell test of the binary).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME cli_fulldisk COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_fulldisk.sh
+           $<TARGET_FILE:evtelem>)
+  set_tests_properties(cli_fulldisk PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
+
+# SIGINT, SIGTERM and kill -9 at random points of a 3 h ingest (seed printed): the session is
+# closed as interrupted with its rows' extent; export and residual warn; retention by age
+# (issue 15 items 2-3; ~40 s; plain build, as above).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME cli_interrupt COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_interrupt.sh
+           $<TARGET_FILE:evtelem>)
+  set_tests_properties(cli_interrupt PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
+
+# Re-ingest is idempotent: a bundle stored whole is not stored again (--force does), an
+# interrupted one is replaced (issue 15 item 4; ~35 s; plain build, as above).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME cli_reingest COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_reingest.sh
+           $<TARGET_FILE:evtelem>)
+  set_tests_properties(cli_reingest PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()
+
+# evtelemd's start closes what a killed ingest left open, as interrupted with its rows' extent,
+# and leaves a running ingest's session alone (issue 15 item 3; ~7 s; plain build, as above).
+if(NOT ENABLE_SANITIZERS)
+  add_test(NAME daemon_orphans COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_daemon_orphans.sh
+           ${CMAKE_BINARY_DIR})
+  set_tests_properties(daemon_orphans PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+endif()
