@@ -38,8 +38,10 @@ enum {
 };
 
 static const char *query_sql[Q_COUNT] = {
-    "INSERT INTO sessions (name, vehicle, profile, source, boot_id, start_mono_ns, start_utc_s, "
-    "profile_sets, state, writer) VALUES (?,?,?,?,?,?,?,?,'open',?)",
+    /* the id after the highest ever given (schema/003 session_ids): never one retention freed */
+    "INSERT INTO sessions (id, name, vehicle, profile, source, boot_id, start_mono_ns, "
+    "start_utc_s, profile_sets, state, writer) VALUES ((SELECT max(last, coalesce((SELECT "
+    "max(id) FROM sessions), 0)) + 1 FROM session_ids), ?,?,?,?,?,?,?,?,'open',?)",
     "UPDATE sessions SET start_mono_ns = ?, start_utc_s = ? WHERE id = ?",
     "UPDATE sessions SET end_mono_ns = ?, end_utc_s = ?, summary = ?, state = 'complete', "
     "writer = NULL WHERE id = ?",

@@ -15,3 +15,13 @@ UPDATE sessions SET state = 'interrupted'
 -- files (names, sizes, contents), so that a bundle stored completely is not stored again.
 ALTER TABLE sessions ADD COLUMN bundle_hash TEXT;
 CREATE INDEX sessions_bundle_hash ON sessions(bundle_hash);
+-- session_ids: the highest session id ever given, so that an id is never given twice (an
+-- INTEGER PRIMARY KEY takes the largest id + 1: once retention had deleted every session, the
+-- next was 1 again, which the fleet's central archive, keyed by vehicle and session, already
+-- holds). store.c's session insert takes last + 1; the trigger keeps last.
+CREATE TABLE session_ids (last INTEGER NOT NULL);
+INSERT INTO session_ids SELECT coalesce(max(id), 0) FROM sessions;
+CREATE TRIGGER sessions_id_kept AFTER INSERT ON sessions
+BEGIN
+    UPDATE session_ids SET last = max(last, NEW.id);
+END;

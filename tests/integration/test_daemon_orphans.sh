@@ -25,7 +25,12 @@ daemon() { # runs evtelemd for 2 s
 
 # 1. an ingest killed with -9: its session stays open until the daemon starts
 "$build/evtelem" ingest "$tmp/b" --db "$tmp/a.db" --no-progress > /dev/null 2>&1 & p=$!; pids+=($p)
-sleep 1
+# killed as soon as its first rows are committed (a fixed 1 s lost the race on a quiet
+# machine: the whole 2 h bundle ingests in under a second)
+for i in $(seq 1000); do
+  [ "$(python3 -c "import sqlite3; print(sqlite3.connect('$tmp/a.db').execute('SELECT count(*) FROM samples').fetchone()[0])" 2> /dev/null)" -gt 0 ] 2> /dev/null && break
+  sleep 0.01
+done
 kill -9 $p; wait $p 2> /dev/null
 daemon
 grep -q "1 sessions left open by an earlier run closed as interrupted" "$tmp/d.log" ||

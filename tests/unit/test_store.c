@@ -169,6 +169,34 @@ static void sessions_and_batches(void **state)
     assert_int_equal(query_int(path, "SELECT end_mono_ns FROM sessions WHERE id = 1"), 10000000000LL);
 }
 
+/* A session id is never given twice: with every session deleted (as retention does on a small
+ * disk) the next is 3, not 1 again (the central archive, keyed by vehicle and session, already
+ * holds a session 1 of this car). The rows are deleted by plain SQL, as another tool would. */
+static void session_ids_never_reused(void **state)
+{
+    char path[128];
+    struct store *st;
+    struct store_session s = {"a", "Beetle", "vw-beetle", "bundle:x", NULL, NULL, 0, 1.7e9};
+    int64_t id;
+    sqlite3 *db;
+    (void)state;
+    snprintf(path, sizeof(path), "%s/ids.db", dir);
+    st = open_store(path, 0);
+    for (int k = 1; k <= 2; k++) {
+        assert_int_equal(store_session_begin(st, &s, &id), 0);
+        assert_int_equal((int)id, k);
+        assert_int_equal(store_session_end(st, id, 1000000000LL, 1.7e9 + 1, NULL), 0);
+    }
+    store_close(st);
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    assert_int_equal(sqlite3_exec(db, "DELETE FROM sessions", NULL, NULL, NULL), SQLITE_OK);
+    sqlite3_close(db);
+    st = open_store(path, 0);
+    assert_int_equal(store_session_begin(st, &s, &id), 0);
+    assert_int_equal((int)id, 3);
+    store_close(st);
+}
+
 /* A small quota: old closed sessions make way; the open one and the archive stay whole. */
 static void quota_retention(void **state)
 {
@@ -328,7 +356,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(migrations),        cmocka_unit_test(sessions_and_batches),
         cmocka_unit_test(quota_retention),   cmocka_unit_test(crash_consistency),
-        cmocka_unit_test(full_disk),
+        cmocka_unit_test(full_disk),         cmocka_unit_test(session_ids_never_reused),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
