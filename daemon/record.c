@@ -140,11 +140,13 @@ const char *record_path(const struct recorder *r)
 static int close_one(struct recorder *r, FILE *f)
 {
     int bad;
+    const char *name;
     if (!f)
         return 0;
     bad = ferror(f);
+    name = name_of(r, f); /* before fclose: f is not to be looked at after it */
     if (fclose(f) != 0 && !bad) {
-        log_warn("%s/%s: the last buffered data was not written", r->path, name_of(r, f));
+        log_warn("%s/%s: the last buffered data was not written", r->path, name);
         return -1;
     }
     return bad ? -1 : 0;
