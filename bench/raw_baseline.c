@@ -26,19 +26,22 @@ static int run(sqlite3 *db, const char *sql)
 int main(int argc, char **argv)
 {
     static char line[4096];
-    sqlite3 *db;
     sqlite3_stmt *ins;
     FILE *f;
+    sqlite3 *db = NULL;
     long n = 0, bad = 0;
+    int rc;
 
     if (argc < 4) {
         fputs("usage: raw_baseline CAN_LOG DB SCHEMA_SQL...\n", stderr);
         return 2;
     }
-    if (!(f = fopen(argv[1], "r")) || sqlite3_open(argv[2], &db) != SQLITE_OK)
+    if (!(f = fopen(argv[1], "r")))
         return 1;
+    if (sqlite3_open(argv[2], &db) != SQLITE_OK)
+        goto fail;
     if (run(db, "PRAGMA journal_mode = WAL; PRAGMA synchronous = NORMAL") != 0)
-        return 1;
+        goto fail;
     for (int i = 3; i < argc; i++) {
         FILE *s = fopen(argv[i], "r");
         char *sql;
@@ -46,16 +49,19 @@ int main(int argc, char **argv)
         if (!s || fseek(s, 0, SEEK_END) != 0 || (len = ftell(s)) < 0 || fseek(s, 0, SEEK_SET) != 0 ||
             !(sql = calloc(1, (size_t)len + 1)) || fread(sql, 1, (size_t)len, s) != (size_t)len) {
             fprintf(stderr, "raw_baseline: %s: cannot read\n", argv[i]);
-            return 1;
+            if (s)
+                fclose(s);
+            goto fail;
         }
         fclose(s);
-        if (run(db, sql) != 0)
-            return 1;
+        rc = run(db, sql);
         free(sql);
+        if (rc != 0)
+            goto fail;
     }
     if (run(db, "INSERT INTO sessions (id, vehicle, source, start_mono_ns) VALUES (1, 'b', 'b', 0)") != 0 ||
         sqlite3_prepare_v2(db, "INSERT INTO frames VALUES (?,?,?,?,?,?)", -1, &ins, NULL) != SQLITE_OK)
-        return 1;
+        goto fail;
     run(db, "BEGIN");
     while (fgets(line, sizeof(line), f)) {
         cd_line l;
@@ -73,11 +79,14 @@ int main(int argc, char **argv)
         sqlite3_bind_blob(ins, 6, fr->data, fr->len, SQLITE_STATIC);
         if (sqlite3_step(ins) != SQLITE_DONE) {
             fprintf(stderr, "raw_baseline: %s\n", sqlite3_errmsg(db));
-            return 1;
+            sqlite3_finalize(ins);
+            goto fail;
         }
         sqlite3_reset(ins);
-        if (++n % 1000 == 0 && (run(db, "COMMIT") != 0 || run(db, "BEGIN") != 0))
-            return 1;
+        if (++n % 1000 == 0 && (run(db, "COMMIT") != 0 || run(db, "BEGIN") != 0)) {
+            sqlite3_finalize(ins);
+            goto fail;
+        }
     }
     run(db, "COMMIT");
     sqlite3_finalize(ins);
@@ -85,4 +94,8 @@ int main(int argc, char **argv)
     fclose(f);
     printf("%ld frames stored, %ld lines skipped\n", n, bad);
     return 0;
+fail: /* (sqlite3_close takes a NULL or a handle sqlite3_open failed on) */
+    sqlite3_close(db);
+    fclose(f);
+    return 1;
 }
