@@ -34,19 +34,23 @@ int main(void)
 
     if (!a || profile_load(&v, "gmc-jimmy", NULL, 0, err, sizeof(err)) != 0) {
         fprintf(stderr, "bench_loop: %s\n", a ? err : "out of memory");
+        free(a);
         return 1;
     }
     ev_gen_defaults(&go);
     go.effect = ev_effect_find("mass");
     go.value = 200.0;
     for (int k = 0; k < N_DRIVES; k++) {
-        double *b = a + (size_t)k * N_SAMPLES * 10;
-        struct ev_gen_drive g = {N_SAMPLES, b, b + N_SAMPLES, b + 2 * N_SAMPLES, b + 3 * N_SAMPLES,
-                                 b + 4 * N_SAMPLES, b + 5 * N_SAMPLES, b + 6 * N_SAMPLES,
-                                 b + 7 * N_SAMPLES, b + 8 * N_SAMPLES, b + 9 * N_SAMPLES};
+        const size_t ns = N_SAMPLES;
+        double *b = a + (size_t)k * ns * 10;
+        struct ev_gen_drive g = {N_SAMPLES,  b,          b + ns,     b + 2 * ns, b + 3 * ns,
+                                 b + 4 * ns, b + 5 * ns, b + 6 * ns, b + 7 * ns, b + 8 * ns,
+                                 b + 9 * ns};
         go.seed = (uint64_t)(k + 1);
-        if (ev_gen_drive(&v, &go, &g) != 0)
+        if (ev_gen_drive(&v, &go, &g) != 0) {
+            free(a);
             return 1;
+        }
         ms[k].d = (struct ev_drive){N_SAMPLES, 1.0, g.speed_mps, g.elev_m, g.power_w, g.soc,
                                     g.current_a};
     }

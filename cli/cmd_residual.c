@@ -589,7 +589,9 @@ int cmd_residual(int argc, char **argv)
         case 'i': vehicle_id = optarg; break;
         case 'n': {
             char *end;
-            long long x = strtoll(optarg, &end, 10);
+            /* (getopt sets optarg for an option with a required argument; the analyzer keeps
+             * it NULL from its declaration) */
+            long long x = strtoll(optarg, &end, 10); // NOLINT(clang-analyzer-core.NonNullParamChecker)
             if (end == optarg || *end || x < 1) {
                 fprintf(stderr, "evtelem residual: --session '%s': a session id\n", optarg);
                 return 2;

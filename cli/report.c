@@ -269,6 +269,7 @@ void report_accel(struct rjson *j, const struct ev_vehicle *v, int metric)
     static const double grades[] = {0.0, 4.0, 6.0};
     static const char *labels[] = {"0 % grade", "4 % grade", "6 % grade"};
     double speeds[ACCEL_SPEEDS], t_to[3][ACCEL_SPEEDS], t_end = 0.0;
+    long n_t;
     double k = metric ? 3.6 : 1.0 / EV_MPH_TO_MPS;
 
     for (int i = 0; i < ACCEL_SPEEDS; i++)
@@ -281,10 +282,11 @@ void report_accel(struct rjson *j, const struct ev_vehicle *v, int metric)
     }
     if (!(t_end > 0.0))
         return;
+    n_t = (long)floor((t_end + 1e-9) / ACCEL_DT_S);
     rj_begin_obj(j, "accel");
     rj_begin_arr(j, "t_s");
-    for (double t = 0.0; t <= t_end + 1e-9; t += ACCEL_DT_S)
-        rj_num(j, NULL, t, 6);
+    for (long step = 0; step <= n_t; step++) /* (integer steps: a float counter can stall) */
+        rj_num(j, NULL, (double)step * ACCEL_DT_S, 6);
     rj_end_arr(j);
     rj_begin_arr(j, "series");
     for (int g = 0; g < 3; g++) {
@@ -293,8 +295,8 @@ void report_accel(struct rjson *j, const struct ev_vehicle *v, int metric)
         rj_begin_arr(j, "v");
         /* speed at t: the inverse of the monotonic time-to-speed table; null past the last
          * speed the run reached (its top speed on that grade) */
-        for (double t = 0.0; t <= t_end + 1e-9; t += ACCEL_DT_S) {
-            double vt = NAN, t_prev = 0.0, v_prev = 0.0;
+        for (long step = 0; step <= n_t; step++) {
+            double t = (double)step * ACCEL_DT_S, vt = NAN, t_prev = 0.0, v_prev = 0.0;
             for (int i = 0; i < ACCEL_SPEEDS && isfinite(t_to[g][i]); i++) {
                 if (t_to[g][i] >= t) {
                     double f = t_to[g][i] > t_prev ? (t - t_prev) / (t_to[g][i] - t_prev) : 1.0;

@@ -89,7 +89,7 @@ void report_sim_step(void *ctx, int cycle, const struct ev_state *s, const struc
     r->loss_kwh[3] += o->p_friction_brake_w * dt_s / 3.6e6;
     if (r->step++ % r->keep_every != 0 || r->oom)
         return;
-    if (r->c.n >= 2 * SIM_ROWS_MAX) {
+    if (r->c.n >= 2 * (size_t)SIM_ROWS_MAX) {
         rc_halve(&r->c);
         r->keep_every *= 2;
         if ((r->step - 1) % r->keep_every != 0)
