@@ -208,7 +208,7 @@ check(len(ts) > 80 and all(g == 100000000 for g in gaps), "rows unchanged by the
 # 7: every snapshot of the first session arrived, through a 60 s outage (and the kill -9: a
 # snapshot committed but not yet acknowledged is sent by the restarted daemon). A snapshot goes
 # with every 10th row of a session; mono_s names its row.
-sess = db.execute("SELECT id, end_mono_ns, summary FROM sessions ORDER BY id").fetchall()
+sess = db.execute("SELECT id, end_mono_ns, summary, state FROM sessions ORDER BY id").fetchall()
 rows1 = [r[0] for r in db.execute("SELECT mono_ns FROM samples WHERE session = ? ORDER BY mono_ns",
                                   (sess[0][0],))]
 want = {round(rows1[i] / 1e9, 3) for i in range(0, len(rows1), 10)}
@@ -221,10 +221,12 @@ for ln in open(w + "/mqtt.txt", errors="replace"):
             n_msgs += 1
 check(got == want, "broker away 60 s: %d of %d snapshots of session %d arrived (%d messages: at "
       "least once), none unknown" % (len(got & want), len(want), sess[0][0], n_msgs))
-# 8: the session a kill -9 left open is closed by the next start at its last row (the burst
-# after the restart lasts under the 3 s a session needs to start: no new session)
-check(sess[0][1] == rows1[-1] and "next start" in sess[0][2],
-      "kill -9: the orphan session closed at its last row by the restart")
+# 8: the session a kill -9 left open is closed by the next start at its last row, as
+# interrupted (the burst after the restart lasts under the 3 s a session needs to start: no
+# new session)
+check(sess[0][1] == rows1[-1] and sess[0][3] == "interrupted" and "later start" in sess[0][2],
+      "kill -9: the orphan session closed at its last row by the restart, as interrupted "
+      "(%s, %s)" % (sess[0][3], sess[0][2][:120]))
 check(db.execute("SELECT count(*) FROM outbox").fetchone()[0] == 0, "outbox empty at the end")
 dup = db.execute("SELECT count(*) - count(DISTINCT session || ':' || mono_ns) FROM samples").fetchone()[0]
 check(dup == 0, "no duplicate rows")
