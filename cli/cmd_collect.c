@@ -88,7 +88,7 @@ int cmd_collect(int argc, char **argv)
     struct collect_stats s;
     struct sigaction sa;
     char host[256], err[640], *end;
-    long v;
+    long long v; /* (a 32-bit long cannot hold the session expiry's 4294967295) */
     int c;
 
     optind = 1;
@@ -113,9 +113,9 @@ int cmd_collect(int argc, char **argv)
         case 'p': o.password = optarg; break;
         case 'c': o.cafile = optarg; break;
         case 'e': case 'b': case 'f':
-            v = strtol(optarg, &end, 10);
+            v = strtoll(optarg, &end, 10);
             if (end == optarg || *end || v < (c == 'e' ? 0 : 1) ||
-                v > (c == 'e' ? 4294967295L : c == 'b' ? 65535 : 60000)) {
+                v > (c == 'e' ? 4294967295LL : c == 'b' ? 65535 : 60000)) {
                 fprintf(stderr, "evtelem collect: --%s '%s': %s\n",
                         c == 'e' ? "session-expiry" : c == 'b' ? "batch" : "flush-ms", optarg,
                         c == 'e' ? "seconds, 0 to 4294967295" : c == 'b' ? "1 to 65535"

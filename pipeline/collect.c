@@ -322,7 +322,7 @@ int collect_run(const struct collect_opts *o, struct collect_stats *s, char *err
     memset(s, 0, sizeof(*s));
     if (!o->host || !o->conninfo || !o->client_id || !o->root || o->port <= 0 ||
         o->batch_max < 1 || o->flush_ms < 1 || o->receive_max < 1 || o->receive_max > 65535 ||
-        o->session_expiry_s < 0 || o->session_expiry_s > 4294967295L) {
+        o->session_expiry_s < 0 || o->session_expiry_s > 4294967295LL) {
         snprintf(err, len, "collect: bad options");
         return -1;
     }

@@ -19,6 +19,7 @@
 #define EVTELEM_COLLECT_H
 
 #include <signal.h>
+#include <stdint.h>
 
 struct collect_opts {
     const char *host;          /* the central broker */
@@ -29,7 +30,7 @@ struct collect_opts {
     const char *username, *password; /* NULL = none */
     const char *cafile;        /* TLS when set */
     int keepalive_s;           /* 30 */
-    long session_expiry_s;     /* how long the broker keeps the session while we are away:
+    int64_t session_expiry_s;  /* how long the broker keeps the session while we are away:
                                   604800 (a week) */
     int batch_max;             /* messages per transaction at most: 1000 */
     int flush_ms;              /* a batch is committed at most this long after its first
