@@ -39,7 +39,7 @@ int rj_open(struct rjson *j, const char *path, char *err, size_t len)
         return -1;
     }
     if (strlen(path) >= sizeof(j->path)) {
-        snprintf(err, len, "%s: path too long", path);
+        snprintf(err, len, "%.200s...: path too long", path); /* (its start: it is too long) */
         return -1;
     }
     snprintf(j->path, sizeof(j->path), "%s", path);
