@@ -175,11 +175,12 @@ static double flatlon(fields *f, size_t i, size_t hemi_i, bool lat)
     if (isnan(v))
         return ((double)NAN);
     double deg = floor(v / 100.0), min = v - deg * 100.0;
-    if (v < 0 || min >= 60.0 || deg > (lat ? 90 : 180)) {
+    double d = deg + min / 60.0;
+    /* The limit is on the whole angle: 9030.0 is 90.5 degrees, not a latitude. */
+    if (v < 0 || min >= 60.0 || d > (lat ? 90.0 : 180.0)) {
         f->bad = true;
         return ((double)NAN);
     }
-    double d = deg + min / 60.0;
     if (h == (lat ? 'S' : 'W'))
         return -d;
     if (h != (lat ? 'N' : 'E'))

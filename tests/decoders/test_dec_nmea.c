@@ -341,6 +341,22 @@ static void test_grammar(void **state)
     const char *bf = "$GPGGA,1x3258,3238.9148,N,10822.4466,W,2,08,1.1,1577.4,M,-24.6,M,,*00";
     snprintf(buf, sizeof buf, "%.*s%02X", (int)strlen(bf) - 2, bf, nmea_checksum(bf, strlen(bf)));
     assert_int_equal(nmea_decode(buf, strlen(buf), 0, &m), NMEA_EFIELD);
+    /* Coordinates beyond the poles and the antimeridian: the whole angle is checked,
+     * not only the degrees (9030.0 is 90 deg 30 min = 90.5 deg; found by fuzz_nmea). */
+    const char *far[] = {
+        "$GPRMC,113258,A,9030.0000,N,10822.4466,W,005.3,247.1,181022,,*00",
+        "$GPRMC,113258,A,3238.9148,N,18000.6000,W,005.3,247.1,181022,,*00",
+    };
+    for (size_t i = 0; i < 2; i++) {
+        snprintf(buf, sizeof buf, "%.*s%02X", (int)strlen(far[i]) - 2, far[i],
+                 nmea_checksum(far[i], strlen(far[i])));
+        assert_int_equal(nmea_decode(buf, strlen(buf), 0, &m), NMEA_EFIELD);
+    }
+    /* Exactly the pole and the antimeridian are coordinates. */
+    const char *edge = "$GPRMC,113258,A,9000.0000,S,18000.0000,E,005.3,247.1,181022,,*00";
+    snprintf(buf, sizeof buf, "%.*s%02X", (int)strlen(edge) - 2, edge, nmea_checksum(edge, strlen(edge)));
+    assert_int_equal(nmea_decode(buf, strlen(buf), 0, &m), NMEA_OK);
+    assert_true(m.u.rmc.lat_deg == -90.0 && m.u.rmc.lon_deg == 180.0);
     assert_int_equal(nmea_decode("GPGGA,1", 7, 0, &m), NMEA_EFRAME);
     assert_int_equal(nmea_decode("$GPGGA,1*0", 10, 0, &m), NMEA_EFRAME);
     assert_int_equal(nmea_decode("$GP\x01GA,1*00", 11, 0, &m), NMEA_EFRAME);

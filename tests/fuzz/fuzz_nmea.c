@@ -8,12 +8,22 @@
 
 static nmea_framer fr;
 
+/* A decoded position is on the globe or NaN (not sent). */
+static int bad_position(double lat_deg, double lon_deg)
+{
+    return (!isnan(lat_deg) && fabs(lat_deg) > 90) || (!isnan(lon_deg) && fabs(lon_deg) > 180);
+}
+
 static void check(const nmea_msg *m)
 {
     if (m->kind == NMEA_MWV && !isnan(m->u.mwv.angle_deg) &&
         (m->u.mwv.angle_deg < 0 || m->u.mwv.angle_deg >= 360))
         abort();
-    if (m->kind == NMEA_RMC && !isnan(m->u.rmc.lat_deg) && fabs(m->u.rmc.lat_deg) > 90)
+    if (m->kind == NMEA_RMC && bad_position(m->u.rmc.lat_deg, m->u.rmc.lon_deg))
+        abort();
+    if (m->kind == NMEA_GGA && bad_position(m->u.gga.lat_deg, m->u.gga.lon_deg))
+        abort();
+    if (m->kind == NMEA_GLL && bad_position(m->u.gll.lat_deg, m->u.gll.lon_deg))
         abort();
     if (m->kind == NMEA_XDR && (m->u.xdr.n < 0 || m->u.xdr.n > NMEA_XDR_MAX))
         abort();
