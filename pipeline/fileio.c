@@ -93,11 +93,17 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
 
 int fileio_lines_open(struct fileio_lines *l, const char *path)
 {
+    return fileio_lines_open_chunk(l, path, 0);
+}
+
+int fileio_lines_open_chunk(struct fileio_lines *l, const char *path, size_t chunk_bytes)
+{
     memset(l, 0, sizeof(*l));
+    l->chunk = chunk_bytes >= 4096 && chunk_bytes < CHUNK ? chunk_bytes : CHUNK;
     l->f = open_regular(path);
     if (!l->f)
         return -1;
-    l->buf = malloc(CHUNK + MAX_LINE + 1);
+    l->buf = malloc(l->chunk + MAX_LINE + 1);
     if (!l->buf) {
         fclose(l->f);
         l->f = NULL;
@@ -116,7 +122,9 @@ int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, s
 
     if (!l->f)
         return 0;
-    got = fread(buf + l->have, 1, CHUNK + MAX_LINE - l->have, l->f);
+    /* a chunk at most (what the step promises), into room for it and a partial line */
+    got = fread(buf + l->have, 1, l->have > MAX_LINE ? l->chunk + MAX_LINE - l->have : l->chunk,
+                l->f);
     if (got == 0 && ferror(l->f)) {
         errno = errno ? errno : EIO;
         return -1;

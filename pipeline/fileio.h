@@ -20,10 +20,14 @@ struct fileio_lines {
     size_t have;
     long lineno;
     int skip;       /* inside a line too long for the buffer, already passed cut */
+    size_t chunk;   /* bytes read per step */
 };
 /* Opens; returns 0, or -1 with errno set. */
 int fileio_lines_open(struct fileio_lines *l, const char *path);
-/* Passes the complete lines of the next 1 MiB to fn. Returns 1 while more may come, 0 at the
+/* The same with steps of chunk_bytes (4 KiB up to the default 1 MiB; 0: the default): several
+ * logs open at once, each read a little ahead, hold little memory. */
+int fileio_lines_open_chunk(struct fileio_lines *l, const char *path, size_t chunk_bytes);
+/* Passes the complete lines of the next chunk (1 MiB unless opened with less) to fn. Returns 1 while more may come, 0 at the
  * end of the file, fn's nonzero value, or -1 with errno set. */
 int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, size_t len, long lineno),
                       void *ctx);

@@ -84,6 +84,8 @@ struct feed;
 enum src_file_kind { SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND };
 struct source *src_file_create(const char *path, enum src_file_kind kind,
                                const struct feed *feed, const struct sink *k);
+/* Bytes read per ready() from the next open (default 1 MiB; at least 4 KiB). */
+void src_file_set_chunk(struct source *s, size_t bytes);
 
 /* Hands the poller's decoded values and events (not its frames to send) to the sink.
  * Returns the number of values. */

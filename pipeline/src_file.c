@@ -25,6 +25,7 @@ struct file_priv {
     nmea_utc date;   /* NMEA: the last date seen */
     double last_utc;
     struct obdpoll *obd; /* CAN: OBD-II replies decoded passively; NULL when off */
+    size_t chunk_bytes;  /* read per ready(); 0: fileio's default */
 };
 
 int source_obd_apply(const struct sink *k, double t_s, const struct obdpoll_out *o)
@@ -222,7 +223,7 @@ static int nmea_line(void *ctx, char *p, size_t sl, long line)
 static int file_open(struct source *s, char *err, size_t len)
 {
     struct file_priv *c = s->priv;
-    if (fileio_lines_open(&c->lines, c->path) != 0) {
+    if (fileio_lines_open_chunk(&c->lines, c->path, c->chunk_bytes) != 0) {
         int e = errno;
         snprintf(err, len, "%s: %s", c->path, fileio_strerror(e));
         errno = e; /* the caller tells a missing file (ENOENT) from the rest */
@@ -302,4 +303,9 @@ struct source *src_file_create(const char *path, enum src_file_kind kind,
     s->sink = *k;
     s->priv = c;
     return s;
+}
+
+void src_file_set_chunk(struct source *s, size_t bytes)
+{
+    ((struct file_priv *)s->priv)->chunk_bytes = bytes;
 }
