@@ -90,7 +90,8 @@ for t in $targets; do
   dict=()
   [ -f "tests/fuzz/$t.dict" ] && dict=(-dict="tests/fuzz/$t.dict")
   echo "== fuzz_$t: replay corpus"
-  "$out/fuzz_$t" -runs=0 "tests/fuzz/corpus/$t" > "$out/replay_$t.log" 2>&1 ||
+  "$out/fuzz_$t" -runs=0 -artifact_prefix="$out/artifacts/$t-replay-" "tests/fuzz/corpus/$t" \
+    > "$out/replay_$t.log" 2>&1 ||
     { tail -30 "$out/replay_$t.log"; echo "fuzz_$t: corpus replay FAILED"; status=1; continue; }
   echo "== fuzz_$t: fuzzing ${secs}s"
   if "$out/fuzz_$t" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -max_len=4096 \
