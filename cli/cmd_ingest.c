@@ -30,7 +30,7 @@ static void usage(FILE *f)
 "                   [--mqtt HOST:PORT [--topic-root T] [--vehicle-id ID]\n"
 "                    [--mqtt-user U --mqtt-password P] [--mqtt-cafile F] [--ha-discovery[=PREFIX]]]\n"
 "                   [--realtime | --speed X] [--split [--start-after S] [--stop-after S]]\n"
-"                   [--force]\n"
+"                   [--force] [--in-memory]\n"
 "\n"
 "DESCRIPTION\n"
 "    Decodes BUNDLE's can.log (candump -l, with the bundle's DBC and signal map, or the\n"
@@ -72,6 +72,11 @@ static void usage(FILE *f)
 "                     replaces nothing). The options (--vehicle, --grid-hz, --split, ...) are\n"
 "                     not part of the identity: give --force to store the same bundle again\n"
 "                     with other ones.\n"
+"    --in-memory      read the logs whole into memory before aligning them. By default they\n"
+"                     are read twice, a scan and then a stream a little ahead of the grid, so\n"
+"                     memory stays a few MB on a drive of any length; logs out of time order\n"
+"                     (clock steps) or a channel fed by two logs are read whole and sorted\n"
+"                     anyway. Both ways store the same rows.\n"
 "\n"
 "INTERRUPTION\n"
 "    SIGINT (Ctrl-C) or SIGTERM stops the ingest after the batch it is writing: the session\n"
@@ -130,9 +135,10 @@ int cmd_ingest(int argc, char **argv)
         {"name", required_argument, NULL, 'N'},    {"ha-discovery", optional_argument, NULL, 'H'},
         {"split", no_argument, NULL, 'S'},         {"start-after", required_argument, NULL, 'A'},
         {"stop-after", required_argument, NULL, 'B'}, {"force", no_argument, NULL, 'F'},
-        {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
+        {"in-memory", no_argument, NULL, 'M'},     {"help", no_argument, NULL, 'h'},
+        {NULL, 0, NULL, 0}};
     struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL, 0, 0.0, 0.0, print_session,
-                             NULL, NULL, 0};
+                             NULL, NULL, 0, 0};
     struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
     char host[256];
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
@@ -207,6 +213,7 @@ int cmd_ingest(int argc, char **argv)
             break;
         case 'S': io.split = 1; break;
         case 'F': io.force = 1; break;
+        case 'M': io.in_memory = 1; break;
         case 'A':
         case 'B': {
             double x = strtod(optarg, &end);
@@ -358,6 +365,9 @@ int cmd_ingest(int argc, char **argv)
                sum.clock_steps, sum.out_of_window);
     printf("  inputs: %ld CAN frames (%ld decoded), %ld GPS fixes, %ld wind samples\n",
            sum.can_frames, sum.can_decoded, sum.gps_fixes, sum.wind_samples);
+    if (sum.read_whole && !io.in_memory)
+        printf("  logs out of time order (or a channel in two logs): read whole into memory "
+               "and sorted\n");
     if (sum.parse_errors)
         printf("  %ld bad input lines skipped; the first: %s\n", sum.parse_errors, sum.first_error);
     if (sum.rows_dropped > 0) {

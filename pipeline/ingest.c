@@ -154,29 +154,130 @@ struct rec_event {
     char name[24], detail[160];
 };
 
-/* What the recordings' sources fill (through the sink above). */
+enum { LOG_CAN, LOG_GPS, LOG_WIND, LOG_COUNT };
+
+/* What the first read saw of a channel (after alignment: its samples on the CAN clock). */
+struct chan_scan {
+    long n;
+    double first, last;        /* in read order */
+    int disordered;            /* a sample earlier than the one before it */
+    unsigned logs;             /* bit k: fed by log k (LOG_*) */
+};
+
+/* The GPS clock is correlated with the CAN clock over a bounded window: from the first motion
+ * the rpm shows, XC_WINDOW_S of both speeds, thinned to the correlation's grid step. Half an
+ * hour of driving fixes a lag of up to 30 s to 0.1 s as well as a day does, in under 1 MB. */
+#define XC_STEP_S 0.1
+#define XC_LAG_S 30.0
+#define XC_WINDOW_S 1800.0
+
+/* Bytes read per step from a log (streamed, three are open at once; each also keeps room for
+ * a line of up to 64 KiB). */
+#define STREAM_CHUNK_B (16u << 10)
+
+/* What the recordings' sources fill (through the sinks below). The logs are read twice: the
+ * first read scans them (counts, spans, order, the correlation's speeds, the --raw frames);
+ * the second streams them into the pipeline, a little ahead of it, so memory does not grow
+ * with the drive. Logs out of time order (or a channel fed by two logs) are read whole into
+ * ch[] and sorted instead (tidy), as they must be. */
 struct inputs {
-    struct series ch[PIPE_COUNT];
-    struct rec_event *ev;      /* error frames as events */
-    size_t n_ev, cap_ev;
+    struct series ch[PIPE_COUNT];  /* in memory: every sample; streamed: those read ahead */
+    size_t head[PIPE_COUNT];       /* the next sample of ch[] to pass on */
+    long passed[PIPE_COUNT];       /* samples passed on so far */
+    struct chan_scan scan[PIPE_COUNT];
+    struct rec_event *ev;      /* error frames as events, in time order from ev_head on */
+    size_t n_ev, cap_ev, ev_head;
     struct ingest_summary *sum;
     struct store *st;          /* --raw: where the frames go, else NULL */
     int64_t session;
     long raw_frames;
     int oom;
+    int log;                   /* the log being read (LOG_*) */
+    int keep;                  /* keep every sample and event (else only scan them) */
+    int streamed;              /* the second read: samples queue onto the CAN clock */
+    /* per log: the latest time it gave, how far any of its samples or events fell behind
+     * that (the first read's), and how far its channels' shifts move them back */
+    double log_max[LOG_COUNT], log_lag[LOG_COUNT], log_lead[LOG_COUNT];
+    struct source *src[LOG_COUNT]; /* streamed: the open logs (NULL: none) */
+    /* the correlation's two speeds (m/s): rpm-implied and GPS */
+    struct series xc_rpm, xc_gps;
+    double rpm_to_mps, xc_from;
+    double shift[PIPE_COUNT];  /* s subtracted: the channel onto the CAN clock */
+    int dropped[PIPE_COUNT];   /* on a foreign clock: not used */
 };
+
+/* The latest time of the log being read, and how far behind it a sample or event fell. */
+static void log_time(struct inputs *in, double t_s)
+{
+    double *mx = &in->log_max[in->log];
+    if (!(t_s <= *mx))
+        *mx = t_s;
+    else if (*mx - t_s > in->log_lag[in->log])
+        in->log_lag[in->log] = *mx - t_s;
+}
+
+/* The correlation's window (XC_*), thinned: a speed sample at least XC_STEP_S after the last. */
+static void xc_keep(struct inputs *in, enum pipe_ch ch, double t_s, double v)
+{
+    struct series *s;
+    if (ch == PIPE_RPM) {
+        if (in->log != LOG_CAN)
+            return;
+        v *= in->rpm_to_mps;
+        if (isnan(in->xc_from)) {
+            if (!(fabs(v) > 0.5))
+                return;
+            in->xc_from = t_s;
+        }
+        if (t_s > in->xc_from + XC_WINDOW_S)
+            return;
+        s = &in->xc_rpm;
+    } else {
+        if (in->log != LOG_GPS || isnan(in->xc_from) || t_s < in->xc_from - 2.0 * XC_LAG_S ||
+            t_s > in->xc_from + XC_WINDOW_S + 2.0 * XC_LAG_S)
+            return;
+        s = &in->xc_gps;
+    }
+    if (s->n && !(t_s >= s->t[s->n - 1] + XC_STEP_S))
+        return;
+    if (series_push(s, t_s, v) != 0)
+        in->oom = 1;
+}
 
 static void push_series(void *ctx, enum pipe_ch ch, double t_s, double value)
 {
     struct inputs *in = ctx;
-    if (series_push(&in->ch[ch], t_s, value) != 0)
+    struct chan_scan *c = &in->scan[ch];
+
+    log_time(in, t_s);
+    if (in->streamed) { /* onto the CAN clock, behind the ones read before */
+        if (!in->dropped[ch] && series_push(&in->ch[ch], t_s - in->shift[ch], value) != 0)
+            in->oom = 1;
+        return;
+    }
+    if (c->n == 0)
+        c->first = t_s;
+    else if (t_s < c->last)
+        c->disordered = 1;
+    c->last = t_s;
+    c->n++;
+    c->logs |= 1u << in->log;
+    if (ch == PIPE_RPM || ch == PIPE_SPEED)
+        xc_keep(in, ch, t_s, value);
+    if (in->keep && series_push(&in->ch[ch], t_s, value) != 0)
         in->oom = 1;
 }
 
-/* Events of the recordings (error frames), replayed into the pipeline in time order. */
+/* Events of the recordings (error frames), replayed into the pipeline in time order (kept in
+ * that order as they come when streamed; sorted after a whole read). */
 static void note_event(void *ctx, double t_s, const char *name, const char *detail)
 {
     struct inputs *in = ctx;
+    size_t at;
+
+    log_time(in, t_s);
+    if (!in->keep)
+        return;
     if (in->n_ev == in->cap_ev) {
         size_t nc = in->cap_ev ? in->cap_ev * 2 : 64;
         struct rec_event *e = realloc(in->ev, nc * sizeof(*e));
@@ -187,9 +288,14 @@ static void note_event(void *ctx, double t_s, const char *name, const char *deta
         in->ev = e;
         in->cap_ev = nc;
     }
-    in->ev[in->n_ev].t = t_s;
-    snprintf(in->ev[in->n_ev].name, sizeof(in->ev[0].name), "%s", name);
-    snprintf(in->ev[in->n_ev].detail, sizeof(in->ev[0].detail), "%s", detail ? detail : "");
+    at = in->n_ev;
+    if (in->streamed) /* after the pending ones at or before it (stable) */
+        for (; at > in->ev_head && in->ev[at - 1].t > t_s; at--)
+            ;
+    memmove(&in->ev[at + 1], &in->ev[at], (in->n_ev - at) * sizeof(in->ev[0]));
+    in->ev[at].t = t_s;
+    snprintf(in->ev[at].name, sizeof(in->ev[0].name), "%s", name);
+    snprintf(in->ev[at].detail, sizeof(in->ev[0].detail), "%s", detail ? detail : "");
     in->n_ev++;
 }
 
@@ -219,15 +325,16 @@ static int ev_cmp(const void *a, const void *b)
     return x->t < y->t ? -1 : x->t > y->t;
 }
 
-/* Reads one recording through its source (src_file.c) into the series. A missing file is no
- * error (a bundle may lack the wind or the GPS). Returns 0, or -1 with errno. */
+/* Reads one recording through its source (src_file.c) into the scan (and with in->keep the
+ * series). A missing file is no error (a bundle may lack the wind or the GPS). frames NULL: a
+ * second whole read, which counts nothing and stores no frames. Returns 0, or -1 with errno. */
 static int read_log(const struct ingest_opts *o, struct inputs *in, const char *path,
                     enum src_file_kind kind, const struct feed *feed, long *frames, long *decoded)
 {
     const struct sink k = {
         .push = push_series,
         .event = note_event,
-        .frame = in->st ? keep_frame : NULL,
+        .frame = in->st && frames ? keep_frame : NULL,
         .ctx = in,
     };
     struct source *s = src_file_create(path, kind, feed, &k);
@@ -238,6 +345,7 @@ static int read_log(const struct ingest_opts *o, struct inputs *in, const char *
         errno = ENOMEM;
         return -1;
     }
+    src_file_set_chunk(s, STREAM_CHUNK_B);
     if (s->ops->open(s, err, sizeof(err)) != 0) {
         rc = errno == ENOENT ? 0 : -1;
         s->ops->destroy(s);
@@ -245,11 +353,13 @@ static int read_log(const struct ingest_opts *o, struct inputs *in, const char *
     }
     while (!s->ended && rc == 0 && !in->oom && !stopping(o))
         rc = s->ops->ready(s, 0);
-    *frames += (long)s->st.frames;
-    *decoded += (long)s->st.decoded;
-    in->sum->parse_errors += (long)s->st.errors;
-    if (!in->sum->first_error[0] && s->first_error[0])
-        snprintf(in->sum->first_error, sizeof(in->sum->first_error), "%.255s", s->first_error);
+    if (frames) {
+        *frames += (long)s->st.frames;
+        *decoded += (long)s->st.decoded;
+        in->sum->parse_errors += (long)s->st.errors;
+        if (!in->sum->first_error[0] && s->first_error[0])
+            snprintf(in->sum->first_error, sizeof(in->sum->first_error), "%.255s", s->first_error);
+    }
     s->ops->destroy(s);
     if (in->oom) {
         errno = ENOMEM;
@@ -584,33 +694,59 @@ static int open_feed(const struct ingest_opts *o, const struct cfg *c, struct fe
     return 0;
 }
 
-/* The three logs into the series, and the events in time order. Returns 0, or -1 with a
- * message in err. */
+static const char *const log_names[LOG_COUNT] = {"can.log", "gps.nmea", "wind.nmea"};
+static const enum src_file_kind log_kinds[LOG_COUNT] = {SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND};
+
+/* Whether the logs can be streamed as they lie: every channel in time order, within a day
+ * (what tidy() would leave as it is), and fed by one log only. */
+static int streamable(const struct inputs *in)
+{
+    for (int ch = 0; ch < PIPE_COUNT; ch++) {
+        const struct chan_scan *c = &in->scan[ch];
+        if (c->n && (c->disordered || !(c->last - c->first < 86400.0) || (c->logs & (c->logs - 1))))
+            return 0;
+    }
+    return 1;
+}
+
+/* The three logs scanned (and, in memory or out of order, read whole into the series); the
+ * events in time order. Returns 0, or -1 with a message in err. */
 static int read_inputs(const struct ingest_opts *o, struct inputs *in, const struct feed *feed,
                        char *err, size_t len)
 {
-    static const char *const names[3] = {"can.log", "gps.nmea", "wind.nmea"};
-    static const enum src_file_kind kinds[3] = {SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND};
     struct ingest_summary *sum = in->sum;
     long gps_lines = 0, wind_lines = 0;
-    long *counts[3][2] = {{&sum->can_frames, &sum->can_decoded},
-                          {&gps_lines, &sum->gps_fixes},
-                          {&wind_lines, &sum->wind_samples}};
+    long *counts[LOG_COUNT][2] = {{&sum->can_frames, &sum->can_decoded},
+                                  {&gps_lines, &sum->gps_fixes},
+                                  {&wind_lines, &sum->wind_samples}};
     char path[PATH_MAX];
 
-    for (int k = 0; k < 3; k++) {
-        if (bundle_path(path, sizeof(path), o->bundle, names[k], err, len) != 0)
-            return -1;
-        if (read_log(o, in, path, kinds[k], feed, counts[k][0], counts[k][1]) != 0) {
-            snprintf(err, len, "%s: %s", path, fileio_strerror(errno));
-            return -1;
+    in->keep = o->in_memory;
+    for (int pass = 0; pass < 2; pass++) {
+        for (int k = 0; k < LOG_COUNT; k++) {
+            if (bundle_path(path, sizeof(path), o->bundle, log_names[k], err, len) != 0)
+                return -1;
+            in->log = k;
+            if (read_log(o, in, path, log_kinds[k], feed, pass ? NULL : counts[k][0],
+                         counts[k][1]) != 0) {
+                snprintf(err, len, "%s: %s", path, fileio_strerror(errno));
+                return -1;
+            }
+            if (stopping(o))
+                return 0;
         }
-        if (stopping(o))
-            return 0;
+        if (in->keep || streamable(in))
+            break;
+        in->keep = 1; /* out of order: read again, whole, to be sorted */
+        memset(in->scan, 0, sizeof(in->scan));
+        series_free(&in->xc_rpm);
+        series_free(&in->xc_gps);
+        in->xc_from = NAN;
     }
+    sum->read_whole = in->keep;
     if (in->n_ev > 1) /* (in->ev is NULL when there are none) */
         qsort(in->ev, in->n_ev, sizeof(in->ev[0]), ev_cmp);
-    if (in->ch[PIPE_PACK_V].n == 0 && in->ch[PIPE_SPEED].n == 0 && in->ch[PIPE_RPM].n == 0) {
+    if (in->scan[PIPE_PACK_V].n == 0 && in->scan[PIPE_SPEED].n == 0 && in->scan[PIPE_RPM].n == 0) {
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
         return -1;
     }
@@ -622,6 +758,8 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
 static int tidy_inputs(struct inputs *in, char detail[3][96])
 {
     int n = 0;
+    if (!in->keep)
+        return 0; /* streamed: in order, nothing to tidy */
     for (int ch = 0; ch < PIPE_COUNT; ch++) {
         long steps = tidy(&in->ch[ch], in->sum);
         if (steps < 0)
@@ -632,14 +770,31 @@ static int tidy_inputs(struct inputs *in, char detail[3][96])
             in->sum->clock_steps += steps;
         }
     }
-    return n;
+    /* the scan of what is left, and the correlation's window from the sorted speeds */
+    series_free(&in->xc_rpm);
+    series_free(&in->xc_gps);
+    in->xc_from = NAN;
+    for (int ch = 0; ch < PIPE_COUNT; ch++) {
+        const struct series *x = &in->ch[ch];
+        in->scan[ch].n = (long)x->n;
+        if (x->n) {
+            in->scan[ch].first = x->t[0];
+            in->scan[ch].last = x->t[x->n - 1];
+        }
+    }
+    for (int k = 0; k < 2; k++) {
+        enum pipe_ch ch = k ? PIPE_SPEED : PIPE_RPM;
+        in->log = k ? LOG_GPS : LOG_CAN;
+        for (size_t i = 0; i < in->ch[ch].n; i++)
+            xc_keep(in, ch, in->ch[ch].t[i], in->ch[ch].v[i]);
+    }
+    return in->oom ? -1 : n;
 }
 
 /* The GPS clock against the CAN clock: bundle.ini's, or estimated from GPS speed against the
  * speed the rpm implies (not trusted at the edge of the search or with a weak correlation:
  * then 0, said so in the summary). The GPS and wind series are moved onto the CAN's clock. */
-static void align_clocks(struct inputs *in, const struct cfg *c, const struct ev_vehicle *veh,
-                         const struct feed *feed)
+static void align_clocks(struct inputs *in, const struct cfg *c, const struct feed *feed)
 {
     struct ingest_summary *sum = in->sum;
     double wind_s;
@@ -647,29 +802,33 @@ static void align_clocks(struct inputs *in, const struct cfg *c, const struct ev
     sum->gps_offset_s = 0.0;
     if (isfinite(c->gps_offset_s)) {
         sum->gps_offset_s = c->gps_offset_s;
-    } else if (in->ch[PIPE_RPM].n > 10 && in->ch[PIPE_SPEED].n > 10 &&
+    } else if (in->scan[PIPE_RPM].n > 10 && in->scan[PIPE_SPEED].n > 10 &&
                !feed->obd.speed_to_pipeline) { /* OBD speed: on the CAN's clock */
-        struct series v_rpm = {0};
-        double k =
-            veh->body.tire_radius_m / ev_overall_ratio(&veh->drivetrain, 0) * EV_RPM_TO_RADPS;
-        for (size_t i = 0; i < in->ch[PIPE_RPM].n; i++)
-            series_push(&v_rpm, in->ch[PIPE_RPM].t[i], in->ch[PIPE_RPM].v[i] * k);
-        sum->gps_offset_s = ingest_xcorr_offset(v_rpm.t, v_rpm.v, v_rpm.n, in->ch[PIPE_SPEED].t,
-                                                in->ch[PIPE_SPEED].v, in->ch[PIPE_SPEED].n, 0.1,
-                                                30.0, &sum->gps_offset_corr);
+        sum->gps_offset_s = ingest_xcorr_offset(in->xc_rpm.t, in->xc_rpm.v, in->xc_rpm.n,
+                                                in->xc_gps.t, in->xc_gps.v, in->xc_gps.n,
+                                                XC_STEP_S, XC_LAG_S, &sum->gps_offset_corr);
         sum->gps_offset_estimated = 1;
-        series_free(&v_rpm);
-        if (!isfinite(sum->gps_offset_s) || fabs(sum->gps_offset_s) >= 29.5 ||
+        if (!isfinite(sum->gps_offset_s) || fabs(sum->gps_offset_s) >= XC_LAG_S - 0.5 ||
             !(sum->gps_offset_corr >= 0.7)) {
             sum->gps_offset_rejected = 1;
             sum->gps_offset_s = 0.0;
         }
     }
-    for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
-        shift(&in->ch[ch], sum->gps_offset_s);
+    series_free(&in->xc_rpm);
+    series_free(&in->xc_gps);
     wind_s = isfinite(c->wind_offset_s) ? c->wind_offset_s : sum->gps_offset_s;
-    shift(&in->ch[PIPE_WIND_ANGLE], wind_s);
-    shift(&in->ch[PIPE_WIND_SPEED], wind_s);
+    for (int ch = 0; ch < PIPE_COUNT; ch++) {
+        double by = ch >= PIPE_WIND_ANGLE ? wind_s : ch <= PIPE_UTC ? sum->gps_offset_s : 0.0;
+        in->shift[ch] = by;
+        if (by == 0.0)
+            continue;
+        shift(&in->ch[ch], by); /* (streamed: empty; the samples are shifted as they come) */
+        in->scan[ch].first -= by;
+        in->scan[ch].last -= by;
+        for (int k = 0; k < LOG_COUNT; k++)
+            if ((in->scan[ch].logs >> k & 1u) && by > in->log_lead[k])
+                in->log_lead[k] = by;
+    }
 }
 
 /* One time window for all: a log on another clock (a day or more from the CAN log's, or the
@@ -677,32 +836,117 @@ static void align_clocks(struct inputs *in, const struct cfg *c, const struct ev
 static void drop_foreign_clocks(const struct ingest_opts *o, struct inputs *in)
 {
     struct ingest_summary *sum = in->sum;
-    const struct series *ref = in->ch[PIPE_PACK_V].n ? &in->ch[PIPE_PACK_V]
-                               : in->ch[PIPE_RPM].n  ? &in->ch[PIPE_RPM]
-                                                     : &in->ch[PIPE_SPEED];
-    double lo = ref->t[0] - 86400.0, hi = ref->t[ref->n - 1] + 86400.0;
+    const struct chan_scan *ref = in->scan[PIPE_PACK_V].n ? &in->scan[PIPE_PACK_V]
+                                  : in->scan[PIPE_RPM].n  ? &in->scan[PIPE_RPM]
+                                                          : &in->scan[PIPE_SPEED];
+    double lo = ref->first - 86400.0, hi = ref->last + 86400.0;
     const char *flagged = NULL;
 
     for (int ch = 0; ch < PIPE_COUNT; ch++) {
-        struct series *x = &in->ch[ch];
-        if (x->n && (x->t[x->n - 1] < lo || x->t[0] > hi)) {
+        struct chan_scan *x = &in->scan[ch];
+        if (x->n && (x->last < lo || x->first > hi)) {
             const char *file = ch >= PIPE_WIND_ANGLE ? "wind.nmea"
                                : ch <= PIPE_UTC      ? "gps.nmea"
                                                      : "can.log";
             char why[200];
             snprintf(why, sizeof(why), "%s/%s: its times are %.0f days from the %s's: not "
                      "used (give its clock offset in bundle.ini)", o->bundle, file,
-                     fabs(x->t[0] - ref->t[0]) / 86400.0,
-                     ref == &in->ch[PIPE_SPEED] ? "GPS" : "CAN log");
-            sum->out_of_window += (long)x->n;
+                     fabs(x->first - ref->first) / 86400.0,
+                     ref == &in->scan[PIPE_SPEED] ? "GPS" : "CAN log");
+            sum->out_of_window += x->n;
             if (!sum->first_error[0])
                 snprintf(sum->first_error, sizeof(sum->first_error), "%s", why);
             if (flagged != file) /* one report per file, not per channel */
                 sum->parse_errors++;
             flagged = file;
             x->n = 0;
+            in->ch[ch].n = 0;
+            in->dropped[ch] = 1;
         }
     }
+}
+
+/* Streamed: the logs opened again for the second read, each read STREAM_CHUNK_B at a time. A
+ * log missing now was missing before (else its channels' counts tell). Returns 0, or -1 with a
+ * message in err. */
+static int open_stream(const struct ingest_opts *o, struct inputs *in, const struct feed *feed,
+                       char *err, size_t len)
+{
+    const struct sink k = {.push = push_series, .event = note_event, .ctx = in};
+    char path[PATH_MAX], why[300];
+
+    in->streamed = in->keep = 1;
+    for (int j = 0; j < LOG_COUNT; j++) {
+        struct source *s;
+        in->log_max[j] = -HUGE_VAL;
+        if (bundle_path(path, sizeof(path), o->bundle, log_names[j], err, len) != 0)
+            return -1;
+        if (!(s = src_file_create(path, log_kinds[j], feed, &k))) {
+            snprintf(err, len, "out of memory");
+            return -1;
+        }
+        src_file_set_chunk(s, STREAM_CHUNK_B);
+        if (s->ops->open(s, why, sizeof(why)) != 0) {
+            int gone = errno == ENOENT;
+            s->ops->destroy(s);
+            if (gone)
+                continue;
+            snprintf(err, len, "%s", why);
+            return -1;
+        }
+        in->src[j] = s;
+    }
+    return 0;
+}
+
+/* Streamed: each log read on until the earliest sample it can still give lies after target on
+ * the CAN clock (its latest time, less how far its samples fell behind that in the first read
+ * and the largest shift of its channels), so that everything up to target is queued. Returns
+ * 0, or -1 with a message in err. */
+static int read_ahead(struct inputs *in, const struct ingest_opts *o, double target, char *err,
+                      size_t len)
+{
+    for (int k = 0; k < LOG_COUNT; k++) {
+        struct source *s = in->src[k];
+        if (!s)
+            continue;
+        in->log = k;
+        while (!s->ended && !(in->log_max[k] - in->log_lag[k] - in->log_lead[k] > target)) {
+            if (s->ops->ready(s, 0) != 0) {
+                snprintf(err, len, "%s", s->last_error);
+                return -1;
+            }
+            if (in->oom) {
+                snprintf(err, len, "out of memory");
+                return -1;
+            }
+            if (stopping(o))
+                return 0;
+        }
+    }
+    return 0;
+}
+
+/* The samples of ch up to target into the pipeline (no more than the first read counted);
+ * the channel ended after its last. Streamed, what was passed on is dropped from the queue. */
+static void pass_on(struct inputs *in, struct pipeline *pl, int ch, double target)
+{
+    struct series *x = &in->ch[ch];
+    size_t h = in->head[ch];
+
+    for (; h < x->n && x->t[h] <= target && in->passed[ch] < in->scan[ch].n; h++) {
+        pipeline_push(pl, (enum pipe_ch)ch, x->t[h], x->v[h]);
+        in->passed[ch]++;
+    }
+    if (in->passed[ch] >= in->scan[ch].n)
+        pipeline_end_channel(pl, (enum pipe_ch)ch); /* it holds the grid back no longer */
+    if (in->streamed && h > 0 && (h == x->n || h >= 4096)) {
+        memmove(x->t, x->t + h, (x->n - h) * sizeof(double));
+        memmove(x->v, x->v + h, (x->n - h) * sizeof(double));
+        x->n -= h;
+        h = 0;
+    }
+    in->head[ch] = h;
 }
 
 /* What run_pipeline needs besides the inputs. */
@@ -719,12 +963,12 @@ struct run_spec {
  * end; the session(s) closed. Returns 0, or -1 with a message in err; *plp gets the pipeline
  * (the caller destroys it). */
 static int run_pipeline(struct store *st, const struct ingest_opts *o, struct inputs *in,
-                        const struct run_spec *r, struct pipeline **plp, char *err, size_t len)
+                        const struct feed *feed, const struct run_spec *r, struct pipeline **plp,
+                        char *err, size_t len)
 {
     struct ingest_summary *sum = in->sum;
     struct run_ctx rc_ctx = {o, st, sum, r->t_end - r->t_start, mono_now_s(), r->t_start, 0, -1,
                              NULL};
-    size_t idx[PIPE_COUNT] = {0}, ie = 0;
     char extra[128];
     struct pipeline *pl;
 
@@ -754,6 +998,8 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
     }
     if (!pl)
         return -1;
+    if (!in->keep && open_stream(o, in, feed, err, len) != 0)
+        return -1;
     rc_ctx.pl = pl;
     for (int k = 0; k < r->n_step_details; k++)
         pipeline_event(pl, r->t_start, NAN, "clock_step", r->step_detail[k]);
@@ -769,19 +1015,27 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
             store_flush(st);
             return 0;
         }
-        for (int ch = 0; ch < PIPE_COUNT; ch++) {
-            while (idx[ch] < in->ch[ch].n && in->ch[ch].t[idx[ch]] <= target) {
-                pipeline_push(pl, ch, in->ch[ch].t[idx[ch]], in->ch[ch].v[idx[ch]]);
-                idx[ch]++;
-            }
-            if (idx[ch] == in->ch[ch].n)
-                pipeline_end_channel(pl, ch); /* it holds the grid back no longer */
-        }
+        if (in->streamed && read_ahead(in, o, target, err, len) != 0)
+            return -1;
+        for (int ch = 0; ch < PIPE_COUNT; ch++)
+            pass_on(in, pl, ch, target);
         /* error frames, in time order with the rows, so they land in their session */
-        for (; ie < in->n_ev && in->ev[ie].t <= target; ie++)
-            pipeline_event(pl, in->ev[ie].t, NAN, in->ev[ie].name, in->ev[ie].detail);
+        for (; in->ev_head < in->n_ev && in->ev[in->ev_head].t <= target; in->ev_head++)
+            pipeline_event(pl, in->ev[in->ev_head].t, NAN, in->ev[in->ev_head].name,
+                           in->ev[in->ev_head].detail);
+        if (in->streamed && in->ev_head > 0 && (in->ev_head == in->n_ev || in->ev_head >= 256)) {
+            memmove(in->ev, in->ev + in->ev_head, (in->n_ev - in->ev_head) * sizeof(in->ev[0]));
+            in->n_ev -= in->ev_head;
+            in->ev_head = 0;
+        }
         pipeline_run(pl, target >= r->t_end ? HUGE_VAL : target, r->t_end);
     }
+    for (int ch = 0; ch < PIPE_COUNT; ch++)
+        if (in->passed[ch] != in->scan[ch].n || (in->streamed && in->ch[ch].n > in->head[ch])) {
+            snprintf(err, len, "%s: the logs changed while they were read (the second read "
+                     "differs from the first)", o->bundle);
+            return -1;
+        }
     if (o->progress)
         fputs("\n", stderr);
     if (pipeline_finish(pl) != 0) {
@@ -896,8 +1150,12 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     memset(&in, 0, sizeof(in));
     memset(sum, 0, sizeof(*sum));
     in.sum = sum;
+    in.xc_from = NAN;
+    for (int k = 0; k < LOG_COUNT; k++)
+        in.log_max[k] = -HUGE_VAL;
     if (load_config(o, &c, &veh, err, len) != 0)
         goto out;
+    in.rpm_to_mps = veh.body.tire_radius_m / ev_overall_ratio(&veh.drivetrain, 0) * EV_RPM_TO_RADPS;
     if (open_feed(o, &c, &feed, err, len) != 0)
         goto out;
     feed_is_open = 1;
@@ -946,15 +1204,15 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         snprintf(err, len, "out of memory");
         goto out;
     }
-    align_clocks(&in, &c, &veh, &feed);
+    align_clocks(&in, &c, &feed);
     drop_foreign_clocks(o, &in);
     for (int ch = 0; ch < PIPE_COUNT; ch++)
-        if (in.ch[ch].n) {
-            run.t_start = fmin(run.t_start, in.ch[ch].t[0]);
-            run.t_end = fmax(run.t_end, in.ch[ch].t[in.ch[ch].n - 1]);
+        if (in.scan[ch].n) {
+            run.t_start = fmin(run.t_start, in.scan[ch].first);
+            run.t_end = fmax(run.t_end, in.scan[ch].last);
         }
     run.t_start = ceil(run.t_start / period) * period;
-    if (run_pipeline(st, o, &in, &run, &pl, err, len) != 0)
+    if (run_pipeline(st, o, &in, &feed, &run, &pl, err, len) != 0)
         goto out;
     {
         struct store_stats ss2;
@@ -1000,6 +1258,11 @@ out:
         free(c.sets[i]);
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         series_free(&in.ch[ch]);
+    series_free(&in.xc_rpm);
+    series_free(&in.xc_gps);
+    for (int k = 0; k < LOG_COUNT; k++)
+        if (in.src[k])
+            in.src[k]->ops->destroy(in.src[k]);
     free(in.ev);
     if (feed_is_open)
         feed_close(&feed);

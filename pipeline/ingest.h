@@ -42,6 +42,10 @@ struct ingest_opts {
      * after the batch it is in and closes the open session as interrupted (its rows kept) */
     volatile sig_atomic_t *stop;
     int force;                 /* store a bundle again even if it is stored completely */
+    /* read the logs whole into memory before aligning them (the way for logs out of time
+     * order, taken by itself when it finds one); else they are streamed, a second read of
+     * the files, in memory bounded by the read-ahead (tests compare the two ways) */
+    int in_memory;
 };
 
 /* Inputs and clocks of the whole bundle; the session fields are those of the last session
@@ -63,6 +67,8 @@ struct ingest_summary {
     long rows_dropped;                      /* their rows */
     long out_of_window;                     /* samples a day or more from the rest, dropped */
     long clock_steps;                       /* backward time steps found in the logs */
+    int read_whole;                         /* the logs were read whole into memory (out of
+                                             * time order, or in_memory), not streamed */
     int gps_offset_rejected;                /* the estimate was not trusted (see the summary) */
     char first_error[256];                  /* "file:line: why" of the first bad input */
     int interrupted;                        /* the signal that stopped it before the end

@@ -206,6 +206,13 @@ if(NOT ENABLE_SANITIZERS)
   set_tests_properties(cli_reingest PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
 
+# ingest streams the logs and stores exactly what reading them whole stores, over clock
+# offsets, shifted logs, error frames, --raw, --split, out-of-order and lagging logs (issue 15
+# item 11; ~25 s plain; under the sanitizers too: the stream's queues are new code).
+add_test(NAME cli_stream COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_stream.sh
+         $<TARGET_FILE:evtelem>)
+set_tests_properties(cli_stream PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+
 # evtelemd's start closes what a killed ingest left open, as interrupted with its rows' extent,
 # and leaves a running ingest's session alone (issue 15 item 3; ~7 s; plain build, as above).
 if(NOT ENABLE_SANITIZERS)
