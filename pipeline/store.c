@@ -34,7 +34,7 @@ enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT 
 /* The other statements, prepared once at open (they run per session or per MQTT message). */
 enum {
     Q_SESSION_BEGIN, Q_SESSION_START, Q_SESSION_END, Q_OUTBOX_FETCH, Q_OUTBOX_DELETE,
-    Q_OUTBOX_TRIM, Q_COUNT
+    Q_OUTBOX_TRIM, Q_SESSION_EXISTS, Q_COUNT
 };
 
 static const char *query_sql[Q_COUNT] = {
@@ -48,6 +48,7 @@ static const char *query_sql[Q_COUNT] = {
     "SELECT id, topic, payload, qos, retain FROM outbox WHERE id > ? ORDER BY id LIMIT ?",
     "DELETE FROM outbox WHERE id = ?",
     "DELETE FROM outbox WHERE id IN (SELECT id FROM outbox ORDER BY qos, id LIMIT ?)",
+    "SELECT 1 FROM sessions WHERE id = ?",
 };
 
 static const char *insert_sql[S_COUNT] = {
@@ -315,8 +316,14 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
         store_close(st);
         return -1;
     }
-    if (sqlite3_open_v2(o->path, &st->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
-        SQLITE_OK) {
+    /* One thread uses a connection (the daemon's one loop, or a command): no connection mutex,
+     * and no memory statistics, whose global mutex SQLite takes on every allocation (a frame
+     * stored took ~7 lock/unlock pairs; bench/raw.sh). The config call fails harmlessly once
+     * SQLite is initialised (a second archive in the same process). */
+    sqlite3_config(SQLITE_CONFIG_MEMSTATUS, 0);
+    if (sqlite3_open_v2(o->path, &st->db,
+                        SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX,
+                        NULL) != SQLITE_OK) {
         snprintf(err, len, "%s: %s", o->path, st->db ? sqlite3_errmsg(st->db) : "cannot open");
         store_close(st);
         return -1;
@@ -328,7 +335,13 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
     }
     if (exec(st, "PRAGMA journal_mode = WAL") != SQLITE_OK ||
         exec(st, "PRAGMA synchronous = NORMAL") != SQLITE_OK ||
-        exec(st, "PRAGMA foreign_keys = ON") != SQLITE_OK ||
+        /* a writer touches the tables' last pages: 1 MiB of cache is as fast as SQLite's
+         * default 2 MB and keeps a Pi's RSS 1.7 MB lower (bench/raw.sh) */
+        exec(st, "PRAGMA cache_size = -1024") != SQLITE_OK ||
+        /* The schema's session references are kept by the store instead (check_sessions, once
+         * per session per batch; deletes go children first): enforced per row they cost a
+         * sixth of storing a raw frame (bench/raw.sh). */
+        exec(st, "PRAGMA foreign_keys = OFF") != SQLITE_OK ||
         migrate(st) != 0 ||
         apply_quota(st, o) != 0) {
         snprintf(err, len, "%s: %s", o->path, st->err);
@@ -705,6 +718,47 @@ static int64_t dropped_rows_of(struct store *st, int64_t id)
     return 0;
 }
 
+/* Inside the batch's transaction: rows of a session the archive does not hold (never begun,
+ * or deleted meanwhile) are not written but dropped and counted, with a message, so that no
+ * row ever points at no session. Returns SQLITE_OK or SQLite's error. */
+static int check_sessions(struct store *st)
+{
+    sqlite3_stmt *q = st->qs[Q_SESSION_EXISTS];
+    int64_t known = 0, missing = 0;
+    size_t k = 0;
+
+    for (size_t i = 0; i < st->nq; i++) {
+        struct qrow *r = &st->q[i];
+        int64_t id = r->kind == S_OUTBOX ? 0 : r->session;
+        if (id > 0 && id != known && id != missing) {
+            int rc;
+            sqlite3_reset(q);
+            sqlite3_bind_int64(q, 1, id);
+            rc = sqlite3_step(q);
+            sqlite3_reset(q);
+            if (rc == SQLITE_ROW)
+                known = id;
+            else if (rc == SQLITE_DONE)
+                missing = id;
+            else
+                return rc;
+        }
+        if (id > 0 && id == missing) {
+            free(r->text1);
+            free(r->text2);
+            st->stats.dropped_rows++;
+            snprintf(st->err, sizeof(st->err), "rows of session %lld, which the archive does "
+                     "not hold, not stored", (long long)id);
+            continue;
+        }
+        if (k != i)
+            st->q[k] = *r;
+        k++;
+    }
+    st->nq = k;
+    return SQLITE_OK;
+}
+
 int store_flush(struct store *st)
 {
     int attempt;
@@ -718,6 +772,8 @@ int store_flush(struct store *st)
         int rc = exec(st, "BEGIN IMMEDIATE");
         int64_t outbox_n = 0, outbox_last = 0;
         size_t i;
+        if (rc == SQLITE_OK)
+            rc = check_sessions(st);
         if (rc == SQLITE_OK) {
             for (i = 0; i < st->nq; i++) {
                 rc = write_row(st, &st->q[i]);

@@ -169,6 +169,54 @@ static void sessions_and_batches(void **state)
     assert_int_equal(query_int(path, "SELECT end_mono_ns FROM sessions WHERE id = 1"), 10000000000LL);
 }
 
+/* No row points at no session: rows queued for a session the archive does not hold (never
+ * begun, or deleted by another tool while they waited) are dropped and counted, the rest of
+ * the batch is stored, and SQLite's own foreign key check finds nothing. */
+static void rows_need_their_session(void **state)
+{
+    char path[128];
+    struct store *st;
+    struct store_session s = {"a", "Beetle", "vw-beetle", "bundle:x", NULL, NULL, 0, 1.7e9};
+    struct store_stats ss;
+    const uint8_t data[8] = {1, 2, 3, 4, 5, 6, 7, 8};
+    int64_t id, gone;
+    sqlite3 *db;
+    (void)state;
+    snprintf(path, sizeof(path), "%s/orphans.db", dir);
+    st = open_store(path, 0);
+    assert_int_equal(store_session_begin(st, &s, &id), 0);
+    for (int i = 0; i < 10; i++) {
+        struct store_sample x = sample_at(i * 100000000LL);
+        assert_int_equal(store_add_sample(st, id, &x), 0);
+    }
+    for (int i = 0; i < 5; i++)
+        assert_int_equal(store_add_frame(st, 77, i, "can0", 0x123, 0, data, 8), 0);
+    assert_int_equal(store_add_event(st, 77, 5, 1.7e9, "bus_off", NULL), 0);
+    assert_int_equal(store_add_event(st, 0, 6, 1.7e9, "between", NULL), 0); /* no session: NULL */
+    assert_int_equal(store_add_frame(st, id, 7, "can0", 0x124, 0, data, 8), 0);
+    assert_int_equal(store_flush(st), 0);
+    store_get_stats(st, &ss);
+    assert_int_equal((int)ss.dropped_rows, 6);
+    assert_non_null(strstr(store_error(st), "session 77"));
+    /* a session deleted by another connection while its rows wait in the queue */
+    assert_int_equal(store_session_begin(st, &s, &gone), 0);
+    for (int i = 0; i < 3; i++)
+        assert_int_equal(store_add_frame(st, gone, i, "can0", 0x125, 0, data, 8), 0);
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    sqlite3_busy_timeout(db, 2000);
+    assert_int_equal(sqlite3_exec(db, "DELETE FROM sessions WHERE id = 2", NULL, NULL, NULL), SQLITE_OK);
+    sqlite3_close(db);
+    assert_int_equal(store_flush(st), 0);
+    store_get_stats(st, &ss);
+    assert_int_equal((int)ss.dropped_rows, 9);
+    store_close(st);
+    assert_int_equal(query_int(path, "SELECT count(*) FROM samples WHERE session = 1"), 10);
+    assert_int_equal(query_int(path, "SELECT count(*) FROM frames"), 1);
+    assert_int_equal(query_int(path, "SELECT count(*) FROM events"), 1);
+    assert_int_equal(query_int(path, "SELECT count(*) FROM events WHERE session IS NULL"), 1);
+    assert_int_equal(query_int(path, "SELECT count(*) FROM pragma_foreign_key_check"), 0);
+}
+
 /* A session id is never given twice: with every session deleted (as retention does on a small
  * disk) the next is 3, not 1 again (the central archive, keyed by vehicle and session, already
  * holds a session 1 of this car). The rows are deleted by plain SQL, as another tool would. */
@@ -357,6 +405,7 @@ int main(void)
         cmocka_unit_test(migrations),        cmocka_unit_test(sessions_and_batches),
         cmocka_unit_test(quota_retention),   cmocka_unit_test(crash_consistency),
         cmocka_unit_test(full_disk),         cmocka_unit_test(session_ids_never_reused),
+        cmocka_unit_test(rows_need_their_session),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
