@@ -219,7 +219,8 @@ void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdp
     size_t n = 0;
     obd_status os;
 
-    memset(o, 0, sizeof(*o));
+    /* the counts only: every frame of a busy bus passes here, the ~700 bytes need not */
+    o->n_tx = o->n_push = o->n_events = 0;
     if (p->cfg.mode == OBDPOLL_OFF || f->error || f->rtr)
         return;
     st = isotp_rx_frame(&p->rx, f->id, f->extended, f->data, f->len,

@@ -91,7 +91,8 @@ struct obdpoll_out {
 
 void obdpoll_init(struct obdpoll *p, const struct obdpoll_cfg *c, double now_s);
 
-/* A frame received at t_s (not one we sent). Fills out (cleared first). */
+/* A frame received at t_s (not one we sent). Fills out: its counts are reset first, and only
+ * the entries they count are written. */
 void obdpoll_frame(struct obdpoll *p, const cd_frame *f, double t_s, struct obdpoll_out *out);
 
 /* Time has come to now_s: misses, and the next request if one is due. Fills out (cleared
