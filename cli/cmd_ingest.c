@@ -350,7 +350,10 @@ int cmd_ingest(int argc, char **argv)
     if (io.split)
         printf("%ld sessions found by the start/stop rules in %ld aligned samples\n",
                sum.sessions, sum.samples);
-    if (sum.gps_offset_rejected)
+    if (sum.gps_offset_rejected && isnan(sum.gps_offset_corr))
+        printf("  GPS clock offset not applied: the rpm and the GPS show too little motion "
+               "together to compare; give gps_offset_s in bundle.ini\n");
+    else if (sum.gps_offset_rejected)
         printf("  GPS clock offset not applied: the best match (correlation %.3f) is not "
                "trustworthy; give gps_offset_s in bundle.ini\n", sum.gps_offset_corr);
     else if (sum.gps_offset_estimated)

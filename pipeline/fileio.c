@@ -122,9 +122,9 @@ int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, s
 
     if (!l->f)
         return 0;
-    /* a chunk at most (what the step promises), into room for it and a partial line */
-    got = fread(buf + l->have, 1, l->have > MAX_LINE ? l->chunk + MAX_LINE - l->have : l->chunk,
-                l->f);
+    /* a chunk (what the step promises), into room for it beside a partial line: what is left
+     * after a step is always under MAX_LINE (a longer line is passed cut below) */
+    got = fread(buf + l->have, 1, l->chunk, l->f);
     if (got == 0 && ferror(l->f)) {
         errno = errno ? errno : EIO;
         return -1;

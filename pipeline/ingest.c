@@ -165,11 +165,14 @@ struct chan_scan {
 };
 
 /* The GPS clock is correlated with the CAN clock over a bounded window: from the first motion
- * the rpm shows, XC_WINDOW_S of both speeds, thinned to the correlation's grid step. Half an
- * hour of driving fixes a lag of up to 30 s to 0.1 s as well as a day does, in under 1 MB. */
+ * the rpm shows, XC_WINDOW_S of both speeds, thinned to at most one sample per half grid step.
+ * A window with under XC_MOVING_S of motion (a stray frame, then a long stop) is begun again
+ * at the next motion. Half an hour of driving fixes a lag of up to 30 s to 0.1 s as well as a
+ * day does, in about 1 MB. */
 #define XC_STEP_S 0.1
 #define XC_LAG_S 30.0
 #define XC_WINDOW_S 1800.0
+#define XC_MOVING_S 300.0
 
 /* Bytes read per step from a log (streamed, three are open at once; each also keeps room for
  * a line of up to 64 KiB). */
@@ -201,7 +204,9 @@ struct inputs {
     struct source *src[LOG_COUNT]; /* streamed: the open logs (NULL: none) */
     /* the correlation's two speeds (m/s): rpm-implied and GPS */
     struct series xc_rpm, xc_gps;
-    double rpm_to_mps, xc_from;
+    double rpm_to_mps;
+    double xc_from, xc_last, xc_moving_s; /* the window's start, last rpm, motion in it */
+    int xc_done;               /* the window is whole (it held enough motion) */
     double shift[PIPE_COUNT];  /* s subtracted: the channel onto the CAN clock */
     int dropped[PIPE_COUNT];   /* on a foreign clock: not used */
 };
@@ -216,21 +221,41 @@ static void log_time(struct inputs *in, double t_s)
         in->log_lag[in->log] = *mx - t_s;
 }
 
-/* The correlation's window (XC_*), thinned: a speed sample at least XC_STEP_S after the last. */
+static void xc_reset(struct inputs *in)
+{
+    series_free(&in->xc_rpm);
+    series_free(&in->xc_gps);
+    in->xc_from = in->xc_last = NAN;
+    in->xc_moving_s = 0.0;
+    in->xc_done = 0;
+}
+
+/* The correlation's window (XC_*), thinned: a speed sample at least half a step after the last. */
 static void xc_keep(struct inputs *in, enum pipe_ch ch, double t_s, double v)
 {
     struct series *s;
     if (ch == PIPE_RPM) {
-        if (in->log != LOG_CAN)
+        if (in->log != LOG_CAN || in->xc_done)
             return;
         v *= in->rpm_to_mps;
+        if (!isnan(in->xc_from) && t_s > in->xc_from + XC_WINDOW_S) {
+            if (in->xc_moving_s >= XC_MOVING_S) {
+                in->xc_done = 1;
+                return;
+            }
+            in->xc_rpm.n = 0; /* too little motion: the next motion begins it again */
+            in->xc_from = NAN;
+            in->xc_moving_s = 0.0;
+        }
         if (isnan(in->xc_from)) {
             if (!(fabs(v) > 0.5))
                 return;
             in->xc_from = t_s;
+            in->xc_last = NAN;
         }
-        if (t_s > in->xc_from + XC_WINDOW_S)
-            return;
+        if (fabs(v) > 0.5 && t_s - in->xc_last < 1.0) /* (false while xc_last is NAN) */
+            in->xc_moving_s += t_s - in->xc_last;
+        in->xc_last = t_s;
         s = &in->xc_rpm;
     } else {
         if (in->log != LOG_GPS || isnan(in->xc_from) || t_s < in->xc_from - 2.0 * XC_LAG_S ||
@@ -238,7 +263,7 @@ static void xc_keep(struct inputs *in, enum pipe_ch ch, double t_s, double v)
             return;
         s = &in->xc_gps;
     }
-    if (s->n && !(t_s >= s->t[s->n - 1] + XC_STEP_S))
+    if (s->n && !(t_s >= s->t[s->n - 1] + 0.5 * XC_STEP_S))
         return;
     if (series_push(s, t_s, v) != 0)
         in->oom = 1;
@@ -739,9 +764,7 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
             break;
         in->keep = 1; /* out of order: read again, whole, to be sorted */
         memset(in->scan, 0, sizeof(in->scan));
-        series_free(&in->xc_rpm);
-        series_free(&in->xc_gps);
-        in->xc_from = NAN;
+        xc_reset(in);
     }
     sum->read_whole = in->keep;
     if (in->n_ev > 1) /* (in->ev is NULL when there are none) */
@@ -771,9 +794,7 @@ static int tidy_inputs(struct inputs *in, char detail[3][96])
         }
     }
     /* the scan of what is left, and the correlation's window from the sorted speeds */
-    series_free(&in->xc_rpm);
-    series_free(&in->xc_gps);
-    in->xc_from = NAN;
+    xc_reset(in);
     for (int ch = 0; ch < PIPE_COUNT; ch++) {
         const struct series *x = &in->ch[ch];
         in->scan[ch].n = (long)x->n;
@@ -1009,14 +1030,15 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
         double target = r->t_start + (double)step;
         if (target > r->t_end + 20.0)
             break;
+        if (in->streamed && read_ahead(in, o, target, err, len) != 0)
+            return -1;
+        /* (after the read-ahead, which a stop cuts short: no step on half its data) */
         if (stopping(o)) { /* the batches so far are stored; the caller closes the session */
             sum->interrupted = (int)*o->stop;
             sum->session = pipeline_session(pl);
             store_flush(st);
             return 0;
         }
-        if (in->streamed && read_ahead(in, o, target, err, len) != 0)
-            return -1;
         for (int ch = 0; ch < PIPE_COUNT; ch++)
             pass_on(in, pl, ch, target);
         /* error frames, in time order with the rows, so they land in their session */
@@ -1150,7 +1172,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     memset(&in, 0, sizeof(in));
     memset(sum, 0, sizeof(*sum));
     in.sum = sum;
-    in.xc_from = NAN;
+    xc_reset(&in);
     for (int k = 0; k < LOG_COUNT; k++)
         in.log_max[k] = -HUGE_VAL;
     if (load_config(o, &c, &veh, err, len) != 0)

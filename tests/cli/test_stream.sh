@@ -116,5 +116,24 @@ PY
 both gga_late "$tmp/lag"
 grep -q "read whole" "$tmp/gga_late.s.out" && bad "gga_late: not streamed"
 
+# one stray frame of motion 40 min before the drive (a car pushed out of the garage, then
+# charged): the correlation's window, begun at that frame, holds no motion and is begun again
+# at the drive, whose offset (+2.5 s, synth's truth) is found
+cp -r "$tmp/est" "$tmp/stray"
+python3 - "$tmp/stray/can.log" <<'PY'
+import sys
+p = sys.argv[1]
+l = open(p).read().splitlines(True)
+def rpm(x): # NETGAIN_STATUS (0x18FF10EF): MotorRPM in bytes 4-5, little endian
+    d = x.split()[2].split("#")[1]
+    return int(d[10:12] + d[8:10], 16)
+moving = next(x for x in l if x.split()[2].startswith("18FF10EF#") and rpm(x) > 1000)
+t0 = float(l[0].split()[0][1:-1])
+open(p, "w").writelines(["(%.6f) %s" % (t0 - 2400.0, moving.split(" ", 1)[1])] + l)
+PY
+both stray_motion "$tmp/stray"
+grep -q "GPS clock offset +2.50 s (estimated" "$tmp/stray_motion.s.out" ||
+  bad "stray_motion: $(grep offset "$tmp/stray_motion.s.out")"
+
 [ "$fails" = 0 ] && echo "test_stream: all passed"
 exit $((fails > 0))
