@@ -22,6 +22,7 @@
 #include <sqlite3.h>
 
 #include "check.h"
+#include "check_sql.h"
 
 #include "embedded.h"
 #include "store.h"
@@ -31,31 +32,13 @@ static char dir[64];
 static int setup(void **state)
 {
     (void)state;
-    snprintf(dir, sizeof(dir), "/tmp/evtelem-store-XXXXXX");
-    return mkdtemp(dir) ? 0 : -1;
+    return check_tmpdir_make(dir, sizeof(dir), "store");
 }
 
 static int teardown(void **state)
 {
-    char cmd[128];
     (void)state;
-    snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
-    return system(cmd) == 0 ? 0 : -1;
-}
-
-static int64_t query_int(const char *path, const char *sql)
-{
-    sqlite3 *db;
-    sqlite3_stmt *s;
-    int64_t v = -1;
-    assert_int_equal(sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
-    if (sqlite3_prepare_v2(db, sql, -1, &s, NULL) == SQLITE_OK) {
-        if (sqlite3_step(s) == SQLITE_ROW)
-            v = sqlite3_column_int64(s, 0);
-        sqlite3_finalize(s);
-    }
-    sqlite3_close(db);
-    return v;
+    return check_tmpdir_remove(dir);
 }
 
 static int integrity_ok(const char *path)
@@ -126,7 +109,7 @@ static void migrations(void **state)
         st = open_store(path, 0);
         assert_int_equal(store_schema_version(st), latest);
         store_close(st);
-        assert_int_equal(query_int(path, "PRAGMA user_version"), latest);
+        assert_int_equal(check_sql_int(path, "PRAGMA user_version"), latest);
         assert_true(integrity_ok(path));
     }
     snprintf(path, sizeof(path), "%s/newer.db", dir);
@@ -162,11 +145,12 @@ static void sessions_and_batches(void **state)
     assert_int_equal(store_flush(st), 0);
     assert_int_equal(store_session_end(st, id, 10000000000LL, 1.7e9 + 10, "{\"distance_mi\": 0}"), 0);
     store_close(st);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM samples WHERE session = 1"), 100);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM samples WHERE lat IS NULL"), 100);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM samples WHERE pack_v = 120"), 100);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM events WHERE detail IS NULL"), 1);
-    assert_int_equal(query_int(path, "SELECT end_mono_ns FROM sessions WHERE id = 1"), 10000000000LL);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE session = 1"), 100);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE lat IS NULL"), 100);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE pack_v = 120"), 100);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM events WHERE detail IS NULL"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT end_mono_ns FROM sessions WHERE id = 1"),
+                     10000000000LL);
 }
 
 /* No row points at no session: rows queued for a session the archive does not hold (never
@@ -210,11 +194,11 @@ static void rows_need_their_session(void **state)
     store_get_stats(st, &ss);
     assert_int_equal((int)ss.dropped_rows, 9);
     store_close(st);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM samples WHERE session = 1"), 10);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM frames"), 1);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM events"), 1);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM events WHERE session IS NULL"), 1);
-    assert_int_equal(query_int(path, "SELECT count(*) FROM pragma_foreign_key_check"), 0);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE session = 1"), 10);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM frames"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM events"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM events WHERE session IS NULL"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM pragma_foreign_key_check"), 0);
 }
 
 /* A session id is never given twice: with every session deleted (as retention does on a small
@@ -272,8 +256,8 @@ static void quota_retention(void **state)
     assert_int_equal(stats.dropped_rows, 0);
     assert_true(integrity_ok(path));
     /* the newest sessions are there, complete */
-    assert_int_equal(query_int(path, "SELECT count(*) FROM samples WHERE session = 40"), 1000);
-    assert_true(query_int(path, "SELECT min(id) FROM sessions") > 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE session = 40"), 1000);
+    assert_true(check_sql_int(path, "SELECT min(id) FROM sessions") > 1);
 }
 
 /* kill -9 at random points, 100 times: integrity ok, every committed batch complete. The kill
@@ -324,15 +308,16 @@ static void crash_consistency(void **state)
             fail();
         }
         /* a batch is 50 samples and one event: never a part of one */
-        assert_int_equal(query_int(path, "SELECT count(*) FROM (SELECT session, count(*) AS n "
-                                         "FROM samples GROUP BY session) WHERE n % 50 != 0"),
+        assert_int_equal(check_sql_int(path, "SELECT count(*) FROM (SELECT session, count(*) AS n "
+                                             "FROM samples GROUP BY session) WHERE n % 50 != 0"),
                          0);
-        assert_int_equal(query_int(path, "SELECT count(*) FROM sessions s WHERE (SELECT count(*) "
-                                         "FROM samples WHERE session = s.id) != 50 * (SELECT "
-                                         "count(*) FROM events WHERE session = s.id)"),
+        assert_int_equal(check_sql_int(path, "SELECT count(*) FROM sessions s WHERE (SELECT "
+                                             "count(*) FROM samples WHERE session = s.id) != 50 "
+                                             "* (SELECT count(*) FROM events WHERE session = "
+                                             "s.id)"),
                          0);
     }
-    assert_true(query_int(path, "SELECT count(*) FROM samples") > 0);
+    assert_true(check_sql_int(path, "SELECT count(*) FROM samples") > 0);
 }
 
 /* A full disk: a 2 MiB tmpfs of our own. The store must keep going by evicting old

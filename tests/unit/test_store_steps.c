@@ -15,6 +15,7 @@
 #include <sqlite3.h>
 
 #include "check.h"
+#include "check_sql.h"
 
 #include "store.h"
 
@@ -23,31 +24,13 @@ static char dir[64];
 static int setup(void **state)
 {
     (void)state;
-    snprintf(dir, sizeof(dir), "/tmp/evtelem-steps-XXXXXX");
-    return mkdtemp(dir) ? 0 : -1;
+    return check_tmpdir_make(dir, sizeof(dir), "steps");
 }
 
 static int teardown(void **state)
 {
-    char cmd[128];
     (void)state;
-    snprintf(cmd, sizeof(cmd), "rm -rf %s", dir);
-    return system(cmd) == 0 ? 0 : -1;
-}
-
-static int64_t q_int(const char *path, const char *sql)
-{
-    sqlite3 *db;
-    sqlite3_stmt *s;
-    int64_t v = -1;
-    assert_int_equal(sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
-    if (sqlite3_prepare_v2(db, sql, -1, &s, NULL) == SQLITE_OK) {
-        if (sqlite3_step(s) == SQLITE_ROW)
-            v = sqlite3_column_int64(s, 0);
-        sqlite3_finalize(s);
-    }
-    sqlite3_close(db);
-    return v;
+    return check_tmpdir_remove(dir);
 }
 
 static struct store *open_at(const char *path, int64_t quota)
@@ -118,8 +101,10 @@ static void steps_bound_the_wal(void **state)
                          0);
     }
     store_close(st);
-    assert_true(q_int(path, "SELECT page_count * page_size FROM pragma_page_count, pragma_page_size") >
-                8 << 20);
+    assert_true(
+        check_sql_int(path,
+                      "SELECT page_count * page_size FROM pragma_page_count, pragma_page_size") >
+        8 << 20);
 
     st = open_at(path, 2 << 20);
     wal_max_pages = 0;
@@ -144,11 +129,12 @@ static void steps_bound_the_wal(void **state)
     assert_int_equal(ss.evicted_sessions, 3);
     assert_true(wal_max_pages > 0);
     assert_true(wal_max_pages <= 75);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM sessions"), 1);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM samples WHERE session < 4"), 0);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM model WHERE session < 4"), 0);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM samples WHERE session = 4"), 400);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM sessions WHERE state = 'complete'"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM sessions"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE session < 4"), 0);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM model WHERE session < 4"), 0);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE session = 4"), 400);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM sessions WHERE state = 'complete'"),
+                     1);
 }
 
 /* A session whose writer is gone (a pid that cannot exist) is closed as interrupted with its
@@ -172,7 +158,7 @@ static void orphans_by_writer(void **state)
 
     other = open_at(path, 0); /* a second start while the writer (this process) runs */
     assert_int_equal(store_close_orphans(other), 0);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM sessions WHERE state = 'open'"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM sessions WHERE state = 'open'"), 1);
 
     /* the writer dies: its pid is one no process can have (above the kernel's pid_max) */
     assert_int_equal(sqlite3_exec(store_db(other),
@@ -182,15 +168,21 @@ static void orphans_by_writer(void **state)
     assert_int_equal(store_close_orphans(other), 1);
     store_close(other);
     store_close(st);
-    assert_int_equal(q_int(path, "SELECT count(*) FROM sessions WHERE state = 'interrupted'"), 1);
-    assert_int_equal(q_int(path, "SELECT start_mono_ns FROM sessions"), 5000000000LL);
-    assert_int_equal(q_int(path, "SELECT end_mono_ns FROM sessions"), 14900000000LL);
-    assert_int_equal(q_int(path, "SELECT json_extract(summary, '$.samples') FROM sessions"), 100);
-    assert_int_equal(q_int(path, "SELECT round(json_extract(summary, '$.duration_s') * 10) FROM "
-                                 "sessions"), 99);
-    assert_int_equal(q_int(path, "SELECT round(json_extract(summary, '$.distance_km') * 1000) "
-                                 "FROM sessions"), 99);
-    assert_int_equal(q_int(path, "SELECT writer IS NULL FROM sessions"), 1);
+    assert_int_equal(
+        check_sql_int(path, "SELECT count(*) FROM sessions WHERE state = 'interrupted'"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT start_mono_ns FROM sessions"), 5000000000LL);
+    assert_int_equal(check_sql_int(path, "SELECT end_mono_ns FROM sessions"), 14900000000LL);
+    assert_int_equal(check_sql_int(path, "SELECT json_extract(summary, '$.samples') FROM sessions"),
+                     100);
+    assert_int_equal(check_sql_int(path,
+                                   "SELECT round(json_extract(summary, '$.duration_s') * 10) FROM "
+                                   "sessions"),
+                     99);
+    assert_int_equal(check_sql_int(path,
+                                   "SELECT round(json_extract(summary, '$.distance_km') * 1000) "
+                                   "FROM sessions"),
+                     99);
+    assert_int_equal(check_sql_int(path, "SELECT writer IS NULL FROM sessions"), 1);
 }
 
 int main(void)
