@@ -135,5 +135,14 @@ both stray_motion "$tmp/stray"
 grep -q "GPS clock offset +2.50 s (estimated" "$tmp/stray_motion.s.out" ||
   bad "stray_motion: $(grep offset "$tmp/stray_motion.s.out")"
 
+# a GPS log of 20 s, the car still standing: nothing to correlate, said in words (no
+# "correlation nan"), and the GPS left on its own clock
+cp -r "$tmp/est" "$tmp/brief"
+head -n 200 "$tmp/est/gps.nmea" > "$tmp/brief/gps.nmea"
+both gps_brief "$tmp/brief"
+grep -q "GPS clock offset not applied: the rpm and the GPS show too little motion together" \
+  "$tmp/gps_brief.s.out" || bad "gps_brief: $(grep -i offset "$tmp/gps_brief.s.out")"
+grep "GPS clock offset" "$tmp/gps_brief.s.out" | grep -q nan && bad "gps_brief: a NaN correlation printed"
+
 [ "$fails" = 0 ] && echo "test_stream: all passed"
 exit $((fails > 0))
