@@ -36,11 +36,14 @@ find_package(PkgConfig REQUIRED)
 include(cmake/embed.cmake)
 
 # One library target per folder, each with its own include path, so that the dependency rule is
-# enforced by the build: model and decoders link nothing of ours; pipeline links them; replay
-# links pipeline; cli and daemon link pipeline and replay; nothing links upward.
+# enforced by the build: model and decoders link nothing of ours; formats links model; pipeline
+# links formats, model and decoders; fleet links formats and model; replay links pipeline; cli
+# links everything, daemon pipeline and replay; nothing links upward.
 add_subdirectory(model)
 add_subdirectory(decoders)
+add_subdirectory(formats)
 add_subdirectory(pipeline)
+add_subdirectory(fleet)
 add_subdirectory(replay)
 # the browser side (dashboard/README.md): before cli/, which embeds the reports' template;
 # its CMake files go to dashboard.cmake/ so that build/dashboard/ holds only the page

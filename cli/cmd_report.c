@@ -13,6 +13,7 @@
 #include "archive.h"
 #include "commands.h"
 #include "drive.h"
+#include "export.h"
 #include "loop.h"
 #include "profile.h"
 #include "report.h"

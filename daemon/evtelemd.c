@@ -34,6 +34,7 @@
 
 #include "dconf.h"
 #include "drive.h"
+#include "export.h"
 #include "feed.h"
 #include "fileio.h"
 #include "live.h"

@@ -1,5 +1,5 @@
 /* vehicle: every parameter of the thesis's model in one plain struct (no pointers, no heap),
- * filled once by a loader (pipeline/profile.c) and read-only to the model afterwards.
+ * filled once by a loader (formats/profile.c) and read-only to the model afterwards.
  * Field comments give the unit and the thesis source. */
 #ifndef EVTELEM_VEHICLE_H
 #define EVTELEM_VEHICLE_H

@@ -12,8 +12,6 @@
 #include <sqlite3.h>
 
 #include "archive.h"
-#include "embedded.h"
-#include "store.h"
 
 int archive_rc_corrupt(int rc)
 {
@@ -59,13 +57,21 @@ int archive_check_file(const char *path, int may_create, char *err, size_t len)
     }
     /* the header's user_version (offset 60, big-endian) is the schema version (store.c) */
     version = (uint32_t)h[60] << 24 | (uint32_t)h[61] << 16 | (uint32_t)h[62] << 8 | h[63];
-    if (version > (uint32_t)store_schema_latest()) {
+    if (version > (uint32_t)archive_schema_latest()) {
         snprintf(err, len, "%s: the archive has schema version %lu, newer than this build's %d "
                  "(use a newer evtelem); refused, the file is not changed", path,
-                 (unsigned long)version, store_schema_latest());
+                 (unsigned long)version, archive_schema_latest());
         return -1;
     }
     return 0;
+}
+
+int archive_schema_latest(void)
+{
+    int n = 0;
+    for (const struct embedded_file *f = schema_files; f->name; f++)
+        n++;
+    return n;
 }
 
 /* 1 when name is a table some schema/ file creates ("CREATE TABLE [IF NOT EXISTS] name"). */
@@ -113,10 +119,10 @@ int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err
     sqlite3_finalize(q);
     if (rc != SQLITE_ROW)
         return db_fail(db, path, "reading the schema version", rc, err, len);
-    if (version > store_schema_latest()) {
+    if (version > archive_schema_latest()) {
         snprintf(err, len, "%s: the archive has schema version %lld, newer than this build's %d "
                  "(use a newer evtelem); refused, the file is not changed", path,
-                 (long long)version, store_schema_latest());
+                 (long long)version, archive_schema_latest());
         return -1;
     }
     rc = sqlite3_prepare_v2(db, "SELECT name FROM sqlite_schema WHERE type = 'table' AND name "

@@ -12,7 +12,17 @@
 
 #include <stddef.h>
 
+#include "embedded.h"
+
 typedef struct sqlite3 sqlite3;
+
+/* The schema/ files (*.sql) in order (pipeline/CMakeLists.txt): version N is the table's N-th
+ * file. */
+extern const struct embedded_file schema_files[];
+
+/* The newest schema version this build knows (the number of schema files): the archive owns
+ * the version; the store asks here before it migrates. */
+int archive_schema_latest(void);
 
 /* Before opening: path must be absent (a new archive; only when may_create), empty, or a
  * regular file with the SQLite header and a user_version this build knows. Reads the first

@@ -9,9 +9,9 @@
 #include <sqlite3.h>
 
 #include "archive.h"
-#include "civil.h"
+#include "drive.h"
 #include "export.h"
-#include "units.h"
+#include "exportfmt.h"
 
 /* One-second means of the aligned samples joined with the model outputs. */
 static const char *second_sql =
@@ -50,18 +50,13 @@ static double col(sqlite3_stmt *q, int i)
 }
 
 /* Calls fn for every second; fills speed/elev gaps by holding the last value. */
-struct second {
-    long sec;
-    double speed_mps, elev_m, pack_v, pack_a, power_kw, energy_kwh, soc_pct, lat, lon, utc_s;
-};
-
-typedef int (*second_fn)(void *ctx, const struct second *s);
+typedef int (*second_fn)(void *ctx, const struct export_second *s);
 
 static int each_second(sqlite3 *db, int64_t session, second_fn fn, void *ctx, char *err,
                        size_t len)
 {
     sqlite3_stmt *q;
-    struct second last = {0};
+    struct export_second last = {0};
     int rc;
 
     if (session_check(db, session, err, len) != 1)
@@ -73,7 +68,7 @@ static int each_second(sqlite3 *db, int64_t session, second_fn fn, void *ctx, ch
     sqlite3_bind_int64(q, 1, session);
     last.elev_m = NAN;
     while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
-        struct second s;
+        struct export_second s;
         s.sec = (long)sqlite3_column_int64(q, 0);
         s.speed_mps = col(q, 1);
         s.elev_m = col(q, 2);
@@ -101,49 +96,15 @@ static int each_second(sqlite3 *db, int64_t session, second_fn fn, void *ctx, ch
     return 0;
 }
 
-struct cmp_ctx {
-    FILE *f;
-    double dist_mi, prev_v;
-    int first;
-};
-
-static double or0(double x)
+static int cmp_row(void *ctx, const struct export_second *s)
 {
-    return isfinite(x) ? x : 0.0;
-}
-
-static int write_comparison(void *ctx, const struct second *s)
-{
-    struct cmp_ctx *c = ctx;
-    if (!c->first)
-        c->dist_mi += 0.5 * (s->speed_mps + c->prev_v) / EV_MI_TO_M;
-    c->first = 0;
-    c->prev_v = s->speed_mps;
-    /* the thesis's Figure 5: discharge current and power negative */
-    fprintf(c->f, "%.3f\t%.1f\t%.4f\t%.2f\t%.2f\t%.2f\t%.3f\t%.4f\n", s->speed_mps / EV_MPH_TO_MPS,
-            or0(s->elev_m), c->dist_mi, or0(s->soc_pct), or0(s->pack_v), -or0(s->pack_a),
-            -or0(s->power_kw), or0(s->energy_kwh));
+    exportfmt_cmp_row(ctx, s);
     return 0;
 }
 
-static int write_gpx(void *ctx, const struct second *s)
+static int gpx_point(void *ctx, const struct export_second *s)
 {
-    FILE *f = ctx;
-    if (!isfinite(s->lat) || !isfinite(s->lon))
-        return 0;
-    fprintf(f, "<trkpt lat=\"%.7f\" lon=\"%.7f\">", s->lat, s->lon);
-    if (isfinite(s->elev_m))
-        fprintf(f, "<ele>%.1f</ele>", s->elev_m);
-    if (isfinite(s->utc_s)) {
-        long long t = llround(s->utc_s); /* the second's first fix, to the nearest second */
-        long long rem = t % 86400;
-        int64_t y;
-        unsigned m, d;
-        civil_from_days(t / 86400, &y, &m, &d);
-        fprintf(f, "<time>%04lld-%02u-%02uT%02lld:%02lld:%02lldZ</time>", (long long)y, m, d,
-                rem / 3600, rem / 60 % 60, rem % 60);
-    }
-    fputs("</trkpt>\n", f);
+    exportfmt_gpx_point(ctx, s);
     return 0;
 }
 
@@ -258,21 +219,15 @@ int export_session(const char *db_path, int64_t session, enum export_format fmt,
         rc = write_csv(db, session, f, err, len);
         break;
     case EXPORT_COMPARISON: {
-        struct cmp_ctx c = {f, 0.0, 0.0, 1};
-        fprintf(f, "# evtelem export: session %lld of %s, 1 Hz (the thesis's comparison format, "
-                   "ch. 5 section 3.2)\nspeed_mph\televation_m\tdistance_mi\tsoc_pct\tvoltage_v\t"
-                   "current_a\tpower_kw\tenergy_kwh\n",
-                (long long)session, db_path);
-        rc = each_second(db, session, write_comparison, &c, err, len);
+        struct exportfmt_cmp c;
+        exportfmt_cmp_begin(&c, f, (long long)session, db_path);
+        rc = each_second(db, session, cmp_row, &c, err, len);
         break;
     }
     case EXPORT_GPX:
-        fprintf(f, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<gpx version=\"1.1\" "
-                   "creator=\"evtelem\" xmlns=\"http://www.topografix.com/GPX/1/1\">\n<trk><name>"
-                   "session %lld</name><trkseg>\n",
-                (long long)session);
-        rc = each_second(db, session, write_gpx, f, err, len);
-        fputs("</trkseg></trk>\n</gpx>\n", f);
+        exportfmt_gpx_begin(f, (long long)session);
+        rc = each_second(db, session, gpx_point, f, err, len);
+        exportfmt_gpx_end(f);
         break;
     }
     {
@@ -287,43 +242,20 @@ int export_session(const char *db_path, int64_t session, enum export_format fmt,
 }
 
 /* --- xlsx --- */
-#include <xlsxwriter.h>
 
-struct xl_ctx {
-    lxw_worksheet *ws;
-    lxw_row_t row;
-    double dist_mi, prev_v;
-};
-
-static int xl_row(void *ctx, const struct second *s)
+static int xl_row(void *ctx, const struct export_second *s)
 {
-    struct xl_ctx *c = ctx;
-    const double v[] = {(double)s->sec, s->speed_mps / EV_MPH_TO_MPS, s->elev_m, 0.0, s->soc_pct,
-                        s->pack_v, s->pack_a, s->power_kw, s->energy_kwh, s->lat, s->lon};
-    if (c->row > 1)
-        c->dist_mi += 0.5 * (s->speed_mps + c->prev_v) / EV_MI_TO_M;
-    c->prev_v = s->speed_mps;
-    for (lxw_col_t k = 0; k < sizeof(v) / sizeof(v[0]); k++) { // NOLINT(bugprone-too-small-loop-variable): 11
-        double x = k == 3 ? c->dist_mi : v[k];
-        if (isfinite(x))
-            worksheet_write_number(c->ws, c->row, k, x, NULL);
-    }
-    c->row++;
+    exportfmt_xlsx_row(ctx, s);
     return 0;
 }
 
 int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, char *err,
                 size_t len)
 {
-    static const char *heads[] = {"time [s]", "speed [mph]", "elevation [m]", "distance [mi]",
-                                  "SOC [%]", "voltage [V]", "current [A]", "power [kW]",
-                                  "energy [kWh]", "latitude", "longitude"};
     sqlite3 *db;
     sqlite3_stmt *q;
-    lxw_workbook *wb;
-    lxw_worksheet *res, *ts;
-    lxw_format *bold;
-    struct xl_ctx c = {0};
+    struct exportfmt_xlsx *x;
+    struct exportfmt_info info, *have = NULL;
     int rc;
 
     if (archive_open_ro(db_path, &db, err, len) != 0)
@@ -332,64 +264,34 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
         sqlite3_close(db);
         return -1;
     }
-    wb = workbook_new(xlsx_path);
-    if (!wb) {
-        snprintf(err, len, "%s: cannot create the workbook", xlsx_path);
-        sqlite3_close(db);
-        return -1;
-    }
-    bold = workbook_add_format(wb);
-    format_set_bold(bold);
-    res = workbook_add_worksheet(wb, "Results");
-    ts = workbook_add_worksheet(wb, "Time series");
-    worksheet_write_string(res, 0, 0, "Session", bold);
-    worksheet_write_number(res, 0, 1, (double)session, NULL);
+    q = NULL;
     if (sqlite3_prepare_v2(db, "SELECT vehicle, source, start_utc_s, (end_mono_ns - start_mono_ns) "
                                "/ 1e9, summary FROM sessions WHERE id = ?",
                            -1, &q, NULL) == SQLITE_OK) {
         sqlite3_bind_int64(q, 1, session);
         if (sqlite3_step(q) == SQLITE_ROW) {
-            const char *summary = (const char *)sqlite3_column_text(q, 4);
-            lxw_row_t r = 5;
-            worksheet_write_string(res, 1, 0, "Vehicle", bold);
-            worksheet_write_string(res, 1, 1, (const char *)sqlite3_column_text(q, 0), NULL);
-            worksheet_write_string(res, 2, 0, "Source", bold);
-            worksheet_write_string(res, 2, 1, (const char *)sqlite3_column_text(q, 1), NULL);
-            worksheet_write_string(res, 3, 0, "Start [UTC epoch s]", bold);
-            if (sqlite3_column_type(q, 2) != SQLITE_NULL)
-                worksheet_write_number(res, 3, 1, sqlite3_column_double(q, 2), NULL);
-            worksheet_write_string(res, 4, 0, "Duration [s]", bold);
-            if (sqlite3_column_type(q, 3) != SQLITE_NULL)
-                worksheet_write_number(res, 4, 1, sqlite3_column_double(q, 3), NULL);
-            /* the summary is a flat JSON object of numbers: one row per key */
-            for (const char *p = summary; p && (p = strchr(p, '"'));) {
-                const char *e = strchr(p + 1, '"');
-                char key[64];
-                double x;
-                if (!e || (size_t)(e - p - 1) >= sizeof(key))
-                    break;
-                memcpy(key, p + 1, (size_t)(e - p - 1));
-                key[e - p - 1] = '\0';
-                if (sscanf(e + 1, " : %lf", &x) == 1) {
-                    worksheet_write_string(res, r, 0, key, bold);
-                    worksheet_write_number(res, r, 1, x, NULL);
-                    r++;
-                }
-                p = e + 1;
-            }
+            info.vehicle = (const char *)sqlite3_column_text(q, 0);
+            info.source = (const char *)sqlite3_column_text(q, 1);
+            info.start_utc_s = col(q, 2);
+            info.duration_s = col(q, 3);
+            info.summary = (const char *)sqlite3_column_text(q, 4);
+            have = &info;
         }
-        sqlite3_finalize(q);
     }
-    worksheet_set_column(res, 0, 0, 24, NULL);
-    for (lxw_col_t k = 0; k < sizeof(heads) / sizeof(heads[0]); k++) // NOLINT(bugprone-too-small-loop-variable): 11
-        worksheet_write_string(ts, 0, k, heads[k], bold);
-    c.ws = ts;
-    c.row = 1;
-    rc = each_second(db, session, xl_row, &c, err, len);
+    x = exportfmt_xlsx_begin(xlsx_path, (long long)session, have, err, len);
+    sqlite3_finalize(q); /* after begin: info's strings are the statement's */
+    if (!x) {
+        sqlite3_close(db);
+        return -1;
+    }
+    rc = each_second(db, session, xl_row, x, err, len);
     sqlite3_close(db);
-    if (workbook_close(wb) != LXW_NO_ERROR && rc == 0) {
-        snprintf(err, len, "%s: writing the workbook failed", xlsx_path);
-        rc = -1;
+    {
+        char werr[640];
+        if (exportfmt_xlsx_end(x, werr, sizeof(werr)) != 0 && rc == 0) {
+            snprintf(err, len, "%s", werr);
+            rc = -1;
+        }
     }
     return rc;
 }
@@ -433,4 +335,92 @@ void export_warn_state(const char *prog, const char *db_path, int64_t session)
                 ? "the archive was full and some of its rows were not stored"
             : strcmp(state, "open") == 0 ? "it is still being written"
                                          : "retention is deleting it");
+}
+
+/* --- a session as a drive --- */
+
+int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
+                  size_t len)
+{
+    const struct drive_column *m = drive_archive_columns;
+    const int nm = DRIVE_ARCHIVE_NCOLUMNS;
+    char sql[1024], source[sizeof(dr->source)];
+    size_t k;
+    sqlite3 *db = NULL;
+    sqlite3_stmt *q = NULL;
+    struct drive_rows *w = NULL;
+    int present[DRV_COUNT] = {0}, step, ok = 0;
+    double bin_s = 1.0;
+
+    memset(dr, 0, sizeof(*dr));
+    snprintf(source, sizeof(source), "%.500s session %lld", db_path, (long long)session);
+    if (archive_open_ro(db_path, &db, err, len) != 0)
+        return -1;
+    if (sqlite3_prepare_v2(db, "SELECT 1 FROM sessions WHERE id = ?", -1, &q, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return -1;
+    }
+    sqlite3_bind_int64(q, 1, session);
+    step = sqlite3_step(q);
+    sqlite3_finalize(q);
+    q = NULL;
+    if (step != SQLITE_ROW) {
+        snprintf(err, len, "%s: no session %lld in the archive", db_path, (long long)session);
+        sqlite3_close(db);
+        return -1;
+    }
+    /* the archive's grid (10 Hz by default): the model then runs on the very rows shadow
+     * mode ran on, so the two agree on the session's energy */
+    if (sqlite3_prepare_v2(db, "SELECT mono_ns FROM samples WHERE session = ?1 ORDER BY mono_ns "
+                               "LIMIT 200", -1, &q, NULL) == SQLITE_OK) {
+        int64_t prev = 0, best = 0;
+        int first = 1;
+        sqlite3_bind_int64(q, 1, session);
+        while (sqlite3_step(q) == SQLITE_ROW) {
+            int64_t t = sqlite3_column_int64(q, 0);
+            if (!first && t > prev && (best == 0 || t - prev < best))
+                best = t - prev;
+            prev = t;
+            first = 0;
+        }
+        if (best >= 10000000 && best <= 1000000000) /* 1 to 100 Hz */
+            bin_s = (double)llround((double)best / 1e6) / 1e3;
+    }
+    sqlite3_finalize(q);
+    q = NULL;
+    k = (size_t)snprintf(sql, sizeof(sql), "SELECT mono_ns");
+    for (int i = 0; i < nm; i++)
+        k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", m[i].col);
+    snprintf(sql + k, sizeof(sql) - k, " FROM samples WHERE session = ?1 ORDER BY mono_ns");
+    if (sqlite3_prepare_v2(db, sql, -1, &q, NULL) != SQLITE_OK) {
+        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+        sqlite3_close(db);
+        return -1;
+    }
+    sqlite3_bind_int64(q, 1, session);
+    for (int i = 0; i < nm; i++)
+        present[m[i].ch] = 1;
+    if (!(w = drive_rows_begin(dr, source, bin_s, present))) {
+        snprintf(err, len, "%s: out of memory", source);
+        sqlite3_finalize(q);
+        sqlite3_close(db);
+        return -1;
+    }
+    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
+        double v[DRV_COUNT], t = (double)sqlite3_column_int64(q, 0) / 1e9;
+        for (int c = 0; c < DRV_COUNT; c++)
+            v[c] = (double)NAN;
+        for (int i = 0; i < nm; i++)
+            if (sqlite3_column_type(q, i + 1) != SQLITE_NULL)
+                v[m[i].ch] = sqlite3_column_double(q, i + 1) * m[i].scale;
+        if (drive_rows_push(w, t, v) != 0)
+            break;
+    }
+    ok = step == SQLITE_DONE;
+    if (!ok && step != SQLITE_ROW) /* a failed read; a failed push is drive_rows_end's to say */
+        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return drive_rows_end(w, ok, err, len);
 }

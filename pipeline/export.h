@@ -1,4 +1,5 @@
-/* export: a session of the archive in another format (issue 4's evtelem export). */
+/* export: sessions read out of the archive: in another format (`evtelem export`; the formats
+ * themselves are formats/exportfmt.c's), and as a drive for the loop (drive_read_db). */
 #ifndef EVTELEM_EXPORT_H
 #define EVTELEM_EXPORT_H
 
@@ -36,5 +37,12 @@ int export_session_state(const char *db_path, int64_t session, char *state, size
 
 /* Warns on stderr ("PROG: warning: session N is interrupted: ...") unless it is complete. */
 void export_warn_state(const char *prog, const char *db_path, int64_t session);
+
+/* Reads a session of the archive as a drive (formats/drive.h) on its own grid (the rows shadow
+ * mode ran on, 10 Hz by default), every aligned channel and the archive's grade. Returns 0, or
+ * -1 with err set ("DB: no session N in the archive", ...). */
+struct drive;
+int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
+                  size_t len);
 
 #endif

@@ -7,7 +7,6 @@
 #include <linux/can.h>
 #include <linux/can/error.h>
 
-#include "embedded.h"
 #include "feed.h"
 #include "fileio.h"
 #include "output.h"

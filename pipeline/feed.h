@@ -10,9 +10,14 @@
 
 #include "candump.h"
 #include "dbc.h"
+#include "embedded.h"
 #include "obdpoll.h"
 #include "pipeline.h"
 #include "sigmap.h"
+
+/* The decoders/dbc/ files, .dbc and .map (pipeline/CMakeLists.txt): the NetGain controller's
+ * default. */
+extern const struct embedded_file dbc_files[];
 
 struct feed {
     dbc_db *db;

@@ -165,14 +165,6 @@ static int query_int(struct store *st, const char *sql, const char *what, int64_
     return rc == SQLITE_ROW || rc == SQLITE_DONE ? 0 : set_err(st, what);
 }
 
-int store_schema_latest(void)
-{
-    int n = 0;
-    for (const struct embedded_file *f = schema_files; f->name; f++)
-        n++;
-    return n;
-}
-
 int store_schema_version(struct store *st)
 {
     return st->version;
@@ -183,7 +175,7 @@ int store_schema_version(struct store *st)
 static int migrate(struct store *st)
 {
     int64_t have;
-    int latest = store_schema_latest(), v = 0;
+    int latest = archive_schema_latest(), v = 0;
 
     if (query_int(st, "PRAGMA user_version", "reading user_version", &have) != 0)
         return -1;

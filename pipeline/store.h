@@ -37,9 +37,9 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
 /* Flushes the queue and closes. NULL is ignored. */
 void store_close(struct store *st);
 
-/* The schema version of the open database, and the newest this build knows. */
+/* The schema version of the open database (the newest this build knows: archive.h's
+ * archive_schema_latest). */
 int store_schema_version(struct store *st);
-int store_schema_latest(void);
 
 struct store_session {
     const char *name;          /* may be NULL */

@@ -141,9 +141,11 @@ endif()
 
 # The collector's payload check and the messages' seq across a restart (cmocka; both builds,
 # so also under ASan and UBSan).
+add_executable(test_jsonscan fleet/test_jsonscan.c)
+target_link_libraries(test_jsonscan PRIVATE evtelem_fleet PkgConfig::CMOCKA m)
+add_executable(test_seq fleet/test_seq.c)
+target_link_libraries(test_seq PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
 foreach(t test_jsonscan test_seq)
-  add_executable(${t} fleet/${t}.c)
-  target_link_libraries(${t} PRIVATE evtelem_pipeline PkgConfig::CMOCKA m)
   add_test(NAME ${t} COMMAND ${t})
 endforeach()
 

@@ -23,7 +23,7 @@ dec_srcs=(decoders/dbc.c decoders/candump.c decoders/nmea.c decoders/isotp.c dec
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 
-# The daemon parsers need the embedded preset tables that pipeline/CMakeLists.txt generates:
+# The daemon parsers need the embedded preset tables that formats/CMakeLists.txt generates:
 # the same cmake/embed_run.cmake script, run by hand into $out/gen.
 gen="$out/gen"
 embedded=0
@@ -34,7 +34,6 @@ embed_all() {
   gen=$(cd "$gen" && pwd)
   specs=(vehicles:data/vehicles:ini motors:data/motors:ini packs:data/packs:ini
          cycles:data/cycles:csv)
-  compgen -G "schema/*.sql" > /dev/null && specs+=(schema:schema:sql) # the store's, if any
   embeds=()
   for spec in "${specs[@]}"; do
     IFS=: read -r prefix dir ext <<< "$spec"
@@ -58,16 +57,16 @@ fi
 srcs_for() {
   case "$1" in
     ini)
-      srcs=(pipeline/ini.c); libs=(-lm); extra=(-Ipipeline) ;;
+      srcs=(formats/ini.c); libs=(-lm); extra=(-Iformats) ;;
     jsonscan) # the collector's payload check: network input from any client of the central broker
-      srcs=(pipeline/jsonscan.c); libs=(-lm); extra=(-Ipipeline) ;;
+      srcs=(fleet/jsonscan.c); libs=(-lm); extra=(-Ifleet) ;;
     route | profile)
       [ "$embedded" = 1 ] || embed_all
-      srcs=(pipeline/fileio.c pipeline/ini.c pipeline/presets.c pipeline/profile.c pipeline/route.c model/*.c
+      srcs=(formats/fileio.c formats/ini.c formats/presets.c formats/profile.c formats/route.c model/*.c
             "${embeds[@]}")
-      libs=("${gsl_libs[@]}" -lm); extra=(-Ipipeline -Imodel "${gsl_cflags[@]}") ;;
+      libs=("${gsl_libs[@]}" -lm); extra=(-Iformats -Imodel "${gsl_cflags[@]}") ;;
     obdpoll)
-      srcs=("${dec_srcs[@]}" pipeline/obdpoll.c); libs=(-lm); extra=(-Ipipeline -Imodel) ;;
+      srcs=("${dec_srcs[@]}" pipeline/obdpoll.c); libs=(-lm); extra=(-Ipipeline -Iformats -Imodel) ;;
     *)
       srcs=("${dec_srcs[@]}"); libs=(-lm); extra=() ;;
   esac

@@ -1,4 +1,4 @@
-/* test_drive: the drive table (pipeline/drive.c) against hand calculations: units by column
+/* test_drive: the drive table (formats/drive.c) against hand calculations: units by column
  * name, irregular rows averaged into seconds (headings as vectors), short silences bridged and
  * long ones made gaps, unknown columns listed once, refusals with file:line, a logger's zero
  * columns not measured, power from an energy counter, the wind turned into the car's frame,

@@ -24,7 +24,7 @@
 #include "check.h"
 #include "check_sql.h"
 
-#include "embedded.h"
+#include "archive.h"
 #include "store.h"
 
 static char dir[64];
@@ -89,7 +89,7 @@ static struct store *open_store(const char *path, int64_t quota)
 static void migrations(void **state)
 {
     char path[128], err[512];
-    int latest = store_schema_latest();
+    int latest = archive_schema_latest();
     (void)state;
     assert_true(latest >= 1);
     for (int from = 0; from < latest; from++) {

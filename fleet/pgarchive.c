@@ -7,7 +7,6 @@
 #include <libpq-fe.h>
 
 #include "civil.h"
-#include "embedded.h"
 #include "pgarchive.h"
 
 #define PART_CACHE 64

@@ -16,6 +16,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "embedded.h"
+
+/* The schema/pg/ files (*.sql) in order (fleet/CMakeLists.txt): version N is the table's
+ * N-th file. */
+extern const struct embedded_file schema_pg_files[];
+
 struct pga;
 
 /* Connects (conninfo: libpq's "host=... port=... dbname=..." or a postgresql:// URI) and

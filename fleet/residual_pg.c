@@ -1,4 +1,4 @@
-/* residual_pg: a central archive session read as a drive (pipeline/drive.h), as drive_read_db
+/* residual_pg: a central archive session read as a drive (formats/drive.h), as drive_read_db
  * reads a car's archive: the same columns (drive_archive_columns) where evtelem push copied
  * the rows; else the 1 Hz snapshots, which carry the keys they share with the archive (speed,
  * power, SOC, elevation, ...) and lack the rest (grade, the wind vector, air and battery

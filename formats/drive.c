@@ -7,9 +7,7 @@
 #include <string.h>
 #include <strings.h>
 
-#include <sqlite3.h>
 
-#include "archive.h"
 #include "drive.h"
 #include "fileio.h"
 #include "forces.h"
@@ -442,98 +440,6 @@ const struct drive_column drive_archive_columns[DRIVE_ARCHIVE_NCOLUMNS] = {
     {"wind_u_mps", DRV_WIND_U, 1},     {"wind_v_mps", DRV_WIND_V, 1},
     {"battery_temp_c", DRV_BATT_T, 1}, {"motor_rpm", DRV_RPM, 1},
     {"grade", DRV_GRADE, 1}};
-
-int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
-                  size_t len)
-{
-    const struct drive_column *m = drive_archive_columns;
-    const int nm = DRIVE_ARCHIVE_NCOLUMNS;
-    char sql[1024];
-    size_t k;
-    sqlite3 *db = NULL;
-    sqlite3_stmt *q = NULL;
-    struct acc a;
-    int rc = -1, step;
-
-    memset(dr, 0, sizeof(*dr));
-    memset(&a, 0, sizeof(a));
-    snprintf(dr->source, sizeof(dr->source), "%.500s session %lld", db_path, (long long)session);
-    a.dr = dr;
-    a.bin = -1;
-    a.bin_s = 1.0;
-    if (archive_open_ro(db_path, &db, err, len) != 0)
-        goto out;
-    k = (size_t)snprintf(sql, sizeof(sql), "SELECT mono_ns");
-    for (int i = 0; i < nm; i++)
-        k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", m[i].col);
-    snprintf(sql + k, sizeof(sql) - k, " FROM samples WHERE session = ?1 ORDER BY mono_ns");
-    if (sqlite3_prepare_v2(db, "SELECT 1 FROM sessions WHERE id = ?", -1, &q, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        goto out;
-    }
-    sqlite3_bind_int64(q, 1, session);
-    step = sqlite3_step(q);
-    sqlite3_finalize(q);
-    q = NULL;
-    if (step != SQLITE_ROW) {
-        snprintf(err, len, "%s: no session %lld in the archive", db_path, (long long)session);
-        goto out;
-    }
-    /* the archive's grid (10 Hz by default): the model then runs on the very rows shadow
-     * mode ran on, so the two agree on the session's energy */
-    if (sqlite3_prepare_v2(db, "SELECT mono_ns FROM samples WHERE session = ?1 ORDER BY mono_ns "
-                               "LIMIT 200", -1, &q, NULL) == SQLITE_OK) {
-        int64_t prev = 0, best = 0;
-        int first = 1;
-        sqlite3_bind_int64(q, 1, session);
-        while (sqlite3_step(q) == SQLITE_ROW) {
-            int64_t t = sqlite3_column_int64(q, 0);
-            if (!first && t > prev && (best == 0 || t - prev < best))
-                best = t - prev;
-            prev = t;
-            first = 0;
-        }
-        if (best >= 10000000 && best <= 1000000000) /* 1 to 100 Hz */
-            a.bin_s = (double)llround((double)best / 1e6) / 1e3;
-    }
-    sqlite3_finalize(q);
-    q = NULL;
-    if (sqlite3_prepare_v2(db, sql, -1, &q, NULL) != SQLITE_OK) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        goto out;
-    }
-    sqlite3_bind_int64(q, 1, session);
-    for (int i = 0; i < nm; i++)
-        a.present[m[i].ch] = 1;
-    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
-        double v[DRV_COUNT], t = (double)sqlite3_column_int64(q, 0) / 1e9;
-        for (int c = 0; c < DRV_COUNT; c++)
-            v[c] = (double)NAN;
-        for (int i = 0; i < nm; i++)
-            if (sqlite3_column_type(q, i + 1) != SQLITE_NULL)
-                v[m[i].ch] = sqlite3_column_double(q, i + 1) * m[i].scale;
-        if (push_row(&a, t, v) != 0) {
-            snprintf(err, len, "%s: %s", dr->source, a.err);
-            goto out;
-        }
-    }
-    if (step != SQLITE_DONE) {
-        snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
-        goto out;
-    }
-    if (acc_end(&a) != 0) {
-        snprintf(err, len, "%s: %s", dr->source, a.err);
-        goto out;
-    }
-    rc = 0;
-out:
-    sqlite3_finalize(q);
-    sqlite3_close(db);
-    acc_free(&a);
-    if (rc != 0)
-        drive_free(dr);
-    return rc;
-}
 
 /* --- rows from another reader --- */
 

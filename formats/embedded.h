@@ -1,4 +1,7 @@
-/* embedded: files compiled into the binary by cmake/embed.cmake (presets, cycles, schema). */
+/* embedded: files compiled into the binary by cmake/embed.cmake. The tables here are the
+ * formats' own (presets and cycles, formats/CMakeLists.txt); a room that embeds files of its
+ * own declares its tables in its own header (the archive's schema in pipeline/archive.h, the
+ * default DBC in pipeline/feed.h, the central schema in fleet/pgarchive.h). */
 #ifndef EVTELEM_EMBEDDED_H
 #define EVTELEM_EMBEDDED_H
 #include <stddef.h>
@@ -14,8 +17,5 @@ extern const struct embedded_file vehicles_files[];
 extern const struct embedded_file motors_files[];
 extern const struct embedded_file packs_files[];
 extern const struct embedded_file cycles_files[];
-extern const struct embedded_file schema_files[];
-extern const struct embedded_file schema_pg_files[]; /* schema/pg/: the central archive */
-extern const struct embedded_file dbc_files[]; /* netgain.dbc and netgain.map */
 
 #endif

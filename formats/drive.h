@@ -62,7 +62,8 @@ int drive_parse(struct drive *dr, const char *text, size_t len, const char *name
                 size_t errlen);
 
 /* The archive's sample columns and the channels they fill (value x scale is SI), as
- * drive_read_db reads them; the central archive (residual_pg.c) has the same columns. */
+ * drive_read_db (pipeline/export.h) reads them; the central archive (fleet/residual_pg.c)
+ * has the same columns. */
 struct drive_column {
     const char *col;
     int ch;                    /* enum drive_ch */
@@ -71,13 +72,8 @@ struct drive_column {
 #define DRIVE_ARCHIVE_NCOLUMNS 17
 extern const struct drive_column drive_archive_columns[DRIVE_ARCHIVE_NCOLUMNS];
 
-/* Reads a session of the archive on its own grid (the rows shadow mode ran on, 10 Hz by
- * default), every aligned channel and the archive's grade. Returns 0 or -1 (err). */
-int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
-                  size_t len);
-
-/* Rows from a reader of its own (the central archive, residual_pg.c), read as drive_read_db
- * reads a car's archive: begin (present[c] != 0 for the channels the source has; bin_s the
+/* Rows from a reader of the archive (pipeline/export.c's drive_read_db, a car's archive;
+ * fleet/residual_pg.c, the central one): begin (present[c] != 0 for the channels the source has; bin_s the
  * step the rows are averaged into: the source's grid, or 1 s), push each row's time [s] and
  * values (SI, NAN = not measured in that row; times non-decreasing), end. drive_rows_end
  * frees w; with ok = 0 (the reader failed) or on its own failure it also frees dr and
