@@ -1,0 +1,142 @@
+/* loop_int: private to the loop's files (loop.c, loop_obs.c, loop_fit.c, loop_select.c,
+ * loop_guard.c, loop_eval.c): the analysis's shared state and the functions that cross those
+ * files. Not part of the model's interface: callers use loop.h.
+ *
+ * Ownership: ev_loop_analyze owns every array reached from struct an and struct dw and frees
+ * them all when it returns; the vehicle, the options and the measured drives are borrowed. */
+#ifndef EVTELEM_LOOP_INT_H
+#define EVTELEM_LOOP_INT_H
+
+#include <math.h>
+#include <stddef.h>
+
+#include "loop.h"
+#include "residual.h"
+#include "vehicle.h"
+
+#define NPE 7          /* the power effects, accessory .. regen (EV_EFFECT_* 0..6) */
+#define NCOL (NPE + 1) /* and a switching accessory */
+#define SW NPE         /* its column */
+#define MAX_SET 3
+
+static inline int loop_is_valid(const struct ev_meas *m, size_t i)
+{
+    return (!m->valid || m->valid[i]) && isfinite(m->d.speed_mps[i]);
+}
+
+/* A sample whose step the model ran: measured, and so was the one before (the first sample
+ * after a gap only places the car). */
+static inline int loop_stepped(const struct ev_meas *m, size_t i)
+{
+    return i > 0 && loop_is_valid(m, i) && loop_is_valid(m, i - 1);
+}
+
+/* --- one drive's observations --- */
+
+/* One drive's work: every array owned (anc, anc_v only on a SOC-only drive). */
+struct dw {
+    const struct ev_meas *m; /* borrowed: the caller's drive */
+    size_t n, n_fit;        /* samples; the split (split mode) */
+    size_t n_meas;          /* measured samples */
+    double *sp, *el, *p0, *s0, *p, *s; /* owned: one block of 6 n at sp, the others in it */
+    int soc_only;
+    double e_ref_kwh;       /* what a whole SOC is worth */
+    size_t *anc;            /* SOC anchors: the SOC reading changes between anc-1 and anc */
+    double *anc_v;          /* the crossing: the mean of the two readings */
+    size_t n_anc;
+    size_t nobs;
+    size_t *lo, *hi;        /* observation k spans samples [lo, hi) (SOC: anchors lo, hi) */
+    int *part;              /* 0 fitting part, 1 held out */
+    double *meas;           /* measured observation [kW] */
+    double *obs0;           /* the declared model's */
+    double *y;              /* (meas - declared) / sigma */
+    double *J;              /* J[c * nobs + k]: d(model obs)/d(value) / sigma, NCOL columns */
+    double sigma;
+};
+
+/* --- metrics over a sample range of a run --- */
+
+struct acc_m {
+    double e_model, e_meas, sse_p, sse_s;
+    size_t n_p, n_s;
+};
+
+/* Normal equations of one drive's observations of one part: G = J'J, g = J'y, yy = y'y over
+ * the columns cols (k of them). */
+struct neq {
+    double G[NCOL][NCOL], g[NCOL], yy;
+    double s_y, s_j[NCOL], s_m; /* unweighted sums [kW]: residual, signatures, measured */
+    size_t n;
+};
+
+/* --- the analysis --- */
+
+struct an {
+    const struct ev_vehicle *v;  /* borrowed */
+    struct ev_vehicle *vv;       /* scratch copy for runs (owned) */
+    const struct ev_loop_opts *o; /* borrowed */
+    struct dw *w;                /* owned, nd of them */
+    size_t nd;
+    int lodo;                    /* leave one drive out */
+    struct neq *fit, *held;      /* per drive: fitting part, held-out part (split); owned */
+    struct neq fit_all;
+    double *sw_col;              /* the switching accessory's column (drive 0), nobs; owned */
+    size_t sw_lo, sw_hi;         /* on for observations [sw_lo, sw_hi) (drive 0) */
+    double neutral[NPE];
+    double lo_b[NPE], hi_b[NPE]; /* physical bounds of the values */
+    int usable[NCOL];            /* a column with a signature */
+};
+
+/* The set being scored: columns and, for the switching load, its observation range. */
+struct cand_set {
+    int k;
+    int cols[MAX_SET];
+    size_t sw_lo, sw_hi;
+    double theta[MAX_SET], sse_fit, sse_held, bic, n_eff, n_eff_held;
+    double bias_held, meas_held; /* the held-out parts' residual and measurement summed per
+                                    drive, then their magnitudes over the drives [kW] */
+    int params;                  /* fitted numbers, switching times included */
+};
+
+/* loop_obs.c: the shadow run, the road, one drive's observations, the noise, the metrics. */
+int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev_meas *m,
+             const double *sp, const double *el, const struct ev_loop_effect *eff, int k,
+             double *p, double *soc);
+int loop_prepare(const struct ev_meas *m, double *sp, double *el);
+void loop_obs_of(const struct dw *w, const double *p, const double *soc, double *out);
+int loop_make_obs(struct dw *w, const struct ev_loop_opts *o, int split);
+void loop_metrics_add(const struct dw *w, const double *p, const double *soc, size_t lo,
+                      size_t hi, struct acc_m *a);
+struct ev_loop_metrics loop_metrics_of(const struct acc_m *a);
+int loop_declare(struct an *A);
+
+/* loop_fit.c: small linear algebra, the normal equations, a set's fit and score. */
+int loop_solve(const double *a_in, const double *b_in, int k, double *x, double *inv);
+void loop_neq_sum(struct neq *out, const struct neq *a, const struct neq *b, double sign);
+int loop_neq_fit(const struct neq *q, const int *cols, int k, double *theta, double *sse,
+                 double *inv);
+double loop_value_of(const struct an *A, int col, double theta);
+void loop_sw_fill(struct an *A, size_t lo, size_t hi);
+void loop_neq_build(struct an *A);
+int loop_score(struct an *A, struct cand_set *c);
+double loop_dbic(const struct cand_set *c, const struct cand_set *b);
+double loop_cosine(const struct neq *q, int a, int b);
+
+/* loop_select.c: the joint selection of a set and its effects. */
+int loop_has_col(const struct cand_set *c, int col);
+void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rlen);
+int loop_set_effects(const struct an *A, const struct cand_set *c, const double *theta,
+                     struct ev_loop_effect *out);
+
+/* loop_guard.c: the physical bounds and the capacity's own candidate. */
+void loop_bounds(struct an *A, double v_mean);
+int loop_physical(const struct an *A, const struct cand_set *c);
+void loop_capacity_candidate(struct an *A, struct ev_candidate *c, double *factor_out);
+
+/* loop_eval.c: signatures and exact runs. */
+int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k);
+void loop_exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS],
+                        const int *k_d, struct acc_m *held, struct acc_m *whole_d,
+                        double *held_block_sse, double *abs_err_kwh);
+
+#endif
