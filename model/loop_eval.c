@@ -1,4 +1,4 @@
-/* loop_eval: the signatures at a point, and exact runs of the full model. */
+/* loop_eval: the signatures at a point, exact runs of the full model, the report's figures. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -106,3 +106,101 @@ void loop_exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX
     }
 }
 
+/* The declared model's residual over every drive with power: its mean and spread, and its
+ * correlation with the signals of the first drive (none on a SOC-only one). */
+void loop_residual_report(const struct an *A, struct ev_loop_report *rep)
+{
+    double sum = 0, sum2 = 0, cnt = 0;
+    for (size_t d = 0; d < A->nd; d++) {
+        const struct dw *w = &A->w[d];
+        if (w->soc_only)
+            continue;
+        for (size_t i = 1; i < w->n; i++)
+            if (isfinite(w->p0[i]) && isfinite(w->m->d.power_w[i])) {
+                double r = (w->m->d.power_w[i] - w->p0[i]) / 1000.0;
+                sum += r;
+                sum2 += r * r;
+                cnt += 1.0;
+            }
+    }
+    rep->residual_mean_kw = cnt > 0 ? sum / cnt : (double)NAN;
+    rep->residual_sd_kw = cnt > 1 ? sqrt(fmax(0.0, sum2 / cnt - (sum / cnt) * (sum / cnt)))
+                                  : (double)NAN;
+    if (!A->w[0].soc_only) {
+        const struct dw *w = &A->w[0];
+        size_t n = w->n;
+        double *sig = malloc((size_t)(EV_SIG_COUNT + 1) * n * sizeof(double)), *r;
+        if (sig) {
+            r = sig + (size_t)EV_SIG_COUNT * n;
+            for (size_t i = 0; i < n; i++)
+                r[i] = isfinite(w->p0[i]) && isfinite(w->m->d.power_w[i])
+                           ? (w->m->d.power_w[i] - w->p0[i]) / 1000.0 : 0.0;
+            ev_residual_signals(&w->m->d, w->sp, w->el, sig);
+            for (int s = 0; s < EV_SIG_COUNT; s++)
+                rep->corr[s] = ev_pearson(r, sig + (size_t)s * n, 1, n);
+            free(sig);
+        }
+    } else {
+        for (int s = 0; s < EV_SIG_COUNT; s++)
+            rep->corr[s] = (double)NAN;
+    }
+}
+
+/* Each effect alone: the candidates (the contract's list), each scored on the held-out
+ * parts by exact runs (with 3+ drives, each drive at the others' fit). eff_d and k_d are
+ * the caller's work arrays (nd entries); k_d is left all 0. */
+void loop_candidates(struct an *A, struct ev_loop_report *rep,
+                     struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS], int *k_d)
+{
+    struct cand_set none;
+    memset(&none, 0, sizeof(none));
+    loop_sw_fill(A, 0, 0);
+    loop_neq_build(A);
+    loop_score(A, &none);
+    for (int e = 0; e < NPE; e++) {
+        struct ev_candidate *c = &rep->cand[e];
+        struct cand_set t;
+        double inv[1], s2;
+        struct acc_m h;
+        memset(&t, 0, sizeof(t));
+        t.k = 1;
+        t.cols[0] = e;
+        t.params = 1;
+        if (!A->usable[e] || loop_score(A, &t) != 0 ||
+            loop_neq_fit(&A->fit_all, t.cols, 1, t.theta, &s2, inv) != 0)
+            continue;
+        c->fitted = 1;
+        c->value = loop_value_of(A, e, t.theta[0]);
+        s2 = t.sse_fit / (double)(A->fit_all.n > 2 ? A->fit_all.n - 1 : 1);
+        c->stderr_value = sqrt(inv[0] * s2 * (double)A->fit_all.n / t.n_eff);
+        c->delta_bic = loop_dbic(&t, &none);
+        c->explained = none.sse_fit > 0.0 ? 1.0 - t.sse_fit / none.sse_fit : 0.0;
+        for (size_t d = 0; d < A->nd; d++) {
+            double th = t.theta[0];
+            if (A->lodo) {
+                struct neq rest;
+                double s;
+                loop_neq_sum(&rest, &A->fit_all, &A->fit[d], -1.0);
+                if (loop_neq_fit(&rest, t.cols, 1, &th, &s, NULL) != 0)
+                    th = t.theta[0];
+            }
+            memset(&eff_d[d][0], 0, sizeof(eff_d[d][0]));
+            eff_d[d][0].effect = e;
+            eff_d[d][0].value = loop_value_of(A, e, th);
+            eff_d[d][0].from_s = eff_d[d][0].to_s = (double)NAN;
+            k_d[d] = 1;
+        }
+        loop_exact_metrics(A, eff_d, k_d, &h, NULL, NULL, NULL);
+        {
+            struct ev_loop_metrics mm = loop_metrics_of(&h);
+            c->heldout_energy_error_pct = mm.energy_error_pct;
+            c->heldout_power_rmse_kw = mm.power_rmse_kw;
+            c->heldout_soc_rmse_pct = mm.soc_rmse_pct;
+        }
+        c->significant = c->delta_bic < -A->o->bic_threshold &&
+                         sqrt(t.sse_held) < (1.0 - A->o->min_improvement) * sqrt(none.sse_held) &&
+                         loop_physical(A, &t);
+    }
+    for (size_t d = 0; d < A->nd; d++)
+        k_d[d] = 0;
+}

@@ -1,5 +1,7 @@
-/* loop_guard: the guard rails' physical bounds, and the capacity's own candidate (ch. 3). */
+/* loop_guard: the guard rails (physical bounds, exact runs) and the capacity's candidate. */
 #include <math.h>
+#include <stdio.h> /* snprintf, for the reason text */
+#include <string.h>
 
 #include "battery.h"
 #include "forces.h"
@@ -63,6 +65,54 @@ int loop_physical(const struct an *A, const struct cand_set *c)
             return 0;
     }
     return 1;
+}
+
+/* The guard rails on exact runs: the held-out blocks no worse and no drive's held-out energy
+ * worse (half a percent); otherwise the weakest effect goes and the rest are refitted, until
+ * none is left (the reason written). Returns how many are kept; their figures are X's (1). */
+int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chosen,
+                     struct ev_loop_effect *eff, double *shift, int k, struct ev_loop_report *rep)
+{
+    for (;;) {
+        for (size_t d = 0; d < A->nd; d++) {
+            memcpy(X->eff_d[d], eff, (size_t)k * sizeof(eff[0]));
+            X->k_d[d] = k;
+            if (A->lodo) { /* each drive predicted from the others' fit */
+                struct neq rest;
+                double th[MAX_SET], sse;
+                loop_neq_sum(&rest, &A->fit_all, &A->fit[d], -1.0);
+                if (loop_neq_fit(&rest, chosen->cols, k, th, &sse, NULL) == 0)
+                    for (int i = 0; i < k; i++)
+                        X->eff_d[d][i].value =
+                            loop_value_of(A, chosen->cols[i], th[i] + shift[i]);
+            }
+        }
+        loop_exact_metrics(A, X->eff_d, X->k_d, &X->held1, X->whole1, &X->blk1, &X->abs1);
+        if (X->blk1 <= X->blk0 * (1.0 + 1e-9) &&
+            X->abs1 <= X->abs0 + 0.005 * fabs(X->held0.e_meas))
+            break;
+        if (k == 1) {
+            snprintf(rep->reason, sizeof(rep->reason),
+                     "the fitted %s made the held-out error worse (blocks %+.1f %%, "
+                     "energy %+.2f kWh over the drives) and is not named",
+                     ev_effect_info(eff[0].effect)->name,
+                     (sqrt(X->blk1 / X->blk0) - 1.0) * 100.0, X->abs1 - X->abs0);
+            k = 0;
+            for (size_t d = 0; d < A->nd; d++)
+                X->k_d[d] = 0;
+            break;
+        }
+        k--;
+        {
+            double th[MAX_SET], sse;
+            if (loop_neq_fit(&A->fit_all, chosen->cols, k, th, &sse, NULL) == 0)
+                for (int i = 0; i < k; i++) {
+                    eff[i].value = loop_value_of(A, chosen->cols[i], th[i]);
+                    shift[i] = 0.0;
+                }
+        }
+    }
+    return k;
 }
 
 /* The capacity (ch. 3): the SOC the measured current implies against the measured SOC; the

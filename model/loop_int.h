@@ -98,6 +98,17 @@ struct cand_set {
     int params;                  /* fitted numbers, switching times included */
 };
 
+/* The exact runs of an analysis: the effects each drive is run with (eff_d[d], k_d[d] of them)
+ * and the figures of the declared model (0) and of the named effects (1): the held-out parts
+ * pooled, each drive whole, the held-out blocks' weighted SSE and the drives' summed held-out
+ * energy error [kWh]. ev_loop_analyze owns eff_d, k_d, whole0 and whole1 (nd entries each). */
+struct exact {
+    struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS];
+    int *k_d;
+    struct acc_m held0, held1, *whole0, *whole1;
+    double blk0, blk1, abs0, abs1;
+};
+
 /* loop_obs.c: the shadow run, the road, one drive's observations, the noise, the metrics. */
 int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev_meas *m,
              const double *sp, const double *el, const struct ev_loop_effect *eff, int k,
@@ -128,15 +139,20 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
 int loop_set_effects(const struct an *A, const struct cand_set *c, const double *theta,
                      struct ev_loop_effect *out);
 
-/* loop_guard.c: the physical bounds and the capacity's own candidate. */
+/* loop_guard.c: the physical bounds, the guard rails on exact runs, the capacity's candidate. */
 void loop_bounds(struct an *A, double v_mean);
 int loop_physical(const struct an *A, const struct cand_set *c);
+int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chosen,
+                     struct ev_loop_effect *eff, double *shift, int k, struct ev_loop_report *rep);
 void loop_capacity_candidate(struct an *A, struct ev_candidate *c, double *factor_out);
 
-/* loop_eval.c: signatures and exact runs. */
+/* loop_eval.c: signatures, exact runs and the report's figures. */
 int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k);
 void loop_exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS],
                         const int *k_d, struct acc_m *held, struct acc_m *whole_d,
                         double *held_block_sse, double *abs_err_kwh);
+void loop_residual_report(const struct an *A, struct ev_loop_report *rep);
+void loop_candidates(struct an *A, struct ev_loop_report *rep,
+                     struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS], int *k_d);
 
 #endif
