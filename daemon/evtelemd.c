@@ -132,6 +132,13 @@ static void sink_raw(void *ctx, const char *kind, double t_s, const char *line)
     record_line(d->rec, kind, t_s, line);
 }
 
+static void sink_refuse(void *ctx, double t_s, const char *what)
+{
+    struct daemon *d = ctx;
+    (void)t_s;
+    pipeline_refuse(d->pl, what, 1);
+}
+
 /* --- sources ------------------------------------------------------------------------------ */
 
 /* The feed's OBD-II side, and the channels grid points wait for (up to max_wait): only those a
@@ -142,7 +149,6 @@ static void plan_channels(struct daemon *d)
     int have[PIPE_COUNT] = {0};
 
     d->feed.obd = s->obd;
-    d->feed.obd.speed_to_pipeline = !s->gpsd_enabled; /* else the GPS has the channel */
     snprintf(d->feed.obd_iface, sizeof(d->feed.obd_iface), "%s", s->obd_if);
     if (s->n_can > 0)
         feed_channels(&d->feed, have);
@@ -151,10 +157,10 @@ static void plan_channels(struct daemon *d)
         uint8_t pid = s->obd.pid[i];
         have[PIPE_RPM] |= pid == 0x0C;
         have[PIPE_SOC] |= pid == 0x5B;
-        have[PIPE_SPEED] |= pid == 0x0D && d->feed.obd.speed_to_pipeline;
+        have[PIPE_BUS_SPEED] |= pid == 0x0D;
     }
     if (s->gpsd_enabled)
-        for (int ch = PIPE_SPEED; ch <= PIPE_UTC; ch++)
+        for (int ch = PIPE_SPEED; ch <= PIPE_GPS_LAST; ch++)
             have[ch] = 1;
     if (s->serial_path[0])
         have[PIPE_WIND_ANGLE] = have[PIPE_WIND_SPEED] = 1;
@@ -173,6 +179,7 @@ static int make_sources(struct daemon *d)
         .frame = d->rec ? sink_frame : NULL,
         .raw = d->rec ? sink_raw : NULL,
         .utc = sink_utc,
+        .refuse = sink_refuse,
         .ctx = d,
     };
 
@@ -218,7 +225,13 @@ static void on_clock_step(struct daemon *d)
         return;
     if (arm_clock_watch(d) != 0)
         log_warn("timerfd_settime (clock watch): further clock steps go unreported");
-    snprintf(det, sizeof(det), "{\"step_s\": %.3f}", d->real_minus_mono - before);
+    {
+        struct jbuf b;
+        jb_init(&b, det, sizeof(det));
+        jb_begin(&b, NULL);
+        jb_num(&b, "step_s", d->real_minus_mono - before, 3);
+        jb_end(&b);
+    }
     sink_event(d, d->now.mono_s, "clock_step", det); /* the aligned rows run on CLOCK_MONOTONIC */
 }
 
@@ -240,9 +253,9 @@ static void publish_health(struct daemon *d)
     struct source_stats tot = {0};
     struct publish_stats ps = {0};
     struct store_stats ss;
-    char js[2048], *p = js;
-    size_t left = sizeof(js);
-    int n, utc = now - d->last_gps_utc_s < 5.0, synced = clock_synced();
+    char js[8192], refused[2048];
+    struct jbuf b;
+    int utc = now - d->last_gps_utc_s < 5.0, synced = clock_synced();
     double ts = utc_now(d);
 
     if (!d->pub)
@@ -258,63 +271,68 @@ static void publish_health(struct daemon *d)
     }
     publish_get_stats(d->pub, &ps);
     store_get_stats(d->st, &ss);
-    n = snprintf(p, left,
-                 "{\"ts\": %.3f, \"session\": %lld, \"frames_per_s\": %.1f, \"can_frames\": %lld, "
-                 "\"decoded\": %lld, \"parse_errors\": %lld, \"drops\": %lld, \"can_drops\": %lld, "
-                 "\"archive_rows_dropped\": %lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, "
-                 "\"mqtt_connects\": %lld, \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}, "
-                 "\"sources\": [",
-                 isfinite(ts) ? ts : now, (long long)pipeline_session(d->pl),
-                 (double)(tot.frames - d->health_frames) / 10.0, (long long)tot.frames,
-                 (long long)tot.decoded, (long long)tot.errors,
-                 (long long)(tot.drops + ss.dropped_rows + ps.dropped), (long long)tot.drops,
-                 (long long)ss.dropped_rows, (long long)ps.dropped, (long long)ps.backlog,
-                 (long long)ps.reconnects, utc ? "gps" : synced ? "system" : "monotonic",
-                 utc ? "gps" : synced ? "ntp" : "unsynced");
+    jb_init(&b, js, sizeof(js));
+    jb_begin(&b, NULL);
+    jb_num(&b, "ts", isfinite(ts) ? ts : now, 3);
+    jb_int(&b, "session", pipeline_session(d->pl));
+    jb_num(&b, "frames_per_s", (double)(tot.frames - d->health_frames) / 10.0, 1);
+    jb_int(&b, "can_frames", tot.frames);
+    jb_int(&b, "decoded", tot.decoded);
+    jb_int(&b, "parse_errors", tot.errors);
+    jb_int(&b, "drops", tot.drops + ss.dropped_rows + ps.dropped);
+    jb_int(&b, "can_drops", tot.drops);
+    jb_int(&b, "archive_rows_dropped", ss.dropped_rows);
+    jb_int(&b, "mqtt_dropped", ps.dropped);
+    jb_int(&b, "outbox_backlog", ps.backlog);
+    jb_int(&b, "mqtt_connects", ps.reconnects);
+    jb_begin(&b, "clock");
+    jb_str(&b, "source", utc ? "gps" : synced ? "system" : "monotonic");
+    jb_str(&b, "quality", utc ? "gps" : synced ? "ntp" : "unsynced");
+    jb_end(&b);
     d->health_frames = tot.frames;
-    p += n;
-    left -= (size_t)n;
-    for (int i = 0; i < d->srcs.n && left > 200; i++) {
+    jb_abegin(&b, "sources");
+    for (int i = 0; i < d->srcs.n; i++) {
         const struct source *s = d->srcs.src[i];
-        char name[480];
-        out_json_escape(name, sizeof(name), s->name);
-        n = snprintf(p, left,
-                     "%s{\"name\": \"%s\", \"open\": %s, \"frames\": %lld, \"errors\": %lld, "
-                     "\"drops\": %lld, \"opens\": %lld}",
-                     i ? ", " : "", name, sources_is_open(s) ? "true" : "false",
-                     (long long)s->st.frames, (long long)s->st.errors, (long long)s->st.drops,
-                     (long long)s->st.reopens);
-        if (n < 0 || (size_t)n >= left - 2) /* keep room for the closing "]}" */
-            break;
-        if (s->st.obd) { /* inside the source's object: its closing brace moves after */
-            int m = snprintf(p + n - 1, left - (size_t)n + 1,
-                             ", \"obd\": {\"requests\": %lld, \"replies\": %lld, "
-                             "\"timeouts\": %lld, \"yields\": %lld}}",
-                             (long long)s->st.obd_requests, (long long)s->st.obd_replies,
-                             (long long)s->st.obd_timeouts, (long long)s->st.obd_yields);
-            if (m < 0 || (size_t)m >= left - (size_t)n + 1 - 2)
-                break;
-            n += m - 1;
+        jb_begin(&b, NULL);
+        jb_str(&b, "name", s->name);
+        jb_bool(&b, "open", sources_is_open(s));
+        jb_int(&b, "frames", s->st.frames);
+        jb_int(&b, "errors", s->st.errors);
+        jb_int(&b, "drops", s->st.drops);
+        jb_int(&b, "opens", s->st.reopens);
+        if (s->st.obd) {
+            jb_begin(&b, "obd");
+            jb_int(&b, "requests", s->st.obd_requests);
+            jb_int(&b, "replies", s->st.obd_replies);
+            jb_int(&b, "timeouts", s->st.obd_timeouts);
+            jb_int(&b, "yields", s->st.obd_yields);
+            jb_end(&b);
         }
-        p += n;
-        left -= (size_t)n;
+        jb_end(&b);
     }
-    snprintf(p, left, "]}");
+    jb_aend(&b);
+    /* issue 19: what gave the speed, and what was refused on the way in */
+    jb_str(&b, "speed_source", pipeline_speed_source(d->pl));
+    jb_raw(&b, "out_of_range", pipeline_refused_json(pipeline_refusals(d->pl), refused,
+                                                     sizeof(refused)));
+    jb_end(&b);
+    if (!jb_ok(&b)) {
+        log_warnx("health: the message does not fit %zu bytes; not published", sizeof(js));
+        return;
+    }
     publish_now(d->pub, "health", js, 0);
 }
 
 /* --- the residual loop, live (issue 6) ---------------------------------------------------- */
 
-/* Appends ", \"key\": {energy_error_pct, power_rmse_kw, soc_rmse_pct}" to js (NaN is null). */
-static void effect_metrics(char *js, size_t cap, const char *key, const struct ev_loop_metrics *m)
+/* "key": {energy_error_pct, power_rmse_kw, soc_rmse_pct} (NaN is null). */
+static void effect_metrics(struct jbuf *b, const char *key, const struct ev_loop_metrics *m)
 {
-    char a[32], b[32], c[32];
-    size_t k = strlen(js);
-    snprintf(js + k, cap - k, ", \"%s\": {\"energy_error_pct\": %s, \"power_rmse_kw\": %s, "
-                              "\"soc_rmse_pct\": %s}", key,
-             out_json_fmt(a, sizeof(a), m->energy_error_pct, 3),
-             out_json_fmt(b, sizeof(b), m->power_rmse_kw, 4),
-             out_json_fmt(c, sizeof(c), m->soc_rmse_pct, 3));
+    jb_begin(b, key);
+    jb_num(b, "energy_error_pct", m->energy_error_pct, 3);
+    jb_num(b, "power_rmse_kw", m->power_rmse_kw, 4);
+    jb_num(b, "soc_rmse_pct", m->soc_rmse_pct, 3);
+    jb_end(b);
 }
 
 /* Runs the residual loop (model/loop.h, as `evtelem residual --db F --session N`) on the open
@@ -331,9 +349,9 @@ static void live_effect(struct daemon *d)
     struct ev_loop_opts lo;
     static struct ev_loop_report rep;
     struct ev_loop_drive_report per;
-    char err[700], js[2048], esc[300];
+    char err[700], js[4096];
+    struct jbuf b;
     double t0 = source_mono_s(); /* to say how long it blocked the loop */
-    size_t k;
 
     if (!cur || cur->t_end_s - cur->t_start_s < d->cf.residual_min_s)
         return;
@@ -351,44 +369,43 @@ static void live_effect(struct daemon *d)
         drive_free(&dr);
         return;
     }
+    jb_init(&b, js, sizeof(js));
+    jb_begin(&b, NULL);
+    jb_num(&b, "ts", ts, 3);
+    jb_int(&b, "session", cur->id);
     if (rep.chosen >= 0) {
         const struct ev_loop_effect *e = &rep.effects[0];
-        char val[32] = "null"; /* not 0: a retained zero would say "none of it", measured */
-        if (isfinite(e->value))
-            snprintf(val, sizeof(val), "%.6g", e->value);
-        snprintf(js, sizeof(js),
-                 "{\"ts\": %.3f, \"session\": %lld, \"effect\": \"%s\", \"value\": %s, "
-                 "\"unit\": \"%s\", \"ambiguous_with\": %s%s%s", ts, (long long)cur->id,
-                 ev_effect_info(e->effect)->name, val,
-                 ev_effect_info(e->effect)->unit, e->ambiguous_with >= 0 ? "\"" : "",
-                 e->ambiguous_with >= 0 ? ev_effect_info(e->ambiguous_with)->name : "null",
-                 e->ambiguous_with >= 0 ? "\"" : "");
+        jb_str(&b, "effect", ev_effect_info(e->effect)->name);
+        /* null, not 0, when not finite: a retained zero would say "none of it", measured */
+        jb_num(&b, "value", e->value, -1);
+        jb_str(&b, "unit", ev_effect_info(e->effect)->unit);
+        jb_str(&b, "ambiguous_with",
+               e->ambiguous_with >= 0 ? ev_effect_info(e->ambiguous_with)->name : NULL);
     } else {
-        snprintf(js, sizeof(js), "{\"ts\": %.3f, \"session\": %lld, \"effect\": null, "
-                 "\"value\": null, \"unit\": null, \"ambiguous_with\": null, \"reason\": \"%s\"",
-                 ts, (long long)cur->id, out_json_escape(esc, sizeof(esc), rep.reason));
+        jb_null(&b, "effect");
+        jb_null(&b, "value");
+        jb_null(&b, "unit");
+        jb_null(&b, "ambiguous_with");
+        jb_str(&b, "reason", rep.reason);
     }
-    k = strlen(js);
-    snprintf(js + k, sizeof(js) - k, ", \"effects\": [");
+    jb_abegin(&b, "effects");
     for (int i = 0; i < rep.n_effects; i++) {
         const struct ev_loop_effect *e = &rep.effects[i];
-        char v[32], pm[32], f[32], t[32];
-        k = strlen(js);
-        snprintf(js + k, sizeof(js) - k,
-                 "%s{\"effect\": \"%s\", \"value\": %s, \"unit\": \"%s\", \"plus_minus\": %s, "
-                 "\"from_s\": %s, \"to_s\": %s}", i ? ", " : "", ev_effect_info(e->effect)->name,
-                 out_json_fmt(v, sizeof(v), e->value, 6), ev_effect_info(e->effect)->unit,
-                 out_json_fmt(pm, sizeof(pm), e->plus_minus, 6),
-                 out_json_fmt(f, sizeof(f), e->from_s, 1), out_json_fmt(t, sizeof(t), e->to_s, 1));
+        jb_begin(&b, NULL);
+        jb_str(&b, "effect", ev_effect_info(e->effect)->name);
+        jb_num(&b, "value", e->value, 6);
+        jb_str(&b, "unit", ev_effect_info(e->effect)->unit);
+        jb_num(&b, "plus_minus", e->plus_minus, 6);
+        jb_num(&b, "from_s", e->from_s, 1);
+        jb_num(&b, "to_s", e->to_s, 1);
+        jb_end(&b);
     }
-    k = strlen(js);
-    snprintf(js + k, sizeof(js) - k, "]");
-    effect_metrics(js, sizeof(js), "before", &rep.before);
-    effect_metrics(js, sizeof(js), "after", &rep.after);
-    k = strlen(js);
-    snprintf(js + k, sizeof(js) - k,
-             ", \"samples\": %zu, \"evaluation\": \"fit on the first 70 %%, scored on the last "
-             "30 %%\"}", rep.n_samples);
+    jb_aend(&b);
+    effect_metrics(&b, "before", &rep.before);
+    effect_metrics(&b, "after", &rep.after);
+    jb_int(&b, "samples", (int64_t)rep.n_samples);
+    jb_str(&b, "evaluation", "fit on the first 70 %, scored on the last 30 %");
+    jb_end(&b);
     if (d->pub)
         publish_now(d->pub, "model/effect", js, 1);
     pipeline_event(d->pl, now, NAN, "effect", js);

@@ -27,6 +27,7 @@
 
 #include "feed.h"
 #include "live.h"
+#include "output.h"
 
 #define MAX_FILTERS 64
 #define RX_BATCH 64
@@ -236,10 +237,15 @@ static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t 
     }
     if (ovfl) {
         if (c->have_ovfl && *ovfl != c->ovfl_last) {
-            char d[96];
+            char d[160];
             uint32_t lost = *ovfl - c->ovfl_last;
+            struct jbuf b;
             s->st.drops += lost;
-            snprintf(d, sizeof(d), "{\"iface\": \"%s\", \"frames\": %u}", c->iface, lost);
+            jb_init(&b, d, sizeof(d));
+            jb_begin(&b, NULL);
+            jb_str(&b, "iface", c->iface);
+            jb_int(&b, "frames", lost);
+            jb_end(&b);
             s->sink.event(s->sink.ctx, t, "drop", d);
         } else if (!c->have_ovfl && *ovfl > 0) {
             s->st.drops += *ovfl; /* lost before our first frame */
@@ -265,8 +271,10 @@ static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t 
         s->sink.event(s->sink.ctx, t, name, d);
         return;
     }
-    switch (c->obd ? feed_frame(c->feed, &fr, t, map_push, s, why, sizeof(why))
-                   : feed_frame(c->feed, &fr, t, s->sink.push, s->sink.ctx, why, sizeof(why))) {
+    switch (c->obd ? feed_frame(c->feed, &fr, t, map_push, s, s->sink.refuse, s->sink.ctx, why,
+                                sizeof(why))
+                   : feed_frame(c->feed, &fr, t, s->sink.push, s->sink.ctx, s->sink.refuse,
+                                s->sink.ctx, why, sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: s->st.errors++; snprintf(s->last_error, sizeof(s->last_error), "%s", why); break;
     default:

@@ -46,6 +46,20 @@ static int gpsd_open(struct source *s, char *err, size_t len)
     return (int)c->g.gps_fd;
 }
 
+/* One field of a fix: absent (NAN: gpsd does not know it) is skipped; outside the channel's
+ * limits it is refused under what. */
+static void fix_value(struct source *s, double t, enum pipe_ch ch, double v, const char *what)
+{
+    if (isnan(v))
+        return;
+    if (!pipeline_value_ok(ch, v)) {
+        if (s->sink.refuse)
+            s->sink.refuse(s->sink.ctx, t, what);
+        return;
+    }
+    s->sink.push(s->sink.ctx, ch, t, v);
+}
+
 static void report(struct source *s, double t)
 {
     struct gpsd_priv *c = s->priv;
@@ -55,26 +69,45 @@ static void report(struct source *s, double t)
     s->st.frames++;
     if (!(set & MODE_SET))
         return; /* not a TPV report: SKY, VERSION, DEVICES... */
-    if (f->mode < MODE_2D || !(set & LATLON_SET)) {
+    if (!(set & LATLON_SET)) {
         c->good_3d = 0;
+        return;
+    }
+    /* gpsd passes on what the receiver says: a position without a fix, or garbage (1e308,
+     * -1000 degrees) is refused, counted (health, summary), and never becomes a sample */
+    if (f->mode < MODE_2D || !pipeline_value_ok(PIPE_LAT, f->latitude) ||
+        !pipeline_value_ok(PIPE_LON, f->longitude)) {
+        c->good_3d = 0;
+        if (s->sink.refuse)
+            s->sink.refuse(s->sink.ctx, t, f->mode < MODE_2D ? "gpsd.mode"
+                                           : !pipeline_value_ok(PIPE_LAT, f->latitude)
+                                               ? "gpsd.latitude"
+                                               : "gpsd.longitude");
+        s->st.errors++;
         return;
     }
     s->st.decoded++;
     s->sink.push(s->sink.ctx, PIPE_LAT, t, f->latitude);
     s->sink.push(s->sink.ctx, PIPE_LON, t, f->longitude);
-    if ((set & SPEED_SET) && isfinite(f->speed))
-        s->sink.push(s->sink.ctx, PIPE_SPEED, t, f->speed);
-    if ((set & TRACK_SET) && isfinite(f->track))
-        s->sink.push(s->sink.ctx, PIPE_COURSE, t, f->track);
-    if (f->mode >= MODE_3D && (set & ALTITUDE_SET) && isfinite(f->altMSL))
-        s->sink.push(s->sink.ctx, PIPE_ALT, t, f->altMSL);
+    fix_value(s, t, PIPE_SPEED, (set & SPEED_SET) ? f->speed : (double)NAN, "gpsd.speed");
+    fix_value(s, t, PIPE_COURSE, (set & TRACK_SET) ? f->track : (double)NAN, "gpsd.track");
+    if (f->mode >= MODE_3D)
+        fix_value(s, t, PIPE_ALT, (set & ALTITUDE_SET) ? f->altMSL : (double)NAN,
+                  "gpsd.altitude");
     if (s->sink.raw && (set & TIME_SET)) { /* recording: the fix as the NMEA a bundle holds */
         char rmc[160], gga[160];
+        /* what was refused is not recorded either */
         nmea_out_fix((double)f->time.tv_sec + (double)f->time.tv_nsec * 1e-9, f->latitude,
-                     f->longitude, (set & SPEED_SET) ? f->speed : (double)NAN,
-                     (set & TRACK_SET) ? f->track : (double)NAN,
-                     f->mode >= MODE_3D && (set & ALTITUDE_SET) ? f->altMSL : (double)NAN, rmc,
-                     sizeof(rmc), gga, sizeof(gga));
+                     f->longitude,
+                     (set & SPEED_SET) && pipeline_value_ok(PIPE_SPEED, f->speed) ? f->speed
+                                                                               : (double)NAN,
+                     (set & TRACK_SET) && pipeline_value_ok(PIPE_COURSE, f->track) ? f->track
+                                                                                : (double)NAN,
+                     f->mode >= MODE_3D && (set & ALTITUDE_SET) &&
+                             pipeline_value_ok(PIPE_ALT, f->altMSL)
+                         ? f->altMSL
+                         : (double)NAN,
+                     rmc, sizeof(rmc), gga, sizeof(gga));
         s->sink.raw(s->sink.ctx, "gps", t, rmc);
         if (gga[0])
             s->sink.raw(s->sink.ctx, "gps", t, gga);

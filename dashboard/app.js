@@ -185,7 +185,10 @@
     if (obj.pack_v != null || obj.pack_a != null) st.src.can = now;
     if (obj.lat != null && obj.lon != null) st.src.gps = now;
     if (obj.wind_mps != null) st.src.wind = now;
-    if (obj.session != null && !st.sessionStart.has(obj.session)) st.sessionStart.set(obj.session, obj.ts);
+    /* the session's own start when the snapshot carries it (a page opened late shows the same
+     * start as one open from the beginning); else the first snapshot seen */
+    if (obj.session != null && (obj.session_start_ts != null || !st.sessionStart.has(obj.session)))
+      st.sessionStart.set(obj.session, obj.session_start_ts != null ? obj.session_start_ts : obj.ts);
     st.lastSession = obj.session;
     derived(obj);
     scheduleRedraw();
@@ -409,10 +412,13 @@
     const el = $('[data-role="summary"]');
     el.dataset.session = id;
     el.dataset.value = text;
-    el.textContent = `session ${id}: ${(s.duration_s / 60).toFixed(1)} min, ${s.distance_km.toFixed(2)} km, ` +
-      `${s.energy_measured_kwh.toFixed(3)} kWh measured, ${s.energy_model_kwh.toFixed(3)} kWh model` +
-      (s.energy_error_pct != null ? ` (${s.energy_error_pct > 0 ? '+' : ''}${s.energy_error_pct.toFixed(1)} %)` : '') +
-      `, SOC ${s.soc_start_pct.toFixed(1)} -> ${s.soc_end_pct.toFixed(1)} %`;
+    /* a figure the session did not measure is null: shown as "-", never "NaN" */
+    const f = (v, d) => (typeof v === 'number' && isFinite(v)) ? v.toFixed(d) : '-';
+    el.textContent = `session ${id}: ${f(s.duration_s / 60, 1)} min, ${f(s.distance_km, 2)} km, ` +
+      `${f(s.energy_measured_kwh, 3)} kWh measured, ${f(s.energy_model_kwh, 3)} kWh model` +
+      (s.energy_error_pct != null ? ` (${s.energy_error_pct > 0 ? '+' : ''}${f(s.energy_error_pct, 1)} %)` : '') +
+      `, SOC ${f(s.soc_start_pct, 1)} -> ${f(s.soc_end_pct, 1)} %` +
+      (s.soc_source === 'bus' ? ' (the car\'s own)' : s.soc_source === 'current' ? ' (estimated from the current)' : '');
   }
   function sessionTick() {
     const id = st.lastSession;

@@ -24,13 +24,13 @@
     const tab = document.createElement('table');
     tab.className = 'summary';
     tab.dataset.table = t.key || t.title;
-    for (const [label, value, field, dec] of t.rows) {
+    for (const [label, value, field, dec, data] of t.rows) {
       const tr = document.createElement('tr');
       const th = document.createElement('th');
       th.textContent = label;
       const td = document.createElement('td');
       if (field) td.dataset.field = field;
-      td.dataset.value = value == null ? 'null' : String(value);
+      td.dataset.value = data != null ? data : value == null ? 'null' : String(value);
       td.textContent = value == null ? '-' : typeof value === 'number' && dec != null ? value.toFixed(dec) : String(value);
       tr.appendChild(th);
       tr.appendChild(td);
@@ -47,11 +47,18 @@
     energy_error_pct: ['Energy error, predicted vs measured [%]', 2], soc_start_pct: ['SOC at the start [%]', 1],
     soc_end_pct: ['SOC at the end [%]', 1], samples: ['Aligned samples', 0],
     gps_offset_s: ['GPS clock offset [s]', 2], parse_errors: ['Bad input lines', 0],
+    session: ['Session', 0], seq: ['Messages (seq)', 0], ts: ['Ended [s: UTC epoch, or monotonic]', 3],
+    rows_lost: ['Rows lost', 0], soc_source: ['SOC from', null], speed_source: ['Speed from', null],
+    soc_estimate_pct: ['SOC at the end, estimated from the current [%]', 1],
+    soc_estimate_start_pct: ['SOC at the start, estimated from the current [%]', 1],
   };
+  /* each row's data-value is the member's own JSON text */
   function summaryTable(sum) {
     const rows = Object.entries(sum).map(([k, v]) => {
-      const [label, dec] = SUMMARY[k] || [k, typeof v === 'number' ? 3 : null];
-      return [label, typeof v === 'object' && v !== null ? JSON.stringify(v) : v, `summary.${k}`, dec];
+      const [label, dec] = SUMMARY[k] || [k, Number.isInteger(v) ? 0 : typeof v === 'number' ? 3 : null];
+      const shown = k === 'ts' && typeof v === 'number' && v > 1e9 ? new Date(v * 1000).toISOString()
+                    : typeof v === 'object' && v !== null ? JSON.stringify(v) : v;
+      return [label, shown, `summary.${k}`, dec, JSON.stringify(v)];
     });
     if (sum.distance_km > 0 && sum.energy_measured_kwh != null)
       rows.push(['Consumption [Wh/km]', 1000 * sum.energy_measured_kwh / sum.distance_km, 'derived.wh_per_km', 0]);

@@ -1,6 +1,7 @@
 /* sigmap: a line parser for signal maps and their binding to a loaded DBC. */
 #include "sigmap.h"
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -8,7 +9,7 @@
 static const char *const input_names[SIGMAP_N_INPUTS] = {
     "pack_voltage_v", "pack_current_a", "motor_rpm", "motor_current_a", "motor_voltage_v",
     "battery_temp_c", "motor_temp_c", "controller_temp_c", "throttle_pct", "regen", "brake",
-    "reverse", "fault", "speed_kmh", "soc_pct"};
+    "reverse", "fault", "speed_kmh", "soc_pct", "air_temp_c", "aux_kw"};
 
 const char *sigmap_input_name(sigmap_input in)
 {
@@ -156,14 +157,28 @@ bool sigmap_bind(sigmap *map, const dbc_db *db, const char *filename, sigmap_err
     return true;
 }
 
+int sigmap_out_of_range(const dbc_signal *s, double value)
+{
+    double tol = fabs(s->factor) / 2.0;
+    if (s->minimum == 0.0 && s->maximum == 0.0) /* the DBC's "no range" */
+        return 0;
+    return !(value >= s->minimum - tol && value <= s->maximum + tol);
+}
+
 size_t sigmap_apply(const sigmap *map, const dbc_message *m, const dbc_value *values,
-                    double inputs[SIGMAP_N_INPUTS], bool have[SIGMAP_N_INPUTS])
+                    double inputs[SIGMAP_N_INPUTS], bool have[SIGMAP_N_INPUTS],
+                    bool out_of_range[SIGMAP_N_INPUTS])
 {
     size_t n = 0;
     for (size_t i = 0; i < map->n; i++) {
         const sigmap_entry *en = &map->e[i];
         if (en->msg != m || en->sig_index < 0 || !values[en->sig_index].present)
             continue;
+        if (sigmap_out_of_range(&m->signals[en->sig_index], values[en->sig_index].value)) {
+            if (out_of_range)
+                out_of_range[en->input] = true;
+            continue;
+        }
         inputs[en->input] = values[en->sig_index].value * en->scale + en->offset;
         have[en->input] = true;
         n++;

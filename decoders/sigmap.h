@@ -32,8 +32,10 @@ typedef enum {
     SIGMAP_BRAKE,              /* 0/1 */
     SIGMAP_REVERSE,            /* 0/1 */
     SIGMAP_FAULT,              /* 0/1 */
-    SIGMAP_SPEED_KMH,
-    SIGMAP_SOC_PCT,
+    SIGMAP_SPEED_KMH,          /* the car's own speed: wheel speeds, a speedometer message */
+    SIGMAP_SOC_PCT,            /* the car's own SOC: the BMS */
+    SIGMAP_AIR_TEMP_C,         /* outside air */
+    SIGMAP_AUX_KW,             /* a measured accessory, DC-DC or climate load; + = drawn */
     SIGMAP_N_INPUTS
 } sigmap_input;
 
@@ -67,8 +69,17 @@ bool sigmap_parse(const char *text, size_t len, const char *filename, sigmap *ou
 /* Resolves every entry against db (which must outlive the map's use). */
 bool sigmap_bind(sigmap *map, const dbc_db *db, const char *filename, sigmap_error *err);
 /* Copies the inputs that frame m feeds from its decoded values into inputs[], setting have[].
- * Returns how many were set. Does not allocate. */
+ * A signal whose DBC declares a range ([min|max], unless both 0) and whose physical value lies
+ * outside it by more than half a raw step is not copied: out_of_range[input] is set instead
+ * (out_of_range may be NULL). Returns how many were set. Does not allocate.
+ * Example: MotorRPM [0|8000], factor 1, decoded 3e17 -> have false, out_of_range true. */
 size_t sigmap_apply(const sigmap *map, const dbc_message *m, const dbc_value *values,
-                    double inputs[SIGMAP_N_INPUTS], bool have[SIGMAP_N_INPUTS]);
+                    double inputs[SIGMAP_N_INPUTS], bool have[SIGMAP_N_INPUTS],
+                    bool out_of_range[SIGMAP_N_INPUTS]);
+
+/* 1 when signal s declares a range and value lies outside it by more than half a raw step
+ * (|factor| / 2: the nearest raw value is then outside too; a NAN is outside), else 0. The
+ * rule sigmap_apply and `evtelem decode` share. */
+int sigmap_out_of_range(const dbc_signal *s, double value);
 
 #endif

@@ -82,11 +82,23 @@ void feed_close(struct feed *f)
     memset(f, 0, sizeof(*f));
 }
 
-/* the map's inputs that are pipeline channels (+1; 0 = not a channel) */
+/* the pipeline channel of every input a map accepts (+1): each feeds a row (issue 19) */
 static const int chan[SIGMAP_N_INPUTS] = {
     [SIGMAP_PACK_VOLTAGE_V] = PIPE_PACK_V + 1, [SIGMAP_PACK_CURRENT_A] = PIPE_PACK_A + 1,
-    [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
-    [SIGMAP_SOC_PCT] = PIPE_SOC + 1};
+    [SIGMAP_MOTOR_RPM] = PIPE_RPM + 1,       [SIGMAP_MOTOR_CURRENT_A] = PIPE_MOTOR_A + 1,
+    [SIGMAP_MOTOR_VOLTAGE_V] = PIPE_MOTOR_V + 1, [SIGMAP_BATTERY_TEMP_C] = PIPE_BATT_T + 1,
+    [SIGMAP_MOTOR_TEMP_C] = PIPE_MOTOR_T + 1, [SIGMAP_CONTROLLER_TEMP_C] = PIPE_CTRL_T + 1,
+    [SIGMAP_THROTTLE_PCT] = PIPE_THROTTLE + 1, [SIGMAP_REGEN] = PIPE_REGEN + 1,
+    [SIGMAP_BRAKE] = PIPE_BRAKE + 1,         [SIGMAP_REVERSE] = PIPE_REVERSE + 1,
+    [SIGMAP_FAULT] = PIPE_FAULT + 1,         [SIGMAP_SPEED_KMH] = PIPE_BUS_SPEED + 1,
+    [SIGMAP_SOC_PCT] = PIPE_SOC + 1,         [SIGMAP_AIR_TEMP_C] = PIPE_AIR_T + 1,
+    [SIGMAP_AUX_KW] = PIPE_AUX + 1};
+
+/* the map's units into the pipeline's: km/h to m/s; the rest as they are */
+static double to_channel(int input, double x)
+{
+    return input == SIGMAP_SPEED_KMH ? x / 3.6 : x;
+}
 
 void feed_channels(const struct feed *f, int have[PIPE_COUNT])
 {
@@ -96,11 +108,12 @@ void feed_channels(const struct feed *f, int have[PIPE_COUNT])
 }
 
 int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_fn push,
-               void *ctx, char *why, size_t len)
+               void *ctx, feed_refuse_fn refuse, void *rctx, char *why, size_t len)
 {
     double inputs[SIGMAP_N_INPUTS];
-    bool have[SIGMAP_N_INPUTS] = {0};
+    bool have[SIGMAP_N_INPUTS] = {0}, out[SIGMAP_N_INPUTS] = {0};
     const dbc_message *m;
+    size_t n;
 
     if (fr->error || fr->rtr)
         return 0;
@@ -112,11 +125,20 @@ int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_f
                  m->length);
         return -1;
     }
-    if (sigmap_apply(&f->map, m, f->vals, inputs, have) == 0)
+    n = sigmap_apply(&f->map, m, f->vals, inputs, have, out);
+    for (size_t i = 0; i < f->map.n && refuse; i++) {
+        const sigmap_entry *e = &f->map.e[i];
+        char what[160];
+        if (e->msg != m || !out[e->input])
+            continue;
+        snprintf(what, sizeof(what), "%s.%s", e->message, e->signal);
+        refuse(rctx, t_s, what);
+    }
+    if (n == 0)
         return 1;
     for (int k = 0; k < SIGMAP_N_INPUTS; k++)
         if (have[k] && chan[k])
-            push(ctx, (enum pipe_ch)(chan[k] - 1), t_s, inputs[k]);
+            push(ctx, (enum pipe_ch)(chan[k] - 1), t_s, to_channel(k, inputs[k]));
     return 1;
 }
 

@@ -36,12 +36,16 @@ int feed_open(struct feed *f, const char *dbc_path, const char *map_path, char *
 void feed_close(struct feed *f);
 
 typedef void (*feed_push_fn)(void *ctx, enum pipe_ch ch, double t_s, double value);
+/* A mapped signal's value outside the DBC's declared range: what = "MESSAGE.SIGNAL". */
+typedef void (*feed_refuse_fn)(void *ctx, double t_s, const char *what);
 
-/* Decodes one frame received at t_s and pushes the channels it feeds. Returns 1 decoded, 0 not
- * a frame of the DBC (or RTR, or an error frame), -1 when its length disagrees with the DBC
- * (why gets "frame 18FF10EF (NAME): 2 bytes, the DBC says 8"). Does not allocate. */
+/* Decodes one frame received at t_s and pushes the channels it feeds through push(ctx, ...);
+ * a mapped value outside its signal's declared range is not pushed but reported through
+ * refuse(rctx, ...) (refuse may be NULL). Returns 1 decoded, 0 not a frame of the DBC (or
+ * RTR, or an error frame), -1 when its length disagrees with the DBC (why gets "frame
+ * 18FF10EF (NAME): 2 bytes, the DBC says 8"). Does not allocate. */
 int feed_frame(const struct feed *f, const cd_frame *fr, double t_s, feed_push_fn push,
-               void *ctx, char *why, size_t len);
+               void *ctx, feed_refuse_fn refuse, void *rctx, char *why, size_t len);
 
 /* An error frame (fr->error) as an event: returns its name ("bus_off", "bus_restarted",
  * "controller_problem", "bus_error") and writes the JSON detail {"iface", "class", "data"}. */

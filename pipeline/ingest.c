@@ -17,6 +17,7 @@
 #include "ingest.h"
 #include "ini.h"
 #include "nmea.h"
+#include "output.h"
 #include "pipeline.h"
 #include "powertrain.h"
 #include "profile.h"
@@ -140,7 +141,8 @@ static char *read_whole(const char *path, size_t *len)
 static int bundle_path(char *out, size_t n, const char *bundle, const char *name, char *err,
                        size_t len)
 {
-    int w = snprintf(out, n, "%s/%s", bundle, name);
+    /* an absolute path in bundle.ini (dbc = /usr/share/...) is itself, not inside the bundle */
+    int w = name[0] == '/' ? snprintf(out, n, "%s", name) : snprintf(out, n, "%s/%s", bundle, name);
     if (w < 0 || (size_t)w >= n) {
         snprintf(err, len, "%.200s...: the path of %.100s in the bundle is %d bytes, longer "
                  "than the system's limit (%zu)", bundle, name, w, n - 1);
@@ -191,6 +193,7 @@ struct inputs {
     struct rec_event *ev;      /* error frames as events, in time order from ev_head on */
     size_t n_ev, cap_ev, ev_head;
     struct ingest_summary *sum;
+    struct pipeline_refused refused; /* the first read's: values out of their DBC range */
     struct store *st;          /* --raw: where the frames go, else NULL */
     int64_t session;
     long raw_frames;
@@ -293,6 +296,27 @@ static void push_series(void *ctx, enum pipe_ch ch, double t_s, double value)
         in->oom = 1;
 }
 
+/* A mapped value outside its DBC range, counted once: in the first read (the pipeline has them
+ * all at its start; with --split, the first session's summary holds the bundle's). */
+static void note_refused(void *ctx, double t_s, const char *what)
+{
+    struct inputs *in = ctx;
+    size_t i;
+    (void)t_s;
+    for (i = 0; i < in->refused.n; i++)
+        if (strcmp(in->refused.e[i].what, what) == 0)
+            break;
+    if (i == in->refused.n) {
+        if (i == PIPE_MAX_REFUSED)
+            i--; /* (pipeline_refuse folds the rest into "other") */
+        else
+            in->refused.n++;
+        snprintf(in->refused.e[i].what, sizeof(in->refused.e[i].what), "%s",
+                 i == PIPE_MAX_REFUSED - 1 ? "other" : what);
+    }
+    in->refused.e[i].count++;
+}
+
 /* Events of the recordings (error frames), replayed into the pipeline in time order (kept in
  * that order as they come when streamed; sorted after a whole read). */
 static void note_event(void *ctx, double t_s, const char *name, const char *detail)
@@ -360,6 +384,7 @@ static int read_log(const struct ingest_opts *o, struct inputs *in, const char *
         .push = push_series,
         .event = note_event,
         .frame = in->st && frames ? keep_frame : NULL,
+        .refuse = frames ? note_refused : NULL, /* counted in the first read only */
         .ctx = in,
     };
     struct source *s = src_file_create(path, kind, feed, &k);
@@ -549,28 +574,40 @@ static void pace(const struct ingest_opts *o, double wall0, double drive_s)
 /* health: QoS 0, not retained, every 10 s of data. In a replay the whole log is read before
  * alignment, so frames_per_s is the bundle's mean CAN rate, not a live count. */
 static void publish_health(struct publisher *pub, struct store *st,
-                           const struct ingest_summary *sum, int64_t session, double ts,
-                           double span_s)
+                           const struct ingest_summary *sum, const struct pipeline *pl,
+                           double ts, double span_s)
 {
     struct publish_stats ps;
     struct store_stats ss;
     const char *q = sum->gps_offset_rejected ? "offset_rejected"
                     : sum->gps_offset_estimated ? "offset_estimated" : "offset_configured";
-    char js[512];
+    char js[3072], refused[2048];
+    struct jbuf b;
 
     publish_get_stats(pub, &ps);
     store_get_stats(st, &ss);
-    snprintf(js, sizeof(js),
-             "{\"ts\": %.3f, \"session\": %lld, \"frames_per_s\": %.1f, \"can_frames\": %ld, "
-             "\"decoded\": %ld, \"parse_errors\": %ld, \"drops\": %lld, \"archive_rows_dropped\": "
-             "%lld, \"mqtt_dropped\": %lld, \"outbox_backlog\": %lld, \"mqtt_connects\": %lld, "
-             "\"clock\": {\"source\": \"%s\", \"quality\": \"%s\", \"gps_offset_s\": %.2f}}",
-             ts, (long long)session, span_s > 0.0 ? (double)sum->can_frames / span_s : 0.0,
-             sum->can_frames, sum->can_decoded, sum->parse_errors,
-             (long long)(ss.dropped_rows + ps.dropped), (long long)ss.dropped_rows,
-             (long long)ps.dropped, (long long)ps.backlog, (long long)ps.reconnects,
-             sum->gps_fixes > 0 ? "gps" : "monotonic", sum->gps_fixes > 0 ? q : "unsynced",
-             sum->gps_offset_s);
+    jb_init(&b, js, sizeof(js));
+    jb_begin(&b, NULL);
+    jb_num(&b, "ts", ts, 3);
+    jb_int(&b, "session", pipeline_session(pl));
+    jb_num(&b, "frames_per_s", span_s > 0.0 ? (double)sum->can_frames / span_s : 0.0, 1);
+    jb_int(&b, "can_frames", sum->can_frames);
+    jb_int(&b, "decoded", sum->can_decoded);
+    jb_int(&b, "parse_errors", sum->parse_errors);
+    jb_int(&b, "drops", ss.dropped_rows + ps.dropped);
+    jb_int(&b, "archive_rows_dropped", ss.dropped_rows);
+    jb_int(&b, "mqtt_dropped", ps.dropped);
+    jb_int(&b, "outbox_backlog", ps.backlog);
+    jb_int(&b, "mqtt_connects", ps.reconnects);
+    jb_begin(&b, "clock");
+    jb_str(&b, "source", sum->gps_fixes > 0 ? "gps" : "monotonic");
+    jb_str(&b, "quality", sum->gps_fixes > 0 ? q : "unsynced");
+    jb_num(&b, "gps_offset_s", sum->gps_offset_s, 2);
+    jb_end(&b);
+    jb_str(&b, "speed_source", pipeline_speed_source(pl));
+    jb_raw(&b, "out_of_range", pipeline_refused_json(pipeline_refusals(pl), refused,
+                                                     sizeof(refused)));
+    jb_end(&b);
     publish_now(pub, "health", js, 0);
 }
 
@@ -592,8 +629,7 @@ static void on_second(void *ctx, double t_s, double utc_s)
     const struct ingest_opts *o = r->o;
 
     if (o->pub && r->seconds % 10 == 0)
-        publish_health(o->pub, r->st, r->sum, pipeline_session(r->pl),
-                       isfinite(utc_s) ? utc_s : t_s, r->span_s);
+        publish_health(o->pub, r->st, r->sum, r->pl, isfinite(utc_s) ? utc_s : t_s, r->span_s);
     r->seconds++;
     if (o->speed > 0.0)
         pace(o, r->wall0, t_s - r->t_start);
@@ -627,7 +663,11 @@ static void on_session_end(void *ctx, const struct pipeline_session *s)
     sum->energy_error_pct = s->energy_error_pct;
     sum->soc_start_pct = s->soc_start_pct;
     sum->soc_end_pct = s->soc_end_pct;
+    sum->soc_source = s->soc_source;
+    sum->soc_estimate_start_pct = s->soc_estimate_start_pct;
+    sum->soc_estimate_end_pct = s->soc_estimate_end_pct;
     sum->model_soc_end_pct = s->model_soc_end_pct;
+    sum->speed_source = s->speed_source;
     if (r->o->on_session)
         r->o->on_session(r->o->ctx, s);
 }
@@ -713,9 +753,6 @@ static int open_feed(const struct ingest_opts *o, const struct cfg *c, struct fe
     }
     if (feed_open(feed, c->dbc[0] ? dpath : NULL, c->map[0] ? mpath : NULL, err, len) != 0)
         return -1;
-    /* OBD-II vehicle speed fills the speed channel only in a bundle without a GPS log (a
-     * recording made without gpsd has an empty one) */
-    feed->obd.speed_to_pipeline = stat(gpath, &sb) != 0 || sb.st_size == 0;
     return 0;
 }
 
@@ -769,7 +806,8 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
     sum->read_whole = in->keep;
     if (in->n_ev > 1) /* (in->ev is NULL when there are none) */
         qsort(in->ev, in->n_ev, sizeof(in->ev[0]), ev_cmp);
-    if (in->scan[PIPE_PACK_V].n == 0 && in->scan[PIPE_SPEED].n == 0 && in->scan[PIPE_RPM].n == 0) {
+    if (in->scan[PIPE_PACK_V].n == 0 && in->scan[PIPE_SPEED].n == 0 && in->scan[PIPE_RPM].n == 0 &&
+        in->scan[PIPE_BUS_SPEED].n == 0) {
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
         return -1;
     }
@@ -815,7 +853,7 @@ static int tidy_inputs(struct inputs *in, char detail[3][96])
 /* The GPS clock against the CAN clock: bundle.ini's, or estimated from GPS speed against the
  * speed the rpm implies (not trusted at the edge of the search or with a weak correlation:
  * then 0, said so in the summary). The GPS and wind series are moved onto the CAN's clock. */
-static void align_clocks(struct inputs *in, const struct cfg *c, const struct feed *feed)
+static void align_clocks(struct inputs *in, const struct cfg *c)
 {
     struct ingest_summary *sum = in->sum;
     double wind_s;
@@ -823,8 +861,7 @@ static void align_clocks(struct inputs *in, const struct cfg *c, const struct fe
     sum->gps_offset_s = 0.0;
     if (isfinite(c->gps_offset_s)) {
         sum->gps_offset_s = c->gps_offset_s;
-    } else if (in->scan[PIPE_RPM].n > 10 && in->scan[PIPE_SPEED].n > 10 &&
-               !feed->obd.speed_to_pipeline) { /* OBD speed: on the CAN's clock */
+    } else if (in->scan[PIPE_RPM].n > 10 && in->scan[PIPE_SPEED].n > 10) {
         sum->gps_offset_s = ingest_xcorr_offset(in->xc_rpm.t, in->xc_rpm.v, in->xc_rpm.n,
                                                 in->xc_gps.t, in->xc_gps.v, in->xc_gps.n,
                                                 XC_STEP_S, XC_LAG_S, &sum->gps_offset_corr);
@@ -992,9 +1029,11 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
                              NULL};
     char extra[128];
     struct pipeline *pl;
+    struct jbuf b;
 
-    snprintf(extra, sizeof(extra), "\"gps_offset_s\": %.2f, \"parse_errors\": %ld",
-             sum->gps_offset_s, sum->parse_errors);
+    jb_init(&b, extra, sizeof(extra)); /* members of the summary: no braces */
+    jb_num(&b, "gps_offset_s", sum->gps_offset_s, 2);
+    jb_int(&b, "parse_errors", sum->parse_errors);
     {
         struct pipeline_opts po = {
             .veh = r->veh,
@@ -1022,6 +1061,8 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
     if (!in->keep && open_stream(o, in, feed, err, len) != 0)
         return -1;
     rc_ctx.pl = pl;
+    for (size_t k = 0; k < in->refused.n; k++)
+        pipeline_refuse(pl, in->refused.e[k].what, in->refused.e[k].count);
     for (int k = 0; k < r->n_step_details; k++)
         pipeline_event(pl, r->t_start, NAN, "clock_step", r->step_detail[k]);
     /* an integer count of seconds: a float counter stops advancing where += 1.0 rounds away
@@ -1066,6 +1107,7 @@ static int run_pipeline(struct store *st, const struct ingest_opts *o, struct in
     }
     sum->samples = pipeline_steps(pl);
     sum->sessions = pipeline_sessions_closed(pl);
+    sum->refused = *pipeline_refusals(pl);
     return 0;
 }
 
@@ -1226,7 +1268,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         snprintf(err, len, "out of memory");
         goto out;
     }
-    align_clocks(&in, &c, &feed);
+    align_clocks(&in, &c);
     drop_foreign_clocks(o, &in);
     for (int ch = 0; ch < PIPE_COUNT; ch++)
         if (in.scan[ch].n) {

@@ -55,9 +55,13 @@ struct ingest_summary {
     long sessions;                          /* closed by this ingest */
     double duration_s, distance_km;
     double start_utc_s;                     /* NAN when no GPS time */
-    double energy_measured_kwh, energy_model_kwh, energy_error_pct;
-    double soc_start_pct, soc_end_pct;      /* ch. 3 estimate from the measured current */
+    double energy_measured_kwh, energy_model_kwh, energy_error_pct; /* NAN: not measured */
+    double soc_start_pct, soc_end_pct;      /* the car's own, else the ch. 3 estimate */
+    const char *soc_source;                 /* "bus", "current" or NULL (pipeline.h) */
+    double soc_estimate_start_pct, soc_estimate_end_pct; /* the estimate beside the bus's */
     double model_soc_end_pct;
+    const char *speed_source;               /* "bus", "gps", "rpm" or NULL */
+    struct pipeline_refused refused;        /* values refused (out of range), whole bundle */
     double gps_offset_s;                    /* applied to GPS (and wind, unless configured) */
     int gps_offset_estimated;               /* 1 estimated, 0 from bundle.ini */
     double gps_offset_corr;                 /* correlation at the estimate */

@@ -194,10 +194,8 @@ static void take_value(struct obdpoll *p, const isotp_msg *m, const obd_value *v
     switch (v->pid) {
     case 0x0C: ch = PIPE_RPM; break;
     case 0x5B: ch = PIPE_SOC; break;
-    case 0x0D:
-        if (!p->cfg.speed_to_pipeline)
-            return;
-        ch = PIPE_SPEED;
+    case 0x0D: /* the car's own speed: before the GPS's (pipeline.h) */
+        ch = PIPE_BUS_SPEED;
         x /= 3.6;
         break;
     default: return;

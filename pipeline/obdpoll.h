@@ -14,8 +14,8 @@
  * another tool asks for.
  *
  * Channels: PID 0C (engine speed: on a conversion, the motor) feeds PIPE_RPM, 5B (hybrid/EV
- * battery pack remaining) PIPE_SOC, and 0D (vehicle speed) PIPE_SPEED when speed_to_pipeline
- * is set (no GPS: two sources in one channel would interleave). Per PID, values are taken from
+ * battery pack remaining) PIPE_SOC, and 0D (vehicle speed) PIPE_BUS_SPEED (the car's own
+ * speed, which the pipeline takes before the GPS's). Per PID, values are taken from
  * the first ECU that answered it (until the PID goes silent), so two ECUs reporting one PID do
  * not alternate; a channel the CAN signal map fed within the last second (obdpoll_note_channel)
  * is left to the map (two sources in one channel would interleave).
@@ -47,7 +47,6 @@ struct obdpoll_cfg {
     double timeout_s;         /* 0.1: J1979's P2CAN is 50 ms */
     double backoff_max_s;     /* 30 */
     double yield_s;           /* 5 */
-    bool speed_to_pipeline;
 };
 
 /* Parses "0C:10 0D:5 5B:1" (hex PID ':' rate in Hz, 0.01..50) into c. Returns 0, or -1 with

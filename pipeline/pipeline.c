@@ -6,7 +6,9 @@
 
 #include "align.h"
 #include "battery.h"
+#include "forces.h"
 #include "grade.h"
+#include "output.h"
 #include "pipeline.h"
 #include "powertrain.h"
 #include "sim.h"
@@ -20,9 +22,80 @@ static const struct align_def channels[PIPE_COUNT] = {
     {"course", ALIGN_ANGLE, 2.0},      {"utc", ALIGN_LINEAR, 5.0},
     {"pack voltage", ALIGN_LINEAR, 0.5}, {"pack current", ALIGN_LINEAR, 0.5},
     {"motor rpm", ALIGN_LINEAR, 0.5},  {"battery temperature", ALIGN_LINEAR, 10.0},
-    {"soc", ALIGN_LINEAR, 10.0},       {"wind angle", ALIGN_ANGLE, 3.0},
-    {"wind speed", ALIGN_LINEAR, 3.0},
+    {"soc", ALIGN_LINEAR, 10.0},
+    {"bus speed", ALIGN_LINEAR, 1.0},  {"air temperature", ALIGN_LINEAR, 10.0},
+    {"accessory power", ALIGN_LINEAR, 2.0}, {"motor current", ALIGN_LINEAR, 0.5},
+    {"motor voltage", ALIGN_LINEAR, 0.5}, {"motor temperature", ALIGN_LINEAR, 10.0},
+    {"controller temperature", ALIGN_LINEAR, 10.0}, {"throttle", ALIGN_LINEAR, 1.0},
+    {"regen", ALIGN_HOLD, 2.0},        {"brake", ALIGN_HOLD, 2.0},
+    {"reverse", ALIGN_HOLD, 2.0},      {"fault", ALIGN_HOLD, 2.0},
+    {"wind angle", ALIGN_ANGLE, 3.0},  {"wind speed", ALIGN_LINEAR, 3.0},
 };
+
+/* Each channel's column in the samples and its physical limits: a value outside is a broken
+ * sensor, a garbage frame or a DBC that does not fit the car, never a measurement (a 64-bit
+ * field declared as 16 bits gave 3e17 rpm; gpsd has sent 1e308 m/s). Wide on purpose: the
+ * DBC's declared ranges are the tighter check. */
+static const struct {
+    const char *col;
+    double lo, hi;
+} limits[PIPE_COUNT] = {
+    [PIPE_SPEED] = {"speed_mps", 0.0, 150.0},          [PIPE_LAT] = {"lat", -90.0, 90.0},
+    [PIPE_LON] = {"lon", -180.0, 180.0},              [PIPE_ALT] = {"elevation_m", -1000.0, 10000.0},
+    [PIPE_COURSE] = {"heading_deg", 0.0, 360.0},       [PIPE_UTC] = {"utc_s", 0.0, 1e10},
+    [PIPE_PACK_V] = {"pack_v", 0.0, 2000.0},           [PIPE_PACK_A] = {"pack_a", -5000.0, 5000.0},
+    [PIPE_RPM] = {"motor_rpm", -30000.0, 30000.0},     [PIPE_BATT_T] = {"battery_temp_c", -60.0, 150.0},
+    [PIPE_SOC] = {"soc_pct", 0.0, 100.0},              [PIPE_BUS_SPEED] = {"bus_speed_mps", -100.0, 150.0},
+    [PIPE_AIR_T] = {"air_temp_c", -70.0, 70.0},        [PIPE_AUX] = {"aux_kw", -100.0, 300.0},
+    [PIPE_MOTOR_A] = {"motor_current_a", -5000.0, 5000.0},
+    [PIPE_MOTOR_V] = {"motor_voltage_v", -2000.0, 2000.0},
+    [PIPE_MOTOR_T] = {"motor_temp_c", -60.0, 300.0},   [PIPE_CTRL_T] = {"controller_temp_c", -60.0, 300.0},
+    [PIPE_THROTTLE] = {"throttle_pct", -10.0, 110.0},  [PIPE_REGEN] = {"regen", 0.0, 1.0},
+    [PIPE_BRAKE] = {"brake", 0.0, 1.0},                [PIPE_REVERSE] = {"reverse", 0.0, 1.0},
+    [PIPE_FAULT] = {"fault", 0.0, 1.0},                [PIPE_WIND_ANGLE] = {"wind_angle_deg", -360.0, 360.0},
+    [PIPE_WIND_SPEED] = {"wind_speed_mps", -100.0, 100.0},
+};
+
+static const char *const speed_sources[3] = {"bus", "gps", "rpm"};
+
+const char *pipeline_channel_name(enum pipe_ch ch)
+{
+    return (unsigned)ch < PIPE_COUNT ? limits[ch].col : "?";
+}
+
+int pipeline_value_ok(enum pipe_ch ch, double value)
+{
+    return (unsigned)ch < PIPE_COUNT && value >= limits[ch].lo && value <= limits[ch].hi;
+}
+
+static void refused_add(struct pipeline_refused *r, const char *what, int64_t n)
+{
+    size_t i;
+    for (i = 0; i < r->n; i++)
+        if (strcmp(r->e[i].what, what) == 0)
+            break;
+    if (i == r->n) {
+        if (r->n == PIPE_MAX_REFUSED - 1 && strcmp(what, "other") != 0) {
+            refused_add(r, "other", n); /* the last place is for the rest */
+            return;
+        }
+        snprintf(r->e[i].what, sizeof(r->e[i].what), "%s", what);
+        r->e[i].count = 0;
+        r->n++;
+    }
+    r->e[i].count += n;
+}
+
+char *pipeline_refused_json(const struct pipeline_refused *r, char *buf, size_t len)
+{
+    struct jbuf b;
+    jb_init(&b, buf, len);
+    jb_begin(&b, NULL);
+    for (size_t i = 0; i < r->n; i++)
+        jb_int(&b, r->e[i].what, r->e[i].count);
+    jb_end(&b);
+    return buf;
+}
 
 /* One processed grid point, before the session's running sums are added. */
 struct row {
@@ -30,6 +103,8 @@ struct row {
     struct store_model mdl;
     double dx_m, de_meas_kwh, de_model_kwh;
     double wind_mps, wind_dir_deg;
+    double soc_pct;         /* the row's SOC: the bus's, else the estimate (NAN: neither) */
+    int speed_src;          /* index into speed_sources, -1 none */
     int gps_up, active;
 };
 
@@ -38,6 +113,7 @@ struct pipeline {
     char *profile, *source, *name, *boot_id, *summary_extra, *profile_sets;
     struct aligner *al;
     double period_s;
+    int64_t period_ns;      /* the grid's period in whole ns, or 0 when it is not whole */
     long snapshot_every;    /* publish every this many rows */
     double utc_offset_s;    /* live, without GPS time: CLOCK_REALTIME - CLOCK_MONOTONIC, or NAN */
     long steps, closed;
@@ -47,6 +123,12 @@ struct pipeline {
     struct ev_step_in in;
     struct ev_grade gr;     /* the shared grade conditioning (model/grade.h), causal */
     double x_m, v_prev, cr_meas_ah, c_total_ah, res_mean, res_var;
+    int current_seen;       /* a pack current has been measured: the ch. 3 estimate exists */
+    int soc_awake;          /* the bus has given a nonzero SOC (a BMS's zeros before are not
+                               readings) */
+    int soc_anchored;       /* the estimate and the model start from the bus's first SOC */
+    struct pipeline_refused refused; /* since the start */
+    int speed_src;          /* the latest row's speed source (index; -1 none) */
     /* the open session (cur.id > 0) */
     struct pipeline_session cur;
     long committed;         /* rows of the open session */
@@ -59,74 +141,102 @@ struct pipeline {
     size_t hold_n, hold_cap, hold_max, pre_need, stop_rows;
 };
 
+/* A time on the timeline in integer nanoseconds, without a double's rounding: a double near
+ * 1.7e9 s holds 0.24 us, and t * 1e9 near 1.7e18 only multiples of 256 ns (a grid point of
+ * 1700000000.1 s became 1700000000100000256). A grid point is the grid's index times its
+ * period (whole nanoseconds); another time on an epoch-like timeline (a recording's, above
+ * 2^53 ns) is taken to the microsecond, candump's resolution. */
+static int64_t time_ns(const struct pipeline *p, double t)
+{
+    double k = nearbyint(t / p->period_s);
+    if (p->period_ns > 0 && fabs(t - k * p->period_s) < 1e-6)
+        return (int64_t)k * p->period_ns;
+    if (fabs(t) >= 9.0e6)
+        return (int64_t)llround(t * 1e6) * 1000;
+    return (int64_t)llround(t * 1e9);
+}
+
 static char *dup_or_null(const char *s)
 {
     return s ? strdup(s) : NULL;
 }
 
-static void json_num(char **p, size_t *left, const char *key, double x)
+/* A retained plain value (Home Assistant's state topics): a number, never "nan". A value that
+ * is not known is not published (the last known one stays, with its expire_after). */
+static void publish_value(struct publisher *pub, const char *topic, double x, int decimals)
 {
-    int n = isfinite(x) ? snprintf(*p, *left, ", \"%s\": %.6g", key, x)
-                        : snprintf(*p, *left, ", \"%s\": null", key);
-    if (n > 0 && (size_t)n < *left) {
-        *p += n;
-        *left -= (size_t)n;
-    }
+    char val[64];
+    if (!isfinite(x))
+        return;
+    snprintf(val, sizeof(val), "%.*f", decimals, x == 0.0 ? 0.0 : x);
+    publish_now(pub, topic, val, 1);
 }
 
 /* The snapshot of issue 4's contract (one flat JSON object) and the retained plain values.
  * Keep the state/ and model/ topics in step with publish.c's Home Assistant table. */
-static void publish_step(struct publisher *pub, int64_t session, int64_t seq, const struct row *r)
+static void publish_step(struct publisher *pub, const struct pipeline_session *c, int64_t seq,
+                         const struct row *r)
 {
+    int64_t session = c->id;
     const struct store_sample *smp = &r->smp;
     const struct store_model *mdl = &r->mdl;
     int utc_known = isfinite(smp->utc_s);
-    char js[1024], *p = js, val[64];
-    size_t left = sizeof(js);
-    int n = snprintf(p, left, "{\"ts\": %.3f, \"session\": %lld, \"seq\": %lld",
-                     utc_known ? smp->utc_s : (double)smp->mono_ns / 1e9, (long long)session,
-                     (long long)seq);
-    p += n;
-    left -= (size_t)n;
-    json_num(&p, &left, "speed_mps", smp->speed_mps);
-    json_num(&p, &left, "lat", smp->lat);
-    json_num(&p, &left, "lon", smp->lon);
-    json_num(&p, &left, "elevation_m", smp->elevation_m);
-    json_num(&p, &left, "heading_deg", smp->heading_deg);
-    json_num(&p, &left, "wind_mps", r->wind_mps);
-    json_num(&p, &left, "wind_dir_deg", r->wind_dir_deg);
-    json_num(&p, &left, "pack_v", smp->pack_v);
-    json_num(&p, &left, "pack_a", smp->pack_a);
-    json_num(&p, &left, "power_kw", smp->power_kw);
-    json_num(&p, &left, "energy_kwh", smp->energy_kwh);
-    json_num(&p, &left, "soc_pct", isfinite(smp->soc_pct) ? smp->soc_pct : mdl->soc_measured_current_pct);
-    json_num(&p, &left, "model_power_kw", mdl->power_kw);
-    json_num(&p, &left, "model_energy_kwh", mdl->energy_kwh);
-    json_num(&p, &left, "model_soc_pct", mdl->soc_pct);
-    json_num(&p, &left, "model_range_km", mdl->range_km);
-    json_num(&p, &left, "residual_kw", mdl->residual_kw);
+    char js[1536];
+    struct jbuf b;
+
+    jb_init(&b, js, sizeof(js));
+    jb_begin(&b, NULL);
+    jb_num(&b, "ts", utc_known ? smp->utc_s : (double)smp->mono_ns / 1e9, 3);
+    jb_int(&b, "session", session);
+    jb_int(&b, "seq", seq);
+    jb_num(&b, "speed_mps", smp->speed_mps, -1);
+    jb_num(&b, "lat", smp->lat, -1);
+    jb_num(&b, "lon", smp->lon, -1);
+    jb_num(&b, "elevation_m", smp->elevation_m, -1);
+    jb_num(&b, "heading_deg", smp->heading_deg, -1);
+    jb_num(&b, "wind_mps", r->wind_mps, -1);
+    jb_num(&b, "wind_dir_deg", r->wind_dir_deg, -1);
+    jb_num(&b, "pack_v", smp->pack_v, -1);
+    jb_num(&b, "pack_a", smp->pack_a, -1);
+    jb_num(&b, "power_kw", smp->power_kw, -1);
+    jb_num(&b, "energy_kwh", smp->energy_kwh, -1);
+    jb_num(&b, "soc_pct", r->soc_pct, -1);
+    jb_num(&b, "model_power_kw", mdl->power_kw, -1);
+    jb_num(&b, "model_energy_kwh", mdl->energy_kwh, -1);
+    jb_num(&b, "model_soc_pct", mdl->soc_pct, -1);
+    jb_num(&b, "model_range_km", mdl->range_km, -1);
+    jb_num(&b, "residual_kw", mdl->residual_kw, -1);
     /* an extension: the grid time on the session's monotonic clock (with the session, a key
      * that names the archive row, so a consumer can drop the duplicates of at-least-once) */
-    n = snprintf(p, left, ", \"mono_s\": %.3f", (double)smp->mono_ns / 1e9);
-    if (n > 0 && (size_t)n < left) {
-        p += n;
-        left -= (size_t)n;
-    }
-    snprintf(p, left, ", \"clock\": {\"source\": \"%s\", \"quality\": \"%s\"}}",
-             utc_known ? "gps" : "monotonic", utc_known ? "gps" : "unsynced");
+    jb_num(&b, "mono_s", (double)smp->mono_ns / 1e9, 3);
+    jb_begin(&b, "clock");
+    jb_str(&b, "source", utc_known ? "gps" : "monotonic");
+    jb_str(&b, "quality", utc_known ? "gps" : "unsynced");
+    jb_end(&b);
+    /* the session's first row on the same clock as ts: a page opened late shows the start a
+     * page open from the beginning shows */
+    jb_num(&b, "session_start_ts",
+           utc_known && isfinite(c->start_utc_s) ? c->start_utc_s
+           : utc_known ? smp->utc_s - ((double)smp->mono_ns / 1e9 - c->t_start_s)
+                       : c->t_start_s, 3);
+    /* where speed and SOC came from (issue 19), and what the bus adds */
+    jb_str(&b, "speed_source", r->speed_src >= 0 ? speed_sources[r->speed_src] : NULL);
+    jb_str(&b, "soc_source", isfinite(smp->soc_pct) ? "bus"
+                             : isfinite(mdl->soc_measured_current_pct) ? "current" : NULL);
+    if (isfinite(smp->soc_pct) && isfinite(mdl->soc_measured_current_pct))
+        jb_num(&b, "soc_estimate_pct", mdl->soc_measured_current_pct, -1);
+    if (isfinite(smp->air_temp_c))
+        jb_num(&b, "air_temp_c", smp->air_temp_c, -1);
+    if (isfinite(smp->aux_kw))
+        jb_num(&b, "aux_kw", smp->aux_kw, -1);
+    jb_end(&b);
     publish_reliable(pub, "snapshot", js, 0);
-    snprintf(val, sizeof(val), "%.3f", smp->speed_mps);
-    publish_now(pub, "state/speed_mps", val, 1);
-    snprintf(val, sizeof(val), "%.2f", smp->power_kw);
-    publish_now(pub, "state/power_kw", val, 1);
-    snprintf(val, sizeof(val), "%.2f", mdl->soc_measured_current_pct);
-    publish_now(pub, "state/soc_pct", val, 1);
-    snprintf(val, sizeof(val), "%.2f", mdl->power_kw);
-    publish_now(pub, "model/power_kw", val, 1);
-    snprintf(val, sizeof(val), "%.2f", mdl->soc_pct);
-    publish_now(pub, "model/soc_pct", val, 1);
-    snprintf(val, sizeof(val), "%.1f", mdl->range_km);
-    publish_now(pub, "model/range_km", val, 1);
+    publish_value(pub, "state/speed_mps", smp->speed_mps, 3);
+    publish_value(pub, "state/power_kw", smp->power_kw, 2);
+    publish_value(pub, "state/soc_pct", r->soc_pct, 2);
+    publish_value(pub, "model/power_kw", mdl->power_kw, 2);
+    publish_value(pub, "model/soc_pct", mdl->soc_pct, 2);
+    publish_value(pub, "model/range_km", mdl->range_km, 1);
 }
 
 /* event/<name> of the open session: the detail object (NULL or not an object: {}) with the
@@ -155,8 +265,10 @@ static void publish_event(struct pipeline *p, const char *name, const char *deta
     k = snprintf(js, n, "{\"seq\": %lld", (long long)p->seq++);
     if (!strstr(body, "\"session\""))
         k += snprintf(js + k, n - (size_t)k, ", \"session\": %lld", (long long)p->cur.id);
-    if (!strstr(body, "\"ts\""))
-        k += snprintf(js + k, n - (size_t)k, ", \"ts\": %.3f", ts);
+    if (!strstr(body, "\"ts\"")) {
+        char t[32];
+        k += snprintf(js + k, n - (size_t)k, ", \"ts\": %s", out_json_fmt(t, sizeof(t), ts, 3));
+    }
     snprintf(js + k, n - (size_t)k, "%s%s", *body == '}' ? "" : ", ", body);
     snprintf(topic, sizeof(topic), "event/%s", name);
     publish_reliable(p->o.pub, topic, js, 0);
@@ -170,8 +282,11 @@ static int session_adopt(struct pipeline *p, int64_t id, double t_s)
     p->cur.id = id;
     p->cur.t_start_s = p->cur.t_end_s = t_s;
     p->cur.start_utc_s = NAN;
+    p->cur.energy_measured_kwh = NAN;
     p->cur.energy_error_pct = NAN;
-    p->cur.soc_start_pct = p->cur.soc_end_pct = 100.0 * (1.0 - p->cr_meas_ah / p->c_total_ah);
+    /* SOC from the session's rows (commit): the bus's, else the estimate, else none */
+    p->cur.soc_start_pct = p->cur.soc_end_pct = NAN;
+    p->cur.soc_estimate_start_pct = p->cur.soc_estimate_end_pct = NAN;
     p->cur.model_soc_end_pct = p->s.soc * 100.0;
     p->committed = 0;
     p->seq = 0;
@@ -196,50 +311,81 @@ static int session_adopt(struct pipeline *p, int64_t id, double t_s)
 static int session_begin(struct pipeline *p, double t_s)
 {
     struct store_session ss = {p->name, p->o.veh->name, p->profile, p->source, p->boot_id,
-                               p->profile_sets, (int64_t)llround(t_s * 1e9), NAN};
+                               p->profile_sets, time_ns(p, t_s), NAN};
     int64_t id;
     if (store_session_begin(p->o.st, &ss, &id) != 0)
         return -1;
     return session_adopt(p, id, t_s);
 }
 
+/* The session's summary JSON (its last message): the figures of issue 4's contract, then
+ * where speed and SOC came from and what was refused on the way (issue 19). */
+static void summary_json(const struct pipeline *p, const struct pipeline_session *c, char *js,
+                         size_t len)
+{
+    struct jbuf b;
+    char refused[2048];
+
+    jb_init(&b, js, len);
+    jb_begin(&b, NULL);
+    jb_num(&b, "duration_s", c->t_end_s - c->t_start_s, 1);
+    jb_num(&b, "distance_km", c->distance_km, 3);
+    jb_num(&b, "energy_measured_kwh", c->energy_measured_kwh, 4);
+    jb_num(&b, "energy_model_kwh", c->energy_model_kwh, 4);
+    jb_num(&b, "energy_error_pct", c->energy_error_pct, 2);
+    jb_num(&b, "soc_start_pct", c->soc_start_pct, 2);
+    jb_num(&b, "soc_end_pct", c->soc_end_pct, 2);
+    jb_int(&b, "samples", c->samples);
+    jb_int(&b, "session", c->id);
+    /* the summary is the session's last message: its seq is one past the last snapshot's or
+     * event's, so a consumer that has seq messages of the session has them all */
+    jb_int(&b, "seq", p->seq);
+    jb_num(&b, "ts",
+           isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s) : c->t_end_s,
+           3);
+    jb_str(&b, "soc_source", c->soc_source);
+    if (c->soc_source && strcmp(c->soc_source, "bus") == 0 && isfinite(c->soc_estimate_end_pct)) {
+        jb_num(&b, "soc_estimate_pct", c->soc_estimate_end_pct, 2);
+        jb_num(&b, "soc_estimate_start_pct", c->soc_estimate_start_pct, 2);
+    }
+    jb_str(&b, "speed_source", c->speed_source);
+    jb_raw(&b, "out_of_range", pipeline_refused_json(&c->refused, refused, sizeof(refused)));
+    jb_members(&b, p->o.summary_extra);
+    jb_end(&b);
+}
+
 static int session_end(struct pipeline *p)
 {
     struct pipeline_session *c = &p->cur;
-    char js[1024], eerr[32];
+    char js[4096];
     int rc = 0;
+    long most = 0;
 
     if (c->id <= 0)
         return 0;
-    c->energy_error_pct = c->energy_measured_kwh > 0.0
+    if (c->power_rows == 0)
+        c->energy_measured_kwh = NAN; /* nothing measured: absent, not 0 */
+    if (c->model_rows == 0)
+        c->energy_model_kwh = NAN;
+    c->energy_error_pct = c->energy_measured_kwh > 0.0 && isfinite(c->energy_model_kwh)
                               ? (c->energy_model_kwh - c->energy_measured_kwh) /
                                     c->energy_measured_kwh * 100.0
                               : (double)NAN;
-    if (isfinite(c->energy_error_pct))
-        snprintf(eerr, sizeof(eerr), "%.2f", c->energy_error_pct);
-    else
-        snprintf(eerr, sizeof(eerr), "null");
-    /* the summary is the session's last message: its seq is one past the last snapshot's or
-     * event's, so a consumer that has seq messages of the session has them all */
-    snprintf(js, sizeof(js),
-             "{\"duration_s\": %.1f, \"distance_km\": %.3f, \"energy_measured_kwh\": %.4f, "
-             "\"energy_model_kwh\": %.4f, \"energy_error_pct\": %s, \"soc_start_pct\": %.2f, "
-             "\"soc_end_pct\": %.2f, \"samples\": %ld, \"session\": %lld, \"seq\": %lld, "
-             "\"ts\": %.3f%s%s}",
-             c->t_end_s - c->t_start_s, c->distance_km, c->energy_measured_kwh,
-             c->energy_model_kwh, eerr, c->soc_start_pct, c->soc_end_pct, c->samples,
-             (long long)c->id, (long long)p->seq,
-             isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s) : c->t_end_s,
-             p->o.summary_extra ? ", " : "", p->o.summary_extra ? p->o.summary_extra : "");
+    c->speed_source = NULL;
+    for (int k = 0; k < 3; k++)
+        if (c->speed_rows[k] > most) {
+            most = c->speed_rows[k];
+            c->speed_source = speed_sources[k];
+        }
+    summary_json(p, c, js, sizeof(js));
     p->seq++;
     if (p->o.pub) {
         char t[64];
         snprintf(t, sizeof(t), "session/%lld/summary", (long long)c->id);
         publish_reliable(p->o.pub, t, js, 0);
     }
-    if (store_session_set_start(p->o.st, c->id, (int64_t)llround(c->t_start_s * 1e9),
-                                c->start_utc_s) != 0 ||
-        store_session_end(p->o.st, c->id, (int64_t)llround(c->t_end_s * 1e9),
+    if (store_session_set_start(p->o.st, c->id, time_ns(p, c->t_start_s), c->start_utc_s) != 0 ||
+        store_session_end(p->o.st, c->id, time_ns(p, c->t_end_s),
                           isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s)
                                                    : (double)NAN,
                           js) != 0)
@@ -255,22 +401,46 @@ static int session_end(struct pipeline *p)
 static void commit(struct pipeline *p, struct row *r)
 {
     struct pipeline_session *c = &p->cur;
-    double t = (double)r->smp.mono_ns / 1e9;
+    double t = (double)r->smp.mono_ns / 1e9, est = r->mdl.soc_measured_current_pct;
 
     c->distance_km += r->dx_m / 1000.0;
-    c->energy_measured_kwh += r->de_meas_kwh;
-    c->energy_model_kwh += r->de_model_kwh;
-    r->smp.energy_kwh = c->energy_measured_kwh;
-    if (isfinite(r->mdl.power_kw))
+    if (isfinite(r->smp.power_kw)) {
+        if (c->power_rows++ == 0)
+            c->energy_measured_kwh = 0.0;
+        c->energy_measured_kwh += r->de_meas_kwh;
+        r->smp.energy_kwh = c->energy_measured_kwh;
+    } else
+        r->smp.energy_kwh = NAN; /* no power: no energy in this row (absent, not the sum) */
+    if (isfinite(r->mdl.power_kw)) {
+        c->model_rows++;
+        c->energy_model_kwh += r->de_model_kwh;
         r->mdl.energy_kwh = c->energy_model_kwh;
+    }
     if (c->distance_km > 1.0 && c->energy_measured_kwh > 0.0) /* range from consumption so far */
-        r->mdl.range_km = r->mdl.soc_measured_current_pct / 100.0 *
-                          ev_pack_energy_kwh(&p->o.veh->pack) /
+        r->mdl.range_km = r->soc_pct / 100.0 * ev_pack_energy_kwh(&p->o.veh->pack) /
                           (c->energy_measured_kwh / c->distance_km);
     if (isnan(c->start_utc_s) && isfinite(r->smp.utc_s))
         c->start_utc_s = r->smp.utc_s - (t - c->t_start_s);
     c->t_end_s = t;
-    c->soc_end_pct = r->mdl.soc_measured_current_pct;
+    /* SOC: the car's own from its first bus reading in the session on, else the estimate */
+    if (isfinite(r->smp.soc_pct)) {
+        if (!c->soc_source || strcmp(c->soc_source, "bus") != 0)
+            c->soc_start_pct = r->smp.soc_pct;
+        c->soc_source = "bus";
+        c->soc_end_pct = r->smp.soc_pct;
+    } else if (isfinite(est) && (!c->soc_source || strcmp(c->soc_source, "current") == 0)) {
+        if (!c->soc_source)
+            c->soc_start_pct = est;
+        c->soc_source = "current";
+        c->soc_end_pct = est;
+    }
+    if (isfinite(est)) {
+        if (isnan(c->soc_estimate_start_pct))
+            c->soc_estimate_start_pct = est;
+        c->soc_estimate_end_pct = est;
+    }
+    if (r->speed_src >= 0)
+        c->speed_rows[r->speed_src]++;
     c->model_soc_end_pct = r->mdl.soc_pct;
     c->samples++;
     store_add_sample(p->o.st, c->id, &r->smp);
@@ -284,7 +454,7 @@ static void commit(struct pipeline *p, struct row *r)
         p->gps_up = r->gps_up;
     }
     if (p->o.pub && p->committed % p->snapshot_every == 0) {
-        publish_step(p->o.pub, c->id, p->seq++, r);
+        publish_step(p->o.pub, c, p->seq++, r);
         /* live, the snapshot leaves now: the publisher reads the outbox from the archive, which
          * rows reach with the batch, up to a second later (bench/live_uml.sh measured p50
          * 0.5 s before this flush) */
@@ -300,26 +470,56 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
 {
     const struct ev_vehicle *veh = p->o.veh;
     double k_rpm = EV_RPM_TO_RADPS * veh->body.tire_radius_m / ev_overall_ratio(&veh->drivetrain, 0);
-    double v_meas = isfinite(vals[PIPE_SPEED]) ? vals[PIPE_SPEED]
-                    : isfinite(vals[PIPE_RPM]) ? vals[PIPE_RPM] * k_rpm
-                                               : (double)NAN;
-    double theta, p_meas, i_meas, wind_from = NAN, wind_speed = NAN;
+    /* the vehicle's speed by precedence: the bus's own, the GPS's, the rpm through the gearing */
+    const double by[3] = {vals[PIPE_BUS_SPEED], vals[PIPE_SPEED], vals[PIPE_RPM] * k_rpm};
+    double v_meas = NAN, theta, p_meas, i_meas, wind_from = NAN, wind_speed = NAN;
 
     memset(r, 0, sizeof(*r));
+    r->speed_src = -1;
+    for (int k = 0; k < 3 && r->speed_src < 0; k++)
+        if (isfinite(by[k])) {
+            v_meas = by[k];
+            r->speed_src = k;
+        }
     r->dx_m = 0.0;
     if (isfinite(v_meas))
         r->dx_m = 0.5 * (v_meas + (isfinite(p->v_prev) ? p->v_prev : v_meas)) * p->period_s;
     p->x_m += r->dx_m;
     p->v_prev = v_meas;
-    r->smp = (struct store_sample){(int64_t)llround(tg * 1e9),
-                                   isfinite(vals[PIPE_UTC])       ? vals[PIPE_UTC]
-                                   : isfinite(p->utc_offset_s) ? tg + p->utc_offset_s
-                                                               : (double)NAN,
-                                   v_meas,
-                                   vals[PIPE_LAT], vals[PIPE_LON], vals[PIPE_ALT], NAN,
-                                   vals[PIPE_COURSE], NAN, NAN, NAN, NAN, vals[PIPE_PACK_V],
-                                   vals[PIPE_PACK_A], NAN, NAN, vals[PIPE_SOC], vals[PIPE_RPM],
-                                   vals[PIPE_BATT_T]};
+    r->smp = (struct store_sample){
+        .mono_ns = time_ns(p, tg),
+        .utc_s = isfinite(vals[PIPE_UTC])     ? vals[PIPE_UTC]
+                 : isfinite(p->utc_offset_s) ? tg + p->utc_offset_s
+                                             : (double)NAN,
+        .speed_mps = v_meas,
+        .lat = vals[PIPE_LAT],
+        .lon = vals[PIPE_LON],
+        .elevation_m = vals[PIPE_ALT],
+        .grade = NAN,
+        .heading_deg = vals[PIPE_COURSE],
+        .wind_u_mps = NAN,
+        .wind_v_mps = NAN,
+        .air_temp_c = vals[PIPE_AIR_T],
+        .pressure_kpa = NAN,
+        .pack_v = vals[PIPE_PACK_V],
+        .pack_a = vals[PIPE_PACK_A],
+        .power_kw = NAN,
+        .energy_kwh = NAN,
+        .soc_pct = vals[PIPE_SOC],
+        .motor_rpm = vals[PIPE_RPM],
+        .battery_temp_c = vals[PIPE_BATT_T],
+        .bus_speed_mps = vals[PIPE_BUS_SPEED],
+        .aux_kw = vals[PIPE_AUX],
+        .motor_current_a = vals[PIPE_MOTOR_A],
+        .motor_voltage_v = vals[PIPE_MOTOR_V],
+        .motor_temp_c = vals[PIPE_MOTOR_T],
+        .controller_temp_c = vals[PIPE_CTRL_T],
+        .throttle_pct = vals[PIPE_THROTTLE],
+        .regen = vals[PIPE_REGEN],
+        .brake = vals[PIPE_BRAKE],
+        .reverse = vals[PIPE_REVERSE],
+        .fault = vals[PIPE_FAULT],
+    };
     r->smp.grade = ev_grade_push(&p->gr, p->x_m, vals[PIPE_ALT]);
     theta = isfinite(r->smp.grade) ? atan(r->smp.grade) : 0.0;
     /* wind: MWV angle from the bow; apparent (negative speed here) made true */
@@ -346,7 +546,18 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
     p_meas = vals[PIPE_PACK_V] * i_meas;
     r->smp.power_kw = p_meas / 1000.0;
     r->de_meas_kwh = isfinite(p_meas) ? p_meas * p->period_s / 3.6e6 : 0.0;
-    /* shadow mode: the model on the measured speed, grade and wind */
+    /* the bus's first SOC: the estimate and the model's battery start from the car's own
+     * figure, not the profile's initial_soc_pct */
+    if (isfinite(vals[PIPE_SOC]) && !p->soc_anchored) {
+        double f = vals[PIPE_SOC] / 100.0;
+        p->soc_anchored = 1;
+        p->cr_meas_ah = (1.0 - f) * p->c_total_ah;
+        p->s.soc = f;
+        p->s.cr_ah = (1.0 - f) * p->d.c_total_ah;
+    }
+    /* shadow mode: the model on the measured speed, grade and wind; a measured accessory
+     * load (aux_kw) in place of the profile's, as the loop does (model/loop_obs.c), and the
+     * air's density from its measured temperature */
     r->mdl = (struct store_model){r->smp.mono_ns, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
     if (isfinite(v_meas)) {
         struct ev_step_out out;
@@ -355,15 +566,27 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
         p->in.wind_mps = isfinite(wind_speed) ? wind_speed : veh->env.wind_mps;
         p->in.wind_angle_rad = isfinite(wind_from) ? wind_from + EV_PI
                                                    : veh->env.wind_angle_deg * EV_PI / 180.0;
+        p->in.accessory_w = isfinite(vals[PIPE_AUX])
+                                ? vals[PIPE_AUX] * 1000.0 + veh->accessory_extra_w
+                                : veh->accessory_w;
+        p->in.air_density_kg_m3 = isfinite(vals[PIPE_AIR_T])
+                                      ? ev_air_density_kg_m3(vals[PIPE_AIR_T], 101.325)
+                                      : veh->env.air_density_kg_m3;
         ev_step(veh, &p->d, &p->s, &p->in, &out);
         r->de_model_kwh = out.p_batt_w * p->period_s / 3.6e6;
         r->mdl.power_kw = out.p_batt_w / 1000.0;
         r->mdl.current_a = out.i_batt_a;
         r->mdl.soc_pct = p->s.soc * 100.0;
     }
-    if (isfinite(i_meas))
+    if (isfinite(i_meas)) {
+        p->current_seen = 1;
         p->cr_meas_ah += ev_pack_dcr_ah(&veh->pack, veh->battery_model, i_meas, p->period_s);
-    r->mdl.soc_measured_current_pct = 100.0 * (1.0 - p->cr_meas_ah / p->c_total_ah);
+    }
+    /* the ch. 3 estimate exists once a current has been measured: without one it would be
+     * the profile's initial SOC, said as if it were measured */
+    r->mdl.soc_measured_current_pct =
+        p->current_seen ? 100.0 * (1.0 - p->cr_meas_ah / p->c_total_ah) : (double)NAN;
+    r->soc_pct = isfinite(r->smp.soc_pct) ? r->smp.soc_pct : r->mdl.soc_measured_current_pct;
     if (isfinite(p_meas) && isfinite(r->mdl.power_kw)) {
         double res = p_meas / 1000.0 - r->mdl.power_kw, k = p->period_s / 60.0; /* 1 min */
         r->mdl.residual_kw = res;
@@ -457,6 +680,9 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
             p->o.active_speed_mps = 0.5;
     }
     p->period_s = 1.0 / o->grid_hz;
+    p->period_ns = fabs(p->period_s * 1e9 - nearbyint(p->period_s * 1e9)) < 1e-3
+                       ? (int64_t)llround(p->period_s * 1e9)
+                       : 0;
     p->pre_need = (size_t)fmax(1.0, ceil(p->o.start_after_s * o->grid_hz));
     p->stop_rows = (size_t)fmax(1.0, ceil(p->o.stop_after_s * o->grid_hz));
     p->profile = dup_or_null(o->profile);
@@ -498,6 +724,7 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
     if (p->snapshot_every < 1)
         p->snapshot_every = 1;
     p->gps_up = -1;
+    p->speed_src = -1;
     if (!p->o.auto_sessions && o->session > 0) {
         if (session_adopt(p, o->session, o->t_start_s) != 0)
             goto fail;
@@ -538,7 +765,33 @@ void pipeline_destroy(struct pipeline *p)
 
 int pipeline_push(struct pipeline *p, enum pipe_ch ch, double t_s, double value)
 {
+    if (isfinite(value) && !pipeline_value_ok(ch, value)) {
+        pipeline_refuse(p, limits[ch].col, 1);
+        return -1;
+    }
+    if (ch == PIPE_SOC && !p->soc_awake) {
+        if (value == 0.0)
+            return 0; /* a BMS before it wakes: not a reading */
+        p->soc_awake = 1;
+    }
     return align_push(p->al, (int)ch, t_s, value);
+}
+
+void pipeline_refuse(struct pipeline *p, const char *what, int64_t n)
+{
+    refused_add(&p->refused, what, n);
+    if (p->cur.id > 0)
+        refused_add(&p->cur.refused, what, n);
+}
+
+const char *pipeline_speed_source(const struct pipeline *p)
+{
+    return p->speed_src >= 0 ? speed_sources[p->speed_src] : NULL;
+}
+
+const struct pipeline_refused *pipeline_refusals(const struct pipeline *p)
+{
+    return &p->refused;
 }
 
 void pipeline_end_channel(struct pipeline *p, enum pipe_ch ch)
@@ -569,6 +822,7 @@ long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)
     while (align_next_time(p->al) <= t_last_s && align_next(p->al, watermark_s, &tg, vals)) {
         struct row r;
         compute(p, tg, vals, &r);
+        p->speed_src = r.speed_src;
         route_row(p, &r);
         n++;
         if (++p->steps % per_s == 0) {
@@ -584,7 +838,7 @@ long pipeline_run(struct pipeline *p, double watermark_s, double t_last_s)
 void pipeline_event(struct pipeline *p, double t_s, double utc_s, const char *name,
                     const char *detail)
 {
-    store_add_event(p->o.st, p->cur.id, (int64_t)llround(t_s * 1e9), utc_s, name, detail);
+    store_add_event(p->o.st, p->cur.id, time_ns(p, t_s), utc_s, name, detail);
     if (p->cur.id > 0)
         publish_event(p, name, detail,
                       isfinite(utc_s)             ? utc_s

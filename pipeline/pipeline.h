@@ -28,12 +28,48 @@
 #include "store.h"
 #include "vehicle.h"
 
-/* The aligned channels. Speed, position, course, elevation and UTC come from the GPS; pack
- * voltage, current, rpm, battery temperature and SOC from the CAN; wind from the anemometer
- * (MWV: angle from the bow where it comes from; speed negative = apparent wind). */
+/* The aligned channels. Speed, position, course, elevation and UTC come from the GPS
+ * (PIPE_SPEED .. PIPE_UTC); the car's own from the CAN through the signal map or OBD-II
+ * (PIPE_PACK_V .. PIPE_FAULT: every input a map accepts); wind from the anemometer (MWV: angle
+ * from the bow where it comes from; speed negative = apparent wind). Units: m/s, degrees, m,
+ * UTC epoch s, V, A (+ = discharge), rpm, degC, %, kW (+ = drawn), 0/1 for the flags.
+ *
+ * The vehicle's speed, by precedence (docs/pipeline.md): the bus's (PIPE_BUS_SPEED, a mapped
+ * speed_kmh or PID 0D), else the GPS's, else the motor rpm through the profile's gearing. Its
+ * SOC: the bus's (PIPE_SOC, a mapped soc_pct or PID 5B; a BMS's zeros before its first real
+ * reading are not readings), else the chapter 3 estimate from the measured current, else none.
+ *
+ * Every sample is checked against the channel's physical limits (pipeline_push); one outside
+ * is refused and counted by the channel's column name. */
 enum pipe_ch {
-    PIPE_SPEED, PIPE_LAT, PIPE_LON, PIPE_ALT, PIPE_COURSE, PIPE_UTC, PIPE_PACK_V, PIPE_PACK_A,
-    PIPE_RPM, PIPE_BATT_T, PIPE_SOC, PIPE_WIND_ANGLE, PIPE_WIND_SPEED, PIPE_COUNT
+    PIPE_SPEED, PIPE_LAT, PIPE_LON, PIPE_ALT, PIPE_COURSE, PIPE_UTC,
+    PIPE_PACK_V, PIPE_PACK_A, PIPE_RPM, PIPE_BATT_T, PIPE_SOC,
+    PIPE_BUS_SPEED, PIPE_AIR_T, PIPE_AUX, PIPE_MOTOR_A, PIPE_MOTOR_V, PIPE_MOTOR_T, PIPE_CTRL_T,
+    PIPE_THROTTLE, PIPE_REGEN, PIPE_BRAKE, PIPE_REVERSE, PIPE_FAULT,
+    PIPE_WIND_ANGLE, PIPE_WIND_SPEED, PIPE_COUNT
+};
+#define PIPE_GPS_LAST PIPE_UTC    /* PIPE_SPEED .. this: the GPS's */
+#define PIPE_CAN_LAST PIPE_FAULT  /* PIPE_PACK_V .. this: the CAN's */
+
+/* The channel's column name in the archive's samples ("speed_mps", "bus_speed_mps", ...), the
+ * name its refusals are counted under. */
+const char *pipeline_channel_name(enum pipe_ch ch);
+
+/* 1 when value is within ch's physical limits (latitude -90..90, GPS speed 0..150 m/s, pack
+ * voltage 0..2000 V, SOC 0..100 %, ...; the table in pipeline.c). */
+int pipeline_value_ok(enum pipe_ch ch, double value);
+
+/* Values refused before they reached a row, by what refused them: a DBC signal outside its
+ * declared range ("MESSAGE.SIGNAL"), a channel outside its limits (its column name), a gpsd
+ * fix ("gpsd.mode", "gpsd.latitude", ...). At most PIPE_MAX_REFUSED names; more are counted
+ * under "other". */
+#define PIPE_MAX_REFUSED 32
+struct pipeline_refused {
+    size_t n;
+    struct {
+        char what[96];
+        int64_t count;
+    } e[PIPE_MAX_REFUSED];
 };
 
 /* Live: how long past its due time (its last sample plus its interval) a signal's next sample
@@ -46,10 +82,22 @@ struct pipeline_session {
     double t_start_s, t_end_s;             /* monotonic timeline, first and last row */
     double start_utc_s;                    /* NAN when no GPS time */
     double distance_km;
-    double energy_measured_kwh, energy_model_kwh, energy_error_pct; /* error NAN if no energy */
-    double soc_start_pct, soc_end_pct;     /* ch. 3 estimate from the measured current */
+    double energy_measured_kwh;            /* NAN when no row had a measured power */
+    double energy_model_kwh, energy_error_pct; /* error NAN without both energies */
+    double soc_start_pct, soc_end_pct;     /* the car's own (soc_source "bus") if the session
+                                              had one, else the ch. 3 estimate from the
+                                              measured current ("current"); NAN: neither */
+    const char *soc_source;                /* "bus", "current" or NULL; static */
+    double soc_estimate_start_pct, soc_estimate_end_pct; /* the ch. 3 estimate; NAN without
+                                              current */
     double model_soc_end_pct;
+    const char *speed_source;              /* what gave most of its rows' speed: "bus", "gps",
+                                              "rpm", or NULL (no speed); static */
+    long speed_rows[3];                    /* rows whose speed came from the bus, GPS, rpm */
+    long power_rows;                       /* rows with a measured power */
+    long model_rows;                       /* rows the model ran on (it needs a speed) */
     long samples;
+    struct pipeline_refused refused;       /* during the session */
 };
 
 struct pipeline_opts {
@@ -93,8 +141,24 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
 int pipeline_finish(struct pipeline *p);
 void pipeline_destroy(struct pipeline *p);
 
-/* Feeds one sample; -1 if rejected (not finite, or back in time for its channel). */
+/* Feeds one sample; -1 if rejected (outside the channel's limits: counted as refused under its
+ * column name; not finite, or back in time for its channel). A SOC of 0 before the first
+ * nonzero one is a BMS that has not woken: dropped, 0, and not counted. */
 int pipeline_push(struct pipeline *p, enum pipe_ch ch, double t_s, double value);
+
+/* A value a source refused before it became a sample (what: see struct pipeline_refused;
+ * copied); counted in the open session's summary and in pipeline_refusals' totals. */
+void pipeline_refuse(struct pipeline *p, const char *what, int64_t n);
+
+/* What gave the latest row's speed ("bus", "gps", "rpm"), or NULL: the health topic's. */
+const char *pipeline_speed_source(const struct pipeline *p);
+
+/* Every refusal since the pipeline began (the health topic's "out_of_range"). */
+const struct pipeline_refused *pipeline_refusals(const struct pipeline *p);
+
+/* The counts of r as a JSON object into buf ({"NETGAIN_STATUS.MotorRPM": 12, "lat": 1}; "{}"
+ * when none). Returns buf. */
+char *pipeline_refused_json(const struct pipeline_refused *r, char *buf, size_t len);
 /* No more samples of ch will come (a channel the source does not have: at once). */
 void pipeline_end_channel(struct pipeline *p, enum pipe_ch ch);
 

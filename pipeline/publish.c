@@ -11,6 +11,7 @@
 #include <mosquitto.h>
 
 #include "log.h"
+#include "output.h"
 #include "publish.h"
 
 #define MAX_INFLIGHT 1024
@@ -113,16 +114,35 @@ static void ha_discovery(struct publisher *p)
         obj[k] = 0;
         topic(p, s->sub, st, sizeof(st));
         snprintf(t, sizeof(t), "%s/sensor/evtelem_%s/%s/config", p->ha_prefix, p->vid, obj);
-        int n = snprintf(js, sizeof(js),
-                 "{\"name\": \"%s\", \"unique_id\": \"evtelem_%s_%s\", \"state_topic\": \"%s\", "
-                 "\"unit_of_measurement\": \"%s\", \"device_class\": \"%s\", "
-                 "\"state_class\": \"measurement\", \"expire_after\": 60, "
-                 "\"availability_topic\": \"%s\", \"payload_available\": \"online\", "
-                 "\"payload_not_available\": \"offline\", \"device\": {\"identifiers\": "
-                 "[\"evtelem_%s\"], \"name\": \"evtelem %s\", \"manufacturer\": \"evtelem\"}}",
-                 s->name, p->vid, obj, st, s->unit, s->device_class, av, p->vid, p->vid);
-        if (n < 0 || (size_t)n >= sizeof(js))
-            continue; /* cannot happen with the bounded root and id above */
+        {
+            char uid[192], dev[128], name[128];
+            struct jbuf b;
+            snprintf(uid, sizeof(uid), "evtelem_%s_%s", p->vid, obj);
+            snprintf(dev, sizeof(dev), "evtelem_%s", p->vid);
+            snprintf(name, sizeof(name), "evtelem %s", p->vid);
+            jb_init(&b, js, sizeof(js));
+            jb_begin(&b, NULL);
+            jb_str(&b, "name", s->name);
+            jb_str(&b, "unique_id", uid);
+            jb_str(&b, "state_topic", st);
+            jb_str(&b, "unit_of_measurement", s->unit);
+            jb_str(&b, "device_class", s->device_class);
+            jb_str(&b, "state_class", "measurement");
+            jb_int(&b, "expire_after", 60);
+            jb_str(&b, "availability_topic", av);
+            jb_str(&b, "payload_available", "online");
+            jb_str(&b, "payload_not_available", "offline");
+            jb_begin(&b, "device");
+            jb_abegin(&b, "identifiers");
+            jb_str(&b, NULL, dev);
+            jb_aend(&b);
+            jb_str(&b, "name", name);
+            jb_str(&b, "manufacturer", "evtelem");
+            jb_end(&b);
+            jb_end(&b);
+            if (!jb_ok(&b))
+                continue; /* cannot happen with the bounded root and id above */
+        }
         publish_rc(p, t, mosquitto_publish(p->mosq, NULL, t, (int)strlen(js), js, 1, true));
     }
 }

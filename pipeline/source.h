@@ -27,6 +27,8 @@ struct sink {
     void (*raw)(void *ctx, const char *kind, double t_s, const char *text);
     /* UTC (epoch seconds) trusted at monotonic time t_s, from the GPS */
     void (*utc)(void *ctx, double t_s, double utc_s);
+    /* a value refused before it became a sample (pipeline_refuse's what); may be NULL */
+    void (*refuse)(void *ctx, double t_s, const char *what);
     void *ctx;
 };
 

@@ -128,9 +128,10 @@ static int can_line(void *ctx, char *p, size_t ll, long line)
         s->sink.event(s->sink.ctx, cd_time_s(&l), name, d);
         return 0;
     }
-    switch (c->obd ? feed_frame(c->feed, &l.frame, cd_time_s(&l), map_push, s, why, sizeof(why))
-                   : feed_frame(c->feed, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx, why,
-                                sizeof(why))) {
+    switch (c->obd ? feed_frame(c->feed, &l.frame, cd_time_s(&l), map_push, s, s->sink.refuse,
+                                s->sink.ctx, why, sizeof(why))
+                   : feed_frame(c->feed, &l.frame, cd_time_s(&l), s->sink.push, s->sink.ctx,
+                                s->sink.refuse, s->sink.ctx, why, sizeof(why))) {
     case 1: s->st.decoded++; break;
     case -1: bad(s, line, why); break;
     default:

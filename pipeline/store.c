@@ -12,7 +12,7 @@
 #include <sqlite3.h>
 
 #include "archive.h"
-#include "embedded.h"
+#include "output.h"
 #include "store.h"
 
 #define MAX_EVICT 8
@@ -52,7 +52,7 @@ static const char *query_sql[Q_COUNT] = {
 };
 
 static const char *insert_sql[S_COUNT] = {
-    "INSERT INTO samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+    "INSERT INTO samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
     "INSERT INTO model VALUES (?,?,?,?,?,?,?,?,?,?,?)",
     "INSERT INTO frames VALUES (?,?,?,?,?,?)",
     "INSERT INTO lines VALUES (?,?,?,?)",
@@ -531,7 +531,10 @@ static int write_row(struct store *st, const struct qrow *r)
         const double v[] = {x->utc_s, x->speed_mps, x->lat, x->lon, x->elevation_m, x->grade,
                             x->heading_deg, x->wind_u_mps, x->wind_v_mps, x->air_temp_c,
                             x->pressure_kpa, x->pack_v, x->pack_a, x->power_kw, x->energy_kwh,
-                            x->soc_pct, x->motor_rpm, x->battery_temp_c};
+                            x->soc_pct, x->motor_rpm, x->battery_temp_c, x->bus_speed_mps,
+                            x->aux_kw, x->motor_current_a, x->motor_voltage_v, x->motor_temp_c,
+                            x->controller_temp_c, x->throttle_pct, x->regen, x->brake,
+                            x->reverse, x->fault};
         sqlite3_bind_int64(s, i++, x->mono_ns);
         for (size_t k = 0; k < sizeof(v) / sizeof(v[0]); k++)
             bind_real(s, i++, v[k]);
@@ -866,19 +869,24 @@ static int close_from_rows(struct store *st, int64_t id, const char *state, cons
         "mono_ns LIMIT 1), "
         "(SELECT energy_kwh FROM model WHERE session = ?1 AND energy_kwh IS NOT NULL ORDER BY "
         "mono_ns DESC LIMIT 1), "
-        "(SELECT soc_measured_current_pct FROM model WHERE session = ?1 AND "
-        "soc_measured_current_pct IS NOT NULL ORDER BY mono_ns LIMIT 1), "
-        "(SELECT soc_measured_current_pct FROM model WHERE session = ?1 AND "
-        "soc_measured_current_pct IS NOT NULL ORDER BY mono_ns DESC LIMIT 1), "
+        /* SOC: the car's own where the bus gave one, else the ch. 3 estimate (pipeline.c) */
+        "coalesce((SELECT soc_pct FROM samples WHERE session = ?1 AND soc_pct IS NOT NULL "
+        "ORDER BY mono_ns LIMIT 1), (SELECT soc_measured_current_pct FROM model WHERE session = "
+        "?1 AND soc_measured_current_pct IS NOT NULL ORDER BY mono_ns LIMIT 1)), "
+        "coalesce((SELECT soc_pct FROM samples WHERE session = ?1 AND soc_pct IS NOT NULL "
+        "ORDER BY mono_ns DESC LIMIT 1), (SELECT soc_measured_current_pct FROM model WHERE "
+        "session = ?1 AND soc_measured_current_pct IS NOT NULL ORDER BY mono_ns DESC LIMIT 1)), "
         /* distance: each row's speed over the step before it (holes of over 2 s not bridged) */
         "(SELECT sum(speed_mps * dt) FROM (SELECT speed_mps, (mono_ns - lag(mono_ns) OVER "
         "(ORDER BY mono_ns)) / 1e9 AS dt FROM samples WHERE session = ?1) WHERE dt > 0 AND "
-        "dt <= 2.0)";
+        "dt <= 2.0), "
+        "EXISTS (SELECT 1 FROM samples WHERE session = ?1 AND soc_pct IS NOT NULL)";
     sqlite3_stmt *q;
     int64_t n, t0, t1, lost;
     double v[9];
-    char js[1024], num[3][32];
-    int rc;
+    char js[4096];
+    struct jbuf b;
+    int rc, bus_soc;
 
     store_flush(st); /* what it cannot take is counted (lost) */
     lost = dropped_rows_of(st, id);
@@ -896,29 +904,31 @@ static int close_from_rows(struct store *st, int64_t id, const char *state, cons
     for (int k = 0; k < 9; k++)
         v[k] = sqlite3_column_type(q, 3 + k) == SQLITE_NULL ? (double)NAN
                                                          : sqlite3_column_double(q, 3 + k);
+    bus_soc = sqlite3_column_int(q, 12);
     sqlite3_finalize(q);
     /* v: utc first, last; energy measured first, last; model first, last; soc first, last;
-     * distance m. Energies over the rows held: last minus first of the running sums. */
+     * distance m. Energies over the rows held: last minus first of the running sums; absent
+     * (null) where no row had one, as in the pipeline's own summary. */
     {
         double e = v[3] - v[2], m = v[5] - v[4];
-        const double x[3] = {isfinite(e) && e > 0.0 && isfinite(m) ? (m - e) / e * 100.0
-                                                                  : (double)NAN,
-                             v[6], v[7]};
-        for (int k = 0; k < 3; k++) {
-            if (isfinite(x[k]))
-                snprintf(num[k], sizeof(num[k]), "%.2f", x[k]);
-            else
-                snprintf(num[k], sizeof(num[k]), "null");
-        }
-        snprintf(js, sizeof(js),
-                 "{\"state\": \"%s\", \"duration_s\": %.1f, \"distance_km\": %.3f, "
-                 "\"energy_measured_kwh\": %.4f, \"energy_model_kwh\": %.4f, "
-                 "\"energy_error_pct\": %s, \"soc_start_pct\": %s, \"soc_end_pct\": %s, "
-                 "\"samples\": %lld, \"session\": %lld, \"rows_lost\": %lld, \"from_rows\": true, "
-                 "\"detail\": \"%.300s\"}",
-                 state, (double)(t1 - t0) / 1e9, isfinite(v[8]) ? v[8] / 1000.0 : 0.0,
-                 isfinite(e) ? e : 0.0, isfinite(m) ? m : 0.0, num[0], num[1], num[2],
-                 (long long)n, (long long)id, (long long)lost, why ? why : "");
+        jb_init(&b, js, sizeof(js));
+        jb_begin(&b, NULL);
+        jb_str(&b, "state", state);
+        jb_num(&b, "duration_s", (double)(t1 - t0) / 1e9, 1);
+        jb_num(&b, "distance_km", isfinite(v[8]) ? v[8] / 1000.0 : 0.0, 3);
+        jb_num(&b, "energy_measured_kwh", e, 4);
+        jb_num(&b, "energy_model_kwh", m, 4);
+        jb_num(&b, "energy_error_pct", isfinite(e) && e > 0.0 && isfinite(m) ? (m - e) / e * 100.0
+                                                                             : (double)NAN, 2);
+        jb_num(&b, "soc_start_pct", v[6], 2);
+        jb_num(&b, "soc_end_pct", v[7], 2);
+        jb_str(&b, "soc_source", bus_soc ? "bus" : isfinite(v[6]) ? "current" : NULL);
+        jb_int(&b, "samples", n);
+        jb_int(&b, "session", id);
+        jb_int(&b, "rows_lost", lost);
+        jb_bool(&b, "from_rows", 1);
+        jb_str(&b, "detail", why ? why : "");
+        jb_end(&b);
     }
     for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
         if (sqlite3_prepare_v2(st->db,

@@ -81,6 +81,10 @@ struct store_sample {
     double utc_s, speed_mps, lat, lon, elevation_m, grade, heading_deg, wind_u_mps, wind_v_mps,
         air_temp_c, pressure_kpa, pack_v, pack_a, power_kw, energy_kwh, soc_pct, motor_rpm,
         battery_temp_c;
+    /* schema 4: the rest of what a signal map feeds (speed_mps is the vehicle's speed by the
+     * pipeline's precedence; bus_speed_mps the bus's own when it gave one) */
+    double bus_speed_mps, aux_kw, motor_current_a, motor_voltage_v, motor_temp_c,
+        controller_temp_c, throttle_pct, regen, brake, reverse, fault;
 };
 
 struct store_model {

@@ -335,7 +335,7 @@ static void test_netgain_map(void **state)
     assert_int_equal(dbc_decode(st, s1, 8, 0, v), DBC_OK);
     double in[SIGMAP_N_INPUTS] = {0};
     bool have[SIGMAP_N_INPUTS] = {0};
-    assert_int_equal(sigmap_apply(&map, st, v, in, have), 8);
+    assert_int_equal(sigmap_apply(&map, st, v, in, have, NULL), 8);
     assert_true(have[SIGMAP_PACK_VOLTAGE_V] && have[SIGMAP_PACK_CURRENT_A]);
     assert_false(have[SIGMAP_BATTERY_TEMP_C]);
     assert_true(close_enough(in[SIGMAP_PACK_VOLTAGE_V], 369.4));

@@ -40,7 +40,7 @@ static void scale_then_offset(void **state)
     assert_int_equal(dbc_decode(m, payload, 8, 0, vals), DBC_OK);
     assert_true(vals[0].present);
     assert_true(vals[0].value > -20.0 - 1e-9 && vals[0].value < -20.0 + 1e-9);
-    assert_int_equal(sigmap_apply(&map, m, vals, in, have), 1);
+    assert_int_equal(sigmap_apply(&map, m, vals, in, have, NULL), 1);
     assert_true(have[SIGMAP_PACK_CURRENT_A]);
     assert_true(in[SIGMAP_PACK_CURRENT_A] > 25.0 - 1e-9 && in[SIGMAP_PACK_CURRENT_A] < 25.0 + 1e-9);
     dbc_free(db);

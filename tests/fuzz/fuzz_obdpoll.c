@@ -38,7 +38,6 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         return 0;
     obdpoll_cfg_default(&c);
     c.mode = (enum obdpoll_mode)(data[0] % 3);
-    c.speed_to_pipeline = (data[0] & 4) != 0;
     if (obdpoll_parse_pids(&c, "0C:10 0D:5 5B:1 05:50", err, sizeof(err)) != 0)
         abort();
     obdpoll_init(&p, &c, 0.0);

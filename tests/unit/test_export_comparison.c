@@ -52,7 +52,7 @@ static void comparison_by_hand(void **state)
         double amps = i < 5 ? 20.0 : -10.0;
         struct store_sample x = {(int64_t)i * 1000000000, NAN, 10.0, NAN, NAN, 300.0, NAN, NAN,
                                  NAN, NAN, NAN, NAN, 360.0, amps, 0.36 * amps, 0.0, 80.0, NAN,
-                                 NAN};
+                                 NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
         energy += 0.36 * amps / 3600.0;
         x.energy_kwh = energy;
         assert_int_equal(store_add_sample(st, id, &x), 0);

@@ -173,13 +173,13 @@ static void speed_when_no_gps(void **state)
     s.p = malloc(sizeof(*s.p));
     obdpoll_cfg_default(&c);
     c.mode = OBDPOLL_POLL;
-    c.speed_to_pipeline = true;
     assert_int_equal(obdpoll_parse_pids(&c, "0D:1 5B:1", err, sizeof(err)), 0);
     obdpoll_init(s.p, &c, 0.0);
     s.on_until_s = HUGE_VAL;
     run(&s, 0.0, 2.5);
-    assert_int_equal(s.pushes[PIPE_SPEED], 3); /* 0, 1, 2 */
-    assert_near(s.last_value[PIPE_SPEED], 50.0 / 3.6, 1e-12);
+    assert_int_equal(s.pushes[PIPE_BUS_SPEED], 3); /* 0, 1, 2: the car's own speed */
+    assert_int_equal(s.pushes[PIPE_SPEED], 0);     /* never the GPS's channel */
+    assert_near(s.last_value[PIPE_BUS_SPEED], 50.0 / 3.6, 1e-12);
     assert_near(s.last_value[PIPE_SOC], 102.0 * 100.0 / 255.0, 1e-9);
     free(s.p);
 }
@@ -333,13 +333,15 @@ static void flow_control(void **state)
     assert_int_equal(o.tx[0].data[0], 0x30);
     assert_int_equal(o.tx[0].data[1], 0);
     assert_int_equal(o.tx[0].data[2], 0);
-    f = frame(0x7E8, cf, 8); /* the rest: rpm and SOC reach the pipeline (speed: the GPS's) */
+    f = frame(0x7E8, cf, 8); /* the rest: rpm, the car's speed and SOC reach the pipeline */
     obdpoll_frame(p, &f, 0.02, &o);
-    assert_int_equal(o.n_push, 2);
+    assert_int_equal(o.n_push, 3);
     assert_int_equal(o.push[0].ch, PIPE_RPM);
     assert_near(o.push[0].value, 1726.0, 1e-9);
-    assert_int_equal(o.push[1].ch, PIPE_SOC);
-    assert_near(o.push[1].value, 102.0 * 100.0 / 255.0, 1e-9);
+    assert_int_equal(o.push[1].ch, PIPE_BUS_SPEED);
+    assert_near(o.push[1].value, 50.0 / 3.6, 1e-12); /* 0x32 = 50 km/h */
+    assert_int_equal(o.push[2].ch, PIPE_SOC);
+    assert_near(o.push[2].value, 102.0 * 100.0 / 255.0, 1e-9);
     obdpoll_due(p, 1.0, &o); /* the next request (1 Hz), answered on a 29-bit id */
     assert_int_equal(o.n_tx, 1);
     f = frame(0x18DAF110, ff, 8);

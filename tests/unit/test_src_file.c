@@ -61,7 +61,7 @@ static void read_text(const char *name, const char *text, enum src_file_kind kin
                       struct source_stats *st, char *first_error, size_t len)
 {
     char path[128], err[320];
-    struct sink k = {push, no_event, NULL, NULL, NULL, g};
+    struct sink k = {.push = push, .event = no_event, .ctx = g};
     struct source *s;
     FILE *f;
     snprintf(path, sizeof(path), "%s/%s", dir, name);

@@ -75,14 +75,20 @@ static void columns_by_name(void **state)
                                         "lon",       "elevation_m",  "grade",      "heading_deg",
                                         "wind_u_mps", "wind_v_mps",  "air_temp_c", "pressure_kpa",
                                         "pack_v",    "pack_a",       "power_kw",   "energy_kwh",
-                                        "soc_pct",   "motor_rpm",    "battery_temp_c"};
+                                        "soc_pct",   "motor_rpm",    "battery_temp_c",
+                                        "bus_speed_mps", "aux_kw",   "motor_current_a",
+                                        "motor_voltage_v", "motor_temp_c", "controller_temp_c",
+                                        "throttle_pct", "regen",     "brake",
+                                        "reverse",   "fault"};
     static const char *model_cols[] = {"mono_ns",    "power_kw",     "current_a",
                                        "energy_kwh", "soc_pct",      "soc_measured_current_pct",
                                        "range_km",   "residual_kw",  "residual_mean_kw",
                                        "residual_sd_kw"};
     /* each field a value no other field has: field k holds 100 + k (mono_ns its own) */
     struct store_sample x = {5000000000LL, 101, 102, 103, 104, 105, 106, 107, 108, 109,
-                             110,          111, 112, 113, 114, 115, 116, 117, 118};
+                             110,          111, 112, 113, 114, 115, 116, 117, 118,
+                             119,          120, 121, 122, 123, 124, 125, 126, 127,
+                             128,          129};
     struct store_model m = {5000000000LL, 201, 202, 203, 204, 205, 206, 207, 208, 209};
     struct store_session ss = {"name 1", "vehicle 1", "profile 1", "source 1", "boot 1",
                                "a.b=1", 4000000000LL, 1.7e9};
@@ -114,9 +120,9 @@ static void columns_by_name(void **state)
         for (size_t k = 0; k < sizeof(sample_cols) / sizeof(sample_cols[0]); k++)
             p += sprintf(p, "%s%s", k ? ", " : "", sample_cols[k]);
         sprintf(p, " FROM samples WHERE session = %lld", (long long)id);
-        row(db, sql, got, 19);
+        row(db, sql, got, 30);
         assert_near(got[0], 5e9, 0.0);
-        for (int k = 1; k < 19; k++) {
+        for (int k = 1; k < 30; k++) {
             if (got[k] != 100.0 + k) {
                 print_error("samples.%s = %g, expected %d\n", sample_cols[k], got[k], 100 + k);
                 fail();
@@ -199,7 +205,8 @@ static void columns_by_name(void **state)
 static void nan_is_null(void **state)
 {
     struct store_sample x = {1, NAN, 2.0, NAN, NAN, NAN, NAN, NAN, NAN, -3.0,
-                             NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
+                             NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN,
+                             NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN, NAN};
     struct store_session ss = {NULL, "v", NULL, "s", NULL, NULL, 0, NAN};
     struct store *st;
     sqlite3 *db;

@@ -51,7 +51,8 @@ static void add_row(struct store *st, int64_t id, int64_t t_ns, int i)
     struct store_sample s = {t_ns, 1.7e9 + (double)t_ns * 1e-9, 10.0, 38.9 + i * 1e-6,
                              -95.2 - i * 1e-6, 250.0 + i * 1e-3, 0.01, 90.0 + i * 1e-3, 1.5,
                              -2.5, 21.0, 98.1, 350.0 + i * 1e-3, 50.0, 17.5, i * 1e-4, 80.0,
-                             3000.0, 25.0};
+                             3000.0, 25.0, 10.0, 1.2, 40.0, 340.0, 45.0, 41.0, 30.0, 0.0,
+                             1.0, 0.0, 0.0};
     struct store_model m = {t_ns, 17.0, 48.0, i * 1e-4, 79.0, 80.0, 120.0, 0.5, 0.1, 0.2};
     assert_int_equal(store_add_sample(st, id, &s), 0);
     assert_int_equal(store_add_model(st, id, &m), 0);
