@@ -123,17 +123,30 @@ static void add_message(struct collector *c, const struct mosquitto_message *msg
     m.ts_s = keys[2].found == 1 ? keys[2].value : (double)NAN;
     if (strcmp(rest, "snapshot") == 0 || strncmp(rest, "event/", 6) == 0) {
         m.kind = rest[0] == 's' ? PGA_SNAPSHOT : PGA_EVENT;
+        /* what is wrong, said as it is: missing, or there with a value it cannot have */
         if (keys[0].found != 1 || !is_count(keys[0].value, 0)) {
-            snprintf(reason, sizeof(reason), "no \"seq\" (a count): the identity (vehicle_id, "
-                                             "session, seq) is incomplete");
+            if (keys[0].found == 1)
+                snprintf(reason, sizeof(reason), "\"seq\" %.17g: not a count (0, 1, ...)",
+                         keys[0].value);
+            else
+                snprintf(reason, sizeof(reason), "no \"seq\" (a count): the identity "
+                                                 "(vehicle_id, session, seq) is incomplete");
             goto reject;
         }
         if (keys[1].found != 1 || !is_count(keys[1].value, 1)) {
-            snprintf(reason, sizeof(reason), "no \"session\" (a positive integer)");
+            if (keys[1].found == 1)
+                snprintf(reason, sizeof(reason), "\"session\" %.17g: not a session id (1, 2, "
+                                                 "...)", keys[1].value);
+            else
+                snprintf(reason, sizeof(reason), "no \"session\" (a positive integer)");
             goto reject;
         }
         if (!isfinite(m.ts_s) || fabs(m.ts_s) > 1e11) {
-            snprintf(reason, sizeof(reason), "no \"ts\" (epoch seconds)");
+            if (keys[2].found == 1)
+                snprintf(reason, sizeof(reason), "\"ts\" %.17g: not epoch (or monotonic) "
+                                                 "seconds: at most 1e11 either way", m.ts_s);
+            else
+                snprintf(reason, sizeof(reason), "no \"ts\" (epoch seconds)");
             goto reject;
         }
         m.seq = (int64_t)keys[0].value;

@@ -244,7 +244,8 @@ static int parse_cell(const char *s, double *x)
     *x = strtod(s, &end);
     while (*end == ' ' || *end == '\t' || *end == '\r')
         end++;
-    return (end != s && !*end && errno != ERANGE && isfinite(*x)) ? 0 : -1;
+    /* (ERANGE also means underflow: 4.9e-324 is a number; an overflow is not finite) */
+    return (end != s && !*end && isfinite(*x)) ? 0 : -1;
 }
 
 int drive_parse(struct drive *dr, const char *text, size_t len, const char *name, char *err,

@@ -44,6 +44,8 @@ int ini_parse(const char *text, size_t len, ini_key_fn fn, void *ctx, int *bad_l
     size_t cap = 0, pos = 0;
     int line = 0, rc = 0;
 
+    if (len >= 3 && memcmp(text, "\xEF\xBB\xBF", 3) == 0)
+        pos = 3; /* a UTF-8 byte order mark (Windows editors write one) */
     while (pos < len && rc == 0) {
         const char *nl = memchr(text + pos, '\n', len - pos);
         size_t n = nl ? (size_t)(nl - (text + pos)) : len - pos;

@@ -250,7 +250,7 @@ static int parse_num(const char *s, double *out)
     x = strtod(s, &end);
     while (*end == ' ' || *end == '\t')
         end++;
-    if (end == s || *end || errno == ERANGE || !isfinite(x))
+    if (end == s || *end || !isfinite(x)) /* (ERANGE of an underflow: still a number) */
         return -1;
     *out = x;
     return 0;

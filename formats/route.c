@@ -66,7 +66,8 @@ static int to_num(const char *s, double *x)
     char *end;
     errno = 0;
     *x = strtod(s, &end);
-    return (end != s && *end == '\0' && errno != ERANGE && isfinite(*x)) ? 0 : -1;
+    /* (ERANGE also means underflow: 4.9e-324 is a number; an overflow is not finite) */
+    return (end != s && *end == '\0' && isfinite(*x)) ? 0 : -1;
 }
 
 static int grow(struct route_data *r, size_t *cap)
@@ -98,6 +99,8 @@ int route_next_line(const char *text, size_t len, size_t *pos, int *line, char *
 
     if (*pos >= len)
         return 0;
+    if (*pos == 0 && len >= 3 && memcmp(text, "\xEF\xBB\xBF", 3) == 0)
+        *pos = 3; /* a UTF-8 byte order mark (spreadsheets write one) is not the header's */
     nl = memchr(text + *pos, '\n', len - *pos);
     n = nl ? (size_t)(nl - text - *pos) : len - *pos;
     ++*line;

@@ -95,8 +95,23 @@ static int cfg_key(void *ctx, int line, const char *section, const char *key, co
             snprintf(c->dbc, sizeof(c->dbc), "%s", value);
         else if (strcmp(key, "signal_map") == 0)
             snprintf(c->map, sizeof(c->map), "%s", value);
-        else if (strcmp(key, "name") == 0)
+        else if (strcmp(key, "name") == 0) {
+            size_t bad;
+            /* a name goes out in JSON and to terminals: refused here, where it can be mended */
+            if (!out_utf8_valid(value, strlen(value), &bad)) {
+                snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [bundle] name: byte %zu is not "
+                         "UTF-8 (the name must be UTF-8 text)", line, bad + 1);
+                return 1;
+            }
+            for (const unsigned char *u = (const unsigned char *)value; *u; u++)
+                if (*u < 0x20 || *u == 0x7f) {
+                    snprintf(c->err, sizeof(c->err), "bundle.ini:%d: [bundle] name: a control "
+                             "character (byte %zu): the name must be text", line,
+                             (size_t)(u - (const unsigned char *)value) + 1);
+                    return 1;
+                }
             snprintf(c->name, sizeof(c->name), "%s", value);
+        }
         else if (strcmp(key, "gps_offset_s") == 0 || strcmp(key, "wind_offset_s") == 0) {
             double x = strtod(value, &end);
             if (end == value || *end || !isfinite(x) || fabs(x) > 86400.0) {
@@ -1213,6 +1228,20 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
 
     memset(&in, 0, sizeof(in));
     memset(sum, 0, sizeof(*sum));
+    if (o->name) {
+        size_t bad = 0;
+        int ctl = 0;
+        for (const unsigned char *u = (const unsigned char *)o->name; *u && !ctl; u++)
+            if (*u < 0x20 || *u == 0x7f) {
+                ctl = 1;
+                bad = (size_t)(u - (const unsigned char *)o->name);
+            }
+        if (ctl || !out_utf8_valid(o->name, strlen(o->name), &bad)) {
+            snprintf(err, len, "the session name: byte %zu is %s: the name must be UTF-8 text",
+                     bad + 1, ctl ? "a control character" : "not UTF-8");
+            return -1;
+        }
+    }
     in.sum = sum;
     xc_reset(&in);
     for (int k = 0; k < LOG_COUNT; k++)

@@ -122,7 +122,7 @@ struct pipeline {
     struct ev_state s;
     struct ev_step_in in;
     struct ev_grade gr;     /* the shared grade conditioning (model/grade.h), causal */
-    double x_m, v_prev, cr_meas_ah, c_total_ah, res_mean, res_var;
+    double x_m, v_prev, p_prev_w, cr_meas_ah, c_total_ah, res_mean, res_var;
     int current_seen;       /* a pack current has been measured: the ch. 3 estimate exists */
     int soc_awake;          /* the bus has given a nonzero SOC (a BMS's zeros before are not
                                readings) */
@@ -403,6 +403,8 @@ static void commit(struct pipeline *p, struct row *r)
     struct pipeline_session *c = &p->cur;
     double t = (double)r->smp.mono_ns / 1e9, est = r->mdl.soc_measured_current_pct;
 
+    if (c->samples == 0) /* the step before a session's first row is not the session's */
+        r->dx_m = r->de_meas_kwh = r->de_model_kwh = 0.0;
     c->distance_km += r->dx_m / 1000.0;
     if (isfinite(r->smp.power_kw)) {
         if (c->power_rows++ == 0)
@@ -481,9 +483,10 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
             v_meas = by[k];
             r->speed_src = k;
         }
-    r->dx_m = 0.0;
-    if (isfinite(v_meas))
-        r->dx_m = 0.5 * (v_meas + (isfinite(p->v_prev) ? p->v_prev : v_meas)) * p->period_s;
+    /* the step since the last row, by the trapezoid rule; none after a gap (nothing is made
+     * up across it; commit leaves out a session's first step, which lies before it) */
+    r->dx_m = isfinite(v_meas) && isfinite(p->v_prev) ? 0.5 * (v_meas + p->v_prev) * p->period_s
+                                                      : 0.0;
     p->x_m += r->dx_m;
     p->v_prev = v_meas;
     r->smp = (struct store_sample){
@@ -545,7 +548,12 @@ static void compute(struct pipeline *p, double tg, const double *vals, struct ro
     i_meas = vals[PIPE_PACK_A];
     p_meas = vals[PIPE_PACK_V] * i_meas;
     r->smp.power_kw = p_meas / 1000.0;
-    r->de_meas_kwh = isfinite(p_meas) ? p_meas * p->period_s / 3.6e6 : 0.0;
+    /* measured energy like the distance: the trapezoid over the step since the last row, the
+     * same interval as the model's step energy, so that a session's rows sum to its summary */
+    r->de_meas_kwh = isfinite(p_meas) && isfinite(p->p_prev_w)
+                         ? 0.5 * (p_meas + p->p_prev_w) * p->period_s / 3.6e6
+                         : 0.0;
+    p->p_prev_w = p_meas;
     /* the bus's first SOC: the estimate and the model's battery start from the car's own
      * figure, not the profile's initial_soc_pct */
     if (isfinite(vals[PIPE_SOC]) && !p->soc_anchored) {
@@ -719,6 +727,7 @@ struct pipeline *pipeline_create(const struct pipeline_opts *o, char *err, size_
     p->in.accessory_w = o->veh->accessory_w;
     p->in.air_density_kg_m3 = o->veh->env.air_density_kg_m3;
     p->v_prev = NAN;
+    p->p_prev_w = NAN;
     p->utc_offset_s = NAN;
     p->snapshot_every = (long)llround(o->grid_hz / (o->snapshot_hz > 0.0 ? o->snapshot_hz : 1.0));
     if (p->snapshot_every < 1)

@@ -86,6 +86,26 @@ echo "demo: a subscriber received $(grep -c '^evtelem/demo/snapshot ' "$tmp/sub.
   "$(grep -c '^evtelem/demo/session/.*/summary ' "$tmp/sub.txt") session summary; the last snapshot:"
 grep '^evtelem/demo/snapshot ' "$tmp/sub.txt" | tail -1 | cut -d' ' -f2-
 "$bin" sessions --db "$db"
+# what the residual loop finds in the drive (the report's finding, docs/residual.md): the
+# error above is the declared model's; the loop names what the profile lacks
+if "$bin" residual --db "$db" --session 1 --json >"$tmp/finding.json" 2>"$tmp/finding.err"; then
+  python3 - "$tmp/finding.json" "$bin residual --db $db --session 1" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+pct = lambda m: "-" if m is None or m.get("energy_error_pct") is None else "%+.1f %%" % m["energy_error_pct"]
+eff = r.get("effects") or []
+if eff:
+    said = ", ".join("%s %+.3g %s (+- %.2g)" % (e["effect"], e["value"], e["unit"], e["plus_minus"] or 0)
+                     + (" or %s" % e["ambiguous_with"] if e.get("ambiguous_with") else "") for e in eff)
+    print("demo: the loop's finding: the drive has what the profile lacks: %s;" % said)
+else:
+    print("demo: the loop's finding: none (%s);" % (r.get("reason") or "no effect improves the held-out error"))
+print("      held-out energy error %s -> %s (%s; details: %s)"
+      % (pct(r.get("before")), pct(r.get("after")), r.get("evaluation"), sys.argv[2]))
+PY
+else
+  echo "demo: the residual loop did not run: $(head -c 300 "$tmp/finding.err")"
+fi
 echo "demo: the session as a report: $bin report --db $db --session 1 -o report.html"
 if [ $watch = 1 ] && [ -n "$ws" ]; then
   echo "demo: the drive is over; the dashboard stays at http://127.0.0.1:$ws/ until Ctrl-C"
