@@ -1,6 +1,5 @@
 /* cmd_export: `evtelem export`, a session in another format. */
 #include <errno.h>
-#include <getopt.h>
 #include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -10,6 +9,7 @@
 
 #include "commands.h"
 #include "export.h"
+#include "opts.h"
 
 /* A temporary file beside out (same folder, so rename is atomic), with the mode a new file
  * gets from the umask. Returns the stream, or NULL with errno set; tmp receives its name. */
@@ -43,63 +43,58 @@ static int replace_by_rename(const char *out)
     return stat(out, &sb) != 0 || S_ISREG(sb.st_mode);
 }
 
-static void usage(FILE *f)
-{
-    fputs("NAME\n"
-          "    evtelem export - write a session of the archive in another format\n\n"
-          "SYNOPSIS\n"
-          "    evtelem export --db FILE --session N --format csv|xlsx|comparison|gpx [-o FILE]\n\n"
-          "DESCRIPTION\n"
-          "    csv: every aligned sample with the model's outputs beside it. comparison: the\n"
-          "    thesis's comparison file at 1 Hz (speed mph, elevation m, distance mi, SOC %,\n"
-          "    voltage V, current A, power kW, energy kWh; discharge negative), which evtelem sim\n"
-          "    --route and evtelem residual --comparison read back. gpx: the track at 1 Hz.\n"
-          "    xlsx: the thesis's Output Results workbook (a results sheet, a time-series sheet);\n"
-          "    needs -o. Standard output without -o.\n\n"
-          "    -o FILE is written as a temporary file beside it (FILE.tmp.XXXXXX) and renamed\n"
-          "    over FILE only once complete: on any failure FILE is left as it was and the\n"
-          "    temporary file removed. A FILE that is not a regular file (/dev/stdout, a FIFO)\n"
-          "    is written directly.\n\n"
-          "EXIT STATUS\n"
-          "    0 written, 1 failure (no such session, a refused archive, a write error), 2 usage.\n",
-          f);
-}
+struct export_args {
+    const char *db, *format, *out;
+    int64_t session;
+};
+
+#define A struct export_args
+static const struct opt opts[] = {
+    {"db", 0, OPT_PATH(A, db), "FILE", "the archive"},
+    {"session", 0, OPT_INT(A, session), "N", "the session (`evtelem sessions --db FILE` lists them)",
+     .min = 1, .max = INT64_MAX, .why = "a session id (1, 2, ...)"},
+    {"format", 0, OPT_STR(A, format), "FORMAT", "csv, xlsx, comparison or gpx"},
+    {NULL, 'o', OPT_PATH(A, out), "FILE", "the output; xlsx needs it", .def = "standard output"},
+};
+#undef A
+
+const struct opt_cmd cmd_export_opts = {
+    "export", opts, OPT_N(opts),
+    "NAME\n"
+    "    evtelem export - write a session of the archive in another format\n\n"
+    "SYNOPSIS\n"
+    "    evtelem export --db FILE --session N --format csv|xlsx|comparison|gpx [-o FILE]\n\n"
+    "DESCRIPTION\n"
+    "    csv: every aligned sample with the model's outputs beside it. comparison: the\n"
+    "    thesis's comparison file at 1 Hz (speed mph, elevation m, distance mi, SOC %,\n"
+    "    voltage V, current A, power kW, energy kWh; discharge negative), which evtelem sim\n"
+    "    --route and evtelem residual --comparison read back. gpx: the track at 1 Hz.\n"
+    "    xlsx: the thesis's Output Results workbook (a results sheet, a time-series sheet);\n"
+    "    needs -o. Standard output without -o.\n\n"
+    "    -o FILE is written as a temporary file beside it (FILE.tmp.XXXXXX) and renamed\n"
+    "    over FILE only once complete: on any failure FILE is left as it was and the\n"
+    "    temporary file removed. A FILE that is not a regular file (/dev/stdout, a FIFO)\n"
+    "    is written directly.\n\n",
+    "EXIT STATUS\n"
+    "    0 written, 1 failure (no such session, a refused archive, a write error), 2 usage.\n",
+    NULL};
 
 int cmd_export(int argc, char **argv)
 {
-    static const struct option opts[] = {{"db", required_argument, NULL, 'd'},
-                                         {"session", required_argument, NULL, 's'},
-                                         {"format", required_argument, NULL, 'f'},
-                                         {"help", no_argument, NULL, 'h'},
-                                         {NULL, 0, NULL, 0}};
-    const char *db = NULL, *fmt = NULL, *out = NULL;
-    long long session = -1;
+    struct export_args a = {0};
+    const char *db, *fmt, *out;
+    int64_t session;
     char err[640], tmp[PATH_MAX + 16];
     FILE *f = stdout;
-    int c, rc;
+    int rc, first;
 
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
-        char *end;
-        switch (c) {
-        case 'd': db = optarg; break;
-        case 'f': fmt = optarg; break;
-        case 'o': out = optarg; break;
-        case 's':
-            session = strtoll(optarg, &end, 10);
-            if (end == optarg || *end || session < 1) {
-                fprintf(stderr, "evtelem export: --session '%s': a session id (1, 2, ...)\n", optarg);
-                return 2;
-            }
-            break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem export: %s: unknown option or missing value\n", argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (!db || session < 1 || !fmt || optind < argc) {
+    if ((rc = opts_parse(&cmd_export_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    db = a.db;
+    fmt = a.format;
+    out = a.out;
+    session = a.session;
+    if (!db || session < 1 || !fmt || first < argc) {
         fputs("usage: evtelem export --db FILE --session N --format csv|xlsx|comparison|gpx [-o FILE]\n",
               stderr);
         return 2;

@@ -4,6 +4,7 @@
 #ifndef EVTELEM_COMMANDS_H
 #define EVTELEM_COMMANDS_H
 
+#include "opts.h"
 #include "replay.h" /* cmd_replay: the replayer lives in replay/ */
 
 int cmd_sim(int argc, char **argv);
@@ -17,5 +18,8 @@ int cmd_export(int argc, char **argv);
 int cmd_report(int argc, char **argv);
 int cmd_collect(int argc, char **argv);
 int cmd_push(int argc, char **argv);
+
+/* Their option tables (cli/opts.h), for `evtelem --list-options`. */
+extern const struct opt_cmd cmd_export_opts;
 
 #endif

@@ -23,6 +23,11 @@ static const struct {
     {"push", cmd_push, "upload a car's archived sessions at full rate to the central archive"},
 };
 
+/* Every option table, for `evtelem --list-options` (tests/man/check.sh; not in --help). */
+static const struct opt_cmd *const tables[] = {
+    &cmd_export_opts,
+};
+
 static void usage(FILE *f)
 {
     fputs("usage: evtelem COMMAND [OPTIONS]\n\n"
@@ -43,6 +48,11 @@ int main(int argc, char **argv)
     if (strcmp(argv[1], "-h") == 0 || strcmp(argv[1], "--help") == 0 ||
         strcmp(argv[1], "help") == 0) {
         usage(stdout);
+        return 0;
+    }
+    if (strcmp(argv[1], "--list-options") == 0) {
+        for (size_t i = 0; i < sizeof(tables) / sizeof(tables[0]); i++)
+            opts_list(stdout, tables[i]);
         return 0;
     }
     if (strcmp(argv[1], "--version") == 0) {
