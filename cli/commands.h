@@ -19,7 +19,7 @@ int cmd_report(int argc, char **argv);
 int cmd_collect(int argc, char **argv);
 int cmd_push(int argc, char **argv);
 
-/* Their option tables (cli/opts.h), for `evtelem --list-options`. */
+/* Their option tables (cli/opts.h), for `evtelem --list-options` (tests/man/check.sh). */
 extern const struct opt_cmd cmd_export_opts;
 
 #endif

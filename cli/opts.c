@@ -9,6 +9,7 @@
 
 #define HELP_WIDTH 92 /* columns of --help, as the texts around the options */
 #define FLAG_WIDTH 24 /* a longer flag puts its help on the next line */
+#define NBSP '\x01'  /* a space --help does not break a line at */
 
 static const struct opt help_opt = {"help", 'h', .kind = OPTK_FLAG, .help = "this text"};
 
@@ -131,10 +132,17 @@ static int take(const struct opt_cmd *c, const struct opt *o, const char *value,
 {
     char name[64];
 
-    switch (o->kind) {
-    case OPTK_FLAG:
+    if (o->kind == OPTK_FLAG) {
         *(int *)field(args, o) = o->set ? o->set : 1;
         return 0;
+    }
+    if (o->kind == OPTK_FN)
+        return o->fn(c, o, value, args);
+    if (!value) { /* only a table that gives OPTF_OPTIONAL to a kind other than OPTK_FN */
+        fprintf(stderr, "evtelem %s: %s: no value\n", c->name, display(o, name, sizeof(name)));
+        return -1;
+    }
+    switch (o->kind) {
     case OPTK_PATH:
         if (!*value)
             return opt_refuse(c, o, value, o->why ? o->why : "an empty name");
@@ -157,10 +165,9 @@ static int take(const struct opt_cmd *c, const struct opt *o, const char *value,
         l->v[l->n++] = value;
         return 0;
     }
-    case OPTK_FN:
-        return o->fn(c, o, value, args);
+    default:
+        return -1;
     }
-    return -1;
 }
 
 /* A usage error in the options themselves: "evtelem CMD: ARG: what" and where to look. */
@@ -326,7 +333,8 @@ static void wrap(FILE *f, const char *text, int at, int col)
             fputc(' ', f);
             at++;
         }
-        fwrite(p, 1, w, f);
+        for (size_t k = 0; k < w; k++)
+            fputc(p[k] == NBSP ? ' ' : p[k], f);
         at += (int)w;
         p += w;
         while (*p == ' ')
@@ -335,9 +343,23 @@ static void wrap(FILE *f, const char *text, int at, int col)
     fputc('\n', f);
 }
 
+/* The bounds and the default for --help, the bounds kept on one line (NBSP between their
+ * words): "1 to 100 Hz; default 10". Empty when the table has neither. */
+static void extras(const struct opt *o, char *buf, size_t len)
+{
+    bounds_text(o, 0, buf, len);
+    for (char *p = buf; *p; p++)
+        if (*p == ' ')
+            *p = NBSP;
+    if (o->def) {
+        size_t n = strlen(buf);
+        snprintf(buf + n, len - n, "%sdefault %s", n ? "; " : "", o->def);
+    }
+}
+
 static void entry(FILE *f, const struct opt *o, int indent, int col)
 {
-    char flag[96], text[4096], b[96];
+    char flag[96], text[4096], x[160];
     size_t n;
 
     flag_text(o, flag, sizeof(flag));
@@ -348,10 +370,11 @@ static void entry(FILE *f, const struct opt *o, int indent, int col)
         o->more(text + n, sizeof(text) - n);
         n = strlen(text);
     }
-    bounds_text(o, 0, b, sizeof(b));
-    if (b[0] || o->def)
-        snprintf(text + n, sizeof(text) - n, " (%s%s%s%s)", b, b[0] && o->def ? "; " : "",
-                 o->def ? "default " : "", o->def ? o->def : "");
+    extras(o, x, sizeof(x));
+    if (x[0] && n > 0 && text[n - 1] == '.') /* a sentence: inside it */
+        snprintf(text + n - 1, sizeof(text) - n + 1, " (%s).", x);
+    else if (x[0])
+        snprintf(text + n, sizeof(text) - n, "%s(%s)", n ? " " : "", x);
     fprintf(f, "%*s%s", indent, "", flag);
     wrap(f, text, indent + (int)strlen(flag), col);
 }
@@ -378,8 +401,10 @@ void opts_help(FILE *f, const struct opt_cmd *c)
     fputs(c->head, f);
     fputs("OPTIONS\n", f);
     opts_print_options(f, c, 4);
-    fputc('\n', f);
-    fputs(c->tail, f);
+    if (c->tail[0]) {
+        fputc('\n', f);
+        fputs(c->tail, f);
+    }
 }
 
 void opts_list(FILE *f, const struct opt_cmd *c)

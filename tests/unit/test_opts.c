@@ -20,7 +20,7 @@
 struct t_args {
     const char *db, *out, *ha;
     int json, ha_given, port;
-    int64_t count, session;
+    int64_t count, session, offset;
     double ratio, speed, finite, any;
     struct opt_list sets;
     char host[16];
@@ -48,6 +48,7 @@ static const struct opt t_opts[] = {
     {"count", 0, OPT_INT(A, count), "N", "how many", .min = 1, .max = 100, .def = "10"},
     {"session", 0, OPT_INT(A, session), "N", "a session", .min = 1, .max = INT64_MAX,
      .why = "a session id (1, 2, ...)"},
+    {"offset", 0, OPT_INT(A, offset), "N", "an offset", .min = -5, .max = 5},
     {"ratio", 0, OPT_NUM(A, ratio), "R", "a ratio", .lo = 0, .hi = 5, .flags = OPTF_BELOW,
      .unit = "m/s"},
     {"speed", 0, OPT_NUM(A, speed), "X", "a speed", .lo = 0, .hi = 10000, .flags = OPTF_ABOVE},
@@ -160,6 +161,12 @@ static void int_bounds(void **state)
     assert_int_equal(PARSE(&a, &first, "--count", "2.5"), 2);
     assert_int_equal(PARSE(&a, &first, "--count", ""), 2);
     assert_string_equal(err, "evtelem t: --count '': a whole number from 1 to 100\n");
+    /* no digits is no number, even where 0 is in bounds */
+    assert_int_equal(PARSE(&a, &first, "--offset", "-5"), OPTS_GO_ON);
+    assert_int_equal(a.offset, -5);
+    assert_int_equal(PARSE(&a, &first, "--offset", ""), 2);
+    assert_int_equal(PARSE(&a, &first, "--offset", "x"), 2);
+    assert_int_equal(PARSE(&a, &first, "--offset", "-6"), 2);
 }
 
 static void int64_overflow(void **state)
@@ -189,6 +196,8 @@ static void num_bounds(void **state)
     assert_int_equal(PARSE(&a, &first, "--ratio", "5"), 2); /* hi open */
     assert_string_equal(err, "evtelem t: --ratio '5': a number from 0 to below 5 m/s\n");
     assert_int_equal(PARSE(&a, &first, "--ratio", "-0.001"), 2);
+    assert_int_equal(PARSE(&a, &first, "--ratio", ""), 2);
+    assert_int_equal(PARSE(&a, &first, "--ratio", "x"), 2);
     assert_int_equal(PARSE(&a, &first, "--speed", "0"), 2); /* lo open */
     assert_string_equal(err, "evtelem t: --speed '0': a number above 0, at most 10000\n");
     assert_int_equal(PARSE(&a, &first, "--speed", "1e-9"), OPTS_GO_ON);
@@ -287,6 +296,9 @@ static void prefixes(void **state)
     assert_int_equal(a.json, 2);
     assert_int_equal(PARSE(&a, &first, "--s=1"), 2);
     assert_string_equal(err, "evtelem t: --s: ambiguous: --session, --speed, --set\n"
+                             "Try 'evtelem t --help'.\n");
+    assert_int_equal(PARSE(&a, &first, "--js"), 2); /* two names begin so */
+    assert_string_equal(err, "evtelem t: --js: ambiguous: --json, --json-extended\n"
                              "Try 'evtelem t --help'.\n");
     assert_int_equal(PARSE(&a, &first, "--he"), 0); /* --help's prefix */
 }
