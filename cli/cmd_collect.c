@@ -1,17 +1,65 @@
 /* cmd_collect: `evtelem collect`, the fleet's live stream into the central archive. */
-#include <getopt.h>
 #include <signal.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "args.h"
 #include "collect.h"
 #include "commands.h"
+#include "opts.h"
 
-static void usage(FILE *f)
+struct collect_args {
+    struct collect_opts o;
+    char host[256];
+    int64_t session_expiry_s, batch_max, flush_ms;
+};
+
+static int mqtt(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
 {
-    fputs(
+    struct collect_args *a = args;
+    if (args_host_port(c->name, o->name, v, a->host, sizeof(a->host), &a->o.port) != 0)
+        return -1;
+    a->o.host = a->host;
+    return 0;
+}
+
+static int topic_root(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    if (!v[0] || strpbrk(v, "+#"))
+        return opt_refuse(c, o, v, "a topic without wildcards");
+    ((struct collect_args *)args)->o.root = v;
+    return 0;
+}
+
+#define A struct collect_args
+static const struct opt opts[] = {
+    {"mqtt", 0, OPT_FN(mqtt), "HOST:PORT", "the central broker (port 1883 if omitted)"},
+    {"pg", 0, OPT_STR(A, o.conninfo), "CONNINFO",
+     "the archive: libpq's \"host=H port=P dbname=D user=U\" or a postgresql:// URI (a "
+     "password belongs in ~/.pgpass)"},
+    {"topic-root", 0, OPT_FN(topic_root), "R", "the level above the vehicle ids",
+     .def = "evtelem: the cars' default root evtelem/<vehicle id>"},
+    {"client-id", 0, OPT_STR(A, o.client_id), "ID",
+     "the broker keeps the session under this id; two collectors need two ids",
+     .def = "evtelem-collect"},
+    {"mqtt-user", 0, OPT_STR(A, o.username), "U", "the broker's user name (with --mqtt-password)"},
+    {"mqtt-password", 0, OPT_STR(A, o.password), "P", "its password"},
+    {"mqtt-cafile", 0, OPT_PATH(A, o.cafile), "F", "TLS to the broker with F as the CA"},
+    {"session-expiry", 0, OPT_INT(A, session_expiry_s), "S",
+     "how long the broker keeps the session while the collector is away", .min = 0,
+     .max = 4294967295LL, .unit = "s", .def = "604800, a week"},
+    {"batch", 0, OPT_INT(A, batch_max), "N",
+     "messages per transaction at most; the broker may send twice as many unacknowledged, so "
+     "that the next batch is on its way while one commits", .min = 1, .max = 65535,
+     .def = "1000"},
+    {"flush-ms", 0, OPT_INT(A, flush_ms), "MS",
+     "a batch commits at most this long after its first message", .min = 1, .max = 60000,
+     .unit = "ms", .def = "200"},
+};
+#undef A
+
+const struct opt_cmd cmd_collect_opts = {
+    "collect", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem collect - store every car's MQTT stream in the central archive (PostgreSQL)\n"
 "\n"
@@ -36,33 +84,14 @@ static void usage(FILE *f)
 "    the messages for its session (up to the broker's max_queued_messages and\n"
 "    max_queued_bytes, and for --session-expiry). A message that cannot be stored (not JSON,\n"
 "    no seq) is kept in evtelem_rejected with the reason. See docs/fleet.md.\n"
-"\n"
-"OPTIONS\n"
-"    --mqtt HOST:PORT     the central broker (port 1883 if omitted)\n"
-"    --pg CONNINFO        the archive: libpq's \"host=H port=P dbname=D user=U\" or a\n"
-"                         postgresql:// URI (a password belongs in ~/.pgpass)\n"
-"    --topic-root R       the level above the vehicle ids (default evtelem: the cars'\n"
-"                         default root evtelem/<vehicle id>)\n"
-"    --client-id ID       the broker keeps the session under this id (default\n"
-"                         evtelem-collect); two collectors need two ids\n"
-"    --mqtt-user U, --mqtt-password P, --mqtt-cafile F\n"
-"                         broker credentials; TLS with F as the CA\n"
-"    --session-expiry S   how long the broker keeps the session while the collector is away\n"
-"                         (default 604800, a week)\n"
-"    --batch N            messages per transaction at most (default 1000); the broker may\n"
-"                         send twice as many unacknowledged, so that the next batch is on\n"
-"                         its way while one commits\n"
-"    --flush-ms MS        a batch commits at most this long after its first message\n"
-"                         (default 200)\n"
-"\n"
+"\n",
 "SIGNALS\n"
 "    SIGTERM, SIGINT  commit and acknowledge what was read, disconnect (the session stays)\n"
 "\n"
 "EXIT STATUS\n"
 "    0 stopped by a signal, 1 the archive cannot be used (e.g. its schema is newer than this\n"
 "    build), 2 usage. An unreachable broker or database is waited for, not an error.\n",
-        f);
-}
+    NULL};
 
 static volatile sig_atomic_t stop;
 
@@ -74,72 +103,25 @@ static void on_signal(int sig)
 
 int cmd_collect(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"mqtt", required_argument, NULL, 'm'},       {"pg", required_argument, NULL, 'g'},
-        {"topic-root", required_argument, NULL, 't'}, {"client-id", required_argument, NULL, 'i'},
-        {"mqtt-user", required_argument, NULL, 'u'},  {"mqtt-password", required_argument, NULL, 'p'},
-        {"mqtt-cafile", required_argument, NULL, 'c'},
-        {"session-expiry", required_argument, NULL, 'e'},
-        {"batch", required_argument, NULL, 'b'},      {"flush-ms", required_argument, NULL, 'f'},
-        {"help", no_argument, NULL, 'h'},             {NULL, 0, NULL, 0}};
-    struct collect_opts o = {.port = 1883, .root = "evtelem", .client_id = "evtelem-collect",
-                             .keepalive_s = 30, .session_expiry_s = 604800, .batch_max = 1000,
-                             .flush_ms = 200, .stats_s = 10, .stop = &stop};
+    struct collect_args a = {.o = {.port = 1883, .root = "evtelem", .client_id = "evtelem-collect",
+                                   .keepalive_s = 30, .stats_s = 10, .stop = &stop},
+                             .session_expiry_s = 604800, .batch_max = 1000, .flush_ms = 200};
+    struct collect_opts o;
     struct collect_stats s;
     struct sigaction sa;
-    char host[256], err[640], *end;
-    long long v; /* (a 32-bit long cannot hold the session expiry's 4294967295) */
-    int c;
+    char err[640];
+    int rc, first;
 
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'm':
-            if (args_host_port("collect", "mqtt", optarg, host, sizeof(host), &o.port) != 0)
-                return 2;
-            o.host = host;
-            break;
-        case 'g': o.conninfo = optarg; break;
-        case 't':
-            if (!optarg[0] || strpbrk(optarg, "+#")) {
-                fprintf(stderr, "evtelem collect: --topic-root '%s': a topic without wildcards\n",
-                        optarg);
-                return 2;
-            }
-            o.root = optarg;
-            break;
-        case 'i': o.client_id = optarg; break;
-        case 'u': o.username = optarg; break;
-        case 'p': o.password = optarg; break;
-        case 'c': o.cafile = optarg; break;
-        case 'e': case 'b': case 'f':
-            v = strtoll(optarg, &end, 10);
-            if (end == optarg || *end || v < (c == 'e' ? 0 : 1) ||
-                v > (c == 'e' ? 4294967295LL : c == 'b' ? 65535 : 60000)) {
-                fprintf(stderr, "evtelem collect: --%s '%s': %s\n",
-                        c == 'e' ? "session-expiry" : c == 'b' ? "batch" : "flush-ms", optarg,
-                        c == 'e' ? "seconds, 0 to 4294967295" : c == 'b' ? "1 to 65535"
-                                                                         : "1 to 60000 ms");
-                return 2;
-            }
-            if (c == 'e')
-                o.session_expiry_s = v;
-            else if (c == 'b')
-                o.batch_max = (int)v;
-            else
-                o.flush_ms = (int)v;
-            break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem collect: %s: unknown option or missing value\n"
-                            "Try 'evtelem collect --help'.\n", argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (optind < argc || !o.host || !o.conninfo) {
+    if ((rc = opts_parse(&cmd_collect_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    o = a.o;
+    o.session_expiry_s = a.session_expiry_s;
+    o.batch_max = (int)a.batch_max;
+    o.flush_ms = (int)a.flush_ms;
+    if (first < argc || !o.host || !o.conninfo) {
         fprintf(stderr, "evtelem collect: %s\nTry 'evtelem collect --help'.\n",
-                optind < argc ? "unexpected arguments" : !o.host ? "--mqtt is required"
-                                                                 : "--pg is required");
+                first < argc ? "unexpected arguments" : !o.host ? "--mqtt is required"
+                                                                : "--pg is required");
         return 2;
     }
     if (!o.username != !o.password) {

@@ -1,16 +1,45 @@
 /* cmd_push: `evtelem push`, a car's archive at full rate into the central archive. */
-#include <getopt.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
 #include "commands.h"
+#include "opts.h"
 #include "pgpush.h"
 
-static void usage(FILE *f)
+struct push_args {
+    struct push_opts o;
+    int64_t chunk_rows;
+    int no_progress;
+};
+
+static int vehicle_id(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
 {
-    fputs(
+    if (!v[0] || strpbrk(v, "/+#"))
+        return opt_refuse(c, o, v, "one MQTT topic level");
+    ((struct push_args *)args)->o.vehicle_id = v;
+    return 0;
+}
+
+#define A struct push_args
+static const struct opt opts[] = {
+    {"db", 0, OPT_PATH(A, o.db_path), "FILE", "the car's archive (evtelemd, evtelem ingest)"},
+    {"pg", 0, OPT_STR(A, o.conninfo), "CONNINFO",
+     "libpq's \"host=H port=P dbname=D user=U\" or a postgresql:// URI"},
+    {"session", 0, OPT_INT(A, o.session), "N", "only this session", .min = 1, .max = INT64_MAX,
+     .why = "a session id", .def = "every session"},
+    {"vehicle-id", 0, OPT_FN(vehicle_id), "ID",
+     "the vehicle id in the central archive: the car's MQTT vehicle id, the level after the "
+     "topic root's evtelem/", .def = "car, the MQTT default of evtelem ingest and evtelemd"},
+    {"chunk", 0, OPT_INT(A, chunk_rows), "ROWS", "rows per transaction", .min = 1,
+     .max = 1000000, .unit = "rows", .def = "5000"},
+    {"no-progress", 0, OPT_FLAG(A, no_progress), NULL,
+     "no progress line (none is drawn unless stderr is a terminal)"},
+};
+#undef A
+
+const struct opt_cmd cmd_push_opts = {
+    "push", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem push - upload a car's archived sessions at full rate to the central archive\n"
 "\n"
@@ -32,71 +61,28 @@ static void usage(FILE *f)
 "    second push of the same sessions sends nothing. A session whose first row differs from\n"
 "    the central archive's row of the same vehicle and session (another archive under the\n"
 "    same vehicle id, e.g. a new car.db whose ids restart at 1) is refused.\n"
-"\n"
-"OPTIONS\n"
-"    --db FILE          the car's archive (evtelemd, evtelem ingest)\n"
-"    --pg CONNINFO      libpq's \"host=H port=P dbname=D user=U\" or a postgresql:// URI\n"
-"    --session N        only this session (default: every session)\n"
-"    --vehicle-id ID    the vehicle id in the central archive: the car's MQTT vehicle id,\n"
-"                       the level after the topic root's evtelem/ (default car, the MQTT\n"
-"                       default of evtelem ingest and evtelemd)\n"
-"    --chunk ROWS       rows per transaction (default 5000)\n"
-"    --no-progress      no progress line (none is drawn unless stderr is a terminal)\n"
-"\n"
+"\n",
 "EXIT STATUS\n"
 "    0 every session complete in the central archive, 1 a failure (each said on stderr;\n"
 "    run it again to go on), 2 usage.\n",
-        f);
-}
+    NULL};
 
 int cmd_push(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"db", required_argument, NULL, 'd'},         {"pg", required_argument, NULL, 'g'},
-        {"session", required_argument, NULL, 's'},    {"vehicle-id", required_argument, NULL, 'i'},
-        {"chunk", required_argument, NULL, 'c'},      {"no-progress", no_argument, NULL, 'n'},
-        {"help", no_argument, NULL, 'h'},             {NULL, 0, NULL, 0}};
-    struct push_opts o = {.chunk_rows = 5000, .progress = 1};
+    struct push_args a = {.chunk_rows = 5000};
+    struct push_opts o;
     struct push_stats s;
-    char err[640], *end;
-    long long v;
-    int c, rc;
+    char err[640];
+    int rc, first;
 
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'd': o.db_path = optarg; break;
-        case 'g': o.conninfo = optarg; break;
-        case 'i':
-            if (!optarg[0] || strpbrk(optarg, "/+#")) {
-                fprintf(stderr, "evtelem push: --vehicle-id '%s': one MQTT topic level\n", optarg);
-                return 2;
-            }
-            o.vehicle_id = optarg;
-            break;
-        case 's': case 'c':
-            v = strtoll(optarg, &end, 10);
-            if (end == optarg || *end || v < 1 || (c == 'c' && v > 1000000)) {
-                fprintf(stderr, "evtelem push: --%s '%s': %s\n", c == 's' ? "session" : "chunk",
-                        optarg, c == 's' ? "a session id" : "1 to 1000000 rows");
-                return 2;
-            }
-            if (c == 's')
-                o.session = v;
-            else
-                o.chunk_rows = (long)v;
-            break;
-        case 'n': o.progress = 0; break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem push: %s: unknown option or missing value\n"
-                            "Try 'evtelem push --help'.\n", argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (optind < argc || !o.db_path || !o.conninfo) {
+    if ((rc = opts_parse(&cmd_push_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    o = a.o;
+    o.chunk_rows = (long)a.chunk_rows;
+    o.progress = !a.no_progress;
+    if (first < argc || !o.db_path || !o.conninfo) {
         fprintf(stderr, "evtelem push: %s\nTry 'evtelem push --help'.\n",
-                optind < argc ? "unexpected arguments" : !o.db_path ? "--db is required"
+                first < argc ? "unexpected arguments" : !o.db_path ? "--db is required"
                                                                     : "--pg is required");
         return 2;
     }
