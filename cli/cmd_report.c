@@ -1,8 +1,6 @@
 /* cmd_report: `evtelem report`, one archived session as a self-contained HTML report: the
  * session and its summary, the loop's finding, and the thesis's plots its channels allow
  * (ch. 5 section 3.9) with measured vs predicted, the residual and the track. */
-#include <errno.h>
-#include <getopt.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,6 +12,7 @@
 #include "commands.h"
 #include "drive.h"
 #include "loop.h"
+#include "opts.h"
 #include "profile.h"
 #include "report.h"
 #include "residual.h"
@@ -23,9 +22,27 @@
 #define MAX_SETS 256
 #define GAP_S 5.0 /* distance is not integrated across a longer hole in the rows */
 
-static void usage(FILE *f)
-{
-    fputs(
+struct report_args {
+    const char *db, *out, *vehicle;
+    int64_t session, max_points;
+};
+
+#define A struct report_args
+static const struct opt opts[] = {
+    {"db", 0, OPT_PATH(A, db), "FILE", "the archive"},
+    {"session", 0, OPT_INT(A, session), "N", "the session, as `evtelem sessions --db FILE` lists them",
+     .min = 1, .max = INT64_MAX, .why = "a session id (1, 2, ...)"},
+    {"output", 'o', OPT_PATH(A, out), "FILE", "the report; written whole or not at all"},
+    {"vehicle", 0, OPT_STR(A, vehicle), "SPEC", "the vehicle for the model plots and the finding",
+     .def = "the profile and overrides the session ran with"},
+    {"max-points", 0, OPT_INT(A, max_points), "N",
+     "rows per plot at most: a longer session shows every k-th row; the summary and the loss "
+     "totals use every row", .min = 100, .max = 10000000, .def = "20000"},
+};
+#undef A
+
+const struct opt_cmd cmd_report_opts = {
+    "report", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem report - write an archived session as one self-contained HTML report\n"
 "\n"
@@ -50,20 +67,10 @@ static void usage(FILE *f)
 "    efficiency, gear and losses come from the model run again on the measured speed, grade\n"
 "    and wind with the session's vehicle; acceleration is that vehicle's performance runs.\n"
 "    The charts are the dashboard's (docs/dashboard.md), built into evtelem.\n"
-"\n"
-"OPTIONS\n"
-"    --db FILE          the archive\n"
-"    --session N        the session (`evtelem sessions --db FILE` lists them)\n"
-"    -o, --output FILE  the report; written whole or not at all\n"
-"    --vehicle SPEC     the vehicle for the model plots and the finding (default: the\n"
-"                       profile and overrides the session ran with)\n"
-"    --max-points N     rows per plot at most (default 20000; a longer session shows every\n"
-"                       k-th row; the summary and the loss totals use every row)\n"
-"\n"
+"\n",
 "EXIT STATUS\n"
 "    0 written, 1 failure (no such session, no samples, unwritable file), 2 usage.\n",
-        f);
-}
+    NULL};
 
 /* The columns of a session report (names as dashboard/report.js reads them). */
 enum { C_T, C_DIST, C_SPEED, C_ELEV, C_SOC, C_MSOC, C_E, C_ME, C_P, C_MP, C_RES, C_RESM,
@@ -472,59 +479,31 @@ static int write_report(const char *path, const char *db_path, sqlite3 *db,
 
 int cmd_report(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"db", required_argument, NULL, 'd'},      {"session", required_argument, NULL, 's'},
-        {"output", required_argument, NULL, 'o'},  {"vehicle", required_argument, NULL, 'v'},
-        {"max-points", required_argument, NULL, 'm'}, {"help", no_argument, NULL, 'h'},
-        {NULL, 0, NULL, 0}};
-    const char *db_path = NULL, *out = NULL, *vehicle = NULL;
-    long long session = 0;
-    long max_points = 20000;
+    struct report_args a = {.max_points = 20000};
+    const char *db_path, *out, *vehicle;
+    long long session;
     struct session_info si;
     struct rcols t;
     struct model_in mi;
     static struct ev_vehicle veh;
     char err[1024], veh_err[700] = "";
     sqlite3 *db = NULL;
-    int c, rc = 1, have_veh;
+    int rc, first, have_veh;
     double loss_kwh[4] = {0};
 
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
-        char *end;
-        switch (c) {
-        case 'd': db_path = optarg; break;
-        case 'o': out = optarg; break;
-        case 'v': vehicle = optarg; break;
-        case 's':
-            errno = 0;
-            session = strtoll(optarg, &end, 10);
-            if (end == optarg || *end || errno || session < 1) {
-                fprintf(stderr, "evtelem report: --session '%s': a session id (1, 2, ...)\n", optarg);
-                return 2;
-            }
-            break;
-        case 'm':
-            max_points = strtol(optarg, &end, 10);
-            if (end == optarg || *end || max_points < 100 || max_points > 10000000) {
-                fprintf(stderr, "evtelem report: --max-points '%s': 100 to 10000000\n", optarg);
-                return 2;
-            }
-            break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem report: %s: unknown option or missing value\n"
-                            "Try 'evtelem report --help'.\n", argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (optind < argc || !db_path || !session || !out) {
+    if ((rc = opts_parse(&cmd_report_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    db_path = a.db;
+    out = a.out;
+    vehicle = a.vehicle;
+    session = a.session;
+    if (first < argc || !db_path || !session || !out) {
         fprintf(stderr, "evtelem report: %s\nTry 'evtelem report --help'.\n",
-                optind < argc ? "unexpected argument" : !db_path ? "--db is required"
+                first < argc ? "unexpected argument" : !db_path ? "--db is required"
                 : !session ? "--session is required" : "-o FILE.html is required");
         return 2;
     }
+    rc = 1;
     memset(&si, 0, sizeof(si));
     memset(&t, 0, sizeof(t));
     memset(&mi, 0, sizeof(mi));
@@ -554,7 +533,7 @@ int cmd_report(int argc, char **argv)
     if (have_veh)
         model_rerun(&veh, &t, &mi, loss_kwh);
     if (write_report(out, db_path, db, &si, &veh, have_veh, veh_err, &t, loss_kwh,
-                     (size_t)max_points, err, sizeof(err)) != 0) {
+                     (size_t)a.max_points, err, sizeof(err)) != 0) {
         fprintf(stderr, "evtelem report: %s\n", err);
         goto done;
     }

@@ -21,6 +21,7 @@ int cmd_push(int argc, char **argv);
 
 /* Their option tables (cli/opts.h), for `evtelem --list-options` (tests/man/check.sh). */
 extern const struct opt_cmd cmd_export_opts;
+extern const struct opt_cmd cmd_report_opts;
 extern const struct opt_cmd cmd_collect_opts;
 extern const struct opt_cmd cmd_push_opts;
 

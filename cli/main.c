@@ -26,6 +26,7 @@ static const struct {
 /* Every option table, for `evtelem --list-options` (tests/man/check.sh; not in --help). */
 static const struct opt_cmd *const tables[] = {
     &cmd_export_opts,
+    &cmd_report_opts,
     &cmd_collect_opts,
     &cmd_push_opts,
 };
