@@ -1,6 +1,5 @@
 /* cmd_fit: `evtelem fit coastdown` and `evtelem fit battery`, the thesis's calibrations. */
 #include <errno.h>
-#include <getopt.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -11,6 +10,7 @@
 #include "battery.h"
 #include "fit.h"
 #include "grade.h"
+#include "opts.h"
 #include "output.h"
 #include "profile.h"
 #include "route.h"
@@ -18,6 +18,51 @@
 
 #define MAX_FILES 64
 #define MAX_COLS 8
+
+struct coastdown_args {
+    const char *vehicle, *detect;
+    int json;
+};
+
+struct battery_args {
+    double capacity_ah, gamma, temperature_c;
+    int json;
+};
+
+static void usage(FILE *f);
+
+#define A struct coastdown_args
+static const struct opt coastdown_opts[] = {
+    {"vehicle", 0, OPT_STR(A, vehicle), "PRESET|FILE",
+     "the vehicle: the mass, tire pressure, air density and frontal area a run's comment lines "
+     "do not give"},
+    {"detect", 0, OPT_PATH(A, detect), "COMPARISON",
+     "fit the coastdown segments of a normal drive (a comparison file or a drive table) "
+     "instead of RUN files"},
+    {"json", 0, OPT_FLAG(A, json), NULL,
+     "one JSON object: runs, rms_mps, coefficients and uncertainty by name"},
+};
+#undef A
+
+#define A struct battery_args
+static const struct opt battery_opts[] = {
+    {"capacity-ah", 0, OPT_NUM(A, capacity_ah), "AH", "the rated capacity, for cr0_pct", .lo = 0,
+     .hi = INFINITY, .flags = OPTF_ABOVE | OPTF_FINITE, .unit = "Ah"},
+    {"gamma", 0, OPT_NUM(A, gamma), "G", "C_r^0 / gamma times G is C_r^0 (ch. 3 Table 3)",
+     .lo = 0, .hi = INFINITY, .flags = OPTF_ABOVE | OPTF_FINITE, .def = "1"},
+    {"temperature-c", 0, OPT_NUM(A, temperature_c), "T",
+     "the temperature of a TEST without a temperature column", .lo = -60, .hi = 90,
+     .unit = "degC", .def = "25"},
+    {"json", 0, OPT_FLAG(A, json), NULL,
+     "one JSON object: tests, alpha, beta, gamma, cr0_ah, cr0_pct, beta_fixed, alpha_fixed, "
+     "rms_dod"},
+};
+#undef A
+
+const struct opt_cmd cmd_fit_coastdown_opts = {"fit coastdown", coastdown_opts,
+                                               OPT_N(coastdown_opts), NULL, NULL, usage};
+const struct opt_cmd cmd_fit_battery_opts = {"fit battery", battery_opts, OPT_N(battery_opts),
+                                             NULL, NULL, usage};
 
 static void usage(FILE *f)
 {
@@ -47,6 +92,14 @@ static void usage(FILE *f)
 "    C_r^0, and --capacity-ah into cr0_pct. A TEST file has columns time s, current A\n"
 "    (discharge positive), and optionally temperature degC; without that column\n"
 "    --temperature-c applies (default 25). Tests that span less than 2 K leave beta at 0.\n"
+"\n"
+"OPTIONS\n"
+"    fit coastdown\n",
+        f);
+    opts_print_options(f, &cmd_fit_coastdown_opts, 8);
+    fputs("    fit battery\n", f);
+    opts_print_options(f, &cmd_fit_battery_opts, 8);
+    fputs(
 "\n"
 "EXIT STATUS\n"
 "    0 fitted, 1 bad input or no fit, 2 usage error.\n",
@@ -247,37 +300,25 @@ static int condition_run(struct table *t)
 
 static int fit_coastdown(int argc, char **argv)
 {
-    static const struct option opts[] = {{"vehicle", required_argument, NULL, 'v'},
-                                         {"detect", required_argument, NULL, 'd'},
-                                         {"json", no_argument, NULL, 'j'},
-                                         {"help", no_argument, NULL, 'h'},
-                                         {NULL, 0, NULL, 0}};
     static struct ev_vehicle veh;
     static struct table tables[MAX_FILES];
+    struct coastdown_args args = {0};
     struct ev_coast_run runs[MAX_FILES];
     struct ev_coast_coeffs k, se;
-    const char *vehicle = NULL, *detect = NULL;
+    const char *vehicle, *detect;
     struct route_data route;
     double *wind_rad[MAX_FILES] = {0}, *tt = NULL, *cur, rms;
-    int n_runs = 0, json = 0, c, rc = 1;
+    int n_runs = 0, json, rc, first;
     char err[640];
 
     memset(&route, 0, sizeof(route));
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'v': vehicle = optarg; break;
-        case 'd': detect = optarg; break;
-        case 'j': json = 1; break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem fit coastdown: %s: unknown option or missing value\n",
-                    argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (!vehicle || (detect ? optind < argc : optind >= argc) || argc - optind > MAX_FILES) {
+    if ((rc = opts_parse(&cmd_fit_coastdown_opts, argc, argv, &args, &first)) != OPTS_GO_ON)
+        return rc;
+    rc = 1;
+    vehicle = args.vehicle;
+    detect = args.detect;
+    json = args.json;
+    if (!vehicle || (detect ? first < argc : first >= argc) || argc - first > MAX_FILES) {
         fprintf(stderr, "evtelem fit coastdown: %s\nTry 'evtelem fit --help'.\n",
                 !vehicle ? "--vehicle is required"
                          : "give run files or --detect COMPARISON (not both; at most 64 runs)");
@@ -334,7 +375,7 @@ static int fit_coastdown(int argc, char **argv)
         if (!json)
             printf("%s: %d coastdown segments found\n", detect, found);
     } else {
-        for (int i = optind; i < argc; i++, n_runs++) {
+        for (int i = first; i < argc; i++, n_runs++) {
             struct table *t = &tables[n_runs];
             if (table_read(argv[i], 3, t, err, sizeof(err)) != 0) {
                 fprintf(stderr, "evtelem fit coastdown: %s\n", err);
@@ -412,50 +453,27 @@ out:
 
 static int fit_battery(int argc, char **argv)
 {
-    static const struct option opts[] = {{"capacity-ah", required_argument, NULL, 'c'},
-                                         {"gamma", required_argument, NULL, 'g'},
-                                         {"temperature-c", required_argument, NULL, 't'},
-                                         {"json", no_argument, NULL, 'j'},
-                                         {"help", no_argument, NULL, 'h'},
-                                         {NULL, 0, NULL, 0}};
     static struct table tables[MAX_FILES];
+    struct battery_args a = {.gamma = 1.0, .temperature_c = 25.0};
     struct ev_discharge_test tests[MAX_FILES];
     struct ev_battery_fit f;
-    double cap = 0.0, gamma = 1.0, temp = 25.0;
-    int n = 0, json = 0, c, rc = 1;
+    double cap, gamma, temp;
+    int n = 0, json, rc, first;
     char err[640];
 
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        char *end;
-        double x = 0.0;
-        if (c == 'c' || c == 'g' || c == 't') {
-            x = strtod(optarg, &end);
-            if (end == optarg || *end || !isfinite(x) ||
-                (c != 't' && !(x > 0.0)) || (c == 't' && (x < -60 || x > 90))) {
-                fprintf(stderr, "evtelem fit battery: %s: bad value '%s'\n", argv[optind - 1], optarg);
-                return 2;
-            }
-        }
-        switch (c) {
-        case 'c': cap = x; break;
-        case 'g': gamma = x; break;
-        case 't': temp = x; break;
-        case 'j': json = 1; break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem fit battery: %s: unknown option or missing value\n",
-                    argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (optind >= argc || argc - optind > MAX_FILES) {
+    if ((rc = opts_parse(&cmd_fit_battery_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    rc = 1;
+    cap = a.capacity_ah;
+    gamma = a.gamma;
+    temp = a.temperature_c;
+    json = a.json;
+    if (first >= argc || argc - first > MAX_FILES) {
         fputs("evtelem fit battery: give 1 to 64 discharge test files\nTry 'evtelem fit --help'.\n",
               stderr);
         return 2;
     }
-    for (int i = optind; i < argc; i++, n++) {
+    for (int i = first; i < argc; i++, n++) {
         struct table *t = &tables[n];
         if (table_read(argv[i], 2, t, err, sizeof(err)) != 0) {
             fprintf(stderr, "evtelem fit battery: %s\n", err);

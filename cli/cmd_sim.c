@@ -1,6 +1,5 @@
 /* cmd_sim: `evtelem sim`, the thesis's route simulation and performance runs (ch. 4, ch. 5). */
 #include <errno.h>
-#include <getopt.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -10,6 +9,7 @@
 #include "commands.h"
 #include "drive.h"
 #include "grade.h"
+#include "opts.h"
 #include "output.h"
 #include "perf.h"
 #include "presets.h"
@@ -21,13 +21,73 @@
 
 #define MAX_SETS 256
 
-static void usage(FILE *f)
-{
-    char vehicles[256], cycles[256];
+struct sim_args {
+    const char *vehicle, *cycle, *route, *timeseries, *report;
+    int64_t cycles;       /* 0: not given */
+    double soc_limit_pct; /* below 0: not given */
+    struct opt_list sets;
+    int json;
+};
 
-    preset_list(PRESET_VEHICLE, vehicles, sizeof(vehicles));
-    preset_list(PRESET_CYCLE, cycles, sizeof(cycles));
-    fprintf(f,
+static void vehicles(char *buf, size_t len)
+{
+    if (len > 1) {
+        preset_list(PRESET_VEHICLE, buf, len - 1);
+        strcat(buf, ".");
+    }
+}
+
+static void cycles(char *buf, size_t len)
+{
+    if (len > 1) {
+        preset_list(PRESET_CYCLE, buf, len - 1);
+        strcat(buf, ".");
+    }
+}
+
+#define A struct sim_args
+static const struct opt opts[] = {
+    {"vehicle", 0, OPT_STR(A, vehicle), "PRESET|FILE",
+     "A vehicle preset or a profile INI file; see docs/profile.md for every key. Presets:",
+     .more = vehicles},
+    {"cycle", 0, OPT_STR(A, cycle), "NAME", "A standard cycle:", .more = cycles},
+    {"route", 0, OPT_PATH(A, route), "FILE",
+     "A route file: speed [mph] in column 1, elevation [m] in column 2, 1 Hz; commas, tabs or "
+     "spaces; an optional header row. Further columns are ignored. Or a drive table (a CSV "
+     "whose header names t_s and speed_mps, speed_kmh or speed_mph, and elevation_m: see "
+     "evtelem residual --help), resampled to 1 Hz. The elevation becomes a grade as in every "
+     "command (the least-squares slope over 150 m of travel); a warning counts the steps that "
+     "still hit the 35 % grade clamp."},
+    {"cycles", 0, OPT_INT(A, cycles), "N", "Run the route N times, stopping early at 10 % SOC.",
+     .min = 1, .max = 100000, .def = "1"},
+    {"soc-limit", 0, OPT_NUM(A, soc_limit_pct), "PCT",
+     "Repeat the route until the SOC falls to PCT: the vehicle's range.", .lo = 0, .hi = 100,
+     .flags = OPTF_BELOW, .unit = "%"},
+    {"set", 0, OPT_LIST(A, sets), "SECTION.KEY=VALUE",
+     "Override one profile key after the profile is read, e.g. --set vehicle.passengers=1 or "
+     "--set battery.temperature_c=0. May be repeated.", .max = MAX_SETS},
+    {"timeseries", 0, OPT_PATH(A, timeseries), "FILE.csv",
+     "Write every step's variables (speed, forces, motor, battery, losses) to FILE."},
+    {"report", 0, OPT_PATH(A, report), "FILE.html",
+     "Write one self-contained HTML report (every script and datum inline; it opens offline): "
+     "the Route Simulation and Vehicle Performance Results and the thesis's 22 plots (ch. 5 "
+     "section 3.9), each an element with data-plot = its name: velocity_distance, soc_time, "
+     "soc_distance, energy_time, energy_distance, power_time, power_distance, elevation_time, "
+     "elevation_distance, pack_voltage_time, pack_current_time, motor_efficiency_time, "
+     "motor_torque_time, motor_rpm_time, torque_speed, losses_time, total_loss_time, "
+     "losses_pie, gear_time, acceleration, velocity_elevation and compare (the route file's "
+     "comparison columns against the simulation when it has them, else the route's speed "
+     "against the one achieved)."},
+    {"json", 0, OPT_FLAG(A, json), NULL,
+     "Print one JSON object: {\"route\": {range_mi, cycles_complete, ending_soc_pct, "
+     "energy_kwh, accessory_kwh, charge_time_h, wh_per_mi, ...}, \"performance\": "
+     "{top_speed_mph, t_0_30_s, t_0_50_s, t_30_40_s, t_0_70_s, max_grade_pct, "
+     "t_0_30_grade4_s, t_0_30_grade6_s}}; null where a speed is never reached."},
+};
+#undef A
+
+const struct opt_cmd cmd_sim_opts = {
+    "sim", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem sim - simulate an electric vehicle over a drive cycle or a route\n"
 "\n"
@@ -41,48 +101,9 @@ static void usage(FILE *f)
 "    Newton's second law at 1 s steps with road-load forces, gearbox, motor map, battery\n"
 "    current and SOC (Peukert or the temperature-extended model of ch. 3), current and\n"
 "    torque limits, regenerative braking and accessories; then the acceleration, top speed\n"
-"    and grade performance runs at 90 %% SOC. Prints the route results and vehicle\n"
+"    and grade performance runs at 90 % SOC. Prints the route results and vehicle\n"
 "    performance as the thesis's tool does (ch. 5 Figure 14).\n"
-"\n"
-"OPTIONS\n"
-"    --vehicle PRESET|FILE\n"
-"        A vehicle preset (%s) or a profile INI file; see docs/profile.md for every key.\n"
-"    --cycle NAME\n"
-"        A standard cycle: %s.\n"
-"    --route FILE\n"
-"        A route file: speed [mph] in column 1, elevation [m] in column 2, 1 Hz; commas,\n"
-"        tabs or spaces; an optional header row. Further columns are ignored. Or a drive\n"
-"        table (a CSV whose header names t_s and speed_mps, speed_kmh or speed_mph, and\n"
-"        elevation_m: see evtelem residual --help), resampled to 1 Hz. The elevation\n"
-"        becomes a grade as in every command (the least-squares slope over 150 m of\n"
-"        travel); a warning counts the steps that still hit the 35 %% grade clamp.\n"
-"    --cycles N\n"
-"        Run the route N times, stopping early at 10 %% SOC (default: 1).\n"
-"    --soc-limit PCT\n"
-"        Repeat the route until the SOC falls to PCT: the vehicle's range.\n"
-"    --set SECTION.KEY=VALUE\n"
-"        Override one profile key after the profile is read, e.g. --set vehicle.passengers=1\n"
-"        or --set battery.temperature_c=0. May be repeated.\n"
-"    --timeseries FILE.csv\n"
-"        Write every step's variables (speed, forces, motor, battery, losses) to FILE.\n"
-"    --report FILE.html\n"
-"        Write one self-contained HTML report (every script and datum inline; it opens\n"
-"        offline): the Route Simulation and Vehicle Performance Results and the thesis's\n"
-"        22 plots (ch. 5 section 3.9), each an element with data-plot = its name:\n"
-"        velocity_distance, soc_time, soc_distance, energy_time, energy_distance,\n"
-"        power_time, power_distance, elevation_time, elevation_distance, pack_voltage_time,\n"
-"        pack_current_time, motor_efficiency_time, motor_torque_time, motor_rpm_time,\n"
-"        torque_speed, losses_time, total_loss_time, losses_pie, gear_time, acceleration,\n"
-"        velocity_elevation and compare (the route file's comparison columns against the\n"
-"        simulation when it has them, else the route's speed against the one achieved).\n"
-"    --json\n"
-"        Print one JSON object: {\"route\": {range_mi, cycles_complete, ending_soc_pct,\n"
-"        energy_kwh, accessory_kwh, charge_time_h, wh_per_mi, ...}, \"performance\":\n"
-"        {top_speed_mph, t_0_30_s, t_0_50_s, t_30_40_s, t_0_70_s, max_grade_pct,\n"
-"        t_0_30_grade4_s, t_0_30_grade6_s}}; null where a speed is never reached.\n"
-"    -h, --help\n"
-"        Show this help.\n"
-"\n"
+"\n",
 "EXIT STATUS\n"
 "    0 on success, 1 when the vehicle or route cannot be loaded or simulated,\n"
 "    2 for a usage error.\n"
@@ -91,8 +112,7 @@ static void usage(FILE *f)
 "    evtelem sim --vehicle vw-beetle --cycle udds\n"
 "    evtelem sim --vehicle gmc-jimmy --cycle nycc --soc-limit 20 --json\n"
 "    evtelem sim --vehicle my-car.ini --route drive.csv --timeseries steps.csv\n",
-            vehicles, cycles);
-}
+    NULL};
 
 struct ts_ctx {
     FILE *f;
@@ -294,33 +314,14 @@ static int condition_grade(struct route_data *r)
     return 0;
 }
 
-static int parse_count(const char *s, long lo, long hi, long *out)
-{
-    char *end;
-    long x;
-    errno = 0;
-    x = strtol(s, &end, 10);
-    if (end == s || *end || errno || x < lo || x > hi)
-        return -1;
-    *out = x;
-    return 0;
-}
-
 int cmd_sim(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"vehicle", required_argument, NULL, 'v'}, {"cycle", required_argument, NULL, 'c'},
-        {"route", required_argument, NULL, 'r'},   {"cycles", required_argument, NULL, 'n'},
-        {"soc-limit", required_argument, NULL, 's'}, {"set", required_argument, NULL, 'S'},
-        {"timeseries", required_argument, NULL, 't'}, {"json", no_argument, NULL, 'j'},
-        {"report", required_argument, NULL, 'R'},
-        {"help", no_argument, NULL, 'h'},           {NULL, 0, NULL, 0}};
-    const char *vehicle = NULL, *cycle = NULL, *route_file = NULL, *ts_file = NULL;
-    const char *report_file = NULL;
+    struct sim_args a = {.soc_limit_pct = -1.0};
+    const char *vehicle, *cycle, *route_file, *ts_file, *report_file;
     struct report_sim *rs = NULL;
     struct step_fan fan;
-    const char *sets[MAX_SETS];
-    int n_sets = 0, json = 0, c, rc = 1, have_cycles = 0, have_soc = 0;
+    const char **sets = a.sets.v;
+    int n_sets, json, rc, first, have_cycles, have_soc;
     struct ev_sim_opts so = {EV_STOP_CYCLES, 1, 0.0, 10000};
     struct ev_vehicle *veh = NULL;
     struct route_data route;
@@ -329,77 +330,31 @@ int cmd_sim(int argc, char **argv)
     struct ev_perf_result perf;
     struct ts_ctx ts = {0};
     char err[640];
-    long nc;
 
     memset(&route, 0, sizeof(route));
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'v':
-            vehicle = optarg;
-            break;
-        case 'c':
-            cycle = optarg;
-            break;
-        case 'r':
-            route_file = optarg;
-            break;
-        case 'n':
-            if (parse_count(optarg, 1, 100000, &nc) != 0) {
-                fprintf(stderr, "evtelem sim: --cycles '%s': expected a whole number from 1 to "
-                                "100000\n", optarg);
-                return 2;
-            }
-            so.rule = EV_STOP_CYCLES;
-            so.cycles = (int)nc;
-            have_cycles = 1;
-            break;
-        case 's': {
-            char *end;
-            double x = strtod(optarg, &end);
-            if (end == optarg || *end || !(x >= 0.0 && x < 100.0)) {
-                fprintf(stderr, "evtelem sim: --soc-limit '%s': expected a percentage from 0 "
-                                "to below 100\n", optarg);
-                return 2;
-            }
-            so.rule = EV_STOP_SOC;
-            so.soc_limit_pct = x;
-            have_soc = 1;
-            break;
-        }
-        case 'S':
-            if (n_sets == MAX_SETS) {
-                fprintf(stderr, "evtelem sim: more than %d --set options\n", MAX_SETS);
-                return 2;
-            }
-            sets[n_sets++] = optarg;
-            break;
-        case 't':
-            ts_file = optarg;
-            break;
-        case 'j':
-            json = 1;
-            break;
-        case 'R':
-            report_file = optarg;
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            if (optopt)
-                fprintf(stderr, "evtelem sim: option -%c: unknown or missing its value\n", optopt);
-            else
-                fprintf(stderr, "evtelem sim: %s: unknown option or missing value\n",
-                        argv[optind - 1]);
-            fputs("Try 'evtelem sim --help'.\n", stderr);
-            return 2;
-        }
+    if ((rc = opts_parse(&cmd_sim_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    rc = 1;
+    vehicle = a.vehicle;
+    cycle = a.cycle;
+    route_file = a.route;
+    ts_file = a.timeseries;
+    report_file = a.report;
+    n_sets = a.sets.n;
+    json = a.json;
+    have_cycles = a.cycles > 0;
+    have_soc = a.soc_limit_pct >= 0.0;
+    if (have_cycles) {
+        so.rule = EV_STOP_CYCLES;
+        so.cycles = (int)a.cycles;
     }
-    if (optind < argc) {
+    if (have_soc) {
+        so.rule = EV_STOP_SOC;
+        so.soc_limit_pct = a.soc_limit_pct;
+    }
+    if (first < argc) {
         fprintf(stderr, "evtelem sim: unexpected argument '%s'\nTry 'evtelem sim --help'.\n",
-                argv[optind]);
+                argv[first]);
         return 2;
     }
     if (!vehicle || (!cycle == !route_file) || (have_cycles && have_soc)) {

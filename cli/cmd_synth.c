@@ -1,6 +1,5 @@
 /* cmd_synth: `evtelem synth`, a synthetic measured drive in the thesis's comparison format. */
 #include <errno.h>
-#include <getopt.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -8,14 +7,62 @@
 
 #include "commands.h"
 #include "drivegen.h"
+#include "opts.h"
 #include "profile.h"
 #include "residual.h"
 #include "synth_bundle.h"
 #include "units.h"
 
-static void usage(FILE *f)
+struct synth_args {
+    struct ev_gen_opts go;
+    const char *vehicle, *out, *effect, *bundle;
+    struct opt_list sets;
+    double gps_offset_s;
+    int64_t duration_s;
+};
+
+/* strtoull's whole numbers, as before the table: "-1" is 2^64 - 1 */
+static int seed(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
 {
-    fputs(
+    char *end;
+    unsigned long long x;
+
+    errno = 0;
+    x = strtoull(v, &end, 10);
+    if (!*v || *end || errno == ERANGE)
+        return opt_refuse(c, o, v, "a whole number from 0 to 18446744073709551615");
+    ((struct synth_args *)args)->go.seed = x;
+    return 0;
+}
+
+#define A struct synth_args
+static const struct opt opts[] = {
+    {"vehicle", 0, OPT_STR(A, vehicle), "PRESET|FILE", "the vehicle driven"},
+    {"effect", 0, OPT_STR(A, effect), "NAME=VALUE",
+     "the hidden effect: accessory (kW), mass (kg), headwind (m/s), rolling (N), drag_area "
+     "(m^2), drivetrain, regen, capacity (fractions), and its size", .def = "none"},
+    {"seed", 0, OPT_FN(seed), "N", "the route's and the noise's seed", .def = "1"},
+    {"duration", 0, OPT_INT(A, duration_s), "S", "the drive's length; the residual loop wants "
+     "600 or more", .min = 60, .max = 86400, .unit = "s", .def = "3600"},
+    {"speed-noise", 0, OPT_NUM(A, go.speed_noise_mps), "MPS", "1-sigma GPS speed noise", .lo = 0,
+     .hi = 5, .flags = OPTF_BELOW, .unit = "m/s", .def = "0.05"},
+    {"lowspeed-load", 0, OPT_NUM(A, go.lowspeed_load_w), "W",
+     "an effect outside the vocabulary: a load running below 12 m/s", .lo = 0, .hi = 1e5,
+     .flags = OPTF_BELOW, .unit = "W", .def = "0"},
+    {NULL, 'o', OPT_PATH(A, out), "FILE", "the output", .def = "standard output"},
+    {"bundle", 0, OPT_PATH(A, bundle), "DIR",
+     "write a recorded bundle instead (evtelem ingest's input): NetGain CAN frames at 10 Hz "
+     "with jitter, GPS RMC+GGA at 5 Hz and anemometer MWV at 1 Hz stamped by a second "
+     "logger's clock"},
+    {"gps-offset", 0, OPT_NUM(A, gps_offset_s), "S", "that logger's clock minus the CAN logger's",
+     .lo = -25, .hi = 25, .unit = "s", .def = "2.5"},
+    {"set", 0, OPT_LIST(A, sets), "SECTION.KEY=VALUE",
+     "profile override, also written to bundle.ini (repeatable)", .max = 64},
+};
+#undef A
+
+const struct opt_cmd cmd_synth_opts = {
+    "synth", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem synth - write a synthetic measured drive with a hidden effect\n"
 "\n"
@@ -31,110 +78,42 @@ static void usage(FILE *f)
 "    voltage V, current A, power kW, energy kWh; discharge negative): GPS speed noise,\n"
 "    2 % power and current noise, elevation in whole metres, SOC in 0.1 %. Comment lines at\n"
 "    the top record the truth. The same seed writes the same file.\n"
-"\n"
-"OPTIONS\n"
-"    --vehicle PRESET|FILE   the vehicle driven\n"
-"    --effect NAME=VALUE     accessory (kW), mass (kg), headwind (m/s), rolling (N),\n"
-"                            drag_area (m^2), drivetrain, regen, capacity (fractions);\n"
-"                            default none\n"
-"    --seed N                default 1\n"
-"    --duration S            seconds, 60 to 86400, default 3600 (the residual loop wants 600 or more)\n"
-"    --speed-noise MPS       1-sigma GPS speed noise, default 0.05\n"
-"    --lowspeed-load W       an effect outside the vocabulary: a load running below 12 m/s\n"
-"    -o FILE                 output (default standard output)\n"
-"    --bundle DIR            write a recorded bundle instead (evtelem ingest's input):\n"
-"                            NetGain CAN frames at 10 Hz with jitter, GPS RMC+GGA at 5 Hz\n"
-"                            and anemometer MWV at 1 Hz stamped by a second logger's clock\n"
-"    --gps-offset S          that logger's clock minus the CAN logger's (default 2.5)\n"
-"    --set SECTION.KEY=VALUE profile override, also written to bundle.ini (repeatable)\n",
-        f);
-}
+"\n",
+    "", NULL};
 
 int cmd_synth(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"vehicle", required_argument, NULL, 'v'}, {"effect", required_argument, NULL, 'e'},
-        {"seed", required_argument, NULL, 's'},    {"duration", required_argument, NULL, 'd'},
-        {"speed-noise", required_argument, NULL, 'n'},
-        {"lowspeed-load", required_argument, NULL, 'l'},
-        {"bundle", required_argument, NULL, 'b'},  {"gps-offset", required_argument, NULL, 'g'},
-        {"set", required_argument, NULL, 'S'},
-        {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
+    struct synth_args args;
     static struct ev_vehicle veh;
-    const char *vehicle = NULL, *out = NULL, *effect = NULL, *bundle = NULL;
-    const char *sets[64];
-    int n_sets = 0;
-    double gps_offset = 2.5;
+    const char *vehicle, *out, *effect, *bundle;
+    const char **sets;
+    int n_sets;
+    double gps_offset;
     struct ev_gen_opts go;
     struct ev_gen_drive g;
     double *a = NULL, dist_mi = 0.0, energy_kwh = 0.0;
-    long duration = 3600;
+    long duration;
     char err[640];
     FILE *f = stdout;
-    int c, rc = 1;
+    int rc, first;
 
-    ev_gen_defaults(&go);
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "ho:", opts, NULL)) != -1) {
-        char *end = NULL;
-        switch (c) {
-        case 'v': vehicle = optarg; break;
-        case 'o': out = optarg; break;
-        case 'e': effect = optarg; break;
-        case 's':
-            go.seed = strtoull(optarg, &end, 10);
-            if (!*optarg || *end) {
-                fprintf(stderr, "evtelem synth: --seed '%s': not a whole number\n", optarg);
-                return 2;
-            }
-            break;
-        case 'd':
-            duration = strtol(optarg, &end, 10);
-            if (!*optarg || *end || duration < 60 || duration > 86400) {
-                fprintf(stderr, "evtelem synth: --duration '%s': 60 to 86400 s\n", optarg);
-                return 2;
-            }
-            break;
-        case 'n':
-            go.speed_noise_mps = strtod(optarg, &end);
-            if (!*optarg || *end || !(go.speed_noise_mps >= 0.0 && go.speed_noise_mps < 5.0)) {
-                fprintf(stderr, "evtelem synth: --speed-noise '%s': 0 to 5 m/s\n", optarg);
-                return 2;
-            }
-            break;
-        case 'l':
-            go.lowspeed_load_w = strtod(optarg, &end);
-            if (!*optarg || *end || !(go.lowspeed_load_w >= 0.0 && go.lowspeed_load_w < 1e5)) {
-                fprintf(stderr, "evtelem synth: --lowspeed-load '%s': 0 to 100000 W\n", optarg);
-                return 2;
-            }
-            break;
-        case 'b': bundle = optarg; break;
-        case 'g':
-            gps_offset = strtod(optarg, &end);
-            if (!*optarg || *end || !(fabs(gps_offset) <= 25.0)) {
-                fprintf(stderr, "evtelem synth: --gps-offset '%s': -25 to 25 s\n", optarg);
-                return 2;
-            }
-            break;
-        case 'S':
-            if (n_sets == 64) {
-                fputs("evtelem synth: more than 64 --set options\n", stderr);
-                return 2;
-            }
-            sets[n_sets++] = optarg;
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            fprintf(stderr, "evtelem synth: %s: unknown option or missing value\n"
-                            "Try 'evtelem synth --help'.\n", argv[optind - 1]);
-            return 2;
-        }
-    }
-    if (!vehicle || optind < argc) {
+    memset(&args, 0, sizeof(args));
+    ev_gen_defaults(&args.go);
+    args.gps_offset_s = 2.5;
+    args.duration_s = 3600;
+    if ((rc = opts_parse(&cmd_synth_opts, argc, argv, &args, &first)) != OPTS_GO_ON)
+        return rc;
+    rc = 1;
+    go = args.go;
+    vehicle = args.vehicle;
+    out = args.out;
+    effect = args.effect;
+    bundle = args.bundle;
+    sets = args.sets.v;
+    n_sets = args.sets.n;
+    gps_offset = args.gps_offset_s;
+    duration = (long)args.duration_s;
+    if (!vehicle || first < argc) {
         fprintf(stderr, "evtelem synth: %s\nTry 'evtelem synth --help'.\n",
                 vehicle ? "unexpected argument" : "--vehicle is required");
         return 2;

@@ -20,6 +20,10 @@ int cmd_collect(int argc, char **argv);
 int cmd_push(int argc, char **argv);
 
 /* Their option tables (cli/opts.h), for `evtelem --list-options` (tests/man/check.sh). */
+extern const struct opt_cmd cmd_sim_opts;
+extern const struct opt_cmd cmd_synth_opts;
+extern const struct opt_cmd cmd_fit_coastdown_opts;
+extern const struct opt_cmd cmd_fit_battery_opts;
 extern const struct opt_cmd cmd_export_opts;
 extern const struct opt_cmd cmd_report_opts;
 extern const struct opt_cmd cmd_collect_opts;
