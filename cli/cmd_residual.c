@@ -1,7 +1,6 @@
 /* cmd_residual: `evtelem residual`, the measured-data loop: residual, effects, before/after,
  * on one or several drives (drive tables, comparison files, archive sessions). */
 #include <errno.h>
-#include <getopt.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,6 +15,7 @@ extern char **environ;
 #include "drive.h"
 #include "export.h"
 #include "loop.h"
+#include "opts.h"
 #include "output.h"
 #include "plot.h"
 #include "profile.h"
@@ -26,9 +26,131 @@ extern char **environ;
 #define MAX_SETS 64
 #define MAX_DRIVES 256
 
-static void usage(FILE *f)
+enum { IN_DRIVE, IN_COMPARISON };
+
+struct residual_args {
+    const char *vehicle, *db, *pg, *vehicle_id, *plot, *apply;
+    const char *files[MAX_DRIVES];
+    int kinds[MAX_DRIVES], n_files, n_comparison;
+    long long sessions[MAX_DRIVES];
+    int n_sessions;
+    struct opt_list sets;
+    int json;
+    unsigned only; /* --effects: a bit per effect, 0 for all */
+};
+
+/* --drive and --comparison: one list in the order given */
+static int take_drive(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
 {
-    fputs(
+    struct residual_args *a = args;
+    int comparison = strcmp(o->name, "comparison") == 0;
+    if (a->n_files + a->n_sessions >= MAX_DRIVES) {
+        fprintf(stderr, "evtelem %s: more than %d drives\n", c->name, MAX_DRIVES);
+        return -1;
+    }
+    a->kinds[a->n_files] = comparison ? IN_COMPARISON : IN_DRIVE;
+    a->n_comparison += comparison;
+    a->files[a->n_files++] = v;
+    return 0;
+}
+
+static int take_db(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    struct residual_args *a = args;
+    (void)o;
+    if (a->db && strcmp(a->db, v) != 0) {
+        fprintf(stderr, "evtelem %s: give one --db (its sessions with --session)\n", c->name);
+        return -1;
+    }
+    a->db = v;
+    return 0;
+}
+
+static int take_session(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    struct residual_args *a = args;
+    int64_t x;
+    if (opt_int(c, o, v, &x) != 0)
+        return -1;
+    if (a->n_files + a->n_sessions >= MAX_DRIVES) {
+        fprintf(stderr, "evtelem %s: more than %d drives\n", c->name, MAX_DRIVES);
+        return -1;
+    }
+    a->sessions[a->n_sessions++] = x;
+    return 0;
+}
+
+static int take_effects(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    struct residual_args *a = args;
+    char list[512], *tok, *save = NULL;
+    (void)o;
+    snprintf(list, sizeof(list), "%s", v);
+    for (tok = strtok_r(list, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+        int e = ev_effect_find(tok);
+        if (e < 0) {
+            fprintf(stderr, "evtelem %s: --effects: '%s' is not an effect (accessory, mass, "
+                            "headwind, rolling, drag_area, drivetrain, regen, capacity)\n",
+                    c->name, tok);
+            return -1;
+        }
+        a->only |= 1u << e;
+    }
+    return 0;
+}
+
+#define A struct residual_args
+static const struct opt opts[] = {
+    {"vehicle", 0, OPT_STR(A, vehicle), "PRESET|FILE",
+     "the declared vehicle (profile contract: docs/profile.md); with --db or --pg it defaults "
+     "to the profile the first session ran with, and the session's profile overrides apply "
+     "first (then --set's)"},
+    {"drive", 0, OPT_FN(take_drive), "FILE",
+     "a drive table (repeatable): a CSV whose header names columns of the archive's export "
+     "vocabulary (evtelem export --format csv): time t_s, mono_ns or utc_s; speed_mps, "
+     "speed_kmh or speed_mph; elevation_m, lat, lon, heading_deg, pack_v, pack_a and power_kw "
+     "(discharge positive), energy_kwh, soc_pct, air_temp_c, pressure_kpa, wind_u_mps and "
+     "wind_v_mps (or wind_mps and wind_dir_deg, where it blows from), battery_temp_c, "
+     "motor_rpm, aux_kw. Any subset; rows may be irregular (averaged into seconds; silences "
+     "over 5 s are gaps, left out); empty cells and nan are not measured, and so is a column "
+     "that never changes. Unknown columns are listed once and ignored."},
+    {"comparison", 0, OPT_FN(take_drive), "FILE",
+     "the thesis's comparison file (ch. 5 section 3.2; repeatable): 1 Hz rows of speed mph, "
+     "elevation m, distance mi, SOC %, voltage V, current A, power kW, energy kWh; discharge "
+     "current and power negative; whitespace, tab or comma separated; header optional."},
+    {"db", 0, OPT_FN(take_db), "FILE",
+     "the evtelem archive whose sessions (--session) are read, every aligned channel directly "
+     "on the archive's own grid (the rows shadow mode ran on)"},
+    {"session", 0, OPT_FN(take_session), "N",
+     "a session of --db or --pg (repeatable)", .min = 1, .max = INT64_MAX,
+     .why = "a session id"},
+    {"pg", 0, OPT_STR(A, pg), "CONNINFO",
+     "sessions of the fleet's central archive (PostgreSQL; a libpq CONNINFO such as "
+     "'host=hq dbname=evtelem') with --vehicle-id ID and --session N: evtelem push's "
+     "full-rate rows read as --db reads a car's, else the 1 Hz snapshots evtelem collect "
+     "stored (docs/fleet.md); not with --db"},
+    {"vehicle-id", 0, OPT_STR(A, vehicle_id), "ID", "the car in the central archive (--pg)"},
+    {"json", 0, OPT_FLAG(A, json), NULL,
+     "one JSON object: identified (effect, value, unit, ambiguous_with), reason, before, "
+     "after, evaluation, candidates, effects and drives (docs/residual.md)"},
+    {"json-extended", 0, OPT_FLAG(A, json), NULL,
+     "the same with uncertainties, BIC and the residual's statistics", .set = 2},
+    {"plot", 0, OPT_PATH(A, plot), "FILE.svg|.png",
+     "the first drive's residual against time and against the most correlated signal, before "
+     "and after (PNG through rsvg-convert, librsvg2-bin)"},
+    {"apply", 0, OPT_PATH(A, apply), "FILE.ini",
+     "write a profile: the vehicle with every named effect (a switching load as its share of "
+     "the drive); nothing when none is named"},
+    {"effects", 0, OPT_FN(take_effects), "NAME,...",
+     "consider only these effects (on a chassis dyno, for instance, there is no wind and the "
+     "road load is set: drivetrain,regen,accessory)"},
+    {"set", 0, OPT_LIST(A, sets), "SECTION.KEY=VALUE", "override a profile key (repeatable)",
+     .max = MAX_SETS},
+};
+#undef A
+
+const struct opt_cmd cmd_residual_opts = {
+    "residual", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem residual - find what the model lacks on measured drives\n"
 "\n"
@@ -53,50 +175,7 @@ static void usage(FILE *f)
 "    others. An effect is named only when the data support it (BIC), it improves the held-out\n"
 "    error, and its value is physical; effects the data cannot tell apart are reported as\n"
 "    ambiguous. Otherwise the answer is none, with the reason. See docs/residual.md.\n"
-"\n"
-"OPTIONS\n"
-"    --vehicle PRESET|FILE   the declared vehicle (profile contract: docs/profile.md); with\n"
-"                            --db or --pg it defaults to the profile the first session ran\n"
-"                            with, and the session's profile overrides apply first (then\n"
-"                            --set's)\n"
-"    --drive FILE            a drive table (repeatable): a CSV whose header names columns of\n"
-"                            the archive's export vocabulary (evtelem export --format csv):\n"
-"                            time t_s, mono_ns or utc_s; speed_mps, speed_kmh or speed_mph;\n"
-"                            elevation_m, lat, lon, heading_deg, pack_v, pack_a and power_kw\n"
-"                            (discharge positive), energy_kwh, soc_pct, air_temp_c,\n"
-"                            pressure_kpa, wind_u_mps and wind_v_mps (or wind_mps and\n"
-"                            wind_dir_deg, where it blows from), battery_temp_c, motor_rpm,\n"
-"                            aux_kw. Any subset; rows may be irregular (averaged into\n"
-"                            seconds; silences over 5 s are gaps, left out); empty cells and\n"
-"                            nan are not measured, and so is a column that never changes.\n"
-"                            Unknown columns are listed once and ignored.\n"
-"    --comparison FILE       the thesis's comparison file (ch. 5 section 3.2; repeatable): 1 Hz\n"
-"                            rows of speed mph, elevation m, distance mi, SOC %, voltage V,\n"
-"                            current A, power kW, energy kWh; discharge current and power\n"
-"                            negative; whitespace, tab or comma separated; header optional.\n"
-"    --db FILE --session N   sessions of the evtelem archive (--session repeatable), every\n"
-"                            aligned channel read directly on the archive's own grid (the\n"
-"                            rows shadow mode ran on)\n"
-"    --pg CONNINFO --vehicle-id ID --session N\n"
-"                            sessions of the fleet's central archive (PostgreSQL; a libpq\n"
-"                            CONNINFO such as 'host=hq dbname=evtelem'): evtelem push's\n"
-"                            full-rate rows read as --db reads a car's, else the 1 Hz\n"
-"                            snapshots evtelem collect stored (docs/fleet.md); not with --db\n"
-"    --json                  one JSON object: identified (effect, value, unit,\n"
-"                            ambiguous_with), reason, before, after, evaluation, candidates,\n"
-"                            effects and drives (docs/residual.md)\n"
-"    --json-extended         the same with uncertainties, BIC and the residual's statistics\n"
-"    --plot FILE.svg|.png    the first drive's residual against time and against the most\n"
-"                            correlated signal, before and after (PNG through rsvg-convert,\n"
-"                            librsvg2-bin)\n"
-"    --apply FILE.ini        write a profile: the vehicle with every named effect (a switching\n"
-"                            load as its share of the drive); nothing when none is named\n"
-"    --effects NAME,...      consider only these effects (on a chassis dyno, for instance,\n"
-"                            there is no wind and the road load is set: drivetrain,regen,\n"
-"                            accessory)\n"
-"    --set SECTION.KEY=VALUE override a profile key (repeatable)\n"
-"    -h, --help              this help\n"
-"\n"
+"\n",
 "EXIT STATUS\n"
 "    0 analysed (whether or not an effect was found), 1 bad input (also a drive with nothing\n"
 "    measured to compare the model with), 2 usage error.\n"
@@ -106,8 +185,7 @@ static void usage(FILE *f)
 "    evtelem residual --vehicle gmc-jimmy --comparison drive.txt\n"
 "    evtelem residual --vehicle tesla-model3 --drive mon.csv --drive tue.csv --drive wed.csv \\\n"
 "        --apply calibrated.ini\n",
-        f);
-}
+    NULL};
 
 static const char *name_of(int e)
 {
@@ -529,28 +607,16 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
     return 0;
 }
 
-enum { IN_DRIVE, IN_COMPARISON };
-
 int cmd_residual(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"vehicle", required_argument, NULL, 'v'}, {"comparison", required_argument, NULL, 'c'},
-        {"drive", required_argument, NULL, 'D'},
-        {"db", required_argument, NULL, 'd'},      {"session", required_argument, NULL, 'n'},
-        {"json", no_argument, NULL, 'j'},          {"plot", required_argument, NULL, 'p'},
-        {"json-extended", no_argument, NULL, 'J'},
-        {"apply", required_argument, NULL, 'a'},   {"set", required_argument, NULL, 'S'},
-        {"effects", required_argument, NULL, 'E'},
-        {"pg", required_argument, NULL, 'g'},      {"vehicle-id", required_argument, NULL, 'i'},
-        {"help", no_argument, NULL, 'h'},          {NULL, 0, NULL, 0}};
-    const char *vehicle = NULL, *db = NULL, *plot = NULL, *apply = NULL;
-    const char *pg = NULL, *vehicle_id = NULL; /* --pg: the central archive instead of --db */
-    const char *files[MAX_DRIVES];
-    int kinds[MAX_DRIVES], n_files = 0, n_comparison = 0;
-    long long sessions[MAX_DRIVES];
-    int n_sessions = 0;
-    const char *sets[MAX_SETS];
-    int n_sets = 0, json = 0, c, rc = 1;
+    static struct residual_args a;
+    const char *vehicle, *db, *plot, *apply;
+    const char *pg, *vehicle_id; /* --pg: the central archive instead of --db */
+    const char *const *files = a.files;
+    const int *kinds = a.kinds;
+    const long long *sessions = a.sessions;
+    const char **sets = a.sets.v;
+    int n_files, n_comparison, n_sessions, n_sets, json, rc, first;
     size_t nd = 0;
     static struct ev_vehicle veh;
     struct drive *drv = NULL;
@@ -561,83 +627,24 @@ int cmd_residual(int argc, char **argv)
     struct ev_loop_report rep;
     char err[1024], evaluation[256], session_profile[512], what[700];
     char *session_sets_buf = NULL;
-    unsigned only = 0;
+    unsigned only;
 
-    optind = 1;
-    opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'v': vehicle = optarg; break;
-        case 'c':
-        case 'D':
-            if (n_files + n_sessions >= MAX_DRIVES) {
-                fprintf(stderr, "evtelem residual: more than %d drives\n", MAX_DRIVES);
-                return 2;
-            }
-            kinds[n_files] = c == 'c' ? IN_COMPARISON : IN_DRIVE;
-            n_comparison += c == 'c';
-            files[n_files++] = optarg;
-            break;
-        case 'd':
-            if (db && strcmp(db, optarg) != 0) {
-                fputs("evtelem residual: give one --db (its sessions with --session)\n", stderr);
-                return 2;
-            }
-            db = optarg;
-            break;
-        case 'g': pg = optarg; break;
-        case 'i': vehicle_id = optarg; break;
-        case 'n': {
-            char *end;
-            /* (getopt sets optarg for an option with a required argument; the analyzer keeps
-             * it NULL from its declaration) */
-            long long x = strtoll(optarg, &end, 10); // NOLINT(clang-analyzer-core.NonNullParamChecker)
-            if (end == optarg || *end || x < 1) {
-                fprintf(stderr, "evtelem residual: --session '%s': a session id\n", optarg);
-                return 2;
-            }
-            if (n_files + n_sessions >= MAX_DRIVES) {
-                fprintf(stderr, "evtelem residual: more than %d drives\n", MAX_DRIVES);
-                return 2;
-            }
-            sessions[n_sessions++] = x;
-            break;
-        }
-        case 'E': {
-            char list[512], *tok, *save = NULL;
-            snprintf(list, sizeof(list), "%s", optarg);
-            for (tok = strtok_r(list, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
-                int e = ev_effect_find(tok);
-                if (e < 0) {
-                    fprintf(stderr, "evtelem residual: --effects: '%s' is not an effect (accessory, "
-                                    "mass, headwind, rolling, drag_area, drivetrain, regen, "
-                                    "capacity)\n", tok);
-                    return 2;
-                }
-                only |= 1u << e;
-            }
-            break;
-        }
-        case 'j': json = 1; break;
-        case 'J': json = 2; break;
-        case 'p': plot = optarg; break;
-        case 'a': apply = optarg; break;
-        case 'S':
-            if (n_sets == MAX_SETS) {
-                fprintf(stderr, "evtelem residual: more than %d --set options\n", MAX_SETS);
-                return 2;
-            }
-            sets[n_sets++] = optarg;
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            fprintf(stderr, "evtelem residual: %s: unknown option or missing value\n"
-                            "Try 'evtelem residual --help'.\n", argv[optind - 1]);
-            return 2;
-        }
-    }
+    memset(&a, 0, sizeof(a));
+    if ((rc = opts_parse(&cmd_residual_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    rc = 1;
+    vehicle = a.vehicle;
+    db = a.db;
+    plot = a.plot;
+    apply = a.apply;
+    pg = a.pg;
+    vehicle_id = a.vehicle_id;
+    n_files = a.n_files;
+    n_comparison = a.n_comparison;
+    n_sessions = a.n_sessions;
+    n_sets = a.sets.n;
+    json = a.json;
+    only = a.only;
     if ((pg && (db || !vehicle_id)) || (vehicle_id && !pg)) {
         fputs("evtelem residual: --pg CONNINFO and --vehicle-id ID go together, instead of --db\n",
               stderr);
@@ -645,9 +652,9 @@ int cmd_residual(int argc, char **argv)
     }
     if (pg)
         db = pg; /* the checks and the profile below apply to either archive */
-    if (optind < argc || (n_files == 0 && !db) || (!vehicle && !db)) {
+    if (first < argc || (n_files == 0 && !db) || (!vehicle && !db)) {
         fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
-                optind < argc ? "unexpected argument"
+                first < argc ? "unexpected argument"
                 : n_files == 0 && !db
                     ? "give exactly one of --comparison and --db, or --drive FILE (repeatable)"
                     : n_comparison ? "--vehicle is required with --comparison"

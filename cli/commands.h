@@ -21,6 +21,7 @@ int cmd_push(int argc, char **argv);
 
 /* Their option tables (cli/opts.h), for `evtelem --list-options` (tests/man/check.sh). */
 extern const struct opt_cmd cmd_sim_opts;
+extern const struct opt_cmd cmd_residual_opts;
 extern const struct opt_cmd cmd_synth_opts;
 extern const struct opt_cmd cmd_fit_coastdown_opts;
 extern const struct opt_cmd cmd_fit_battery_opts;

@@ -26,6 +26,7 @@ static const struct {
 /* Every option table, for `evtelem --list-options` (tests/man/check.sh; not in --help). */
 static const struct opt_cmd *const tables[] = {
     &cmd_sim_opts,
+    &cmd_residual_opts,
     &cmd_synth_opts,
     &cmd_fit_coastdown_opts,
     &cmd_fit_battery_opts,
