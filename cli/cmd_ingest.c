@@ -1,5 +1,4 @@
 /* cmd_ingest: `evtelem ingest` (a recorded bundle into the archive) and `evtelem sessions`. */
-#include <getopt.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -14,13 +13,124 @@
 #include "commands.h"
 #include "pipeline.h"
 #include "ingest.h"
+#include "opts.h"
 #include "output.h"
 #include "publish.h"
 #include "store.h"
 
-static void usage(FILE *f)
+struct ingest_args {
+    struct ingest_opts io;
+    struct publish_opts po;
+    struct store_opts so;
+    char host[256];
+    double quota_mb;      /* 0: none */
+    double start_after_s; /* below 0: not given */
+    int no_progress;
+};
+
+static int mqtt(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
 {
-    fputs(
+    struct ingest_args *a = args;
+    if (args_host_port(c->name, o->name, v, a->host, sizeof(a->host), &a->po.port) != 0)
+        return -1;
+    a->po.host = a->host;
+    return 0;
+}
+
+/* --topic-root and --vehicle-id: a publish topic takes no wildcards; quotes would break the
+ * JSON that names it */
+static int topic(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    struct ingest_args *a = args;
+    if (!*v || strlen(v) > 200 || strpbrk(v, "#+\"\\"))
+        return opt_refuse(c, o, v, "1 to 200 characters, none of # + \" \\");
+    *(strcmp(o->name, "topic-root") == 0 ? &a->po.root : &a->po.vehicle_id) = v;
+    return 0;
+}
+
+static int session_name(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    (void)o;
+    if (!*v || strlen(v) > 200) {
+        fprintf(stderr, "evtelem %s: --name: 1 to 200 characters\n", c->name);
+        return -1;
+    }
+    ((struct ingest_args *)args)->io.name = v;
+    return 0;
+}
+
+static int ha_discovery(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    if (v && (!*v || strlen(v) > 100 || strpbrk(v, "#+")))
+        return opt_refuse(c, o, v, "a topic prefix without wildcards");
+    ((struct ingest_args *)args)->po.ha_prefix = v ? v : "homeassistant";
+    return 0;
+}
+
+static int realtime(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
+{
+    (void)c, (void)o, (void)v;
+    ((struct ingest_args *)args)->io.speed = 1.0; /* as --speed 1: the later of the two wins */
+    return 0;
+}
+
+#define A struct ingest_args
+static const struct opt opts[] = {
+    {"db", 0, OPT_PATH(A, so.path), "FILE", "the archive"},
+    {"vehicle", 0, OPT_STR(A, io.vehicle), "SPEC", "the vehicle profile",
+     .def = "bundle.ini's, else vw-beetle"},
+    {"grid-hz", 0, OPT_NUM(A, io.grid_hz), "HZ", "the alignment grid", .lo = 1, .hi = 100,
+     .unit = "Hz", .def = "10"},
+    {"raw", 0, OPT_FLAG(A, io.keep_raw), NULL, "also store the raw frames"},
+    {"quota-mb", 0, OPT_NUM(A, quota_mb), "MB",
+     "cap the archive's size; the oldest sessions make way", .lo = 1, .hi = 1e9, .unit = "MB",
+     .def = "the disk", .why = "1 to 1000000000 (MB)"},
+    {"name", 0, OPT_FN(session_name), "NAME", "name the session, as evtelem sessions shows it",
+     .def = "bundle.ini's name"},
+    {"no-progress", 0, OPT_FLAG(A, no_progress), NULL,
+     "no progress bar (none is drawn unless stderr is a terminal)"},
+    {"mqtt", 0, OPT_FN(mqtt), "HOST:PORT",
+     "publish as it goes (topics in docs/pipeline.md): a snapshot per second at QoS 1 through "
+     "the archive's outbox (nothing lost while the broker is away), retained state/ and model/ "
+     "values, events, the session summary"},
+    {"topic-root", 0, OPT_FN(topic), "T", "the topics' root", .def = "evtelem/<vehicle id>"},
+    {"vehicle-id", 0, OPT_FN(topic), "ID", "the vehicle id in the default root and client id",
+     .def = "car"},
+    {"mqtt-user", 0, OPT_STR(A, po.username), "U", "the broker's user name (with --mqtt-password)"},
+    {"mqtt-password", 0, OPT_STR(A, po.password), "P", "its password"},
+    {"mqtt-cafile", 0, OPT_PATH(A, po.cafile), "F", "TLS to the broker with F as the CA"},
+    {"ha-discovery", 0, OPT_FN(ha_discovery), "PREFIX",
+     "publish Home Assistant discovery configs (retained, on every connect) under PREFIX for "
+     "the state/ and model/ values", .flags = OPTF_OPTIONAL, .def = "homeassistant"},
+    {"realtime", 0, OPT_FN(realtime), NULL, "pace the replay at the recorded speed"},
+    {"speed", 0, OPT_NUM(A, io.speed), "X", "pace it at X times the recorded speed", .lo = 0,
+     .hi = 10000, .flags = OPTF_ABOVE},
+    {"split", 0, OPT_FLAG(A, io.split), NULL,
+     "apply the live daemon's session rules instead of one session: a session starts when the "
+     "car has been active (moving above 0.5 m/s, or the controller on the CAN) for "
+     "--start-after seconds and ends when it has been inactive for --stop-after seconds; rows "
+     "between sessions are not stored"},
+    {"start-after", 0, OPT_NUM(A, start_after_s), "S", "with --split", .lo = 0, .hi = 10,
+     .unit = "s", .def = "3"},
+    {"stop-after", 0, OPT_NUM(A, io.stop_after_s), "S", "with --split", .lo = 1, .hi = 3600,
+     .unit = "s", .def = "300"},
+    {"force", 0, OPT_FLAG(A, io.force), NULL,
+     "store the bundle even if the archive holds it completely already. Without it, a bundle "
+     "(identified by a hash of its files' names, sizes and contents) stored completely before "
+     "is not stored again: ingest says so and exits 0. An interrupted or truncated session of "
+     "the same bundle is deleted once the bundle has been stored whole (not with --force, "
+     "which replaces nothing). The options (--vehicle, --grid-hz, --split, ...) are not part "
+     "of the identity: give --force to store the same bundle again with other ones."},
+    {"in-memory", 0, OPT_FLAG(A, io.in_memory), NULL,
+     "read the logs whole into memory before aligning them. By default they are read twice, a "
+     "scan and then a stream a little ahead of the grid, so memory stays a few MB on a drive "
+     "of any length; logs out of time order (clock steps) or a channel fed by two logs are "
+     "read whole and sorted anyway. Both ways store the same rows."},
+};
+#undef A
+
+const struct opt_cmd cmd_ingest_opts = {
+    "ingest", opts, OPT_N(opts),
 "NAME\n"
 "    evtelem ingest - run a recorded drive through the pipeline into the archive\n"
 "\n"
@@ -41,43 +151,7 @@ static void usage(FILE *f)
 "    new session of the SQLite archive FILE (created if absent), or with --split as one\n"
 "    session per drive found by the automatic start/stop rules. Prints each session's summary.\n"
 "    The bundle format is described in pipeline/ingest.h and docs/pipeline.md.\n"
-"\n"
-"OPTIONS\n"
-"    --db FILE        the archive\n"
-"    --vehicle SPEC   the vehicle profile (default: bundle.ini's, else vw-beetle)\n"
-"    --grid-hz HZ     alignment grid, 1 to 100 (default 10)\n"
-"    --raw            also store the raw frames\n"
-"    --quota-mb MB    cap the archive's size, 1 to 10^9 MB (oldest sessions make way);\n"
-"                     default: the disk\n"
-"    --name NAME      name the session (shown by evtelem sessions; default bundle.ini's name)\n"
-"    --no-progress    no progress bar (none is drawn unless stderr is a terminal)\n"
-"    --mqtt HOST:PORT publish as it goes (topics in docs/pipeline.md): a snapshot per second\n"
-"                     at QoS 1 through the archive's outbox (nothing lost while the broker is\n"
-"                     away), retained state/ and model/ values, events, the session summary\n"
-"    --topic-root T   default evtelem/<vehicle id>; --vehicle-id ID defaults to car\n"
-"    --ha-discovery[=PREFIX]\n"
-"                     publish Home Assistant discovery configs (retained, on every connect)\n"
-"                     under PREFIX (default homeassistant) for the state/ and model/ values\n"
-"    --realtime       pace the replay at the recorded speed; --speed X at X times it\n"
-"    --split          apply the live daemon's session rules instead of one session: a session\n"
-"                     starts when the car has been active (moving above 0.5 m/s, or the\n"
-"                     controller on the CAN) for --start-after seconds (default 3) and ends\n"
-"                     when it has been inactive for --stop-after seconds (default 300); rows\n"
-"                     between sessions are not stored\n"
-"    --force          store the bundle even if the archive holds it completely already.\n"
-"                     Without it, a bundle (identified by a hash of its files' names, sizes\n"
-"                     and contents) stored completely before is not stored again: ingest says\n"
-"                     so and exits 0. An interrupted or truncated session of the same bundle is\n"
-"                     deleted once the bundle has been stored whole (not with --force, which\n"
-"                     replaces nothing). The options (--vehicle, --grid-hz, --split, ...) are\n"
-"                     not part of the identity: give --force to store the same bundle again\n"
-"                     with other ones.\n"
-"    --in-memory      read the logs whole into memory before aligning them. By default they\n"
-"                     are read twice, a scan and then a stream a little ahead of the grid, so\n"
-"                     memory stays a few MB on a drive of any length; logs out of time order\n"
-"                     (clock steps) or a channel fed by two logs are read whole and sorted\n"
-"                     anyway. Both ways store the same rows.\n"
-"\n"
+"\n",
 "INTERRUPTION\n"
 "    SIGINT (Ctrl-C) or SIGTERM stops the ingest after the batch it is writing: the session\n"
 "    is closed with state 'interrupted' (evtelem sessions shows it), its extent and summary\n"
@@ -91,8 +165,7 @@ static void usage(FILE *f)
 "    0 ingested (bad lines are counted and reported with file:line), 1 failure (also when the\n"
 "    archive was full and no closed session was left to delete: the session is stored as\n"
 "    'truncated'), 2 usage, 130 stopped by SIGINT, 143 by SIGTERM.\n",
-        f);
-}
+    NULL};
 
 static volatile sig_atomic_t stop_signal;
 
@@ -124,131 +197,35 @@ static void print_session(void *ctx, const struct pipeline_session *s)
 int cmd_ingest(int argc, char **argv)
 {
     struct closed closed = {NULL, 0, 0};
-    static const struct option opts[] = {
-        {"db", required_argument, NULL, 'd'},      {"vehicle", required_argument, NULL, 'v'},
-        {"grid-hz", required_argument, NULL, 'g'}, {"raw", no_argument, NULL, 'r'},
-        {"quota-mb", required_argument, NULL, 'q'}, {"no-progress", no_argument, NULL, 'n'},
-        {"mqtt", required_argument, NULL, 'm'},    {"topic-root", required_argument, NULL, 't'},
-        {"vehicle-id", required_argument, NULL, 'i'}, {"mqtt-user", required_argument, NULL, 'u'},
-        {"mqtt-password", required_argument, NULL, 'p'}, {"mqtt-cafile", required_argument, NULL, 'c'},
-        {"realtime", no_argument, NULL, 'R'},      {"speed", required_argument, NULL, 's'},
-        {"name", required_argument, NULL, 'N'},    {"ha-discovery", optional_argument, NULL, 'H'},
-        {"split", no_argument, NULL, 'S'},         {"start-after", required_argument, NULL, 'A'},
-        {"stop-after", required_argument, NULL, 'B'}, {"force", no_argument, NULL, 'F'},
-        {"in-memory", no_argument, NULL, 'M'},     {"help", no_argument, NULL, 'h'},
-        {NULL, 0, NULL, 0}};
-    struct ingest_opts io = {NULL, NULL, 10.0, 0, 1, NULL, 0.0, NULL, 0, 0.0, 0.0, print_session,
-                             NULL, NULL, 0, 0};
-    struct publish_opts po = {NULL, 1883, NULL, "car", NULL, NULL, NULL, 30, 100, 100000, NULL};
-    char host[256];
+    struct ingest_args a = {.io = {.grid_hz = 10.0, .progress = 1, .on_session = print_session},
+                            .po = {.port = 1883, .vehicle_id = "car", .keepalive_s = 30,
+                                   .max_inflight = 100, .outbox_max = 100000},
+                            .start_after_s = -1.0};
+    struct ingest_opts io;
+    struct publish_opts po;
+    struct store_opts so;
     long long mq_acked = -1, mq_dropped = 0, mq_left = 0;
-    struct store_opts so = {NULL, 0, 0, 0};
     struct ingest_summary sum;
     struct store *st;
     char err[1024];
-    int c, rc;
+    int rc, first;
 
-    optind = 1;
-    opterr = 0;
-    /* --ha-discovery's value is optional, so its case tests optarg for NULL; the analyzer then
-     * keeps that NULL into the next option (it does not know getopt_long sets optarg) */
-    // NOLINTBEGIN(clang-analyzer-core.NonNullParamChecker,clang-analyzer-core.NullDereference)
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-        char *end;
-        switch (c) {
-        case 'd': so.path = optarg; break;
-        case 'v': io.vehicle = optarg; break;
-        case 'g':
-            io.grid_hz = strtod(optarg, &end);
-            if (end == optarg || *end || !(io.grid_hz >= 1.0 && io.grid_hz <= 100.0)) {
-                fprintf(stderr, "evtelem ingest: --grid-hz '%s': 1 to 100\n", optarg);
-                return 2;
-            }
-            break;
-        case 'r': io.keep_raw = 1; break;
-        case 'q': {
-            /* checked as a double first: 1e13 or nan would overflow the int64 conversion */
-            double mb = strtod(optarg, &end);
-            if (end == optarg || *end || !(mb >= 1.0 && mb <= 1e9)) {
-                fprintf(stderr, "evtelem ingest: --quota-mb '%s': 1 to 1000000000 (MB)\n",
-                        optarg);
-                return 2;
-            }
-            so.quota_bytes = (int64_t)(mb * 1048576.0);
-            break;
-        }
-        case 'n': io.progress = 0; break;
-        case 'm':
-            if (args_host_port("ingest", "mqtt", optarg, host, sizeof(host), &po.port) != 0)
-                return 2;
-            po.host = host;
-            break;
-        case 't':
-        case 'i':
-            /* a publish topic takes no wildcards; quotes would break the JSON that names it */
-            if (!*optarg || strlen(optarg) > 200 || strpbrk(optarg, "#+\"\\")) {
-                fprintf(stderr, "evtelem ingest: --%s '%s': 1 to 200 characters, none of # + \" \\\n",
-                        c == 't' ? "topic-root" : "vehicle-id", optarg);
-                return 2;
-            }
-            *(c == 't' ? &po.root : &po.vehicle_id) = optarg;
-            break;
-        case 'u': po.username = optarg; break;
-        case 'p': po.password = optarg; break;
-        case 'c': po.cafile = optarg; break;
-        case 'N':
-            if (!*optarg || strlen(optarg) > 200) {
-                fputs("evtelem ingest: --name: 1 to 200 characters\n", stderr);
-                return 2;
-            }
-            io.name = optarg;
-            break;
-        case 'H':
-            if (optarg && (!*optarg || strlen(optarg) > 100 || strpbrk(optarg, "#+"))) {
-                fprintf(stderr, "evtelem ingest: --ha-discovery '%s': a topic prefix without "
-                                "wildcards\n", optarg);
-                return 2;
-            }
-            po.ha_prefix = optarg ? optarg : "homeassistant";
-            break;
-        case 'S': io.split = 1; break;
-        case 'F': io.force = 1; break;
-        case 'M': io.in_memory = 1; break;
-        case 'A':
-        case 'B': {
-            double x = strtod(optarg, &end);
-            if (end == optarg || *end || !(x >= 0.0 && x <= (c == 'A' ? 10.0 : 3600.0)) ||
-                (c == 'B' && x < 1.0)) {
-                fprintf(stderr, "evtelem ingest: --%s '%s': seconds, %s\n",
-                        c == 'A' ? "start-after" : "stop-after", optarg,
-                        c == 'A' ? "0 to 10" : "1 to 3600");
-                return 2;
-            }
-            *(c == 'A' ? &io.start_after_s : &io.stop_after_s) = c == 'A' && x == 0.0 ? 1e-9 : x;
-            break;
-        }
-        case 'R': io.speed = 1.0; break;
-        case 's':
-            io.speed = strtod(optarg, &end);
-            if (end == optarg || *end || !(io.speed > 0.0 && io.speed <= 10000.0)) {
-                fprintf(stderr, "evtelem ingest: --speed '%s': above 0, at most 10000\n", optarg);
-                return 2;
-            }
-            break;
-        case 'h': usage(stdout); return 0;
-        default:
-            fprintf(stderr, "evtelem ingest: %s: unknown option or missing value\n"
-                            "Try 'evtelem ingest --help'.\n", argv[optind - 1]);
-            return 2;
-        }
-    }
-    // NOLINTEND(clang-analyzer-core.NonNullParamChecker,clang-analyzer-core.NullDereference)
-    if (optind + 1 != argc || !so.path) {
+    if ((rc = opts_parse(&cmd_ingest_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    io = a.io;
+    po = a.po;
+    so = a.so;
+    io.progress = !a.no_progress;
+    /* checked as a double first: 1e13 or nan would overflow the int64 conversion */
+    so.quota_bytes = (int64_t)(a.quota_mb * 1048576.0);
+    /* 0 s is a start as soon as the car is active, not the default (io's 0) */
+    io.start_after_s = a.start_after_s < 0.0 ? 0.0 : a.start_after_s == 0.0 ? 1e-9 : a.start_after_s;
+    if (first + 1 != argc || !so.path) {
         fprintf(stderr, "evtelem ingest: %s\nTry 'evtelem ingest --help'.\n",
                 !so.path ? "--db is required" : "give exactly one BUNDLE folder");
         return 2;
     }
-    io.bundle = argv[optind];
+    io.bundle = argv[first];
     io.ctx = &closed;
     if ((io.start_after_s > 0.0 || io.stop_after_s > 0.0) && !io.split) {
         fputs("evtelem ingest: --start-after and --stop-after go with --split\n", stderr);
@@ -388,40 +365,55 @@ int cmd_ingest(int argc, char **argv)
     return 0;
 }
 
+struct sessions_args {
+    const char *db;
+    int json;
+};
+
+#define SESSIONS_USAGE "usage: evtelem sessions --db FILE [--json]\n"
+
+#define A struct sessions_args
+static const struct opt sessions_opts[] = {
+    {"db", 0, OPT_PATH(A, db), "FILE", "the archive"},
+    {"json", 0, OPT_FLAG(A, json), NULL,
+     "one array of objects with the keys id, start_utc_s, duration_s, vehicle, source, name, "
+     "state, samples (null where unknown)"},
+};
+#undef A
+
+const struct opt_cmd cmd_sessions_opts = {
+    "sessions", sessions_opts, OPT_N(sessions_opts),
+    SESSIONS_USAGE "\n"
+    "One line per session of the archive, tab-separated: id, start (UTC epoch s when known, "
+    "else -), duration ('open' while open; followed by the state when it is not complete: "
+    "'1872 s interrupted'), vehicle, source, name.\n"
+    "State: open (being written), complete, truncated (the archive was full: some rows were "
+    "not stored), interrupted (SIGINT, SIGTERM, kill -9 or a power cut: its extent and summary "
+    "come from the rows it holds), deleting (retention is deleting it).\n\n",
+    "Exit status: 0; 1 when FILE is not an evtelem archive (another application's database, a "
+    "newer schema, not SQLite), is damaged, or a read fails part way (the list printed is then "
+    "incomplete); 2 usage.\n",
+    NULL};
+
 int cmd_sessions(int argc, char **argv)
 {
-    static const char *const usage_line = "usage: evtelem sessions --db FILE [--json]\n";
+    struct sessions_args a = {0};
     sqlite3 *db;
     sqlite3_stmt *q;
-    const char *path = NULL;
+    const char *path;
     char err[1024];
-    int rc, json = 0, n = 0, has_state;
+    int rc, json, first, n = 0, has_state;
 
-    for (int i = 1; i < argc; i++) {
-        if (strcmp(argv[i], "--db") == 0 && i + 1 < argc)
-            path = argv[++i];
-        else if (strcmp(argv[i], "--json") == 0)
-            json = 1;
-        else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-            printf("%s\nOne line per session of the archive, tab-separated: id, start (UTC epoch "
-                   "s when known, else -), duration ('open' while open; followed by the state "
-                   "when it is not complete: '1872 s interrupted'), vehicle, source, name.\n"
-                   "State: open (being written), complete, truncated (the archive was full: "
-                   "some rows were not stored), interrupted (SIGINT, SIGTERM, kill -9 or a "
-                   "power cut: its extent and summary come from the rows it holds), deleting "
-                   "(retention is deleting it).\n--json: one array of objects with the keys "
-                   "id, start_utc_s, duration_s, vehicle, source, name, state, samples (null "
-                   "where unknown).\n\nExit status: 0; 1 when FILE is not an evtelem archive (another "
-                   "application's database, a newer schema, not SQLite), is damaged, or a read "
-                   "fails part way (the list printed is then incomplete); 2 usage.\n", usage_line);
-            return 0;
-        } else {
-            fprintf(stderr, "evtelem sessions: unexpected '%s'\n%s", argv[i], usage_line);
-            return 2;
-        }
+    if ((rc = opts_parse(&cmd_sessions_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    if (first < argc) {
+        fprintf(stderr, "evtelem sessions: unexpected '%s'\n%s", argv[first], SESSIONS_USAGE);
+        return 2;
     }
+    path = a.db;
+    json = a.json;
     if (!path) {
-        fputs(usage_line, stderr);
+        fputs(SESSIONS_USAGE, stderr);
         return 2;
     }
     if (archive_open_ro(path, &db, err, sizeof(err)) != 0) {

@@ -25,6 +25,8 @@ extern const struct opt_cmd cmd_residual_opts;
 extern const struct opt_cmd cmd_synth_opts;
 extern const struct opt_cmd cmd_fit_coastdown_opts;
 extern const struct opt_cmd cmd_fit_battery_opts;
+extern const struct opt_cmd cmd_ingest_opts;
+extern const struct opt_cmd cmd_sessions_opts;
 extern const struct opt_cmd cmd_export_opts;
 extern const struct opt_cmd cmd_report_opts;
 extern const struct opt_cmd cmd_collect_opts;

@@ -30,6 +30,8 @@ static const struct opt_cmd *const tables[] = {
     &cmd_synth_opts,
     &cmd_fit_coastdown_opts,
     &cmd_fit_battery_opts,
+    &cmd_ingest_opts,
+    &cmd_sessions_opts,
     &cmd_export_opts,
     &cmd_report_opts,
     &cmd_collect_opts,
