@@ -10,8 +10,31 @@
 
 #include "commands.h"
 #include "decoders.h"
+#include "opts.h"
 
-static const char decode_help[] =
+struct decode_args {
+    const char *dbc;
+    int obd, json, prune, single;
+};
+
+#define A struct decode_args
+static const struct opt opts[] = {
+    {"dbc", 0, OPT_PATH(A, dbc), "FILE",
+     "The DBC database. Load errors are reported as FILE:LINE:COLUMN."},
+    {"obd", 0, OPT_FLAG(A, obd), NULL,
+     "Also reassemble ISO 15765-2 traffic on the OBD-II ids (0x7DF, 0x7E0-0x7EF, 0x18DB33F1, "
+     "0x18DAxxF1, 0x18DAF1xx) and decode SAE J1979 mode 01 replies; requests of another "
+     "tester are shown too. These ids are then not looked up in the DBC. --dbc may be left "
+     "out with --obd."},
+    {"json", 0, OPT_FLAG(A, json), NULL, "One JSON object per decoded frame and line (see OUTPUT)."},
+    {"prune", 0, OPT_FLAG(A, prune), NULL,
+     "Shorten choice names by their common prefix (cantools --prune)."},
+    {"single-line", 0, OPT_FLAG(A, single), NULL, "Text view: the message on the frame's line."},
+};
+#undef A
+
+const struct opt_cmd cmd_decode_opts = {
+    "decode", opts, OPT_N(opts),
     "NAME\n"
     "    evtelem decode - decode a candump log with a DBC file (and OBD-II)\n"
     "\n"
@@ -35,18 +58,7 @@ static const char decode_help[] =
     "        vcan0  0C8   [8]  F0 00 00 00 00 00 00 00\n"
     "    Blank lines and lines starting with '#' are comments. Other lines are echoed\n"
     "    (text) or reported as errors (JSON).\n"
-    "\n"
-    "OPTIONS\n"
-    "    --dbc FILE     The DBC database. Load errors are reported as FILE:LINE:COLUMN.\n"
-    "    --obd          Also reassemble ISO 15765-2 traffic on the OBD-II ids (0x7DF,\n"
-    "                   0x7E0-0x7EF, 0x18DB33F1, 0x18DAxxF1, 0x18DAF1xx) and decode SAE J1979\n"
-    "                   mode 01 replies; requests of another tester are shown too. These ids\n"
-    "                   are then not looked up in the DBC. --dbc may be left out with --obd.\n"
-    "    --json         One JSON object per decoded frame and line (see OUTPUT).\n"
-    "    --prune        Shorten choice names by their common prefix (cantools --prune).\n"
-    "    --single-line  Text view: the message on the frame's line.\n"
-    "    -h, --help     This text.\n"
-    "\n"
+    "\n",
     "OUTPUT\n"
     "    Text: signal values are physical; choices are shown by name; integers when the\n"
     "    signal's factor and offset are integers, else the shortest decimal that reads back\n"
@@ -69,7 +81,8 @@ static const char decode_help[] =
     "EXAMPLES\n"
     "    evtelem decode --dbc decoders/dbc/netgain.dbc drive.log\n"
     "    candump -L can0 | evtelem decode --dbc my.dbc --json -\n"
-    "    evtelem decode --obd --json obd-session.log\n";
+    "    evtelem decode --obd --json obd-session.log\n",
+    NULL};
 
 typedef struct {
     const dbc_db *db;
@@ -460,37 +473,22 @@ static int usage_error(const char *why)
 
 int cmd_decode(int argc, char **argv)
 {
-    const char *dbc_path = NULL, *log_path = NULL;
+    struct decode_args a = {0};
+    const char *dbc_path, *log_path = NULL;
     decode_ctx c = {.out = stdout};
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
-            fputs(decode_help, stdout);
-            return 0;
-        } else if (strcmp(a, "--dbc") == 0) {
-            if (i + 1 >= argc)
-                return usage_error("--dbc needs a file");
-            dbc_path = argv[++i];
-        } else if (strncmp(a, "--dbc=", 6) == 0) {
-            dbc_path = a + 6;
-        } else if (strcmp(a, "--obd") == 0) {
-            c.obd = true;
-        } else if (strcmp(a, "--json") == 0) {
-            c.json = true;
-        } else if (strcmp(a, "--prune") == 0) {
-            c.prune = true;
-        } else if (strcmp(a, "--single-line") == 0) {
-            c.single = true;
-        } else if (a[0] == '-' && a[1] != '\0') {
-            char why[128];
-            snprintf(why, sizeof why, "unknown option '%s'", a);
-            return usage_error(why);
-        } else if (log_path) {
-            return usage_error("only one LOG");
-        } else {
-            log_path = a;
-        }
-    }
+    int first, rc;
+
+    if ((rc = opts_parse(&cmd_decode_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
+        return rc;
+    if (argc - first > 1)
+        return usage_error("only one LOG");
+    if (first < argc)
+        log_path = argv[first];
+    dbc_path = a.dbc;
+    c.obd = a.obd;
+    c.json = a.json;
+    c.prune = a.prune;
+    c.single = a.single;
     if (!log_path)
         return usage_error("no LOG given (use - for standard input)");
     if (!dbc_path && !c.obd)
@@ -524,7 +522,7 @@ int cmd_decode(int argc, char **argv)
     dbc_value *vals = calloc(nvals ? nvals : 1, sizeof *vals);
     c.order = calloc(nvals ? nvals : 1, sizeof *c.order);
     isotp_rx *rx = c.obd ? malloc(sizeof *rx) : NULL;
-    int rc = 0;
+    rc = 0;
     if (!vals || !c.order || (c.obd && !rx)) {
         fprintf(stderr, "evtelem decode: out of memory\n");
         rc = 1;

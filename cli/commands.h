@@ -29,6 +29,7 @@ extern const struct opt_cmd cmd_ingest_opts;
 extern const struct opt_cmd cmd_sessions_opts;
 extern const struct opt_cmd cmd_export_opts;
 extern const struct opt_cmd cmd_report_opts;
+extern const struct opt_cmd cmd_decode_opts;
 extern const struct opt_cmd cmd_collect_opts;
 extern const struct opt_cmd cmd_push_opts;
 

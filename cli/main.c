@@ -34,6 +34,7 @@ static const struct opt_cmd *const tables[] = {
     &cmd_sessions_opts,
     &cmd_export_opts,
     &cmd_report_opts,
+    &cmd_decode_opts,
     &cmd_collect_opts,
     &cmd_push_opts,
 };
