@@ -2,7 +2,9 @@
 # The man pages: they format without warnings, and they keep up with the code: every key of
 # daemon/dconf.c's table (a line `{"section", "key", K_...`) is in evtelemd.conf(5) under its
 # section and in docs/evtelemd.conf.md,
-# every evtelem command in evtelem(1), every evtelemd option in evtelemd(8).
+# every evtelem command in evtelem(1) and every option of its table (`evtelem --list-options`:
+# "CMD --opt" lines from cli/opts.h's tables) under OPTIONS, in the command's .SS block; every
+# command but replay (replay/ parses its own) has a table; every evtelemd option in evtelemd(8).
 # Usage: check.sh SOURCE_DIR BUILD_DIR. Skips (77) without groff.
 set -u
 src=$(cd "$1" && pwd)
@@ -25,9 +27,25 @@ done <<<"$keys"
 for c in $("$build/evtelem" --help | awk '/^Commands:/ {on = 1; next} on && /^  [a-z]/ {print $1}'); do
   grep -q "^\.B $c\$" "$man/evtelem.1" || { echo "evtelem(1): command $c missing"; bad=1; }
 done
+options=$("$build/evtelem" --list-options)
+[ "$(echo "$options" | wc -l)" -ge 80 ] || { echo "could not read the option tables (evtelem --list-options)"; exit 1; }
+for c in $("$build/evtelem" --help | awk '/^Commands:/ {on = 1; next} on && /^  [a-z]/ {print $1}'); do
+  [ "$c" = replay ] && continue
+  echo "$options" | grep -q "^$c " || { echo "evtelem $c: no option table in evtelem --list-options"; bad=1; }
+done
+# the .SS block of a command in plain words: \- as -, no font changes
+ss_block() {
+  awk -v s=".SS $1" '$0 == s {on = 1; next} /^\.S[SH] / {on = 0} on' "$man/evtelem.1" |
+    sed -e 's/\\-/-/g' -e 's/\\f[BIRP]//g'
+}
+while read -r line; do
+  opt=${line##* } cmd=${line% *}
+  ss_block "$cmd" | grep -qE -- "(^|[^a-z-])$opt([^a-z-]|\$)" ||
+    { echo "evtelem(1): $cmd $opt missing under OPTIONS, .SS $cmd"; bad=1; }
+done <<<"$options"
 for o in config check verbose help; do
   "$build/evtelemd" --help | grep -q -- "--$o" || { echo "evtelemd --help: --$o missing"; bad=1; }
   grep -q -- "\\\\-\\\\-$o" "$man/evtelemd.8" || { echo "evtelemd(8): --$o missing"; bad=1; }
 done
-[ $bad -eq 0 ] && echo "man pages ok: $(echo "$keys" | wc -l) configuration keys"
+[ $bad -eq 0 ] && echo "man pages ok: $(echo "$keys" | wc -l) configuration keys, $(echo "$options" | wc -l) command options"
 exit $bad
