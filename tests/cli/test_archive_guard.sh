@@ -8,17 +8,11 @@
 # ingest added our tables beside `users` and switched the file to WAL; a corrupt archive was
 # ingested into with exit 0; sessions stopped silently at a read error).
 # Usage: test_archive_guard.sh BUILD_DIR SOURCE_DIR
-set -u
-build=$(cd "$1" && pwd)
+. "$(dirname "$0")/lib.sh"
 src=$2
-bin=$build/evtelem
-tmp=$(mktemp -d)
 dp=
-cleanup() { [ -n "$dp" ] && kill -9 "$dp" 2>/dev/null; rm -rf "$tmp"; }
-trap cleanup EXIT
-command -v python3 > /dev/null || { echo "SKIPPED: test_archive_guard needs python3" >&2; exit 77; }
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+on_exit='[ -n "$dp" ] && kill -9 "$dp" 2>/dev/null'
+need python3
 bundle=$src/data/sample/beetle-drive
 
 python3 - "$tmp" <<'PY'
@@ -121,5 +115,4 @@ check corruptsessions.db "damaged" "$bin" sessions --db "$tmp/corruptsessions.db
 "$bin" ingest "$bundle" --db "$tmp/empty.db" --no-progress > /dev/null 2> "$tmp/err" ||
   bad "ingest into an empty file: $(cat "$tmp/err")"
 
-[ $fails = 0 ] || { echo "$fails failures"; exit 1; }
-echo "archive guard: ok"
+finish

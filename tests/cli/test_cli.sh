@@ -1,24 +1,7 @@
 #!/usr/bin/env bash
 # test_cli: the evtelem binary's contract: exit codes, JSON keys, and error messages that name
 # the file and line. Usage: test_cli.sh PATH/TO/evtelem TESTDATA_DIR
-set -u
-bin=$1
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0 failc=0
-
-ok() { pass=$((pass + 1)); }
-bad() { failc=$((failc + 1)); echo "FAIL: $*"; }
-
-# expect STATUS PATTERN -- command...: exit status and a stderr/stdout pattern
-expect() {
-  local want=$1 pat=$2; shift 3
-  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
-  if [ "$rc" -ne "$want" ]; then bad "$* -> exit $rc, want $want: $(head -c 300 "$tmp/err")"; return; fi
-  if [ -n "$pat" ] && ! grep -q -- "$pat" "$tmp/out" "$tmp/err"; then
-    bad "$* -> no '$pat' in: $(head -c 300 "$tmp/out" "$tmp/err")"; return; fi
-  ok
-}
+. "$(dirname "$0")/lib.sh"
 
 expect 0 "SYNOPSIS" -- "$bin" sim --help
 expect 0 "Commands:" -- "$bin" --help
@@ -289,5 +272,4 @@ else bad "adversarial ingest failed: $(cat "$tmp/adv.txt")"; fi
 expect 1 "no session 7" -- "$bin" export --db "$tmp/adv.db" --session 7 --format csv -o "$tmp/none.csv"
 [ ! -e "$tmp/none.csv" ] && ok || bad "export created a file for a missing session"
 
-echo "cli: $pass passed, $failc failed"
-[ "$failc" -eq 0 ]
+finish

@@ -2,14 +2,9 @@
 # test_cli_limits: options out of range are refused before anything is converted, and the
 # coastdown fit's JSON names each coefficient with its own value (the text output's).
 # Usage: test_cli_limits.sh PATH/TO/evtelem SOURCE_DIR
-set -u
-bin=$1
+. "$(dirname "$0")/lib.sh"
 src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-command -v python3 > /dev/null || { echo "SKIPPED: test_cli_limits needs python3" >&2; exit 77; }
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+need python3
 
 # --quota-mb: 1e13 MB or nan overflowed the int64 conversion (undefined behaviour)
 for q in 1e13 nan inf -inf -1 0.5 0 1e9x ''; do
@@ -72,5 +67,4 @@ for n in names:
     if abs(j - t) > 1e-4 * max(abs(t), 1e-9) + 1e-12 or abs(js_s - s) > 0.05 * max(abs(s), 1e-12):
         sys.exit(f"{n}: JSON {j} +- {js_s}, text {t} +- {s}")
 PY
-[ $fails = 0 ] && echo "test_cli_limits: all passed"
-exit $((fails > 0))
+finish

@@ -4,27 +4,19 @@
 # must be stored whole (its rows: 10 Hz x its duration, by hand), the sessions retention left
 # must be whole too, and integrity_check must pass after every ingest (issue 15, item 1).
 # Usage: test_fulldisk.sh PATH/TO/evtelem [SEED]
-set -u
-bin=$1
+. "$(dirname "$0")/lib.sh"
 seed=${2:-$(( $(date +%s) % 100000 ))}
 if [ "${EVTELEM_IN_NS:-}" != 1 ]; then
-  [ "$(id -u)" = 0 ] || { echo "SKIPPED: test_fulldisk needs root (a private tmpfs)" >&2; exit 77; }
-  command -v unshare > /dev/null || { echo "SKIPPED: test_fulldisk needs unshare" >&2; exit 77; }
-  command -v python3 > /dev/null || { echo "SKIPPED: test_fulldisk needs python3" >&2; exit 77; }
+  [ "$(id -u)" = 0 ] || skip "needs root (a private tmpfs)"
+  need unshare python3
+  rmdir "$tmp" # the run in the namespace makes its own (exec skips the EXIT trap)
   EVTELEM_IN_NS=1 exec unshare -m --propagation private "$0" "$bin" "$seed"
-  echo "SKIPPED: test_fulldisk: unshare -m failed" >&2
-  exit 77
+  skip "unshare -m failed"
 fi
-tmp=$(mktemp -d)
-trap 'umount "$tmp/disk" 2>/dev/null; rm -rf "$tmp"' EXIT
+on_exit='umount "$tmp/disk" 2>/dev/null'
 mkdir "$tmp/disk"
-if ! mount -t tmpfs -o size=64m tmpfs "$tmp/disk"; then
-  echo "SKIPPED: test_fulldisk: cannot mount a 64 MiB tmpfs" >&2
-  exit 77
-fi
+mount -t tmpfs -o size=64m tmpfs "$tmp/disk" || skip "cannot mount a 64 MiB tmpfs"
 echo "test_fulldisk: seed $seed"
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
 
 # drives of 5 min to 2 h (a 2 h drive is ~19 MB in the archive: three fill the disk); the
 # first four are the issue's (four 2 h drives, then a 5 min one)
@@ -120,5 +112,5 @@ assert c.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
 PY
 "$bin" sessions --db "$tmp/disk/t.db" | awk -F'\t' '$3 ~ /^[0-9]+ s truncated$/' | grep -q . ||
   bad "sessions does not say truncated: $("$bin" sessions --db "$tmp/disk/t.db")"
-[ $fails = 0 ] && echo "test_fulldisk: all $k ingests stored" || echo "test_fulldisk: $fails failures (seed $seed)"
-[ $fails = 0 ]
+[ $fails = 0 ] && echo "test_fulldisk: all $k ingests stored"
+finish "(seed $seed)"

@@ -7,16 +7,11 @@
 # and last sample's time (never start 0), the summary's samples and duration are the rows'.
 # Then retention under a quota deletes the oldest sessions, interrupted ones among them, by age.
 # Usage: test_interrupt.sh PATH/TO/evtelem [SEED]
-set -u
-bin=$1
+. "$(dirname "$0")/lib.sh"
 seed=${2:-$(( $(date +%s) % 100000 ))}
-command -v python3 > /dev/null || { echo "SKIPPED: test_interrupt needs python3" >&2; exit 77; }
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+need python3
 echo "test_interrupt: seed $seed"
 RANDOM=$seed
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
 db=$tmp/a.db
 dur=10800
 "$bin" synth --vehicle vw-beetle --seed "$seed" --duration $dur --bundle "$tmp/b" > /dev/null ||
@@ -150,5 +145,4 @@ assert ids and ids[-1] == last and ids == list(range(ids[0], last + 1)), ids
 assert ids[0] > 1, "nothing was deleted"
 assert c.execute("SELECT count(*) FROM samples WHERE session NOT IN (SELECT id FROM sessions)").fetchone()[0] == 0
 PY
-[ $fails = 0 ] && echo "test_interrupt: ok" || echo "test_interrupt: $fails failures (seed $seed)"
-[ $fails = 0 ]
+finish "(seed $seed)"

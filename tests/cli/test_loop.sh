@@ -3,25 +3,11 @@
 # end through the binary (issue 13). Drives come from tests/cli/make_drive.py, a simulation
 # of tests/data/loop_car.ini written in Python, not evtelem's model.
 # Usage: test_loop.sh PATH/TO/evtelem TESTDATA_DIR
-set -u
-bin=$1
+. "$(dirname "$0")/lib.sh"
 data=$2
 here=$(cd "$(dirname "$0")" && pwd)
 mk="python3 $here/make_drive.py"
 car=$data/loop_car.ini
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0 failc=0
-ok() { pass=$((pass + 1)); }
-bad() { failc=$((failc + 1)); echo "FAIL: $*"; }
-expect() {
-  local want=$1 pat=$2; shift 3
-  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
-  if [ "$rc" -ne "$want" ]; then bad "$* -> exit $rc, want $want: $(head -c 400 "$tmp/err")"; return; fi
-  if [ -n "$pat" ] && ! grep -q -- "$pat" "$tmp/out" "$tmp/err"; then
-    bad "$* -> no '$pat' in: $(head -c 400 "$tmp/out" "$tmp/err")"; return; fi
-  ok
-}
 # check FILE PYTHON-EXPRESSION: the expression over d (the JSON) is true
 check() {
   python3 - "$1" "$2" <<'PY' || { bad "$3: $(head -c 600 "$1")"; return; }
@@ -135,5 +121,4 @@ PY
 expect 0 "" -- "$bin" residual --db "$tmp/wb.db" --session 1 --session 2 --json
 check "$tmp/out" "len(d['drives'])==2" "two sessions"
 
-echo "test_loop: $pass passed, $failc failed"
-[ "$failc" -eq 0 ]
+finish

@@ -3,14 +3,8 @@
 # chassis-dyno tests, MIT, MOTIVES Lab). Expectations are the data's own (its README's
 # energies) and the issue's: a calibration predicts what it did not see better than the
 # published figures. Usage: test_realdata.sh PATH/TO/evtelem TESTDATA_DIR
-set -u
-bin=$1
+. "$(dirname "$0")/lib.sh"
 g=$2/gecr
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0 failc=0
-ok() { pass=$((pass + 1)); }
-bad() { failc=$((failc + 1)); echo "FAIL: $*"; }
 
 # The drive table reads the real files as the source measured them: the battery energy of each
 # file within 0.5 % of the README's 20 Hz integral
@@ -57,5 +51,4 @@ b = u0['drives'][0]['before']['energy_error_pct']; a = u1['drives'][0]['before']
 assert abs(a) < abs(b), (b, a)
 PY
 
-echo "test_realdata: $pass passed, $failc failed"
-[ "$failc" -eq 0 ]
+finish

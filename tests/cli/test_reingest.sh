@@ -4,13 +4,8 @@
 # stores it again; one changed byte makes it another bundle; an interrupted ingest (SIGTERM, and
 # kill -9) is replaced by the complete one, its rows gone. Counts checked in SQL.
 # Usage: test_reingest.sh PATH/TO/evtelem
-set -u
-bin=$1
-command -v python3 > /dev/null || { echo "SKIPPED: test_reingest needs python3" >&2; exit 77; }
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+. "$(dirname "$0")/lib.sh"
+need python3
 db=$tmp/a.db
 q() { python3 -c "import sqlite3, sys; print(sqlite3.connect(sys.argv[1]).execute(sys.argv[2]).fetchone()[0])" "$db" "$1"; }
 ing() { "$bin" ingest "$@" --db "$db" --no-progress > "$tmp/out" 2> "$tmp/err"; }
@@ -71,5 +66,4 @@ for sig in TERM KILL; do
   python3 -c "import sqlite3,sys; c=sqlite3.connect(sys.argv[1]); c.execute('DELETE FROM model WHERE session=$new'); c.execute('DELETE FROM samples WHERE session=$new'); c.execute('DELETE FROM sessions WHERE id=$new'); c.commit()" "$db"
 done
 [ "$(q 'PRAGMA integrity_check')" = ok ] || bad "integrity_check"
-[ $fails = 0 ] && echo "test_reingest: ok" || echo "test_reingest: $fails failures"
-[ $fails = 0 ]
+finish

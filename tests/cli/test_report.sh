@@ -4,23 +4,8 @@
 # at all (an existing file is kept on failure), and the data a report carries (its JSON parsed
 # by Python, the session's rows bounded by --max-points). The pages themselves are drawn in
 # tests/browser/report.mjs. Usage: test_report.sh PATH/TO/evtelem SRC_DIR
-set -u
-bin=$1 src=$2
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-pass=0 failc=0
-ok() { pass=$((pass + 1)); }
-bad() { failc=$((failc + 1)); echo "FAIL: $*"; }
-
-# expect STATUS PATTERN -- command...: exit status and a stdout/stderr pattern
-expect() {
-  local want=$1 pat=$2; shift 3
-  "$@" >"$tmp/out" 2>"$tmp/err"; local rc=$?
-  if [ "$rc" -ne "$want" ]; then bad "$* -> exit $rc, want $want: $(head -c 300 "$tmp/err")"; return; fi
-  if [ -n "$pat" ] && ! grep -q -- "$pat" "$tmp/out" "$tmp/err"; then
-    bad "$* -> no '$pat' in: $(head -c 300 "$tmp/out" "$tmp/err")"; return; fi
-  ok
-}
+. "$(dirname "$0")/lib.sh"
+src=$2
 
 if ! "$bin" report --db /nonexistent --session 1 -o "$tmp/probe.html" 2>&1 | grep -q "built without"; then
   have_report=1
@@ -84,5 +69,4 @@ assert ts == [float(i + 1) for i in range(len(ts))] and len(ts) > 1000, ts[:3]
 assert len(s["pie"]) == 4 and all(p["kwh"] >= 0 for p in s["pie"])
 PY
 fi
-echo "$pass passed, $failc failed"
-[ "$failc" -eq 0 ]
+finish

@@ -6,19 +6,13 @@
 # replaced an existing file with partial output, `database =`, duplicate keys and port 1883.5
 # were accepted, and bundle.ini [set] errors named no line.
 # Usage: test_small_inputs.sh BUILD_DIR SOURCE_DIR
-set -u
-build=$(cd "$1" && pwd)
+. "$(dirname "$0")/lib.sh"
 src=$2
-bin=$build/evtelem
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-command -v python3 > /dev/null || { echo "SKIPPED: test_small_inputs needs python3" >&2; exit 77; }
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+need python3
 sample=$src/data/sample/beetle-drive
 
-# expect WANT CMD...: exit 1 (not 0, not a hang: 124) and WANT in stderr
-expect() {
+# refused WANT CMD...: exit 1 (not 0, not a hang: 124) and WANT in stderr
+refused() {
   local want=$1; shift
   timeout 20 "$@" > "$tmp/out" 2> "$tmp/err"; local rc=$?
   [ $rc = 1 ] || bad "$*: exit $rc, want 1 ($(head -c 300 "$tmp/err"))"
@@ -29,19 +23,19 @@ bundle() { rm -rf "$tmp/$1"; cp -r "$sample" "$tmp/$1"; }
 # bundle.ini over 1 MiB, and a directory named bundle.ini
 bundle big
 python3 -c "import sys; sys.stdout.write('# padding\n' * 110000)" >> "$tmp/big/bundle.ini"
-expect "$tmp/big/bundle.ini: too big (over 1 MiB)" "$bin" ingest "$tmp/big" --db "$tmp/a.db" --no-progress
+refused "$tmp/big/bundle.ini: too big (over 1 MiB)" "$bin" ingest "$tmp/big" --db "$tmp/a.db" --no-progress
 bundle dir
 rm "$tmp/dir/bundle.ini"; mkdir "$tmp/dir/bundle.ini"
-expect "$tmp/dir/bundle.ini: Is a directory" "$bin" ingest "$tmp/dir" --db "$tmp/a.db" --no-progress
+refused "$tmp/dir/bundle.ini: Is a directory" "$bin" ingest "$tmp/dir" --db "$tmp/a.db" --no-progress
 
 # replay reads bundle.ini too (its clock offsets): the same errors, before any interface
-expect "$tmp/big/bundle.ini: too big" "$bin" replay "$tmp/big" --can evtnone0
-expect "$tmp/dir/bundle.ini: Is a directory" "$bin" replay "$tmp/dir" --can evtnone0
+refused "$tmp/big/bundle.ini: too big" "$bin" replay "$tmp/big" --can evtnone0
+refused "$tmp/dir/bundle.ini: Is a directory" "$bin" replay "$tmp/dir" --can evtnone0
 
 # a FIFO as can.log: refused at once, no writer needed
 bundle fifo
 rm "$tmp/fifo/can.log"; mkfifo "$tmp/fifo/can.log"
-expect "$tmp/fifo/can.log: not a regular file" "$bin" ingest "$tmp/fifo" --db "$tmp/a.db" --no-progress
+refused "$tmp/fifo/can.log: not a regular file" "$bin" ingest "$tmp/fifo" --db "$tmp/a.db" --no-progress
 
 # bundle.ini [set] errors name the file and line; duplicate keys name both lines
 bundle set
@@ -55,18 +49,18 @@ open(p, "w").write("\n".join(lines))
 open(p + ".line", "w").write(str(n))
 PY
 n=$(cat "$tmp/set/bundle.ini.line")
-expect "$tmp/set/bundle.ini:$n: [set] battery.series=abc" "$bin" ingest "$tmp/set" --db "$tmp/a.db" --no-progress
+refused "$tmp/set/bundle.ini:$n: [set] battery.series=abc" "$bin" ingest "$tmp/set" --db "$tmp/a.db" --no-progress
 bundle dup
 first=$(grep -n '^vehicle' "$tmp/dup/bundle.ini" | cut -d: -f1)
 printf '[bundle]\nvehicle = gmc-jimmy\n' >> "$tmp/dup/bundle.ini"
 again=$(wc -l < "$tmp/dup/bundle.ini")
-expect "$tmp/dup/bundle.ini:$again: [bundle] vehicle given again (first on line $first)" \
+refused "$tmp/dup/bundle.ini:$again: [bundle] vehicle given again (first on line $first)" \
   "$bin" ingest "$tmp/dup" --db "$tmp/a.db" --no-progress
 bundle dupset
 first=$(grep -n '^battery.series' "$tmp/dupset/bundle.ini" | cut -d: -f1)
 printf '[set]\nbattery.series = 40\n' >> "$tmp/dupset/bundle.ini"
 again=$(wc -l < "$tmp/dupset/bundle.ini")
-expect "$tmp/dupset/bundle.ini:$again: [set] battery.series given again (first on line $first)" \
+refused "$tmp/dupset/bundle.ini:$again: [set] battery.series given again (first on line $first)" \
   "$bin" ingest "$tmp/dupset" --db "$tmp/a.db" --no-progress
 [ -e "$tmp/a.db" ] && [ "$("$bin" sessions --db "$tmp/a.db" | wc -l)" != 0 ] &&
   bad "a refused bundle stored a session: $("$bin" sessions --db "$tmp/a.db")"
@@ -92,7 +86,7 @@ want=$(grep -o '[0-9]* GPS fixes, [0-9]* wind samples' "$tmp/short.out")
   bad "a 1050-byte bundle path: want '$want', got: $(grep inputs "$tmp/long.out")"
 p=$(deep 4088)
 cp "$sample"/* "$p"/ 2> /dev/null
-expect "longer than the system's limit" "$bin" ingest "$p" --db "$tmp/b.db" --no-progress
+refused "longer than the system's limit" "$bin" ingest "$p" --db "$tmp/b.db" --no-progress
 
 # export -o: a failure part way (the file size limit, 64 KiB; the CSV is megabytes) leaves the
 # existing file as it was and no temporary file; a success replaces it
@@ -113,19 +107,18 @@ ls "$tmp" | grep -q 'out.csv.tmp' && bad "a failed export left $(ls "$tmp" | gre
 # evtelemd.conf: empty database, duplicate keys, fractional ports
 conf() { printf '[daemon]\ndatabase = %s/d.db\n[can]\ninterfaces = vcan0\n%b' "$tmp" "$1" > "$tmp/d.conf"; }
 printf '[daemon]\ndatabase =\n[can]\ninterfaces = vcan0\n' > "$tmp/d.conf"
-expect "$tmp/d.conf:2: [daemon] database: empty" "$build/evtelemd" -n -c "$tmp/d.conf"
+refused "$tmp/d.conf:2: [daemon] database: empty" "$build/evtelemd" -n -c "$tmp/d.conf"
 conf '[mqtt]\nhost = localhost\nport = 1883.5\n'
-expect "$tmp/d.conf:7: [mqtt] port: '1883.5' is not a whole number" "$build/evtelemd" -n -c "$tmp/d.conf"
+refused "$tmp/d.conf:7: [mqtt] port: '1883.5' is not a whole number" "$build/evtelemd" -n -c "$tmp/d.conf"
 conf '[gpsd]\nport = 2947.5\n'
-expect "$tmp/d.conf:6: [gpsd] port: '2947.5' is not a whole number" "$build/evtelemd" -n -c "$tmp/d.conf"
+refused "$tmp/d.conf:6: [gpsd] port: '2947.5' is not a whole number" "$build/evtelemd" -n -c "$tmp/d.conf"
 conf '[can]\nrcvbuf_kb = 512\ninterfaces = vcan1\n'
-expect "$tmp/d.conf:7: [can] interfaces: given again (first on line 4)" "$build/evtelemd" -n -c "$tmp/d.conf"
+refused "$tmp/d.conf:7: [can] interfaces: given again (first on line 4)" "$build/evtelemd" -n -c "$tmp/d.conf"
 conf '[set]\nbattery.series = 40\nbattery.series = 44\n'
-expect "$tmp/d.conf:7: [set] battery.series: given again (first on line 6)" "$build/evtelemd" -n -c "$tmp/d.conf"
+refused "$tmp/d.conf:7: [set] battery.series: given again (first on line 6)" "$build/evtelemd" -n -c "$tmp/d.conf"
 conf '[mqtt]\nhost = localhost\nport = 1884\n'
 "$build/evtelemd" -n -c "$tmp/d.conf" > "$tmp/out" 2>&1 || bad "a good evtelemd.conf: $(cat "$tmp/out")"
 python3 -c "import sys; sys.stdout.write('[daemon]\n' + '# pad\n' * 200000)" > "$tmp/big.conf"
-expect "$tmp/big.conf: too big (over 1 MiB)" "$build/evtelemd" -n -c "$tmp/big.conf"
+refused "$tmp/big.conf: too big (over 1 MiB)" "$build/evtelemd" -n -c "$tmp/big.conf"
 
-[ $fails = 0 ] || { echo "$fails failures"; exit 1; }
-echo "small inputs: ok"
+finish

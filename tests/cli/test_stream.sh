@@ -8,13 +8,8 @@
 # into sessions, --raw frames, a log out of time order (read whole instead: said so), and a
 # GPS log that ends long before the CAN log (its channels end early; the rows still come).
 # Usage: test_stream.sh PATH/TO/evtelem
-set -u
-bin=$1
-command -v python3 > /dev/null || { echo "SKIPPED: test_stream needs python3" >&2; exit 77; }
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-fails=0
-bad() { fails=$((fails + 1)); echo "FAIL: $*"; }
+. "$(dirname "$0")/lib.sh"
+need python3
 
 # dump DB: every row of the tables a session fills, one line each (sorted: some tables have
 # no rowid)
@@ -144,5 +139,4 @@ grep -q "GPS clock offset not applied: the rpm and the GPS show too little motio
   "$tmp/gps_brief.s.out" || bad "gps_brief: $(grep -i offset "$tmp/gps_brief.s.out")"
 grep "GPS clock offset" "$tmp/gps_brief.s.out" | grep -q nan && bad "gps_brief: a NaN correlation printed"
 
-[ "$fails" = 0 ] && echo "test_stream: all passed"
-exit $((fails > 0))
+finish
