@@ -7,7 +7,8 @@
 . "$(dirname "$0")/lib.sh"
 src=$2
 
-if ! "$bin" report --db /nonexistent --session 1 -o "$tmp/probe.html" 2>&1 | grep -q "built without"; then
+# (report opens the archive before it looks for the template: sim reaches it with no archive)
+if ! "$bin" sim --vehicle vw-beetle --cycle udds --report "$tmp/probe.html" 2>&1 | grep -q "built without"; then
   have_report=1
 else
   have_report=0
