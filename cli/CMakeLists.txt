@@ -2,8 +2,8 @@
 # Uses pipeline and replay (and below); nothing includes cli/ but cli itself.
 # Everything but main.c is a library, so that tests can link the subcommands.
 add_library(evtelem_cli STATIC
-  args.c opts.c cmd_collect.c cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_push.c cmd_report.c
-  cmd_residual.c cmd_sim.c cmd_synth.c plot.c report.c report_sim.c)
+  args.c opts.c cmd_collect.c cmd_decode.c cmd_export.c cmd_fit.c cmd_ingest.c cmd_push.c
+  cmd_report.c cmd_residual.c cmd_sim.c cmd_synth.c plot.c report.c report_sim.c)
 target_include_directories(evtelem_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(evtelem_cli PUBLIC evtelem_pipeline evtelem_replay)
 # The reports' template (dashboard/CMakeLists.txt) compiled in: a report needs no install path.

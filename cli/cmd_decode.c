@@ -26,7 +26,8 @@ static const struct opt opts[] = {
      "0x18DAxxF1, 0x18DAF1xx) and decode SAE J1979 mode 01 replies; requests of another "
      "tester are shown too. These ids are then not looked up in the DBC. --dbc may be left "
      "out with --obd."},
-    {"json", 0, OPT_FLAG(A, json), NULL, "One JSON object per decoded frame and line (see OUTPUT)."},
+    {"json", 0, OPT_FLAG(A, json), NULL,
+     "One JSON object per decoded frame and line (see OUTPUT)."},
     {"prune", 0, OPT_FLAG(A, prune), NULL,
      "Shorten choice names by their common prefix (cantools --prune)."},
     {"single-line", 0, OPT_FLAG(A, single), NULL, "Text view: the message on the frame's line."},

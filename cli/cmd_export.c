@@ -51,7 +51,8 @@ struct export_args {
 #define A struct export_args
 static const struct opt opts[] = {
     {"db", 0, OPT_PATH(A, db), "FILE", "the archive"},
-    {"session", 0, OPT_INT(A, session), "N", "the session, as `evtelem sessions --db FILE` lists them",
+    {"session", 0, OPT_INT(A, session), "N",
+     "the session, as `evtelem sessions --db FILE` lists them",
      .min = 1, .max = INT64_MAX, .why = "a session id (1, 2, ...)"},
     {"format", 0, OPT_STR(A, format), "FORMAT", "csv, xlsx, comparison or gpx"},
     {NULL, 'o', OPT_PATH(A, out), "FILE", "the output; xlsx needs it", .def = "standard output"},

@@ -219,7 +219,9 @@ int cmd_ingest(int argc, char **argv)
     /* checked as a double first: 1e13 or nan would overflow the int64 conversion */
     so.quota_bytes = (int64_t)(a.quota_mb * 1048576.0);
     /* 0 s is a start as soon as the car is active, not the default (io's 0) */
-    io.start_after_s = a.start_after_s < 0.0 ? 0.0 : a.start_after_s == 0.0 ? 1e-9 : a.start_after_s;
+    io.start_after_s = a.start_after_s < 0.0    ? 0.0
+                       : a.start_after_s == 0.0 ? 1e-9
+                                                : a.start_after_s;
     if (first + 1 != argc || !so.path) {
         fprintf(stderr, "evtelem ingest: %s\nTry 'evtelem ingest --help'.\n",
                 !so.path ? "--db is required" : "give exactly one BUNDLE folder");

@@ -30,7 +30,8 @@ struct report_args {
 #define A struct report_args
 static const struct opt opts[] = {
     {"db", 0, OPT_PATH(A, db), "FILE", "the archive"},
-    {"session", 0, OPT_INT(A, session), "N", "the session, as `evtelem sessions --db FILE` lists them",
+    {"session", 0, OPT_INT(A, session), "N",
+     "the session, as `evtelem sessions --db FILE` lists them",
      .min = 1, .max = INT64_MAX, .why = "a session id (1, 2, ...)"},
     {"output", 'o', OPT_PATH(A, out), "FILE", "the report; written whole or not at all"},
     {"vehicle", 0, OPT_STR(A, vehicle), "SPEC", "the vehicle for the model plots and the finding",

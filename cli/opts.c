@@ -45,7 +45,8 @@ static void bounds_text(const struct opt *o, int from, char *buf, size_t len)
 {
     char a[32], b[32];
     const char *f = from ? "from " : "";
-    int lo_none, hi_none, above = (o->flags & OPTF_ABOVE) != 0, below = (o->flags & OPTF_BELOW) != 0;
+    int above = (o->flags & OPTF_ABOVE) != 0, below = (o->flags & OPTF_BELOW) != 0;
+    int lo_none, hi_none;
 
     if (o->kind == OPTK_INT) {
         snprintf(a, sizeof(a), "%" PRId64, o->min);
@@ -284,7 +285,7 @@ int opts_parse(const struct opt_cmd *c, int argc, char **argv, void *args, int *
             break;
         }
         if (a[0] != '-' || a[1] == '\0') {
-            argv[1 + npos++] = a; /* a slot already read: the options are copied out */
+            argv[1 + npos++] = a; /* (1 + npos <= i: a slot read already) */
             continue;
         }
         rc = a[1] == '-' ? long_opt(c, argc, argv, &i, args) : short_opts(c, argc, argv, &i, args);
@@ -301,10 +302,10 @@ int opts_parse(const struct opt_cmd *c, int argc, char **argv, void *args, int *
 /* "-o, --output FILE", "--ha-discovery[=PREFIX]", "--json". */
 static void flag_text(const struct opt *o, char *buf, size_t len)
 {
-    const char *sp = takes_value(o) && o->meta ? " " : "", *meta = o->meta && sp[0] ? o->meta : "";
+    const char *meta = takes_value(o) && o->meta ? o->meta : "", *sp = meta[0] ? " " : "";
 
     if (o->flags & OPTF_OPTIONAL)
-        snprintf(buf, len, "--%s[=%s]", o->name, o->meta);
+        snprintf(buf, len, "--%s[=%s]", o->name, meta);
     else if (o->letter && o->name)
         snprintf(buf, len, "-%c, --%s%s%s", o->letter, o->name, sp, meta);
     else if (o->name)

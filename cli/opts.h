@@ -22,7 +22,7 @@ enum opt_kind {
     OPTK_INT,  /* a whole number from min to max, as strtoll reads it: an int64_t */
     OPTK_NUM,  /* a number from lo to hi, as strtod reads it: a double */
     OPTK_LIST, /* a string each time the option is given, at most max of them: a struct opt_list */
-    OPTK_FN,   /* parsed and stored by fn */
+    OPTK_FN,   /* parsed and stored by fn; without a meta it takes no value (fn gets NULL) */
 };
 
 enum {
@@ -52,7 +52,7 @@ struct opt {
     enum opt_kind kind;
     opt_fn *fn;        /* OPTK_FN's parser */
     size_t off;        /* where the value goes in the command's struct */
-    const char *meta;  /* the value in --help ("FILE"); NULL for a flag */
+    const char *meta;  /* the value in --help ("FILE"); NULL for a flag (it takes none) */
     const char *help;  /* --help's text for it, without the bounds and default (added) */
     double lo, hi;     /* OPTK_NUM's bounds (both always given: INFINITY for none) */
     int64_t min, max;  /* OPTK_INT's bounds; OPTK_LIST: at most max values (0: OPT_LIST_MAX) */

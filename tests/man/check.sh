@@ -24,14 +24,17 @@ while read -r sec key; do
   grep -q "^| $sec | .*\`$key\`" "$src/docs/evtelemd.conf.md" ||
     { echo "docs/evtelemd.conf.md: [$sec] $key missing"; bad=1; }
 done <<<"$keys"
-for c in $("$build/evtelem" --help | awk '/^Commands:/ {on = 1; next} on && /^  [a-z]/ {print $1}'); do
+commands=$("$build/evtelem" --help | awk '/^Commands:/ {on = 1; next} on && /^  [a-z]/ {print $1}')
+for c in $commands; do
   grep -q "^\.B $c\$" "$man/evtelem.1" || { echo "evtelem(1): command $c missing"; bad=1; }
 done
 options=$("$build/evtelem" --list-options)
-[ "$(echo "$options" | wc -l)" -ge 80 ] || { echo "could not read the option tables (evtelem --list-options)"; exit 1; }
-for c in $("$build/evtelem" --help | awk '/^Commands:/ {on = 1; next} on && /^  [a-z]/ {print $1}'); do
+[ "$(echo "$options" | wc -l)" -ge 80 ] ||
+  { echo "could not read the option tables (evtelem --list-options)"; exit 1; }
+for c in $commands; do
   [ "$c" = replay ] && continue
-  echo "$options" | grep -q "^$c " || { echo "evtelem $c: no option table in evtelem --list-options"; bad=1; }
+  echo "$options" | grep -q "^$c " ||
+    { echo "evtelem $c: no option table in evtelem --list-options"; bad=1; }
 done
 # the .SS block of a command in plain words: \- as -, no font changes
 ss_block() {
@@ -47,5 +50,6 @@ for o in config check verbose help; do
   "$build/evtelemd" --help | grep -q -- "--$o" || { echo "evtelemd --help: --$o missing"; bad=1; }
   grep -q -- "\\\\-\\\\-$o" "$man/evtelemd.8" || { echo "evtelemd(8): --$o missing"; bad=1; }
 done
-[ $bad -eq 0 ] && echo "man pages ok: $(echo "$keys" | wc -l) configuration keys, $(echo "$options" | wc -l) command options"
+[ $bad -eq 0 ] &&
+  echo "man pages ok: $(echo "$keys" | wc -l) configuration keys, $(echo "$options" | wc -l) options"
 exit $bad

@@ -118,7 +118,8 @@ static int parse_words(struct t_args *a, const char *const *words, char ***argv_
     return rc;
 }
 
-#define PARSE(a, first, ...) parse_words((a), (const char *const[]){__VA_ARGS__, NULL}, NULL, (first))
+#define PARSE(a, first, ...)                                                                     \
+    parse_words((a), (const char *const[]){__VA_ARGS__, NULL}, NULL, (first))
 
 static void both_forms(void **state)
 {
@@ -177,7 +178,8 @@ static void int64_overflow(void **state)
     assert_int_equal(PARSE(&a, &first, "--session", "9223372036854775807"), OPTS_GO_ON);
     assert_true(a.session == INT64_MAX);
     assert_int_equal(PARSE(&a, &first, "--session", "9223372036854775808"), 2);
-    assert_string_equal(err, "evtelem t: --session '9223372036854775808': a session id (1, 2, ...)\n");
+    assert_string_equal(err,
+                        "evtelem t: --session '9223372036854775808': a session id (1, 2, ...)\n");
     assert_int_equal(PARSE(&a, &first, "--session", "99999999999999999999"), 2);
     assert_int_equal(PARSE(&a, &first, "--session", "-9223372036854775809"), 2);
     assert_int_equal(PARSE(&a, &first, "--session", "0"), 2);
