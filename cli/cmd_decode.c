@@ -11,6 +11,8 @@
 #include "commands.h"
 #include "decoders.h"
 #include "opts.h"
+#include "output.h"
+#include "sigmap.h"
 
 struct decode_args {
     const char *dbc;
@@ -66,11 +68,14 @@ const struct opt_cmd cmd_decode_opts = {
     "    as the same double. Multiplexed signals that are not selected are left out.\n"
     "    JSON (one object per line, a stable contract):\n"
     "        {\"t\": SECONDS, \"iface\": \"can0\", \"id\": NUMBER, \"message\": NAME,\n"
-    "         \"signals\": {NAME: NUMBER, ...}}\n"
+    "         \"signals\": {NAME: NUMBER, ...}[, \"out_of_range\": [NAME, ...]]}\n"
     "        {\"t\": SECONDS, \"error\": \"...\"}        for frames that cannot be decoded\n"
     "    SECONDS is the log's time stamp with its digits, or null for screen-format input;\n"
     "    id is the 11- or 29-bit id without flags; numbers are physical values and choices\n"
-    "    appear as their numbers; a value that is not finite is null. OBD-II replies appear\n"
+    "    appear as their numbers; a value that is not finite is null. out_of_range, when\n"
+    "    present, names the signals whose value lies outside the [min|max] the DBC declares\n"
+    "    (by more than half a raw step; a range of [0|0] is none): printed as decoded, but\n"
+    "    not fed to the pipeline by ingest or evtelemd. OBD-II replies appear\n"
     "    as message \"OBD2_MODE01\" with J1979 names (engine_rpm, vehicle_speed, ...), other\n"
     "    testers' requests as \"OBD2_REQUEST\" with mode and pid0..pid5. ISO-TP first and\n"
     "    consecutive frames produce an object only when the message is complete.\n"
@@ -210,18 +215,10 @@ static size_t prune_prefix(const dbc_signal *s)
     return best;
 }
 
+/* (the one JSON writer's: valid UTF-8 whatever the DBC's names hold) */
 static void json_string(FILE *out, const char *s)
 {
-    fputc('"', out);
-    for (const unsigned char *p = (const unsigned char *)s; *p; p++) {
-        if (*p == '"' || *p == '\\')
-            fprintf(out, "\\%c", *p);
-        else if (*p < 0x20)
-            fprintf(out, "\\u%04x", *p);
-        else
-            fputc(*p, out);
-    }
-    fputc('"', out);
+    out_json_str(out, s);
 }
 
 static void json_time(FILE *out, const cd_line *l)
@@ -330,7 +327,19 @@ static void decode_dbc(const decode_ctx *c, const char *line, const cd_line *l, 
             json_string(c->out, m->signals[i].name);
             fprintf(c->out, ": %s", num);
         }
-        fputs("}}\n", c->out);
+        fputc('}', c->out);
+        /* the values are printed as decoded (as cantools does); those outside the range the
+         * DBC declares for them are named, and the pipeline does not use them */
+        first = true;
+        for (size_t k = 0; k < m->n_signals; k++) {
+            size_t i = c->order[k];
+            if (!vals[i].present || !sigmap_out_of_range(&m->signals[i], vals[i].value))
+                continue;
+            fputs(first ? ", \"out_of_range\": [" : ", ", c->out);
+            first = false;
+            json_string(c->out, m->signals[i].name);
+        }
+        fputs(first ? "}\n" : "]}\n", c->out);
         return;
     }
     fprintf(c->out, "%s ::%s%s(%s", line, c->single ? " " : "\n", m->name, c->single ? "" : "\n");

@@ -163,7 +163,7 @@ static int table_read(const char *path, int min_cols, struct table *t, char *err
                 break;
             errno = 0;
             x = strtod(p, &end);
-            if (end == p || errno == ERANGE || !isfinite(x)) {
+            if (end == p || !isfinite(x)) { /* (an underflow is a number) */
                 if (!seen && nv == 0) {
                     nv = -1; /* header row */
                     break;

@@ -1,4 +1,5 @@
 /* cmd_ingest: `evtelem ingest` (a recorded bundle into the archive) and `evtelem sessions`. */
+#include <limits.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -194,6 +195,16 @@ static void print_session(void *ctx, const struct pipeline_session *s)
     c->s[c->n++] = *s;
 }
 
+/* x for a terminal: "%.*f" (with its sign when signed), or "-" when not measured. */
+static char *text_num(char *buf, size_t len, double x, int decimals, int sign)
+{
+    if (!isfinite(x))
+        snprintf(buf, len, "-");
+    else
+        snprintf(buf, len, sign ? "%+.*f" : "%.*f", decimals, x);
+    return buf;
+}
+
 int cmd_ingest(int argc, char **argv)
 {
     struct closed closed = {NULL, 0, 0};
@@ -317,13 +328,43 @@ int cmd_ingest(int argc, char **argv)
     }
     for (size_t k = 0; k < closed.n; k++) {
         const struct pipeline_session *x = &closed.s[k];
+        char n1[32], n2[32], n3[32], n4[32];
         printf("session %lld: %s\n", (long long)x->id, io.bundle);
-        printf("  duration %.0f s, distance %.2f km (%.2f mi), %ld aligned samples\n",
-               x->t_end_s - x->t_start_s, x->distance_km, x->distance_km / 1.609344, x->samples);
-        printf("  energy measured %.3f kWh, predicted %.3f kWh, error %+.2f %%\n",
-               x->energy_measured_kwh, x->energy_model_kwh, x->energy_error_pct);
-        printf("  SOC %.1f %% -> %.1f %% (ch. 3 estimate from the measured current); model %.1f %%\n",
-               x->soc_start_pct, x->soc_end_pct, x->model_soc_end_pct);
+        printf("  duration %.0f s, distance %.2f km (%.2f mi), %ld aligned samples; speed from %s\n",
+               x->t_end_s - x->t_start_s, x->distance_km, x->distance_km / 1.609344, x->samples,
+               !x->speed_source ? "nothing (no speed)"
+               : strcmp(x->speed_source, "bus") == 0 ? "the car's bus"
+               : strcmp(x->speed_source, "gps") == 0 ? "the GPS"
+                                                     : "the motor rpm and the gearing");
+        /* what was not measured is "-": never 0, never nan */
+        printf("  energy measured %s kWh, predicted %s kWh, error %s %%\n",
+               text_num(n1, sizeof(n1), x->energy_measured_kwh, 3, 0),
+               text_num(n2, sizeof(n2), x->energy_model_kwh, 3, 0),
+               text_num(n3, sizeof(n3), x->energy_error_pct, 2, 1));
+        if (x->soc_source && strcmp(x->soc_source, "bus") == 0)
+            printf("  SOC %s %% -> %s %% (the car's own, from its bus); estimated from the "
+                   "current %s %%; model %s %%\n",
+                   text_num(n1, sizeof(n1), x->soc_start_pct, 1, 0),
+                   text_num(n2, sizeof(n2), x->soc_end_pct, 1, 0),
+                   text_num(n3, sizeof(n3), x->soc_estimate_end_pct, 1, 0),
+                   text_num(n4, sizeof(n4), x->model_soc_end_pct, 1, 0));
+        else if (x->soc_source)
+            printf("  SOC %s %% -> %s %% (ch. 3 estimate from the measured current); model %s %%\n",
+                   text_num(n1, sizeof(n1), x->soc_start_pct, 1, 0),
+                   text_num(n2, sizeof(n2), x->soc_end_pct, 1, 0),
+                   text_num(n3, sizeof(n3), x->model_soc_end_pct, 1, 0));
+        else
+            printf("  SOC - (no SOC on the bus and no measured current); model %s %%\n",
+                   text_num(n3, sizeof(n3), x->model_soc_end_pct, 1, 0));
+        for (size_t i = 0; i < x->refused.n; i++) {
+            char w[200];
+            printf("%s%s %lld", i ? ", " : "  refused as out of range: ",
+                   out_text_safe(w, sizeof(w), x->refused.e[i].what),
+                   (long long)x->refused.e[i].count);
+            if (i + 1 == x->refused.n)
+                printf(" (a DBC signal outside its declared [min|max], or a channel outside its "
+                       "physical limits: not used)\n");
+        }
     }
     free(closed.s);
     if (io.split)
@@ -467,6 +508,7 @@ int cmd_sessions(int argc, char **argv)
             printf(", \"samples\": %lld}", (long long)sqlite3_column_int64(q, 7));
             continue;
         }
+        char vehicle[256], source[4200], shown[400];
         printf("%lld", (long long)sqlite3_column_int64(q, 0));
         if (sqlite3_column_type(q, 1) != SQLITE_NULL)
             printf("\t%.0f", sqlite3_column_double(q, 1));
@@ -481,8 +523,11 @@ int cmd_sessions(int argc, char **argv)
         else
             printf("\t%.0f s %s", sqlite3_column_double(q, 2),
                    (const char *)sqlite3_column_text(q, 6));
-        printf("\t%s\t%s\t%s\n", (const char *)sqlite3_column_text(q, 3),
-               (const char *)sqlite3_column_text(q, 4), name ? name : "");
+        /* a name is whatever its writer gave: no escape sequence reaches the terminal */
+        printf("\t%s\t%s\t%s\n",
+               out_text_safe(vehicle, sizeof(vehicle), (const char *)sqlite3_column_text(q, 3)),
+               out_text_safe(source, sizeof(source), (const char *)sqlite3_column_text(q, 4)),
+               out_text_safe(shown, sizeof(shown), name ? name : ""));
     }
     if (json)
         puts(n ? "\n]" : "]");

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "embedded.h"
+#include "output.h"
 #include "perf.h"
 #include "report.h"
 #include "units.h"
@@ -90,16 +91,7 @@ void rj_abort(struct rjson *j)
 /* A JSON string, escaped so that it is also safe inside an HTML <script> element. */
 static void put_str(FILE *f, const char *s)
 {
-    fputc('"', f);
-    for (const unsigned char *c = (const unsigned char *)s; *c; c++) {
-        if (*c == '"' || *c == '\\')
-            fprintf(f, "\\%c", *c);
-        else if (*c < 0x20 || *c == '<' || *c == '>' || *c == '&')
-            fprintf(f, "\\u%04x", *c);
-        else
-            fputc(*c, f);
-    }
-    fputc('"', f);
+    out_json_str_html(f, s); /* the one JSON writer's, with <, > and & escaped for the page */
 }
 
 /* The comma before a member or element, and the member's key. */

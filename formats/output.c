@@ -90,7 +90,7 @@ void out_json_num(FILE *f, double x)
     fprintf(f, "%.10g", x);
 }
 
-void out_json_str(FILE *f, const char *s)
+static void json_str(FILE *f, const char *s, int html)
 {
     const unsigned char *p = (const unsigned char *)s;
     size_t left;
@@ -102,12 +102,28 @@ void out_json_str(FILE *f, const char *s)
     fputc('"', f);
     while (left) {
         char e[8];
-        size_t n = escape_one(p, left, e);
-        fputs(e, f);
+        size_t n;
+        if (html && (*p == '<' || *p == '>' || *p == '&')) {
+            fprintf(f, "\\u%04x", *p);
+            n = 1;
+        } else {
+            n = escape_one(p, left, e);
+            fputs(e, f);
+        }
         p += n;
         left -= n;
     }
     fputc('"', f);
+}
+
+void out_json_str(FILE *f, const char *s)
+{
+    json_str(f, s, 0);
+}
+
+void out_json_str_html(FILE *f, const char *s)
+{
+    json_str(f, s, 1);
 }
 
 char *out_json_escape(char *dst, size_t cap, const char *s)

@@ -20,6 +20,10 @@ void out_json_num(FILE *f, double x);
 /* Writes s as a JSON string (quotes and escapes included; NULL as null). */
 void out_json_str(FILE *f, const char *s);
 
+/* The same for JSON inside an HTML <script> (the reports): <, > and & as \u00XX too, so that
+ * no string can close the script element. */
+void out_json_str_html(FILE *f, const char *s);
+
 /* Copies s into dst[0..cap) escaped for the inside of a JSON string, cut at a whole escape
  * when it does not fit. Returns dst. */
 char *out_json_escape(char *dst, size_t cap, const char *s);

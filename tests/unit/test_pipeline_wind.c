@@ -146,7 +146,10 @@ static void check(const char *db_path)
         assert_near(sqlite3_column_double(s, 1), -5.0, 1e-9);
         assert_near(sqlite3_column_double(s, 2), 0.0, 1e-9);
         assert_near(sqlite3_column_double(s, 3), p_meas_w / 1000.0, 1e-12);
-        e_meas_j += p_meas_w;
+        /* the measured energy by the trapezoid over each step since the session's first row
+         * (the interval the model's step energy covers) */
+        if (k > 0)
+            e_meas_j += 0.5 * (p_meas_w + 360.0 * amps_at(k - 1));
         assert_near(sqlite3_column_double(s, 4), e_meas_j / 3.6e6, 1e-12);
         assert_near(sqlite3_column_double(s, 5), model_w(k) / 1000.0, 1e-9);
         e_model_j += model_w(k);
