@@ -222,3 +222,17 @@ if(NOT ENABLE_SANITIZERS)
            ${CMAKE_BINARY_DIR})
   set_tests_properties(daemon_orphans PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
 endif()
+
+# A real car's own bus (issue 19): speed, SOC, energy against an independent integration of a
+# capture shaped like a real one; absent values absent; every message and summary strict JSON
+# (a private mosquitto; about 10 s; both builds).
+add_test(NAME cli_realbus COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_realbus.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_realbus PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# evtelemd against a gpsd that sends garbage (a gpsd-protocol server of the test's own): none of
+# it reaches a row, each refusal is counted in health, every message strict JSON (about 16 s;
+# both builds, so the gpsd source also runs under the sanitizers).
+add_test(NAME daemon_gpsd_garbage COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_gpsd_garbage.sh
+         ${CMAKE_BINARY_DIR})
+set_tests_properties(daemon_gpsd_garbage PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
