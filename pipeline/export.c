@@ -349,7 +349,7 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
     sqlite3 *db = NULL;
     sqlite3_stmt *q = NULL;
     struct drive_rows *w = NULL;
-    int present[DRV_COUNT] = {0}, step, ok = 0;
+    int present[DRV_COUNT] = {0}, step, ok = 0, has_aux;
     double bin_s = 1.0;
 
     memset(dr, 0, sizeof(*dr));
@@ -389,9 +389,16 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
     }
     sqlite3_finalize(q);
     q = NULL;
+    /* schema 4's measured accessory load, where the archive has it (the central archive's
+     * columns, drive_archive_columns, do not) */
+    has_aux = sqlite3_prepare_v2(db, "SELECT aux_kw FROM samples LIMIT 0", -1, &q, NULL) ==
+              SQLITE_OK;
+    sqlite3_finalize(q);
+    q = NULL;
     k = (size_t)snprintf(sql, sizeof(sql), "SELECT mono_ns");
     for (int i = 0; i < nm; i++)
         k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", m[i].col);
+    k += (size_t)snprintf(sql + k, sizeof(sql) - k, "%s", has_aux ? ", aux_kw" : "");
     snprintf(sql + k, sizeof(sql) - k, " FROM samples WHERE session = ?1 ORDER BY mono_ns");
     if (sqlite3_prepare_v2(db, sql, -1, &q, NULL) != SQLITE_OK) {
         snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
@@ -401,6 +408,7 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
     sqlite3_bind_int64(q, 1, session);
     for (int i = 0; i < nm; i++)
         present[m[i].ch] = 1;
+    present[DRV_AUX] = has_aux;
     if (!(w = drive_rows_begin(dr, source, bin_s, present))) {
         snprintf(err, len, "%s: out of memory", source);
         sqlite3_finalize(q);
@@ -414,6 +422,8 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
         for (int i = 0; i < nm; i++)
             if (sqlite3_column_type(q, i + 1) != SQLITE_NULL)
                 v[m[i].ch] = sqlite3_column_double(q, i + 1) * m[i].scale;
+        if (has_aux && sqlite3_column_type(q, nm + 1) != SQLITE_NULL)
+            v[DRV_AUX] = sqlite3_column_double(q, nm + 1) * 1000.0; /* kW to W */
         if (drive_rows_push(w, t, v) != 0)
             break;
     }
