@@ -26,8 +26,18 @@ struct ingest_args {
     char host[256];
     double quota_mb;      /* 0: none */
     double start_after_s; /* below 0: not given */
+    double lock_wait_s;   /* for another ingest writing the archive */
     int no_progress;
 };
+
+/* Another ingest writes the archive: said once, then waited for (store_open_writer). */
+static void on_lock_wait(void *ctx, const char *holder)
+{
+    const struct ingest_args *a = ctx;
+    fprintf(stderr, "evtelem ingest: another evtelem ingest (%s) writes %s: waiting up to %.0f s "
+                    "for it to finish (--lock-wait)\n",
+            holder ? holder : "its pid unknown", a->so.path, a->lock_wait_s);
+}
 
 static int mqtt(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
 {
@@ -115,6 +125,10 @@ static const struct opt opts[] = {
      .unit = "s", .def = "3"},
     {"stop-after", 0, OPT_NUM(A, io.stop_after_s), "S", "with --split", .lo = 1, .hi = 3600,
      .unit = "s", .def = "300"},
+    {"lock-wait", 0, OPT_NUM(A, lock_wait_s), "S",
+     "wait this long for another evtelem ingest writing the same archive to finish, then give "
+     "up (one ingest writes an archive at a time; one beside evtelemd is fine)", .lo = 0,
+     .hi = 86400, .unit = "s", .def = "60"},
     {"force", 0, OPT_FLAG(A, io.force), NULL,
      "store the bundle even if the archive holds it completely already. Without it, a bundle "
      "(identified by a hash of its files' names, sizes and contents) stored completely before "
@@ -211,7 +225,7 @@ int cmd_ingest(int argc, char **argv)
     struct ingest_args a = {.io = {.grid_hz = 10.0, .progress = 1, .on_session = print_session},
                             .po = {.port = 1883, .vehicle_id = "car", .keepalive_s = 30,
                                    .max_inflight = 100, .outbox_max = 100000},
-                            .start_after_s = -1.0};
+                            .start_after_s = -1.0, .lock_wait_s = 60.0};
     struct ingest_opts io;
     struct publish_opts po;
     struct store_opts so;
@@ -261,9 +275,12 @@ int cmd_ingest(int argc, char **argv)
         sigaction(SIGTERM, &sa, NULL);
         io.stop = &stop_signal;
     }
-    if (store_open(&st, &so, err, sizeof(err)) != 0) {
-        fprintf(stderr, "evtelem ingest: %s\n", err);
-        return 1;
+    {
+        const struct store_writer w = {STORE_INGEST, a.lock_wait_s, on_lock_wait, &a};
+        if (store_open_writer(&st, &so, &w, err, sizeof(err)) != 0) {
+            fprintf(stderr, "evtelem ingest: %s\n", err);
+            return 1;
+        }
     }
     rc = store_close_orphans(st);
     if (rc < 0)
@@ -285,7 +302,9 @@ int cmd_ingest(int argc, char **argv)
     }
     if (io.pub) {
         struct publish_stats ps;
-        int64_t left = publish_drain(io.pub, 30000);
+        /* stopped by a signal: no wait for a broker that may be gone (it took 50 s); what is
+         * not acknowledged stays in the outbox for the next run */
+        int64_t left = publish_drain(io.pub, stop_signal ? 0 : 30000);
         publish_get_stats(io.pub, &ps);
         if (left > 0)
             fprintf(stderr, "evtelem ingest: %lld MQTT messages not yet acknowledged stay in the "

@@ -629,8 +629,12 @@ static void read_boot_id(char *out, size_t len)
 static int open_archive(struct daemon *d, char *err, size_t len)
 {
     struct store_opts so = {d->cf.database, (int64_t)(d->cf.quota_mb * 1048576.0), 0, 1};
+    /* one evtelemd per archive: a second one (the same configuration started twice) is
+     * refused here, before it dials the broker with the first one's client id (each kicked
+     * the other off every second or two, and both stored the same data) */
+    const struct store_writer w = {STORE_DAEMON, 0.0, NULL, NULL};
     int n;
-    if (store_open(&d->st, &so, err, len) != 0)
+    if (store_open_writer(&d->st, &so, &w, err, len) != 0)
         return -1;
     n = store_close_orphans(d->st);
     if (n < 0)

@@ -1276,9 +1276,13 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
     run.name = o->name ? o->name : c.name[0] ? c.name : NULL;
     if (!o->split) { /* one session, begun now: the raw frames are stored into it as read */
         struct store_session ss = {run.name, veh.name, c.vehicle, src, NULL, sets_text, 0, NAN};
-        if (store_session_begin(st, &ss, &sum->session) != 0 ||
-            store_session_set_hash(st, sum->session, sum->bundle_hash) != 0) {
+        if (store_session_begin_bundle(st, &ss, sum->bundle_hash, !o->force, &sum->session,
+                                       &sum->already) != 0) {
             snprintf(err, len, "%s", store_error(st));
+            goto out;
+        }
+        if (sum->already > 0) { /* stored meanwhile by another ingest: not again */
+            rc = 0;
             goto out;
         }
     }

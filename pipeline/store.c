@@ -1,5 +1,7 @@
 /* store: the SQLite archive with batched writes, schema migrations and a size quota. */
+#define _GNU_SOURCE /* F_OFD_SETLK: locks of an open file description (the writer's lock) */
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -7,6 +9,7 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <sqlite3.h>
@@ -100,7 +103,11 @@ struct store {
     int chunk_rows;            /* rows per retention step (its WAL fits the reserve) */
     int64_t victim;            /* the session retention is deleting, or 0 */
     int victim_table;          /* the table its steps have reached */
-    char writer[64];           /* "<boot id> <pid>", stored with the sessions this store opens */
+    char writer[96];           /* "<role> <boot id> <pid>", stored with the sessions this store
+                                  opens ("<boot id> <pid>" from builds before the lock) */
+    int lock_fd;               /* ARCHIVE.lock, holding this writer's lock; -1 without one */
+    int role;                  /* enum store_role with a lock, -1 without */
+    char lock_path[4200];
     struct {
         int64_t session, rows;
     } dropped[8];              /* rows the archive could not take, by session (the latest 8) */
@@ -190,7 +197,19 @@ static int migrate(struct store *st)
         v++;
         if (v <= have)
             continue;
-        if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK || exec(st, f->data) != SQLITE_OK) {
+        /* the version read again inside the write lock: another process opening the same new
+         * archive at the same moment may have applied this file since (it failed "table meta
+         * already exists" 3 times in 4) */
+        if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK ||
+            query_int(st, "PRAGMA user_version", "reading user_version", &have) != 0) {
+            rollback(st);
+            return -1;
+        }
+        if (v <= have) {
+            exec(st, "COMMIT");
+            continue;
+        }
+        if (exec(st, f->data) != SQLITE_OK) {
             char tmp[sizeof(st->err)];
             snprintf(tmp, sizeof(tmp), "schema %.40s: %.400s", f->name, st->err);
             rollback(st);
@@ -279,21 +298,127 @@ static int apply_quota(struct store *st, const struct store_opts *o)
     return exec(st, sql) == SQLITE_OK ? 0 : -1;
 }
 
-/* "<boot id> <pid>": who writes a session (kept with it while it is open). */
-static void read_writer(struct store *st)
+static const char *const role_names[2] = {"daemon", "ingest"};
+#define LOCK_REGION 256 /* bytes of ARCHIVE.lock per kind of writer: its lock and who holds it */
+
+static void boot_id(char *boot, size_t len)
 {
-    char boot[64] = "unknown";
     FILE *f = fopen("/proc/sys/kernel/random/boot_id", "r");
+    snprintf(boot, len, "unknown");
     if (f) {
-        if (!fgets(boot, sizeof(boot), f))
-            snprintf(boot, sizeof(boot), "unknown");
+        if (!fgets(boot, (int)len, f))
+            snprintf(boot, len, "unknown");
         fclose(f);
         boot[strcspn(boot, "\n")] = '\0';
     }
-    snprintf(st->writer, sizeof(st->writer), "%.40s %ld", boot, (long)getpid());
+}
+
+/* "<role> <boot id> <pid>": who writes a session (kept with it while it is open). */
+static void read_writer(struct store *st)
+{
+    char boot[64];
+    boot_id(boot, sizeof(boot));
+    snprintf(st->writer, sizeof(st->writer), "%s %.40s %ld",
+             st->role >= 0 ? role_names[st->role] : "none", boot, (long)getpid());
+}
+
+/* Sets (type F_WRLCK, F_UNLCK) or tests (cmd F_OFD_GETLK) role's region of the lock file. */
+static int lock_op(int fd, int role, int cmd, short type, short *held)
+{
+    struct flock l;
+    memset(&l, 0, sizeof(l));
+    l.l_type = type;
+    l.l_whence = SEEK_SET;
+    l.l_start = (off_t)role * LOCK_REGION;
+    l.l_len = LOCK_REGION;
+    if (fcntl(fd, cmd, &l) != 0)
+        return -1;
+    if (held)
+        *held = l.l_type;
+    return 0;
+}
+
+/* Who holds role's lock, as its holder wrote it ("pid N, on boot B, since T"), or "". */
+static void lock_holder(int fd, int role, char *out, size_t len)
+{
+    char buf[LOCK_REGION];
+    ssize_t n = pread(fd, buf, sizeof(buf) - 1, (off_t)role * LOCK_REGION);
+    out[0] = '\0';
+    if (n <= 0)
+        return;
+    buf[n] = '\0';
+    buf[strcspn(buf, "\n")] = '\0';
+    snprintf(out, len, "%s", buf);
+}
+
+/* Takes w's lock on path.lock, waiting up to w->wait_s for another writer of its kind. */
+static int take_lock(struct store *st, const char *path, const struct store_writer *w,
+                     char *err, size_t len)
+{
+    char who[LOCK_REGION], boot[64], since[32], line[LOCK_REGION];
+    struct timespec t0, now;
+    time_t wall = time(NULL);
+    struct tm tm;
+    int said = 0;
+
+    if ((size_t)snprintf(st->lock_path, sizeof(st->lock_path), "%s.lock", path) >=
+        sizeof(st->lock_path)) {
+        snprintf(err, len, "%.200s...: the lock file's path is too long", path);
+        return -1;
+    }
+    st->lock_fd = open(st->lock_path, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (st->lock_fd < 0) {
+        snprintf(err, len, "%s: %s (the writers' lock beside the archive)", st->lock_path,
+                 strerror(errno));
+        return -1;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    while (lock_op(st->lock_fd, (int)w->role, F_OFD_SETLK, F_WRLCK, NULL) != 0) {
+        double waited;
+        if (errno != EAGAIN && errno != EACCES) {
+            snprintf(err, len, "%s: locking: %s", st->lock_path, strerror(errno));
+            return -1;
+        }
+        lock_holder(st->lock_fd, (int)w->role, who, sizeof(who));
+        if (!said && w->on_wait && w->wait_s > 0.0)
+            w->on_wait(w->ctx, who[0] ? who : NULL);
+        said = 1;
+        clock_gettime(CLOCK_MONOTONIC, &now);
+        waited = (double)(now.tv_sec - t0.tv_sec) + (double)(now.tv_nsec - t0.tv_nsec) * 1e-9;
+        if (waited >= w->wait_s) {
+            snprintf(err, len, "another evtelem %s (%s) writes %s%s", role_names[w->role],
+                     who[0] ? who : "its pid unknown", path,
+                     w->wait_s > 0.0 ? "; waited for it in vain" : "");
+            return -1;
+        }
+        nanosleep(&(struct timespec){0, 100000000}, NULL);
+    }
+    st->role = (int)w->role;
+    boot_id(boot, sizeof(boot));
+    gmtime_r(&wall, &tm);
+    strftime(since, sizeof(since), "%Y-%m-%dT%H:%M:%SZ", &tm);
+    memset(line, ' ', sizeof(line));
+    line[sizeof(line) - 1] = '\n';
+    {
+        int n = snprintf(line, sizeof(line) - 1, "pid %ld, on boot %.40s, since %s", (long)getpid(),
+                         boot, since);
+        if (n > 0 && (size_t)n < sizeof(line) - 1)
+            line[n] = '\n'; /* (the region's rest stays blank) */
+    }
+    if (pwrite(st->lock_fd, line, sizeof(line), (off_t)w->role * LOCK_REGION) !=
+        (ssize_t)sizeof(line)) {
+        /* who holds it is for messages only: the lock itself is taken */
+    }
+    return 0;
 }
 
 int store_open(struct store **out, const struct store_opts *o, char *err, size_t len)
+{
+    return store_open_writer(out, o, NULL, err, len);
+}
+
+int store_open_writer(struct store **out, const struct store_opts *o,
+                      const struct store_writer *w, char *err, size_t len)
 {
     struct store *st = calloc(1, sizeof(*st));
 
@@ -302,6 +427,8 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
         snprintf(err, len, "%s: out of memory", o->path);
         return -1;
     }
+    st->lock_fd = -1;
+    st->role = -1;
     /* another application's file, a newer schema or a damaged archive is refused before the
      * first pragma that writes (journal_mode), so that a refused file keeps every byte */
     if (archive_check_file(o->path, 1, err, len) != 0) {
@@ -322,6 +449,11 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
     }
     sqlite3_busy_timeout(st->db, 2000);
     if (archive_check_db(st->db, o->path, o->check_sessions_only, err, len) != 0) {
+        store_close(st);
+        return -1;
+    }
+    /* (after the checks, which write nothing: a refused file gets no lock file beside it) */
+    if (w && take_lock(st, o->path, w, err, len) != 0) {
         store_close(st);
         return -1;
     }
@@ -390,6 +522,8 @@ void store_close(struct store *st)
         sqlite3_finalize(st->qs[k]);
     if (st->db)
         sqlite3_close(st->db);
+    if (st->lock_fd >= 0)
+        close(st->lock_fd); /* the lock goes with it (never the file: another may hold it) */
     free(st);
 }
 
@@ -805,12 +939,58 @@ int store_flush(struct store *st)
 
 int store_session_begin(struct store *st, const struct store_session *s, int64_t *id)
 {
+    return store_session_begin_bundle(st, s, NULL, 0, id, NULL);
+}
+
+/* A stored complete session of the bundle: 1 with its id, 0 without, -1 on an error. */
+static int bundle_complete(struct store *st, const char *hash, int64_t *id)
+{
+    sqlite3_stmt *q;
+    int rc;
+    *id = 0;
+    if (sqlite3_prepare_v2(st->db, "SELECT min(id) FROM sessions WHERE bundle_hash = ? AND "
+                                   "state = 'complete'", -1, &q, NULL) != SQLITE_OK)
+        return -1;
+    sqlite3_bind_text(q, 1, hash, -1, SQLITE_STATIC);
+    rc = sqlite3_step(q);
+    if (rc == SQLITE_ROW)
+        *id = sqlite3_column_int64(q, 0);
+    sqlite3_finalize(q);
+    return rc == SQLITE_ROW ? *id > 0 : -1;
+}
+
+int store_session_begin_bundle(struct store *st, const struct store_session *s,
+                               const char *bundle_hash, int unless_stored, int64_t *id,
+                               int64_t *already)
+{
     sqlite3_stmt *q = st->qs[Q_SESSION_BEGIN];
     int rc, attempt;
 
+    if (already)
+        *already = 0;
     if (store_flush(st) != 0)
         return -1;
     for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
+        /* the check and the insert in one transaction: two ingests of one bundle at once
+         * (they were stored twice, both complete, 3 times in 3) */
+        if (exec(st, "BEGIN IMMEDIATE") != SQLITE_OK)
+            return set_err(st, "starting a session");
+        if (bundle_hash && unless_stored) {
+            int64_t found;
+            int k = bundle_complete(st, bundle_hash, &found);
+            if (k != 0) {
+                if (k > 0) {
+                    exec(st, "COMMIT");
+                    if (already)
+                        *already = found;
+                    *id = 0;
+                    return 0;
+                }
+                set_err(st, "looking for a bundle");
+                rollback(st);
+                return -1;
+            }
+        }
         sqlite3_reset(q);
         sqlite3_bind_text(q, 1, s->name, -1, SQLITE_TRANSIENT);
         sqlite3_bind_text(q, 2, s->vehicle ? s->vehicle : "", -1, SQLITE_TRANSIENT);
@@ -825,10 +1005,25 @@ int store_session_begin(struct store *st, const struct store_session *s, int64_t
         sqlite3_reset(q);
         if (rc == SQLITE_DONE) {
             *id = sqlite3_last_insert_rowid(st->db);
-            return 0;
+            if (bundle_hash) {
+                sqlite3_stmt *h;
+                if (sqlite3_prepare_v2(st->db, "UPDATE sessions SET bundle_hash = ? WHERE id = ?",
+                                       -1, &h, NULL) != SQLITE_OK)
+                    rc = SQLITE_ERROR;
+                else {
+                    sqlite3_bind_text(h, 1, bundle_hash, -1, SQLITE_STATIC);
+                    sqlite3_bind_int64(h, 2, *id);
+                    rc = sqlite3_step(h);
+                    sqlite3_finalize(h);
+                }
+            }
+            if (rc == SQLITE_DONE && (rc = exec(st, "COMMIT")) == SQLITE_OK)
+                return 0;
         }
+        set_err(st, "starting a session");
+        rollback(st);
         if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
-            break;
+            return -1;
     }
     return set_err(st, "starting a session");
 }
@@ -986,16 +1181,35 @@ int store_session_interrupt(struct store *st, int64_t id, const char *why)
     return close_from_rows(st, id, "interrupted", why);
 }
 
-/* A session's writer ("<boot id> <pid>") still runs: same boot, and the pid exists. */
+/* A session's writer still runs. "<role> <boot> <pid>": its kind's lock is held (by this
+ * store: then the session is another's of our kind, which died, since we hold the kind's only
+ * lock). "<boot> <pid>" (a build before the lock) and a store without a lock: same boot and the
+ * pid exists, as before (not proof in a PID namespace: a container's pid 1 looks alive). */
 static int writer_alive(const struct store *st, const char *writer)
 {
-    const char *sp = writer ? strrchr(writer, ' ') : NULL;
-    const char *mine = strrchr(st->writer, ' ');
+    char role[16], boot[64], myboot[64];
     long pid;
-    if (!sp || !mine || sp - writer != mine - st->writer ||
-        strncmp(writer, st->writer, (size_t)(sp - writer)) != 0 || strstr(writer, "unknown"))
+    int r = -1;
+
+    if (!writer)
+        return 0;
+    if (sscanf(writer, "%15s %63s %ld", role, boot, &pid) == 3) {
+        for (int k = 0; k < 2; k++)
+            if (strcmp(role, role_names[k]) == 0)
+                r = k;
+        if (r >= 0 && st->lock_fd >= 0) {
+            short held = F_UNLCK;
+            if (r == st->role)
+                return strcmp(writer, st->writer) == 0; /* ours, or of a dead writer */
+            if (lock_op(st->lock_fd, r, F_OFD_GETLK, F_WRLCK, &held) != 0)
+                return 1; /* cannot tell: left alone */
+            return held != F_UNLCK;
+        }
+    } else if (sscanf(writer, "%63s %ld", boot, &pid) != 2)
+        return 0;
+    boot_id(myboot, sizeof(myboot));
+    if (strcmp(boot, myboot) != 0 || strcmp(boot, "unknown") == 0)
         return 0; /* another boot (or unknown): it is gone */
-    pid = strtol(sp + 1, NULL, 10);
     return pid > 0 && (kill((pid_t)pid, 0) == 0 || errno == EPERM);
 }
 

@@ -34,6 +34,28 @@ struct store_opts {
 /* Opens (and creates or migrates) the archive. Returns 0, or -1 with a message in err. */
 int store_open(struct store **out, const struct store_opts *o, char *err, size_t len);
 
+/* A writer of the archive: one of each kind at a time, evtelemd ("daemon") and `evtelem
+ * ingest` ("ingest"). Each holds a lock on its own part of ARCHIVE.lock (an open file
+ * description's lock, F_OFD_SETLK) for as long as its store is open; the kernel releases it
+ * when the process dies, in any PID namespace, so that it also says who is alive (a writer
+ * that was pid 1 in a container is as gone as any other). An ingest beside a daemon is allowed
+ * (SQLite serialises their transactions; their sessions have their own ids); two of a kind are
+ * not: the second waits up to wait_s for the first, then is refused with "another evtelem
+ * ingest (pid N, on boot B, since T) writes ARCHIVE". */
+enum store_role { STORE_DAEMON = 0, STORE_INGEST = 1 };
+struct store_writer {
+    enum store_role role;
+    double wait_s;             /* how long to wait for another writer of this kind (0: not) */
+    /* called once when the wait begins, with who holds the lock (may be NULL) */
+    void (*on_wait)(void *ctx, const char *holder);
+    void *ctx;
+};
+
+/* store_open as a writer of w's kind (see above); err says who holds the archive when it is
+ * refused. The lock is held until store_close. */
+int store_open_writer(struct store **out, const struct store_opts *o,
+                      const struct store_writer *w, char *err, size_t len);
+
 /* Flushes the queue and closes. NULL is ignored. */
 void store_close(struct store *st);
 
@@ -55,6 +77,13 @@ struct store_session {
 /* Starts a session (written at once); *id receives its id (the first in a new file is 1). */
 int store_session_begin(struct store *st, const struct store_session *s, int64_t *id);
 
+/* The same for a recorded bundle: its hash stored with it, and with unless_stored, in the same
+ * transaction, nothing begun when a complete session of that bundle is stored already (*id 0,
+ * *already its id; already may be NULL). Returns 0, or -1 with the message set. */
+int store_session_begin_bundle(struct store *st, const struct store_session *s,
+                               const char *bundle_hash, int unless_stored, int64_t *id,
+                               int64_t *already);
+
 /* Sets a session's start once known (a recording's first time stamp comes after the id is
  * needed). utc NAN = unknown. */
 int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns, double start_utc_s);
@@ -71,8 +100,9 @@ int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double 
 int store_session_interrupt(struct store *st, int64_t id, const char *why);
 
 /* Closes the sessions a crash, kill -9 or power cut left open, as 'interrupted' with their true
- * extent and a summary from their rows; a session whose writer still runs (same boot, its pid
- * alive: an ingest beside the daemon) is left alone. Returns how many, or -1. */
+ * extent and a summary from their rows; a session whose writer still runs (its kind's lock is
+ * held: an ingest beside the daemon; for a writer of an older build, same boot and its pid
+ * alive) is left alone. Returns how many, or -1. */
 int store_close_orphans(struct store *st);
 
 /* One aligned sample: NAN for a value that is not measured or stale (stored as NULL). */
