@@ -30,13 +30,12 @@ struct ingest_args {
     int no_progress;
 };
 
-/* Another ingest writes the archive: said once, then waited for (store_open_writer). */
-static void on_lock_wait(void *ctx, const char *holder)
+/* Another ingest writes the archive, or a reader pins its WAL: said once, then waited for. */
+static void on_lock_wait(void *ctx, const char *why)
 {
     const struct ingest_args *a = ctx;
-    fprintf(stderr, "evtelem ingest: another evtelem ingest (%s) writes %s: waiting up to %.0f s "
-                    "for it to finish (--lock-wait)\n",
-            holder ? holder : "its pid unknown", a->so.path, a->lock_wait_s);
+    fprintf(stderr, "evtelem ingest: %s: waiting up to %.0f s for it (--lock-wait)\n", why,
+            a->lock_wait_s);
 }
 
 static int mqtt(const struct opt_cmd *c, const struct opt *o, const char *v, void *args)
@@ -413,9 +412,9 @@ int cmd_ingest(int argc, char **argv)
     if (sum.parse_errors)
         printf("  %ld bad input lines skipped; the first: %s\n", sum.parse_errors, sum.first_error);
     if (sum.rows_dropped > 0) {
-        fprintf(stderr, "evtelem ingest: the archive could not take %ld rows (%ld batches): it is "
-                        "full and no closed session is left to make room; the session is stored "
-                        "as truncated\n", sum.rows_dropped, sum.dropped_batches);
+        fprintf(stderr, "evtelem ingest: the archive could not take %ld rows (%ld batches): %s; "
+                        "the session is stored as truncated\n", sum.rows_dropped,
+                sum.dropped_batches, sum.drop_reason);
         return 1;
     }
     if (sum.replaced > 0)

@@ -1315,6 +1315,7 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         struct store_stats ss2;
         store_get_stats(st, &ss2);
         sum->rows_dropped = (long)ss2.dropped_rows;
+        snprintf(sum->drop_reason, sizeof(sum->drop_reason), "%s", store_drop_reason(st));
         sum->dropped_batches = (long)(ss2.dropped_rows > 0); /* the store counts rows */
     }
     rc = 0;

@@ -69,6 +69,7 @@ struct ingest_summary {
     long parse_errors;
     long dropped_batches;                   /* batches the archive could not take */
     long rows_dropped;                      /* their rows */
+    char drop_reason[512];                  /* why (store_drop_reason) */
     long out_of_window;                     /* samples a day or more from the rest, dropped */
     long clock_steps;                       /* backward time steps found in the logs */
     int read_whole;                         /* the logs were read whole into memory (out of

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <dirent.h>
 #include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <time.h>
@@ -31,6 +32,8 @@
 #define CHUNK_ROWS_MIN 50
 #define STEP_WAL_PER_ROW_B 300  /* the measured worst (~290 B/row at 100 rows), rounded up */
 #define PROACTIVE_STEPS 8       /* steps per flush while the headroom is short */
+#define HOLD_ROWS 36000         /* rows a daemon's store holds while a reader pins the WAL:
+                                   half an hour at 10 Hz, 9 MB */
 
 enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT };
 
@@ -106,6 +109,16 @@ struct store {
     char writer[96];           /* "<role> <boot id> <pid>", stored with the sessions this store
                                   opens ("<boot id> <pid>" from builds before the lock) */
     int lock_fd;               /* ARCHIVE.lock, holding this writer's lock; -1 without one */
+    char wal_path[4200];
+    int64_t wal_budget;        /* bytes the WAL may take (inside the reserve) */
+    double reader_wait_s;      /* how long a flush waits for a reader that pins the WAL */
+    int pinned;                /* the last checkpoint could not empty the WAL: a reader holds
+                                  an old snapshot */
+    void (*on_wait)(void *ctx, const char *why); /* the writer's (store_writer) */
+    void *wait_ctx;
+    char path[4200];
+    char reader[160];          /* who that reader is, when /proc tells (" (pid N, comm)") */
+    char drop_why[512];        /* why the last batch that could not be written was dropped */
     int role;                  /* enum store_role with a lock, -1 without */
     char lock_path[4200];
     struct {
@@ -295,6 +308,10 @@ static int apply_quota(struct store *st, const struct store_opts *o)
     if (exec(st, sql) != SQLITE_OK)
         return -1;
     snprintf(sql, sizeof(sql), "PRAGMA journal_size_limit = %lld", (long long)(reserve / 4));
+    /* what the WAL may grow to while a reader pins it (store_flush, make_room): the reserve
+     * less the shm file and slack; past it the WAL would eat the disk (field notes) */
+    st->wal_budget = reserve * 3 / 4;
+    snprintf(st->wal_path, sizeof(st->wal_path), "%s-wal", o->path);
     return exec(st, sql) == SQLITE_OK ? 0 : -1;
 }
 
@@ -380,8 +397,12 @@ static int take_lock(struct store *st, const char *path, const struct store_writ
             return -1;
         }
         lock_holder(st->lock_fd, (int)w->role, who, sizeof(who));
-        if (!said && w->on_wait && w->wait_s > 0.0)
-            w->on_wait(w->ctx, who[0] ? who : NULL);
+        if (!said && w->on_wait && w->wait_s > 0.0) {
+            char why[LOCK_REGION + 4400];
+            snprintf(why, sizeof(why), "another evtelem %s (%s) writes %s", role_names[w->role],
+                     who[0] ? who : "its pid unknown", path);
+            w->on_wait(w->ctx, why);
+        }
         said = 1;
         clock_gettime(CLOCK_MONOTONIC, &now);
         waited = (double)(now.tv_sec - t0.tv_sec) + (double)(now.tv_nsec - t0.tv_nsec) * 1e-9;
@@ -429,6 +450,10 @@ int store_open_writer(struct store **out, const struct store_opts *o,
     }
     st->lock_fd = -1;
     st->role = -1;
+    st->reader_wait_s = w ? w->wait_s : 0.0;
+    st->on_wait = w ? w->on_wait : NULL;
+    st->wait_ctx = w ? w->ctx : NULL;
+    snprintf(st->path, sizeof(st->path), "%s", o->path);
     /* another application's file, a newer schema or a damaged archive is refused before the
      * first pragma that writes (journal_mode), so that a refused file keeps every byte */
     if (archive_check_file(o->path, 1, err, len) != 0) {
@@ -718,12 +743,111 @@ static int write_row(struct store *st, const struct qrow *r)
     return rc;
 }
 
-/* Empties the WAL into the file after a retention step. A reader holding a snapshot makes it
- * SQLITE_BUSY (the WAL is then reused from its start once the reader moves on): not an error. */
+/* Another process that has the archive open: " (pid N, comm)" into st->reader, from /proc (""
+ * when it does not tell: another PID namespace, no permission). Run only when a reader pins the
+ * WAL, to say who. */
+static void find_reader(struct store *st)
+{
+    char real[4200], link[4200], fdp[64], path[4300];
+    DIR *d = opendir("/proc");
+    struct dirent *e;
+    st->reader[0] = '\0';
+    if (!d || !realpath(st->wal_path, real)) {
+        if (d)
+            closedir(d);
+        return;
+    }
+    real[strlen(real) - 4] = '\0'; /* the archive itself, not its -wal */
+    while ((e = readdir(d)) && !st->reader[0]) {
+        long pid = strtol(e->d_name, NULL, 10);
+        DIR *fds;
+        struct dirent *f;
+        if (pid <= 0 || pid == (long)getpid())
+            continue;
+        snprintf(fdp, sizeof(fdp), "/proc/%ld/fd", pid);
+        if (!(fds = opendir(fdp)))
+            continue;
+        while ((f = readdir(fds))) {
+            ssize_t n;
+            snprintf(path, sizeof(path), "%s/%s", fdp, f->d_name);
+            n = readlink(path, link, sizeof(link) - 1);
+            if (n <= 0)
+                continue;
+            link[n] = '\0';
+            if (strcmp(link, real) == 0) {
+                char comm[64] = "?";
+                FILE *c;
+                snprintf(path, sizeof(path), "/proc/%ld/comm", pid);
+                if ((c = fopen(path, "r"))) {
+                    if (fgets(comm, sizeof(comm), c))
+                        comm[strcspn(comm, "\n")] = '\0';
+                    fclose(c);
+                }
+                snprintf(st->reader, sizeof(st->reader), " (pid %ld, %.60s)", pid, comm);
+                break;
+            }
+        }
+        closedir(fds);
+    }
+    closedir(d);
+}
+
+static int64_t wal_bytes(const struct store *st)
+{
+    struct stat sb;
+    return st->wal_path[0] && stat(st->wal_path, &sb) == 0 ? (int64_t)sb.st_size : 0;
+}
+
+/* Empties the WAL into the file (TRUNCATE), without waiting: a reader holding an old snapshot
+ * makes it SQLITE_BUSY, which is noted (st->pinned), not an error. */
 static int checkpoint(struct store *st)
 {
-    int rc = sqlite3_wal_checkpoint_v2(st->db, NULL, SQLITE_CHECKPOINT_TRUNCATE, NULL, NULL);
-    return rc == SQLITE_OK || rc == SQLITE_BUSY ? 0 : set_err(st, "checkpointing after a delete");
+    int rc;
+    sqlite3_busy_timeout(st->db, 0);
+    rc = sqlite3_wal_checkpoint_v2(st->db, NULL, SQLITE_CHECKPOINT_TRUNCATE, NULL, NULL);
+    sqlite3_busy_timeout(st->db, 2000);
+    if (rc == SQLITE_BUSY) {
+        if (!st->pinned)
+            find_reader(st);
+        st->pinned = 1;
+        return 0;
+    }
+    if (rc == SQLITE_OK)
+        st->pinned = 0;
+    return rc == SQLITE_OK ? 0 : set_err(st, "checkpointing the WAL");
+}
+
+/* Room for need more bytes in the WAL (its budget, inside the reserve). A reader that holds an
+ * old snapshot keeps the WAL from being emptied, and every write then grows it (the field
+ * notes: until the disk is full); a writer allowed to wait (reader_wait_s) waits for it, up to
+ * that long. Returns 1 with room, 0 when a reader still pins it (st->pinned, st->reader). */
+static int wal_room(struct store *st, int64_t need)
+{
+    struct timespec t0, now;
+    int said = 0;
+    if (!st->wal_budget || wal_bytes(st) + need <= st->wal_budget)
+        return 1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (;;) {
+        if (checkpoint(st) != 0)
+            return 1; /* not a reader: the write will say what is wrong */
+        if (!st->pinned && wal_bytes(st) + need <= st->wal_budget)
+            return 1;
+        if (!st->pinned)
+            return 1; /* emptied, and still short: the batch is larger than the budget */
+        clock_gettime(CLOCK_MONOTONIC, &now);
+        if ((double)(now.tv_sec - t0.tv_sec) + (double)(now.tv_nsec - t0.tv_nsec) * 1e-9 >=
+            st->reader_wait_s)
+            return 0;
+        if (!said && st->on_wait) {
+            char why[4600];
+            snprintf(why, sizeof(why), "a reader%s holds %s: its WAL cannot be emptied",
+                     st->reader, st->path);
+            st->on_wait(st->wait_ctx, why);
+        }
+        said = 1;
+        nanosleep(&(struct timespec){0, 100000000}, NULL);
+    }
 }
 
 /* One retention step: marks the oldest closed session (complete, truncated or interrupted, by
@@ -748,6 +872,9 @@ static int evict_step(struct store *st)
     sqlite3_stmt *q;
     int rc;
 
+    /* a step's WAL must fit: with a reader pinning the WAL, deleting only grows it */
+    if (!wal_room(st, (int64_t)st->chunk_rows * STEP_WAL_PER_ROW_B))
+        return 0;
     if (st->victim == 0) {
         int64_t id;
         char sql[96];
@@ -888,6 +1015,16 @@ static int check_sessions(struct store *st)
     return SQLITE_OK;
 }
 
+/* Rows of data in the queue (not only events, outbox messages or nothing): what makes room
+ * worth making. An ingest stopped at once deleted an old drive for a session of no rows. */
+static int data_queued(const struct store *st)
+{
+    for (size_t i = 0; i < st->nq; i++)
+        if (st->q[i].kind != S_EVENT && st->q[i].kind != S_OUTBOX)
+            return 1;
+    return 0;
+}
+
 int store_flush(struct store *st)
 {
     int attempt;
@@ -895,8 +1032,26 @@ int store_flush(struct store *st)
     if (st->nq == 0)
         return 0;
     /* room made before it is needed: a few steps per batch while the headroom is short (a
-     * failure here is kept in the message; the batch is still written if it fits) */
-    make_room(st, PROACTIVE_STEPS);
+     * failure here is kept in the message; the batch is still written if it fits), and only
+     * for rows that are coming */
+    if (data_queued(st))
+        make_room(st, PROACTIVE_STEPS);
+    /* the batch's WAL must fit: a reader pinning it is waited for (an ingest), or the batch
+     * held in memory, bounded (the daemon, whose loop must not wait) */
+    if (!wal_room(st, (int64_t)st->nq * STEP_WAL_PER_ROW_B)) {
+        if (st->reader_wait_s <= 0.0 && st->nq < HOLD_ROWS) {
+            snprintf(st->err, sizeof(st->err), "a reader%s holds the archive: %zu rows held "
+                     "until its WAL can be emptied", st->reader, st->nq);
+            return 0;
+        }
+        snprintf(st->err, sizeof(st->err), "a reader%s held the archive past the wait: its WAL "
+                 "could not be emptied; the batch is not written", st->reader);
+        snprintf(st->drop_why, sizeof(st->drop_why), "%s", st->err);
+        st->stats.dropped_rows += (int64_t)st->nq;
+        note_dropped(st);
+        free_queue(st);
+        return -1;
+    }
     for (attempt = 0; attempt <= MAX_EVICT; attempt++) {
         int rc = exec(st, "BEGIN IMMEDIATE");
         int64_t outbox_n = 0, outbox_last = 0;
@@ -931,10 +1086,21 @@ int store_flush(struct store *st)
         if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
             break;
     }
+    if (st->pinned)
+        snprintf(st->drop_why, sizeof(st->drop_why), "a reader%s held the archive, so that its "
+                 "WAL could not be emptied and no room could be made", st->reader);
+    else
+        snprintf(st->drop_why, sizeof(st->drop_why), "it is full and no closed session is left "
+                 "to make room");
     st->stats.dropped_rows += (int64_t)st->nq;
     note_dropped(st);
     free_queue(st);
     return -1;
+}
+
+const char *store_drop_reason(struct store *st)
+{
+    return st->drop_why;
 }
 
 int store_session_begin(struct store *st, const struct store_session *s, int64_t *id)
@@ -1040,6 +1206,15 @@ int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns,
     rc = sqlite3_step(q);
     sqlite3_reset(q);
     return rc == SQLITE_DONE ? 0 : set_err(st, "starting a session");
+}
+
+/* Closed sessions retention could delete (for a message). */
+static int64_t closed_sessions(struct store *st)
+{
+    int64_t n = 0;
+    query_int(st, "SELECT count(*) FROM sessions WHERE end_mono_ns IS NOT NULL AND state <> "
+                  "'open'", "counting closed sessions", &n);
+    return n;
 }
 
 /* Closes a session from the rows it holds: its extent (first and last row; with no samples,
@@ -1157,9 +1332,17 @@ int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double 
 
     /* rows the archive could not take make it truncated: summary and extent from its rows */
     store_flush(st);
-    if (dropped_rows_of(st, id) > 0)
-        return close_from_rows(st, id, "truncated",
-                               "the archive was full and no closed session was left to delete");
+    if (dropped_rows_of(st, id) > 0) {
+        char why[320];
+        if (st->pinned)
+            snprintf(why, sizeof(why), "a reader%s held the archive, so that its WAL could not "
+                     "be emptied and %lld closed sessions could not be freed", st->reader,
+                     (long long)closed_sessions(st));
+        else
+            snprintf(why, sizeof(why), "the archive was full and no closed session was left to "
+                     "delete");
+        return close_from_rows(st, id, "truncated", why);
+    }
     for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
         sqlite3_reset(q);
         sqlite3_bind_int64(q, 1, end_mono_ns);

@@ -45,9 +45,12 @@ int store_open(struct store **out, const struct store_opts *o, char *err, size_t
 enum store_role { STORE_DAEMON = 0, STORE_INGEST = 1 };
 struct store_writer {
     enum store_role role;
-    double wait_s;             /* how long to wait for another writer of this kind (0: not) */
-    /* called once when the wait begins, with who holds the lock (may be NULL) */
-    void (*on_wait)(void *ctx, const char *holder);
+    double wait_s;             /* how long to wait for another writer of this kind, or for a
+                                  reader that keeps the WAL from being emptied (0: never; a
+                                  daemon then holds a batch in memory, bounded) */
+    /* called once when a wait begins, with why ("another evtelem ingest (pid 12, ...) writes
+     * a.db", "a reader (pid 34 (python3)) holds a.db: its WAL cannot be emptied"); may be NULL */
+    void (*on_wait)(void *ctx, const char *why);
     void *ctx;
 };
 
@@ -165,6 +168,10 @@ int64_t store_outbox_trim(struct store *st, int64_t max_rows);
  * after making room (its rows are then counted as dropped and the queue emptied, so the
  * archive stays consistent and the caller goes on). */
 int store_flush(struct store *st);
+
+/* Why the last batch the archive could not take was dropped ("it is full and no closed
+ * session is left to make room", "a reader (pid N, comm) held the archive ..."), or "". */
+const char *store_drop_reason(struct store *st);
 
 struct store_stats {
     int64_t batches, rows, dropped_rows, evicted_sessions;
