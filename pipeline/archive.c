@@ -99,6 +99,75 @@ static int our_table(const char *name)
     return 0;
 }
 
+/* The column names of table, comma-separated, in order ("" when there is no such table). */
+static void columns_of(sqlite3 *db, const char *table, char *out, size_t len)
+{
+    sqlite3_stmt *q;
+    size_t k = 0;
+    out[0] = '\0';
+    if (sqlite3_prepare_v2(db, "SELECT name FROM pragma_table_info(?)", -1, &q, NULL) != SQLITE_OK)
+        return;
+    sqlite3_bind_text(q, 1, table, -1, SQLITE_STATIC);
+    while (sqlite3_step(q) == SQLITE_ROW && k + 2 < len) {
+        int n = snprintf(out + k, len - k, "%s%s", k ? ", " : "",
+                         (const char *)sqlite3_column_text(q, 0));
+        if (n < 0 || (size_t)n >= len - k)
+            break;
+        k += (size_t)n;
+    }
+    sqlite3_finalize(q);
+}
+
+/* The file's tables are exactly an evtelem archive's of its schema version, column for column
+ * (the schema files 1..version applied to an empty database in memory): a file of another
+ * program that happens to use our table names and a user_version is refused before anything
+ * writes to it (it was switched to WAL and migrated before the error). Returns 0, or -1 with
+ * what differs in problem. */
+static int same_shape(sqlite3 *db, int64_t version, char *problem, size_t len)
+{
+    static const char *const list = "SELECT name FROM sqlite_schema WHERE type = 'table' AND "
+                                    "name NOT LIKE 'sqlite\\_%' ESCAPE '\\' ORDER BY name";
+    sqlite3 *ref = NULL;
+    sqlite3_stmt *q;
+    int rc = -1, v = 0;
+
+    if (sqlite3_open_v2(":memory:", &ref, SQLITE_OPEN_READWRITE, NULL) != SQLITE_OK)
+        goto out;
+    for (const struct embedded_file *f = schema_files; f->name && v < version; f++, v++)
+        if (sqlite3_exec(ref, f->data, NULL, NULL, NULL) != SQLITE_OK)
+            goto out;
+    for (int side = 0; side < 2; side++) { /* every table of the file, then of the reference */
+        sqlite3 *a = side ? ref : db, *b = side ? db : ref;
+        if (sqlite3_prepare_v2(a, list, -1, &q, NULL) != SQLITE_OK)
+            goto out;
+        while (sqlite3_step(q) == SQLITE_ROW) {
+            const char *t = (const char *)sqlite3_column_text(q, 0);
+            char ca[1024], cb[1024];
+            columns_of(a, t, ca, sizeof(ca));
+            columns_of(b, t, cb, sizeof(cb));
+            if (strcmp(ca, cb) != 0) {
+                if (!cb[0])
+                    snprintf(problem, len, "%s table %.64s, which an archive of schema %lld %s",
+                             side ? "it lacks the" : "it has a", t, (long long)version,
+                             side ? "has" : "does not have");
+                else
+                    snprintf(problem, len, "its table %.64s has the columns (%.80s), an "
+                             "archive of schema %lld (%.80s)", t, side ? cb : ca,
+                             (long long)version, side ? ca : cb);
+                sqlite3_finalize(q);
+                goto out;
+            }
+        }
+        sqlite3_finalize(q);
+    }
+    rc = 0;
+out:
+    if (rc != 0 && !problem[0])
+        snprintf(problem, len, "its schema could not be compared with evtelem's");
+    sqlite3_close(ref);
+    return rc;
+}
+
 static int db_fail(sqlite3 *db, const char *path, const char *what, int rc, char *err, size_t len)
 {
     snprintf(err, len, "%s: %s: %s%s", path, what, sqlite3_errmsg(db),
@@ -111,7 +180,7 @@ int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err
     sqlite3_stmt *q;
     int rc, tables = 0, sessions = 0, foreign = 0, ok = 1, findings = 0;
     int64_t version = 0;
-    char first_foreign[128] = "", problem[256] = "";
+    char first_foreign[128] = "", problem[512] = "";
 
     rc = sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &q, NULL);
     if (rc == SQLITE_OK && (rc = sqlite3_step(q)) == SQLITE_ROW)
@@ -153,7 +222,17 @@ int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err
     }
     if (tables == 0)
         return 0; /* a new archive: nothing to check */
-    rc = sqlite3_prepare_v2(db, only_sessions ? "PRAGMA quick_check(sessions)" : "PRAGMA quick_check",
+    if (same_shape(db, version, problem, sizeof(problem)) != 0) {
+        snprintf(err, len, "%s: not an evtelem archive: %s; refused, the file is not changed",
+                 path, problem);
+        return -1;
+    }
+    /* integrity_check, not quick_check: quick_check does not see keys out of order in an index
+     * b-tree (the samples and model tables are WITHOUT ROWID: index b-trees), and such a file
+     * was written to; on the whole file it costs about the same (the page reads), 0.29 s for
+     * 131 MB here */
+    rc = sqlite3_prepare_v2(db, only_sessions ? "PRAGMA integrity_check(sessions)"
+                                              : "PRAGMA integrity_check",
                             -1, &q, NULL);
     if (rc != SQLITE_OK)
         return db_fail(db, path, "checking the archive", rc, err, len);
@@ -171,10 +250,10 @@ int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err
     }
     sqlite3_finalize(q);
     if (rc != SQLITE_DONE)
-        return db_fail(db, path, "checking the archive (quick_check)", rc, err, len);
+        return db_fail(db, path, "checking the archive (integrity_check)", rc, err, len);
     if (!ok) {
-        snprintf(err, len, "%s: the archive is damaged (quick_check: %s%s); restore it from a copy",
-                 path, problem, findings > 1 ? ", and more" : "");
+        snprintf(err, len, "%s: the archive is damaged (integrity_check: %s%s); restore it from "
+                 "a copy", path, problem, findings > 1 ? ", and more" : "");
         return -1;
     }
     return 0;

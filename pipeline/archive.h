@@ -31,7 +31,7 @@ int archive_check_file(const char *path, int may_create, char *err, size_t len);
 
 /* On an open handle, before any statement that writes: the tables are evtelem's (an empty
  * database is a new archive), the schema version is not newer than this build's, and
- * PRAGMA quick_check passes: of the whole file, or with only_sessions of the sessions table
+ * PRAGMA integrity_check passes: of the whole file, or with only_sessions of the sessions table
  * and its indexes (the daemon's start: a whole check reads every page, 1.6 s for 265 MB here,
  * minutes for a Pi's multi-GB archive on an SD card, past systemd's start timeout; damage
  * elsewhere shows as SQLITE_CORRUPT when the run reaches it). Returns 0, or -1 with err set. */

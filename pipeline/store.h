@@ -27,7 +27,7 @@ struct store_opts {
     const char *path;          /* database file; created if absent */
     int64_t quota_bytes;       /* size cap; 0 = the free space at open less a reserve */
     int64_t reserve_bytes;     /* kept free for the WAL: 0 = 8 MiB or a quarter of the free space */
-    int check_sessions_only;   /* quick_check at open of the sessions table only (evtelemd's
+    int check_sessions_only;   /* integrity_check at open of the sessions table only (evtelemd's
                                   start; see archive_check_db); 0 = the whole file */
 };
 
