@@ -85,6 +85,7 @@ static const struct dconf_key keys[] = {
     {"record", "dir", K_STR, 0, 0, NULL, 1, RESTART, F(record_dir), NULL},
     {"residual", "interval_s", K_NUM, 0, 86400, "300", 1, RESTART, F(residual_interval_s), NULL},
     {"residual", "min_session_s", K_NUM, 120, 86400, "600", 1, RESTART, F(residual_min_s), NULL},
+    {"residual", "window_s", K_NUM, 0, 604800, "3600", 1, RESTART, F(residual_window_s), NULL},
 };
 
 #define N_KEYS (sizeof(keys) / sizeof(keys[0]))

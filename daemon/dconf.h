@@ -45,6 +45,7 @@ struct dconf {
     char record_dir[512];
     /* [residual] the live effect (model/effect) */
     double residual_interval_s, residual_min_s;
+    double residual_window_s;  /* the last this many seconds of the session (0: all of it) */
     /* [set] profile overrides, "section.key=value": malloc'd, freed by dconf_free */
     char *sets[DCONF_MAX_SETS];
     int n_sets;

@@ -87,6 +87,8 @@ struct daemon {
     double wd_interval_s, wd_last_s, next_health_s, next_utc_s, next_residual_s;
     long wd_steps;
     int64_t health_frames;     /* CAN frames at the last health message */
+    double turn_max_s;         /* the loop's longest turn since the last health message */
+    double turn_max_all_s;     /* and since the start */
     int stop;
 };
 
@@ -311,6 +313,8 @@ static void publish_health(struct daemon *d)
         jb_end(&b);
     }
     jb_aend(&b);
+    jb_num(&b, "loop_max_ms", d->turn_max_s * 1000.0, 1);
+    d->turn_max_s = 0.0;
     /* issue 19: what gave the speed, and what was refused on the way in */
     jb_str(&b, "speed_source", pipeline_speed_source(d->pl));
     jb_raw(&b, "out_of_range", pipeline_refused_json(pipeline_refusals(d->pl), refused,
@@ -357,7 +361,14 @@ static void live_effect(struct daemon *d)
         return;
     if (store_flush(d->st) != 0) /* the rows it could not write are counted as dropped */
         log_warnx("residual: %s", store_error(d->st));
-    if (drive_read_db(&dr, d->cf.database, cur->id, err, sizeof(err)) != 0 ||
+    /* the session's last window_s (0: all): the analysis's cost follows the rows it reads, and
+     * it runs in this loop, which the watchdog times */
+    if (drive_read_db_from(&dr, d->cf.database, cur->id,
+                           d->cf.residual_window_s > 0.0 &&
+                                   cur->t_end_s - cur->t_start_s > d->cf.residual_window_s
+                               ? (int64_t)llround((cur->t_end_s - d->cf.residual_window_s) * 1e9)
+                               : INT64_MIN,
+                           err, sizeof(err)) != 0 ||
         drive_finish(&dr, 120.0, err, sizeof(err)) != 0) {
         log_warnx("residual: %s", err);
         drive_free(&dr);
@@ -527,6 +538,20 @@ static void watch_mqtt(struct daemon *d)
 }
 
 /* Before sleeping: the work of this wakeup's inputs, batched. */
+/* How long this turn of the loop took, from its wakeup to the next epoll_wait: the longest
+ * (the health topic's loop_max_ms since the last health message, and the whole run's at the
+ * stop) says how close the loop came to its watchdog (WatchdogSec). */
+static void note_turn(struct daemon *d)
+{
+    double t = source_mono_s() - d->now.mono_s;
+    if (d->now.mono_s <= 0.0)
+        return; /* before the first wakeup */
+    if (t > d->turn_max_s)
+        d->turn_max_s = t;
+    if (t > d->turn_max_all_s)
+        d->turn_max_all_s = t;
+}
+
 static void before_sleep(struct daemon *d)
 {
     /* rows whose every channel has arrived go out now, not at the next tick */
@@ -790,6 +815,7 @@ static void stop_daemon(struct daemon *d)
                  (long long)t->frames, (long long)t->decoded, (long long)t->errors,
                  (long long)t->drops, (long long)t->reopens);
     }
+    log_info("the loop's longest turn: %.1f ms", d->turn_max_all_s * 1000.0);
     /* the sources are done: the points still waiting for a signal's next sample take their
      * last samples, as at the end of a recording */
     for (int ch = 0; ch < PIPE_COUNT; ch++)
@@ -872,6 +898,7 @@ int main(int argc, char **argv)
     } else if (setup(&d) == 0) {
         while (!d.stop) {
             before_sleep(&d);
+            note_turn(&d);
             if (loop_once(&d) != 0)
                 break;
         }

@@ -342,6 +342,12 @@ void export_warn_state(const char *prog, const char *db_path, int64_t session)
 int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
                   size_t len)
 {
+    return drive_read_db_from(dr, db_path, session, INT64_MIN, err, len);
+}
+
+int drive_read_db_from(struct drive *dr, const char *db_path, int64_t session,
+                       int64_t from_mono_ns, char *err, size_t len)
+{
     const struct drive_column *m = drive_archive_columns;
     const int nm = DRIVE_ARCHIVE_NCOLUMNS;
     char sql[1024], source[sizeof(dr->source)];
@@ -372,11 +378,12 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
     }
     /* the archive's grid (10 Hz by default): the model then runs on the very rows shadow
      * mode ran on, so the two agree on the session's energy */
-    if (sqlite3_prepare_v2(db, "SELECT mono_ns FROM samples WHERE session = ?1 ORDER BY mono_ns "
-                               "LIMIT 200", -1, &q, NULL) == SQLITE_OK) {
+    if (sqlite3_prepare_v2(db, "SELECT mono_ns FROM samples WHERE session = ?1 AND mono_ns >= ?2 "
+                               "ORDER BY mono_ns LIMIT 200", -1, &q, NULL) == SQLITE_OK) {
         int64_t prev = 0, best = 0;
         int first = 1;
         sqlite3_bind_int64(q, 1, session);
+        sqlite3_bind_int64(q, 2, from_mono_ns);
         while (sqlite3_step(q) == SQLITE_ROW) {
             int64_t t = sqlite3_column_int64(q, 0);
             if (!first && t > prev && (best == 0 || t - prev < best))
@@ -399,13 +406,15 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
     for (int i = 0; i < nm; i++)
         k += (size_t)snprintf(sql + k, sizeof(sql) - k, ", %s", m[i].col);
     k += (size_t)snprintf(sql + k, sizeof(sql) - k, "%s", has_aux ? ", aux_kw" : "");
-    snprintf(sql + k, sizeof(sql) - k, " FROM samples WHERE session = ?1 ORDER BY mono_ns");
+    snprintf(sql + k, sizeof(sql) - k, " FROM samples WHERE session = ?1 AND mono_ns >= ?2 ORDER "
+                                       "BY mono_ns");
     if (sqlite3_prepare_v2(db, sql, -1, &q, NULL) != SQLITE_OK) {
         snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));
         sqlite3_close(db);
         return -1;
     }
     sqlite3_bind_int64(q, 1, session);
+    sqlite3_bind_int64(q, 2, from_mono_ns);
     for (int i = 0; i < nm; i++)
         present[m[i].ch] = 1;
     present[DRV_AUX] = has_aux;

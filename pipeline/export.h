@@ -45,4 +45,9 @@ struct drive;
 int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
                   size_t len);
 
+/* The same for the session's rows from from_mono_ns on (INT64_MIN: all): the daemon's live
+ * analysis reads only its window, through the (session, mono_ns) key. */
+int drive_read_db_from(struct drive *dr, const char *db_path, int64_t session,
+                       int64_t from_mono_ns, char *err, size_t len);
+
 #endif

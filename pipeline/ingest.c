@@ -528,12 +528,13 @@ static long tidy(struct series *s, struct ingest_summary *sum)
             steps++;
     if (s->n < 2)
         return steps;
-    if (steps == 0 && fabs(s->t[s->n - 1] - s->t[0]) < 86400.0) {
+    if (steps == 0) {
         size_t i = 1;
         while (i < s->n && s->t[i] >= s->t[i - 1])
             i++;
         if (i == s->n)
-            return 0; /* in order and within a day: nothing to sort or drop (the usual case) */
+            return 0; /* in order: nothing to sort or drop, whatever its span (a week-long
+                       * recording is not a stray sample a day away) */
     }
     p = malloc(s->n * sizeof(*p));
     if (!p)
@@ -774,13 +775,14 @@ static int open_feed(const struct ingest_opts *o, const struct cfg *c, struct fe
 static const char *const log_names[LOG_COUNT] = {"can.log", "gps.nmea", "wind.nmea"};
 static const enum src_file_kind log_kinds[LOG_COUNT] = {SRC_FILE_CAN, SRC_FILE_GPS, SRC_FILE_WIND};
 
-/* Whether the logs can be streamed as they lie: every channel in time order, within a day
- * (what tidy() would leave as it is), and fed by one log only. */
+/* Whether the logs can be streamed as they lie: every channel in time order (what tidy()
+ * leaves as it is), whatever its span, and fed by one log only. (A channel spanning a day was
+ * read whole into memory, 142 MB for a day-long drive, although it was in order.) */
 static int streamable(const struct inputs *in)
 {
     for (int ch = 0; ch < PIPE_COUNT; ch++) {
         const struct chan_scan *c = &in->scan[ch];
-        if (c->n && (c->disordered || !(c->last - c->first < 86400.0) || (c->logs & (c->logs - 1))))
+        if (c->n && (c->disordered || (c->logs & (c->logs - 1))))
             return 0;
     }
     return 1;

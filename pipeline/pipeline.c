@@ -378,18 +378,44 @@ static int session_end(struct pipeline *p)
             c->speed_source = speed_sources[k];
         }
     summary_json(p, c, js, sizeof(js));
+    {
+        char stored[4096];
+        int k = store_session_set_start(p->o.st, c->id, time_ns(p, c->t_start_s),
+                                        c->start_utc_s) != 0
+                    ? -1
+                    : store_session_end_stored(
+                          p->o.st, c->id, time_ns(p, c->t_end_s),
+                          isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s)
+                                                   : (double)NAN,
+                          js, stored, sizeof(stored));
+        if (k < 0)
+            rc = -1;
+        /* published as stored: a truncated session's summary is its rows', with the message's
+         * identity added (it was the pipeline's full-length one) */
+        if (k == 1) {
+            struct jbuf b;
+            size_t n = strlen(stored);
+            if (n > 1 && stored[n - 1] == '}') {
+                stored[n - 1] = '\0';
+                snprintf(js, sizeof(js), "%s", stored);
+                jb_init(&b, js + strlen(js), sizeof(js) - strlen(js));
+                b.first[0] = 0; /* members after the stored ones */
+                jb_int(&b, "seq", p->seq);
+                jb_num(&b, "ts",
+                       isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s)
+                                                : c->t_end_s,
+                       3);
+                if (strlen(js) + 2 <= sizeof(js))
+                    strcat(js, "}");
+            }
+        }
+    }
     p->seq++;
     if (p->o.pub) {
         char t[64];
         snprintf(t, sizeof(t), "session/%lld/summary", (long long)c->id);
         publish_reliable(p->o.pub, t, js, 0);
     }
-    if (store_session_set_start(p->o.st, c->id, time_ns(p, c->t_start_s), c->start_utc_s) != 0 ||
-        store_session_end(p->o.st, c->id, time_ns(p, c->t_end_s),
-                          isfinite(c->start_utc_s) ? c->start_utc_s + (c->t_end_s - c->t_start_s)
-                                                   : (double)NAN,
-                          js) != 0)
-        rc = -1;
     p->closed++;
     if (p->o.on_session_end)
         p->o.on_session_end(p->o.ctx, c);

@@ -1219,7 +1219,8 @@ static int64_t closed_sessions(struct store *st)
 
 /* Closes a session from the rows it holds: its extent (first and last row; with no samples,
  * its frames' or events'), and a summary computed from them, marked with the state and why. */
-static int close_from_rows(struct store *st, int64_t id, const char *state, const char *why)
+static int close_from_rows(struct store *st, int64_t id, const char *state, const char *why,
+                           char *stored, size_t slen)
 {
     static const char *const sql =
         "SELECT (SELECT count(*) FROM samples WHERE session = ?1), "
@@ -1316,8 +1317,11 @@ static int close_from_rows(struct store *st, int64_t id, const char *state, cons
         sqlite3_bind_int64(q, 7, id);
         rc = sqlite3_step(q);
         sqlite3_finalize(q);
-        if (rc == SQLITE_DONE)
+        if (rc == SQLITE_DONE) {
+            if (stored)
+                snprintf(stored, slen, "%s", js);
             return 0;
+        }
         if ((rc & 0xff) != SQLITE_FULL || make_room(st, 1 << 30) != 1)
             break;
     }
@@ -1326,6 +1330,15 @@ static int close_from_rows(struct store *st, int64_t id, const char *state, cons
 
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json)
+{
+    return store_session_end_stored(st, id, end_mono_ns, end_utc_s, summary_json, NULL, 0) < 0
+               ? -1
+               : 0;
+}
+
+int store_session_end_stored(struct store *st, int64_t id, int64_t end_mono_ns,
+                             double end_utc_s, const char *summary_json, char *stored,
+                             size_t slen)
 {
     sqlite3_stmt *q = st->qs[Q_SESSION_END];
     int rc = SQLITE_ERROR;
@@ -1341,7 +1354,7 @@ int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double 
         else
             snprintf(why, sizeof(why), "the archive was full and no closed session was left to "
                      "delete");
-        return close_from_rows(st, id, "truncated", why);
+        return close_from_rows(st, id, "truncated", why, stored, slen) == 0 ? 1 : -1;
     }
     for (int attempt = 0; attempt <= MAX_EVICT; attempt++) {
         sqlite3_reset(q);
@@ -1361,7 +1374,7 @@ int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double 
 
 int store_session_interrupt(struct store *st, int64_t id, const char *why)
 {
-    return close_from_rows(st, id, "interrupted", why);
+    return close_from_rows(st, id, "interrupted", why, NULL, 0);
 }
 
 /* A session's writer still runs. "<role> <boot> <pid>": its kind's lock is held (by this
@@ -1504,7 +1517,7 @@ int store_close_orphans(struct store *st)
     for (int k = 0; k < n; k++) {
         if (close_from_rows(st, ids[k], "interrupted",
                             "closed at a later start: its writer stopped without closing it "
-                            "(killed, crashed or a power cut)") != 0)
+                            "(killed, crashed or a power cut)", NULL, 0) != 0)
             return -1;
         closed++;
     }

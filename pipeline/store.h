@@ -97,6 +97,13 @@ int store_session_set_start(struct store *st, int64_t id, int64_t start_mono_ns,
 int store_session_end(struct store *st, int64_t id, int64_t end_mono_ns, double end_utc_s,
                       const char *summary_json);
 
+/* The same, and what was stored: returns 0 (complete, summary_json stored), 1 (truncated:
+ * stored[0..slen) gets the summary computed from the rows, which is what the session is), or
+ * -1 with the message set. */
+int store_session_end_stored(struct store *st, int64_t id, int64_t end_mono_ns,
+                             double end_utc_s, const char *summary_json, char *stored,
+                             size_t slen);
+
 /* Closes a session cut short (SIGINT, SIGTERM, a failed ingest) as 'interrupted': its extent
  * and summary computed from the rows it holds, why (copied; may be NULL) in the summary's
  * "detail". Flushes first. Returns 0, or -1. */
