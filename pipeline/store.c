@@ -106,8 +106,8 @@ struct store {
     int chunk_rows;            /* rows per retention step (its WAL fits the reserve) */
     int64_t victim;            /* the session retention is deleting, or 0 */
     int victim_table;          /* the table its steps have reached */
-    char writer[96];           /* "<role> <boot id> <pid>", stored with the sessions this store
-                                  opens ("<boot id> <pid>" from builds before the lock) */
+    char writer[112];          /* "<role> <boot id> <pid> <open>", stored with the sessions this
+                                  store opens ("<boot id> <pid>" from builds before the lock) */
     int lock_fd;               /* ARCHIVE.lock, holding this writer's lock; -1 without one */
     char wal_path[4200];
     int64_t wal_budget;        /* bytes the WAL may take (inside the reserve) */
@@ -330,13 +330,22 @@ static void boot_id(char *boot, size_t len)
     }
 }
 
-/* "<role> <boot id> <pid>": who writes a session (kept with it while it is open). */
+/* "<role> <boot id> <pid> <this open>": who writes a session (kept with it while it is
+ * open). The last word is new at every open (a random uuid's first 8 digits): two writers in
+ * two containers may both be pid 1 on one boot, and only this store's sessions are its own. */
 static void read_writer(struct store *st)
 {
-    char boot[64];
+    char boot[64], open_id[64] = "0";
+    FILE *f = fopen("/proc/sys/kernel/random/uuid", "r");
+    if (f) {
+        if (!fgets(open_id, sizeof(open_id), f))
+            snprintf(open_id, sizeof(open_id), "0");
+        fclose(f);
+    }
+    open_id[strspn(open_id, "0123456789abcdef")] = '\0';
     boot_id(boot, sizeof(boot));
-    snprintf(st->writer, sizeof(st->writer), "%s %.40s %ld",
-             st->role >= 0 ? role_names[st->role] : "none", boot, (long)getpid());
+    snprintf(st->writer, sizeof(st->writer), "%s %.40s %ld %.8s",
+             st->role >= 0 ? role_names[st->role] : "none", boot, (long)getpid(), open_id);
 }
 
 /* Sets (type F_WRLCK, F_UNLCK) or tests (cmd F_OFD_GETLK) role's region of the lock file. */

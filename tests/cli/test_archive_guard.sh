@@ -44,6 +44,8 @@ mkfifo "$tmp/fifo.db"
 # a real archive, then a copy damaged at the samples table's root page (found with sqlite3)
 "$bin" ingest "$bundle" --db "$tmp/good.db" --no-progress > /dev/null 2> "$tmp/err" ||
   bad "ingest into a new archive: $(cat "$tmp/err")"
+"$bin" ingest "$bundle" --db "$tmp/misordered.db" --no-progress --raw > /dev/null 2> "$tmp/err" ||
+  bad "ingest --raw into a new archive: $(cat "$tmp/err")"
 python3 - "$tmp" <<'PY'
 import shutil, sqlite3, sys
 d = sys.argv[1]
@@ -63,6 +65,30 @@ c.close()
 with open(f"{d}/corruptsessions.db", "r+b") as f:
     f.seek((root - 1) * page)
     f.write(b"\xff" * 64)
+# another program's file with our table names and a version we know, other columns (issue
+# 20: it was switched to WAL and migrated before the error)
+c = sqlite3.connect(f"{d}/lookalike.db")
+for t in ("meta", "sessions", "frames", "lines", "signals", "samples", "model", "events",
+          "outbox", "session_ids"):
+    c.execute("CREATE TABLE %s (id INTEGER PRIMARY KEY, payload TEXT)" % t)
+c.execute("PRAGMA user_version = 3")
+c.commit(); c.close()
+# only a sessions table and no version; a version and no sessions table (issue 23)
+c = sqlite3.connect(f"{d}/onlysessions.db")
+c.execute("CREATE TABLE sessions (id INTEGER PRIMARY KEY, name TEXT)")
+c.commit(); c.close()
+c = sqlite3.connect(f"{d}/nosessions.db")
+c.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL) WITHOUT ROWID")
+c.execute("PRAGMA user_version = 1")
+c.commit(); c.close()
+# a real archive whose index b-tree is out of order for its declaration (what quick_check
+# does not see: our samples and model tables are index b-trees, WITHOUT ROWID)
+c = sqlite3.connect(f"{d}/misordered.db")
+c.execute("PRAGMA journal_mode = DELETE")
+c.execute("PRAGMA writable_schema = ON")
+c.execute("UPDATE sqlite_schema SET sql = 'CREATE INDEX frames_session_time ON frames(session, "
+          "mono_ns DESC)' WHERE name = 'frames_session_time'")
+c.commit(); c.close()
 PY
 
 stamp() { [ -p "$1" ] && echo fifo || { sha256sum < "$1"; stat -c %Y.%y "$1"; }; }
@@ -84,7 +110,9 @@ check() {
 
 for f in foreign.db:"not an evtelem archive" foreignwal.db:"not an evtelem archive" versioned.db:"not an evtelem archive" \
          newer.db:"newer than this build" text.db:"not an SQLite database" \
-         fifo.db:"not a regular file" corrupt.db:"damaged"; do
+         fifo.db:"not a regular file" corrupt.db:"damaged" lookalike.db:"not an evtelem archive" \
+         onlysessions.db:"not an evtelem archive" nosessions.db:"not an evtelem archive" \
+         misordered.db:"damaged"; do
   name=${f%%:*} want=${f#*:}
   check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress
   check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress --raw

@@ -74,7 +74,14 @@ host = 127.0.0.1
 port = $mport
 CONF
 "$build/evtelemd" -c "$tmp/d.conf" -v >"$tmp/daemon.log" 2>&1 & dp=$!; pids+=($dp)
-sleep 14
+# until a health message has counted every kind of garbage (the fake sends each within 10 s;
+# health comes every 10 s): bounded, not a fixed sleep that a loaded machine outruns
+for _ in $(seq 120); do
+  if grep '/health ' "$tmp/mqtt.txt" 2>/dev/null | tail -1 | grep -q 'gpsd.altitude'; then
+    break
+  fi
+  sleep 0.5
+done
 kill -TERM $dp
 for _ in $(seq 50); do kill -0 $dp 2>/dev/null || break; sleep 0.1; done
 kill -0 $dp 2>/dev/null && fail "evtelemd did not stop on SIGTERM"

@@ -133,8 +133,10 @@ static void the_cars_own_speed_and_soc(void **state)
         /* the BMS: 0 until it wakes at 5 s, then 56.7 % throughout */
         assert_int_equal(pipeline_push(p, PIPE_SOC, i, i < 5 ? 0.0 : i == 12 ? 150.0 : 56.7),
                          i == 12 ? -1 : 0);
-        pipeline_push(p, PIPE_PACK_V, i, 360.0);
-        pipeline_push(p, PIPE_PACK_A, i, 20.0);
+        if (i < 30 || i > 34) { /* the inverter silent: no samples at 30..34 */
+            pipeline_push(p, PIPE_PACK_V, i, 360.0);
+            pipeline_push(p, PIPE_PACK_A, i, 20.0);
+        }
         if (i == 10)
             assert_int_equal(pipeline_push(p, PIPE_LAT, i, 1e308), -1); /* gpsd's garbage */
         if (i == 15)
@@ -158,11 +160,17 @@ static void the_cars_own_speed_and_soc(void **state)
             assert_int_equal(sqlite3_column_type(q, 2), SQLITE_NULL);
         /* the BMS's 56.7 %, also before it woke (the first reading within 10 s), never 0 */
         assert_near(sqlite3_column_double(q, 3), 56.7, 1e-9);
-        /* 7.2 kW for the k seconds since the first row */
-        assert_near(sqlite3_column_double(q, 4), 7.2 * k / 3600.0, 1e-12);
-        /* the estimate starts from the BMS's 56.7 %, not the profile's 90 %: 20 A for k + 1 s
-         * out of 100 Ah */
-        assert_near(sqlite3_column_double(q, 5), 56.7 - 100.0 * 20.0 * (k + 1) / 3600.0 / 100.0,
+        /* 7.2 kW over each step with a power at both ends: the pack's samples go stale after
+         * 0.5 s, so rows 30..34 have no power and no energy (NULL, not the running sum), and
+         * the six steps 29-30 .. 34-35 add nothing */
+        if (k >= 30 && k <= 34)
+            assert_int_equal(sqlite3_column_type(q, 4), SQLITE_NULL);
+        else
+            assert_near(sqlite3_column_double(q, 4), 7.2 * (k <= 29 ? k : k - 6) / 3600.0, 1e-12);
+        /* the estimate starts from the BMS's 56.7 %, not the profile's 90 %: 20 A for each row
+         * with a current (30..34 have none) out of 100 Ah */
+        assert_near(sqlite3_column_double(q, 5),
+                    56.7 - 100.0 * 20.0 * (k <= 29 ? k + 1 : k <= 34 ? 30 : k - 4) / 3600.0 / 100.0,
                     1e-9);
         if (k == 0) /* the model's battery also starts from it (after its first step) */
             assert_true(fabs(sqlite3_column_double(q, 6) - 56.7) < 0.1);
@@ -180,11 +188,11 @@ static void the_cars_own_speed_and_soc(void **state)
     assert_int_equal(counts[0], 41);
     summary_of(path, sum, sizeof(sum));
     has(sum, "\"distance_km\": 0.656,");
-    has(sum, "\"energy_measured_kwh\": 0.1180,"); /* 7.2 kW for 59 s */
+    has(sum, "\"energy_measured_kwh\": 0.1060,"); /* 7.2 kW for 59 - 6 steps */
     has(sum, "\"soc_start_pct\": 56.70,");
     has(sum, "\"soc_end_pct\": 56.70,");
     has(sum, "\"soc_source\": \"bus\"");
-    has(sum, "\"soc_estimate_pct\": 56.37,"); /* 56.7 - 60 x 20 / 3600 */
+    has(sum, "\"soc_estimate_pct\": 56.39,"); /* 56.7 - 55 x 20 / 3600 */
     has(sum, "\"soc_estimate_start_pct\": 56.69,");
     has(sum, "\"speed_source\": \"bus\"");
     has(sum, "\"out_of_range\": {\"lat\": 1, \"soc_pct\": 1, \"NETGAIN_STATUS.MotorRPM\": 3}");

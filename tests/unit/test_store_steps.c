@@ -186,11 +186,84 @@ static void orphans_by_writer(void **state)
     assert_int_equal(check_sql_int(path, "SELECT writer IS NULL FROM sessions"), 1);
 }
 
+/* An archive that needs room, and a run that stops before any row of data: only an event was
+ * queued (ingest's clock_step at its start, then SIGTERM). Nothing is deleted (issue 20: the
+ * proactive steps ran for the event and the half-deleted victim was finished at close). */
+static void early_stop_costs_nothing(void **state)
+{
+    char path[128];
+    struct store *st;
+    int64_t id;
+    (void)state;
+    snprintf(path, sizeof(path), "%s/early.db", dir);
+    st = open_at(path, 0);
+    for (int k = 0; k < 2; k++) {
+        struct store_session s = {NULL, "car", NULL, "test", NULL, NULL, (int64_t)k << 40, (double)NAN};
+        assert_int_equal(store_session_begin(st, &s, &id), 0);
+        for (int i = 0; i < 20000; i++) {
+            add_row(st, id, s.start_mono_ns + (int64_t)i * 100000000, i);
+            if (i % 1000 == 999)
+                assert_int_equal(store_flush(st), 0);
+        }
+        assert_int_equal(store_session_end(st, id, s.start_mono_ns + 19999LL * 100000000,
+                                           (double)NAN, "{\"samples\": 20000}"), 0);
+    }
+    store_close(st);
+    st = open_at(path, 2 << 20); /* below the file: every batch of rows would need room */
+    {
+        struct store_session s = {NULL, "car", NULL, "test", NULL, NULL, 4LL << 40, (double)NAN};
+        assert_int_equal(store_session_begin(st, &s, &id), 0);
+        assert_int_equal(store_add_event(st, id, s.start_mono_ns, NAN, "clock_step", NULL), 0);
+        assert_int_equal(store_flush(st), 0);
+        assert_int_equal(store_session_interrupt(st, id, "stopped by signal 15"), 0);
+    }
+    store_close(st);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM sessions WHERE state = 'complete'"),
+                     2);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples"), 40000);
+}
+
+/* One writer of a kind at a time (ARCHIVE.lock), in this process too (an open file
+ * description's lock); the lock is also who is alive: a session of my kind left open by a
+ * writer that is gone is an orphan, one of a live writer of the other kind is not. */
+static void one_writer_of_a_kind(void **state)
+{
+    char path[128], err[512];
+    struct store *a, *b, *d;
+    struct store_opts o = {path, 0, 0, 0};
+    const struct store_writer ingest = {STORE_INGEST, 0.0, NULL, NULL};
+    const struct store_writer daemon = {STORE_DAEMON, 0.0, NULL, NULL};
+    struct store_session s = {NULL, "car", NULL, "test", NULL, NULL, 0, (double)NAN};
+    int64_t ia, id;
+    (void)state;
+    snprintf(path, sizeof(path), "%s/lock.db", dir);
+    assert_int_equal(store_open_writer(&a, &o, &ingest, err, sizeof(err)), 0);
+    assert_int_equal(store_open_writer(&b, &o, &ingest, err, sizeof(err)), -1);
+    assert_non_null(strstr(err, "another evtelem ingest (pid "));
+    assert_non_null(strstr(err, path));
+    assert_int_equal(store_open_writer(&d, &o, &daemon, err, sizeof(err)), 0); /* beside it */
+    assert_int_equal(store_session_begin(a, &s, &ia), 0);
+    assert_int_equal(store_session_begin(d, &s, &id), 0);
+    store_close(a); /* gone without closing its session (as a kill -9 would) */
+    assert_int_equal(store_open_writer(&b, &o, &ingest, err, sizeof(err)), 0);
+    /* a's session is an orphan (b holds the only ingest lock); d's lives (its lock is held) */
+    assert_int_equal(store_close_orphans(b), 1);
+    assert_int_equal(check_sql_int(path, "SELECT state = 'interrupted' FROM sessions WHERE id = 1"),
+                     1);
+    assert_int_equal(check_sql_int(path, "SELECT state = 'open' FROM sessions WHERE id = 2"), 1);
+    store_close(d); /* the daemon gone too: now its session is an orphan for b */
+    assert_int_equal(store_close_orphans(b), 1);
+    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM sessions WHERE state = 'open'"), 0);
+    store_close(b);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(steps_bound_the_wal),
         cmocka_unit_test(orphans_by_writer),
+        cmocka_unit_test(early_stop_costs_nothing),
+        cmocka_unit_test(one_writer_of_a_kind),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
