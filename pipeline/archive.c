@@ -175,7 +175,21 @@ static int db_fail(sqlite3 *db, const char *path, const char *what, int rc, char
     return -1;
 }
 
+static int check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len);
+
+/* The checks read one snapshot: another process may be creating or migrating the same archive
+ * at this moment (two first ingests), and a version read before its commit with tables read
+ * after it looked like a file of another program. */
 int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len)
+{
+    int in_tx = sqlite3_exec(db, "BEGIN", NULL, NULL, NULL) == SQLITE_OK;
+    int rc = check_db(db, path, only_sessions, err, len);
+    if (in_tx)
+        sqlite3_exec(db, rc == 0 ? "COMMIT" : "ROLLBACK", NULL, NULL, NULL);
+    return rc;
+}
+
+static int check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len)
 {
     sqlite3_stmt *q;
     int rc, tables = 0, sessions = 0, foreign = 0, ok = 1, findings = 0;

@@ -236,3 +236,11 @@ set_tests_properties(cli_realbus PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 add_test(NAME daemon_gpsd_garbage COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/integration/test_gpsd_garbage.sh
          ${CMAKE_BINARY_DIR})
 set_tests_properties(daemon_gpsd_garbage PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# The archive under company (issue 20): two ingests at once store a bundle once, two first opens
+# both migrate, a second evtelemd is refused, an ingest beside evtelemd is fine, a killed pid 1
+# of a PID namespace leaves no session open for ever, SIGTERM with the broker gone exits at once
+# (about 20 s; both builds).
+add_test(NAME cli_writers COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_writers.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_writers PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
