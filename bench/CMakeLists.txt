@@ -14,3 +14,6 @@ target_link_libraries(bench_fleet_load PRIVATE evtelem_pipeline m)
 # bench/raw.sh's storage floor: the same frames, parsed and inserted, nothing else
 add_executable(bench_raw_baseline raw_baseline.c)
 target_link_libraries(bench_raw_baseline PRIVATE evtelem_pipeline m)
+# bench/long.sh's live analysis: evtelemd's live_effect path on a session, whole and windowed
+add_executable(bench_live_window live_window.c)
+target_link_libraries(bench_live_window PRIVATE evtelem_pipeline m)

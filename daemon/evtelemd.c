@@ -368,7 +368,7 @@ static void live_effect(struct daemon *d)
                                    cur->t_end_s - cur->t_start_s > d->cf.residual_window_s
                                ? (int64_t)llround((cur->t_end_s - d->cf.residual_window_s) * 1e9)
                                : INT64_MIN,
-                           err, sizeof(err)) != 0 ||
+                           1, err, sizeof(err)) != 0 ||
         drive_finish(&dr, 120.0, err, sizeof(err)) != 0) {
         log_warnx("residual: %s", err);
         drive_free(&dr);

@@ -342,11 +342,11 @@ void export_warn_state(const char *prog, const char *db_path, int64_t session)
 int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *err,
                   size_t len)
 {
-    return drive_read_db_from(dr, db_path, session, INT64_MIN, err, len);
+    return drive_read_db_from(dr, db_path, session, INT64_MIN, 0, err, len);
 }
 
 int drive_read_db_from(struct drive *dr, const char *db_path, int64_t session,
-                       int64_t from_mono_ns, char *err, size_t len)
+                       int64_t from_mono_ns, int own, char *err, size_t len)
 {
     const struct drive_column *m = drive_archive_columns;
     const int nm = DRIVE_ARCHIVE_NCOLUMNS;
@@ -360,7 +360,13 @@ int drive_read_db_from(struct drive *dr, const char *db_path, int64_t session,
 
     memset(dr, 0, sizeof(*dr));
     snprintf(source, sizeof(source), "%.500s session %lld", db_path, (long long)session);
-    if (archive_open_ro(db_path, &db, err, len) != 0)
+    if (own) {
+        if (sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
+            snprintf(err, len, "%s: %s", db_path, db ? sqlite3_errmsg(db) : "out of memory");
+            sqlite3_close(db);
+            return -1;
+        }
+    } else if (archive_open_ro(db_path, &db, err, len) != 0)
         return -1;
     if (sqlite3_prepare_v2(db, "SELECT 1 FROM sessions WHERE id = ?", -1, &q, NULL) != SQLITE_OK) {
         snprintf(err, len, "%s: %s", db_path, sqlite3_errmsg(db));

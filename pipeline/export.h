@@ -46,8 +46,11 @@ int drive_read_db(struct drive *dr, const char *db_path, int64_t session, char *
                   size_t len);
 
 /* The same for the session's rows from from_mono_ns on (INT64_MIN: all): the daemon's live
- * analysis reads only its window, through the (session, mono_ns) key. */
+ * analysis reads only its window, through the (session, mono_ns) key. own: the caller writes
+ * this archive and checked it when it opened it (evtelemd), so it is opened without the
+ * whole-file check archive_open_ro makes (which reads every page: 1 s for 300 MB, minutes for
+ * a Pi's multi-GB archive, every 300 s in the daemon's one loop). */
 int drive_read_db_from(struct drive *dr, const char *db_path, int64_t session,
-                       int64_t from_mono_ns, char *err, size_t len);
+                       int64_t from_mono_ns, int own, char *err, size_t len);
 
 #endif
