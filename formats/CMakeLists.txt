@@ -27,4 +27,6 @@ add_library(evtelem_formats STATIC
 target_include_directories(evtelem_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 # libxlsxwriter (BSD-2): the thesis's Excel "Output Results" workbook, rather than our own zip+XML
 pkg_check_modules(XLSXWRITER REQUIRED IMPORTED_TARGET xlsxwriter)
-target_link_libraries(evtelem_formats PUBLIC evtelem_model PkgConfig::XLSXWRITER m)
+# libzstd (Debian libzstd-dev): compressed recordings (can.log.zst), read and written by fileio.c
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
+target_link_libraries(evtelem_formats PUBLIC evtelem_model PkgConfig::XLSXWRITER PkgConfig::ZSTD m)

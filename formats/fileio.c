@@ -7,7 +7,183 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <zstd.h>
+
 #include "fileio.h"
+
+static const unsigned char zstd_magic[4] = {0x28, 0xB5, 0x2F, 0xFD};
+
+/* The stream of a zstd file (its magic read already: it is fed in as input first). */
+struct zin {
+    ZSTD_DStream *ds;
+    unsigned char *in;
+    size_t in_len, in_pos;
+    int eof;
+};
+
+static struct zin *zin_open(FILE *f, const unsigned char *head, size_t head_len)
+{
+    struct zin *z = calloc(1, sizeof(*z));
+    (void)f;
+    if (!z || !(z->in = malloc(ZSTD_DStreamInSize())) || !(z->ds = ZSTD_createDStream())) {
+        if (z)
+            free(z->in);
+        free(z);
+        return NULL;
+    }
+    ZSTD_initDStream(z->ds);
+    memcpy(z->in, head, head_len);
+    z->in_len = head_len;
+    return z;
+}
+
+static void zin_close(struct zin *z)
+{
+    if (!z)
+        return;
+    ZSTD_freeDStream(z->ds);
+    free(z->in);
+    free(z);
+}
+
+/* Up to cap decompressed bytes into dst: their count, 0 at the end, -1 with errno (EIO for a
+ * damaged or cut stream). */
+static ssize_t zin_read(struct zin *z, FILE *f, void *dst, size_t cap)
+{
+    ZSTD_outBuffer out = {dst, cap, 0};
+    while (out.pos == 0) {
+        ZSTD_inBuffer in;
+        size_t r;
+        if (z->in_pos == z->in_len) {
+            if (z->eof)
+                return 0;
+            z->in_len = fread(z->in, 1, ZSTD_DStreamInSize(), f);
+            z->in_pos = 0;
+            if (z->in_len == 0) {
+                if (ferror(f))
+                    return -1;
+                z->eof = 1;
+                continue;
+            }
+        }
+        in = (ZSTD_inBuffer){z->in, z->in_len, z->in_pos};
+        r = ZSTD_decompressStream(z->ds, &out, &in);
+        z->in_pos = in.pos;
+        if (ZSTD_isError(r)) {
+            errno = EIO;
+            return -1;
+        }
+    }
+    return (ssize_t)out.pos;
+}
+
+/* The first bytes of f: a zstd stream (then z is set up with them), or pushed back. */
+static int sniff(FILE *f, struct zin **z)
+{
+    unsigned char h[4];
+    size_t n = fread(h, 1, sizeof(h), f);
+    *z = NULL;
+    if (n == sizeof(h) && memcmp(h, zstd_magic, 4) == 0) {
+        if (!(*z = zin_open(f, h, n))) {
+            errno = ENOMEM;
+            return -1;
+        }
+        return 0;
+    }
+    if (ferror(f))
+        return -1;
+    rewind(f);
+    return 0;
+}
+
+char *fileio_or_zst(const char *path, char *out, size_t len)
+{
+    struct stat sb;
+    if (stat(path, &sb) != 0 && errno == ENOENT) {
+        int n = snprintf(out, len, "%s.zst", path);
+        if (n > 0 && (size_t)n < len && stat(out, &sb) == 0)
+            return out;
+    }
+    snprintf(out, len, "%s", path);
+    return out;
+}
+
+struct fileio_zw {
+    FILE *f;
+    ZSTD_CStream *cs;
+    unsigned char *out;
+    size_t out_cap;
+};
+
+struct fileio_zw *fileio_zw_open(const char *path, int compress)
+{
+    struct fileio_zw *w = calloc(1, sizeof(*w));
+    if (!w) {
+        errno = ENOMEM;
+        return NULL;
+    }
+    if (!(w->f = fopen(path, "w"))) {
+        free(w);
+        return NULL;
+    }
+    if (compress) {
+        w->out_cap = ZSTD_CStreamOutSize();
+        if (!(w->cs = ZSTD_createCStream()) || !(w->out = malloc(w->out_cap)) ||
+            ZSTD_isError(ZSTD_initCStream(w->cs, 3))) {
+            fileio_zw_close(w);
+            errno = ENOMEM;
+            return NULL;
+        }
+    }
+    return w;
+}
+
+/* Drives the compressor: op ZSTD_e_continue with data, ZSTD_e_flush or ZSTD_e_end. */
+static int zw_push(struct fileio_zw *w, const void *data, size_t len, ZSTD_EndDirective op)
+{
+    ZSTD_inBuffer in = {data, len, 0};
+    size_t left;
+    do {
+        ZSTD_outBuffer out = {w->out, w->out_cap, 0};
+        left = ZSTD_compressStream2(w->cs, &out, &in, op);
+        if (ZSTD_isError(left)) {
+            errno = EIO;
+            return -1;
+        }
+        if (out.pos && fwrite(w->out, 1, out.pos, w->f) != out.pos)
+            return -1;
+    } while (op == ZSTD_e_continue ? in.pos < in.size : left > 0);
+    return 0;
+}
+
+int fileio_zw_write(struct fileio_zw *w, const void *data, size_t len)
+{
+    if (!w->cs)
+        return fwrite(data, 1, len, w->f) == len ? 0 : -1;
+    return zw_push(w, data, len, ZSTD_e_continue);
+}
+
+int fileio_zw_flush(struct fileio_zw *w)
+{
+    if (w->cs && zw_push(w, NULL, 0, ZSTD_e_flush) != 0)
+        return -1;
+    return fflush(w->f) == 0 ? 0 : -1;
+}
+
+int fileio_zw_close(struct fileio_zw *w)
+{
+    int rc = 0;
+    if (!w)
+        return 0;
+    if (w->cs && w->f && zw_push(w, NULL, 0, ZSTD_e_end) != 0)
+        rc = -1;
+    if (w->f && fclose(w->f) != 0)
+        rc = -1;
+    ZSTD_freeCStream(w->cs);
+    free(w->out);
+    free(w);
+    return rc;
+}
 
 /* A regular file only: O_NONBLOCK so that a FIFO without a writer cannot block the open, then
  * fstat (a directory, FIFO or device is refused: it would read as empty or never end). */
@@ -48,9 +224,16 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
     FILE *f = open_regular(path);
     char *buf = NULL;
     size_t cap = 0, n = 0;
+    struct zin *z = NULL;
 
     if (!f)
         return NULL;
+    if (sniff(f, &z) != 0) {
+        int e = errno;
+        fclose(f);
+        errno = e;
+        return NULL;
+    }
     for (;;) {
         size_t got;
         if (cap - n < 65536) {
@@ -64,10 +247,23 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
             buf = nb;
             cap += 1u << 20;
         }
-        got = fread(buf + n, 1, cap - n, f);
+        if (z) {
+            ssize_t k = zin_read(z, f, buf + n, cap - n);
+            if (k < 0) {
+                int e = errno ? errno : EIO;
+                free(buf);
+                zin_close(z);
+                fclose(f);
+                errno = e;
+                return NULL;
+            }
+            got = (size_t)k;
+        } else
+            got = fread(buf + n, 1, cap - n, f);
         n += got;
         if (n > max_bytes) {
             free(buf);
+            zin_close(z);
             fclose(f);
             errno = EFBIG;
             return NULL;
@@ -75,6 +271,7 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
         if (got == 0)
             break;
     }
+    zin_close(z);
     if (ferror(f)) {
         int e = errno ? errno : EIO;
         free(buf);
@@ -103,6 +300,13 @@ int fileio_lines_open_chunk(struct fileio_lines *l, const char *path, size_t chu
     l->f = open_regular(path);
     if (!l->f)
         return -1;
+    if (sniff(l->f, (struct zin **)&l->z) != 0) {
+        int e = errno;
+        fclose(l->f);
+        l->f = NULL;
+        errno = e;
+        return -1;
+    }
     l->buf = malloc(l->chunk + MAX_LINE + 1);
     if (!l->buf) {
         fclose(l->f);
@@ -124,10 +328,19 @@ int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, s
         return 0;
     /* a chunk (what the step promises), into room for it beside a partial line: what is left
      * after a step is always under MAX_LINE (a longer line is passed cut below) */
-    got = fread(buf + l->have, 1, l->chunk, l->f);
-    if (got == 0 && ferror(l->f)) {
-        errno = errno ? errno : EIO;
-        return -1;
+    if (l->z) {
+        ssize_t k = zin_read(l->z, l->f, buf + l->have, l->chunk);
+        if (k < 0) {
+            errno = errno ? errno : EIO;
+            return -1;
+        }
+        got = (size_t)k;
+    } else {
+        got = fread(buf + l->have, 1, l->chunk, l->f);
+        if (got == 0 && ferror(l->f)) {
+            errno = errno ? errno : EIO;
+            return -1;
+        }
     }
     l->have += got;
     if (l->skip) { /* the rest of a line too long to pass whole, already passed cut */
@@ -160,6 +373,7 @@ int fileio_lines_step(struct fileio_lines *l, int (*fn)(void *ctx, char *line, s
 
 void fileio_lines_close(struct fileio_lines *l)
 {
+    zin_close(l->z);
     if (l->f)
         fclose(l->f);
     free(l->buf);

@@ -1,4 +1,7 @@
-/* fileio: whole-file reads for the loaders (profiles, routes), line streams for logs. */
+/* fileio: whole-file reads for the loaders (profiles, routes), line streams for logs, and a
+ * zstd writer for recordings. A file that starts with zstd's magic (28 B5 2F FD: can.log.zst,
+ * a recording made with [record] compress) is read as what it decompresses to, streamed:
+ * every reader here takes a compressed log as it takes a plain one. */
 #ifndef EVTELEM_FILEIO_H
 #define EVTELEM_FILEIO_H
 
@@ -21,6 +24,7 @@ struct fileio_lines {
     long lineno;
     int skip;       /* inside a line too long for the buffer, already passed cut */
     size_t chunk;   /* bytes read per step */
+    void *z;        /* the file's zstd stream (ZSTD_DStream *), or NULL: a plain file */
 };
 /* Opens; returns 0, or -1 with errno set. */
 int fileio_lines_open(struct fileio_lines *l, const char *path);
@@ -40,5 +44,19 @@ void fileio_lines_close(struct fileio_lines *l);
  * returns 0 to go on. Returns 0, fn's nonzero value, or -1 with errno set (ENOENT: no file). */
 int fileio_lines(const char *path, int (*fn)(void *ctx, char *line, size_t len, long lineno),
                  void *ctx);
+
+/* "PATH" when it exists, else "PATH.zst" when that does (a compressed recording's can.log):
+ * into out. Returns out. */
+char *fileio_or_zst(const char *path, char *out, size_t len);
+
+/* A file written through zstd's streaming compressor (level 3), or plainly when compress is 0.
+ * fileio_zw_flush ends a zstd block so that everything written so far can be read back (a
+ * power cut loses at most what came after); fileio_zw_close ends the stream. Each returns 0,
+ * or -1 with errno set (ENOMEM, EIO, or the write's). */
+struct fileio_zw;
+struct fileio_zw *fileio_zw_open(const char *path, int compress);
+int fileio_zw_write(struct fileio_zw *w, const void *data, size_t len);
+int fileio_zw_flush(struct fileio_zw *w);
+int fileio_zw_close(struct fileio_zw *w);
 
 #endif
