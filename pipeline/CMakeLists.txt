@@ -13,6 +13,7 @@ add_library(evtelem_pipeline STATIC
   archive.c
   export.c
   feed.c
+  frames.c
   ingest.c
   log.c
   obdpoll.c
@@ -25,8 +26,10 @@ add_library(evtelem_pipeline STATIC
 target_include_directories(evtelem_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
 pkg_check_modules(MOSQUITTO REQUIRED IMPORTED_TARGET libmosquitto)
+# libzstd (Debian libzstd-dev): the raw frames' blocks (frames.c), the format's reference library
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 target_link_libraries(evtelem_pipeline PUBLIC evtelem_formats evtelem_model evtelem_decoders
-  PkgConfig::SQLITE PkgConfig::MOSQUITTO m)
+  PkgConfig::SQLITE PkgConfig::MOSQUITTO PkgConfig::ZSTD m)
 
 include(GNUInstallDirs)
 install(FILES ${dbc_defaults} DESTINATION ${CMAKE_INSTALL_DATADIR}/evtelem/dbc)

@@ -12,6 +12,7 @@
 #include "drive.h"
 #include "export.h"
 #include "exportfmt.h"
+#include "frames.h"
 
 /* One-second means of the aligned samples joined with the model outputs. */
 static const char *second_sql =
@@ -293,6 +294,71 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
             rc = -1;
         }
     }
+    return rc;
+}
+
+int export_candump(const char *db_path, int64_t session, double from_s, double to_s,
+                   const uint32_t *keys, size_t n_keys, FILE *f, long *written, long *blocks,
+                   char *err, size_t len)
+{
+    sqlite3 *db;
+    sqlite3_stmt *q;
+    struct frames_reader *r = NULL;
+    int64_t start = 0, from, to;
+    long n = 0;
+    int rc = -1, k;
+
+    if (written)
+        *written = 0;
+    if (blocks)
+        *blocks = 0;
+    if (archive_open_ro(db_path, &db, err, len) != 0)
+        return -1;
+    if (session_check(db, session, err, len) != 1)
+        goto out;
+    if (sqlite3_prepare_v2(db, "SELECT start_mono_ns FROM sessions WHERE id = ?", -1, &q, NULL) ==
+        SQLITE_OK) {
+        sqlite3_bind_int64(q, 1, session);
+        if (sqlite3_step(q) == SQLITE_ROW)
+            start = sqlite3_column_int64(q, 0);
+        sqlite3_finalize(q);
+    }
+    /* seconds since the session's start, onto its timeline; beyond +-2^62 ns: unbounded */
+    from = isfinite(from_s) && fabs(from_s) < 4.6e9 ? start + (int64_t)llround(from_s * 1e9)
+                                                    : INT64_MIN;
+    to = isfinite(to_s) && fabs(to_s) < 4.6e9 ? start + (int64_t)llround(to_s * 1e9) : INT64_MAX;
+    if (frames_read_open(&r, db, session, from, to, keys, n_keys, err, len) != 0)
+        goto out;
+    for (;;) {
+        fb_frame fr;
+        cd_line l;
+        char line[256];
+        if ((k = frames_read_next(r, &fr, err, len)) < 0)
+            goto out;
+        if (k == 0)
+            break;
+        fb_line(&fr, &l);
+        if (cd_format_line(&l, line, sizeof(line)) < 0) {
+            snprintf(err, len, "session %lld: a frame at %lld ns cannot be written as a candump "
+                     "line", (long long)session, (long long)fr.t_ns);
+            goto out;
+        }
+        fputs(line, f);
+        fputc('\n', f);
+        n++;
+    }
+    if (ferror(f)) {
+        snprintf(err, len, "write failed: %s", strerror(errno));
+        goto out;
+    }
+    rc = 0;
+out:
+    if (written)
+        *written = n;
+    if (blocks && r)
+        *blocks = frames_read_blocks(r);
+    frames_read_close(r);
+    sqlite3_close(db);
     return rc;
 }
 

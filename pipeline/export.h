@@ -35,6 +35,15 @@ int export_xlsx(const char *db_path, int64_t session, const char *xlsx_path, cha
  * in an older archive) into state. Returns 0, or -1 if the archive or session is missing. */
 int export_session_state(const char *db_path, int64_t session, char *state, size_t len);
 
+/* The session's raw frames (blocks and rows of earlier builds; frames.h) as a candump -l log,
+ * line for line as they were read: from_s and to_s in seconds since the session's start
+ * (-HUGE_VAL, HUGE_VAL: all of it), keys (fb_key: id | FB_KEY_EXT | FB_KEY_ERR) or NULL for
+ * every id. *written gets the lines written and *blocks the blocks decoded (either may be
+ * NULL). Returns 0, or -1 with a message in err. */
+int export_candump(const char *db_path, int64_t session, double from_s, double to_s,
+                   const uint32_t *keys, size_t n_keys, FILE *f, long *written, long *blocks,
+                   char *err, size_t len);
+
 /* Warns on stderr ("PROG: warning: session N is interrupted: ...") unless it is complete. */
 void export_warn_state(const char *prog, const char *db_path, int64_t session);
 

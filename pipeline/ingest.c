@@ -13,6 +13,7 @@
 #include "battery.h"
 #include "candump.h"
 #include "feed.h"
+#include "frames.h"
 #include "fileio.h"
 #include "ingest.h"
 #include "ini.h"
@@ -163,6 +164,21 @@ static int bundle_path(char *out, size_t n, const char *bundle, const char *name
                  "than the system's limit (%zu)", bundle, name, w, n - 1);
         return -1;
     }
+    return 0;
+}
+
+/* A log of the bundle: NAME, or NAME.zst (a compressed recording) when only that is there. */
+static int log_path(char *out, size_t n, const char *bundle, const char *name, char *err,
+                    size_t len)
+{
+    char plain[PATH_MAX];
+    if (bundle_path(plain, sizeof(plain), bundle, name, err, len) != 0)
+        return -1;
+    if (strlen(plain) + 5 > n) {
+        snprintf(err, len, "%.200s...: the path is too long", plain);
+        return -1;
+    }
+    fileio_or_zst(plain, out, n);
     return 0;
 }
 
@@ -368,18 +384,27 @@ static int stopping(const struct ingest_opts *o)
     return o->stop && *o->stop;
 }
 
-/* --raw: every frame into the session, 4096 to a transaction (a quarter of the commits of
- * 1000, each of which rewrites the last pages of the table and its index; bench/raw.sh) */
-static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
+/* --raw: every frame into the session's blocks of frames (frames.h), as its line was written
+ * (the export gives the log back byte for byte); a transaction every 16 blocks */
+static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame *f,
+                       const cd_line *line)
 {
     struct inputs *in = ctx;
-    unsigned flags = (f->rtr ? 1u : 0u) | (f->fd ? 2u : 0u) | (f->error ? 4u : 0u) |
-                     ((unsigned)f->fd_flags << 4);
+    fb_frame fr;
     if (!in->st)
         return;
-    store_add_frame(in->st, in->session, (int64_t)llround(t_s * 1e9), iface,
-                    f->id | (f->extended ? 0x80000000u : 0), flags, f->data, f->len);
-    if (++in->raw_frames % 4096 == 0 && store_flush(in->st) != 0)
+    memset(&fr, 0, sizeof(fr));
+    fr.t_ns = line ? cd_time_ns(line) : (int64_t)llround(t_s * 1e9);
+    snprintf(fr.iface, sizeof(fr.iface), "%s", iface);
+    fr.f = *f;
+    if (line) {
+        fr.frac9 = line->frac_digits == 9;
+        fr.direction = line->direction;
+        fr.sec_digits = line->sec_digits;
+        fr.iface_spaces = line->iface_spaces;
+    }
+    store_add_frame_rec(in->st, in->session, &fr);
+    if (++in->raw_frames % (16 * FRAMES_BLOCK_MAX) == 0 && store_flush(in->st) != 0)
         in->sum->dropped_batches++;
 }
 
@@ -760,7 +785,7 @@ static int open_feed(const struct ingest_opts *o, const struct cfg *c, struct fe
      * is refused without leaving an empty session behind (the reader refuses them too) */
     for (int k = 0; k < 3; k++) {
         static const char *const logs[3] = {"wind.nmea", "can.log", "gps.nmea"};
-        if (bundle_path(gpath, sizeof(gpath), o->bundle, logs[k], err, len) != 0)
+        if (log_path(gpath, sizeof(gpath), o->bundle, logs[k], err, len) != 0)
             return -1;
         if (stat(gpath, &sb) == 0 && !S_ISREG(sb.st_mode)) {
             snprintf(err, len, "%s: %s", gpath, fileio_strerror(S_ISDIR(sb.st_mode) ? EISDIR : EINVAL));
@@ -803,7 +828,7 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
     in->keep = o->in_memory;
     for (int pass = 0; pass < 2; pass++) {
         for (int k = 0; k < LOG_COUNT; k++) {
-            if (bundle_path(path, sizeof(path), o->bundle, log_names[k], err, len) != 0)
+            if (log_path(path, sizeof(path), o->bundle, log_names[k], err, len) != 0)
                 return -1;
             in->log = k;
             if (read_log(o, in, path, log_kinds[k], feed, pass ? NULL : counts[k][0],
@@ -825,6 +850,9 @@ static int read_inputs(const struct ingest_opts *o, struct inputs *in, const str
         qsort(in->ev, in->n_ev, sizeof(in->ev[0]), ev_cmp);
     if (in->scan[PIPE_PACK_V].n == 0 && in->scan[PIPE_SPEED].n == 0 && in->scan[PIPE_RPM].n == 0 &&
         in->scan[PIPE_BUS_SPEED].n == 0) {
+        /* --raw of a log the map decodes nothing of: its frames are stored, and that is all */
+        if (in->st && in->raw_frames > 0 && !o->split)
+            return 1;
         snprintf(err, len, "%s: no decodable CAN signals and no GPS fixes", o->bundle);
         return -1;
     }
@@ -954,7 +982,7 @@ static int open_stream(const struct ingest_opts *o, struct inputs *in, const str
     for (int j = 0; j < LOG_COUNT; j++) {
         struct source *s;
         in->log_max[j] = -HUGE_VAL;
-        if (bundle_path(path, sizeof(path), o->bundle, log_names[j], err, len) != 0)
+        if (log_path(path, sizeof(path), o->bundle, log_names[j], err, len) != 0)
             return -1;
         if (!(s = src_file_create(path, log_kinds[j], feed, &k))) {
             snprintf(err, len, "out of memory");
@@ -1292,8 +1320,24 @@ int ingest_bundle(struct store *st, const struct ingest_opts *o, struct ingest_s
         in.st = st;
         in.session = sum->session;
     }
-    if (read_inputs(o, &in, &feed, err, len) != 0)
-        goto out;
+    {
+        int k = read_inputs(o, &in, &feed, err, len);
+        if (k < 0)
+            goto out;
+        if (k == 1 && !stopping(o)) {
+            /* frames only: the session is its frames, closed complete (export --format candump
+             * gives the log back) */
+            sum->raw_only = in.raw_frames;
+            if (store_session_end_frames(st, sum->session, "raw frames only: no signal of the "
+                                         "DBC and map, and no GPS") != 0) {
+                snprintf(err, len, "%s", store_error(st));
+                goto out;
+            }
+            sum->sessions = 1;
+            rc = 0;
+            goto out;
+        }
+    }
     if (stopping(o)) {
         sum->interrupted = (int)*o->stop;
         rc = 0;

@@ -84,6 +84,8 @@ struct ingest_summary {
     long replaced;                          /* interrupted or truncated sessions of the same
                                                bundle deleted after it was stored whole */
     char bundle_hash[64];                   /* "fnv1a64:<hex>:<bytes>" */
+    long raw_only;                          /* --raw of a log nothing decodes: its frames were
+                                               stored (this many), no rows: the session is them */
 };
 
 /* Ingests the bundle into st as one new session. Returns 0 (also when *o->stop stopped it:

@@ -21,8 +21,10 @@
 struct sink {
     void (*push)(void *ctx, enum pipe_ch ch, double t_s, double value);
     void (*event)(void *ctx, double t_s, const char *name, const char *detail);
-    /* every CAN frame as received (for --raw storage and recording); may be NULL */
-    void (*frame)(void *ctx, double t_s, const char *iface, const cd_frame *f);
+    /* every CAN frame as received (for --raw storage and recording); line: the log line it
+     * was read from, exactly (recordings; NULL live); may be NULL */
+    void (*frame)(void *ctx, double t_s, const char *iface, const cd_frame *f,
+                  const cd_line *line);
     /* an NMEA line as received (kind "gps" or "wind"), for recording; may be NULL */
     void (*raw)(void *ctx, const char *kind, double t_s, const char *text);
     /* UTC (epoch seconds) trusted at monotonic time t_s, from the GPS */

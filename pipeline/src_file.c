@@ -121,7 +121,7 @@ static int can_line(void *ctx, char *p, size_t ll, long line)
     }
     s->st.frames++;
     if (s->sink.frame)
-        s->sink.frame(s->sink.ctx, cd_time_s(&l), l.iface, &l.frame);
+        s->sink.frame(s->sink.ctx, cd_time_s(&l), l.iface, &l.frame, &l);
     if (l.frame.error) {
         char d[160];
         const char *name = feed_error_event(&l.frame, l.iface, d, sizeof(d));

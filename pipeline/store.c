@@ -16,6 +16,7 @@
 #include <sqlite3.h>
 
 #include "archive.h"
+#include "frames.h"
 #include "output.h"
 #include "store.h"
 
@@ -35,7 +36,7 @@
 #define HOLD_ROWS 36000         /* rows a daemon's store holds while a reader pins the WAL:
                                    half an hour at 10 Hz, 9 MB */
 
-enum { S_SAMPLE, S_MODEL, S_FRAME, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT };
+enum { S_SAMPLE, S_MODEL, S_BLOCK, S_LINE, S_SIGNAL, S_EVENT, S_OUTBOX, S_COUNT };
 
 /* The other statements, prepared once at open (they run per session or per MQTT message). */
 enum {
@@ -60,7 +61,7 @@ static const char *query_sql[Q_COUNT] = {
 static const char *insert_sql[S_COUNT] = {
     "INSERT INTO samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
     "INSERT INTO model VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-    "INSERT INTO frames VALUES (?,?,?,?,?,?)",
+    "INSERT INTO frame_blocks VALUES (?,?,?,?,?,?,?,?,?)",
     "INSERT INTO lines VALUES (?,?,?,?)",
     "INSERT INTO signals VALUES (?,?,?,?)",
     "INSERT INTO events VALUES (?,?,?,?,?)",
@@ -73,14 +74,7 @@ struct qrow {
     union {
         struct store_sample sample;
         struct store_model model;
-        struct {
-            int64_t mono_ns;
-            uint32_t can_id;
-            unsigned flags;
-            uint8_t len;
-            uint8_t data[64];
-            char iface[16];
-        } frame;
+        struct frames_block block; /* owns its ids and data */
         struct {
             int64_t mono_ns;
             double value, utc_s;
@@ -88,6 +82,21 @@ struct qrow {
     } u;
     char *text1, *text2; /* line source/text, signal name, event name/detail: owned */
 };
+
+/* The rows a queued row stands for: a block its frames (the counts a user reads are of frames,
+ * samples and events, whatever they are stored as). */
+static int64_t row_weight(const struct qrow *r)
+{
+    return r->kind == S_BLOCK ? r->u.block.frames : 1;
+}
+
+static void free_row(struct qrow *r)
+{
+    free(r->text1);
+    free(r->text2);
+    if (r->kind == S_BLOCK)
+        frames_block_free(&r->u.block);
+}
 
 struct store {
     sqlite3 *db;
@@ -119,6 +128,9 @@ struct store {
     char path[4200];
     char reader[160];          /* who that reader is, when /proc tells (" (pid N, comm)") */
     char drop_why[512];        /* why the last batch that could not be written was dropped */
+    struct frames_builder *fb; /* raw frames into blocks (made at the first frame) */
+    int frames_partial;        /* a flush also commits the open block (the daemon's bound) */
+    int64_t frames_lost;       /* frames of blocks that could not be finished (no memory) */
     int role;                  /* enum store_role with a lock, -1 without */
     char lock_path[4200];
     struct {
@@ -127,6 +139,7 @@ struct store {
 };
 
 static int evict_step(struct store *st);
+static int frames_emit(struct store *st);
 
 static int set_err(struct store *st, const char *what)
 {
@@ -533,10 +546,8 @@ int store_open_writer(struct store **out, const struct store_opts *o,
 
 static void free_queue(struct store *st)
 {
-    for (size_t i = 0; i < st->nq; i++) {
-        free(st->q[i].text1);
-        free(st->q[i].text2);
-    }
+    for (size_t i = 0; i < st->nq; i++)
+        free_row(&st->q[i]);
     st->nq = 0;
 }
 
@@ -544,12 +555,15 @@ void store_close(struct store *st)
 {
     if (!st)
         return;
+    if (st->fb)
+        frames_emit(st);
     if (st->db && st->nq)
         store_flush(st);
     while (st->db && st->victim && evict_step(st) > 0)
         ; /* a session being deleted goes whole, not half */
     free_queue(st);
     free(st->q);
+    frames_builder_destroy(st->fb);
     for (int k = 0; k < S_COUNT; k++)
         sqlite3_finalize(st->ins[k]);
     for (int k = 0; k < Q_COUNT; k++)
@@ -612,19 +626,69 @@ int store_add_model(struct store *st, int64_t session, const struct store_model 
     return 0;
 }
 
+/* A finished block (k = 1) into the queue, or the frames it held (n) counted lost. */
+static int queue_block(struct store *st, int k, struct frames_block *blk, size_t n)
+{
+    struct qrow *r;
+    if (k == 0)
+        return 0;
+    if (k < 0 || !(r = push(st, S_BLOCK, blk->session))) {
+        if (k > 0)
+            frames_block_free(blk);
+        /* push counted one row of them already */
+        st->stats.dropped_rows += (int64_t)n - (k > 0 ? 1 : 0);
+        snprintf(st->err, sizeof(st->err), "a block of %zu raw frames could not be made (no "
+                 "memory)", n);
+        return -1;
+    }
+    r->u.block = *blk;
+    return 0;
+}
+
+/* The open block, finished into the queue (its row is written with the next batch). */
+static int frames_emit(struct store *st)
+{
+    struct frames_block blk;
+    size_t n;
+    if (!st->fb || (n = frames_builder_pending(st->fb)) == 0)
+        return 0;
+    return queue_block(st, frames_builder_finish(st->fb, &blk), &blk, n);
+}
+
+int store_add_frame_rec(struct store *st, int64_t session, const fb_frame *fr)
+{
+    struct frames_block blk;
+    size_t n;
+    if (!st->fb && !(st->fb = frames_builder_create())) {
+        st->stats.dropped_rows++;
+        snprintf(st->err, sizeof(st->err), "no memory for a block of raw frames");
+        return -1;
+    }
+    n = frames_builder_pending(st->fb);
+    return queue_block(st, frames_builder_add(st->fb, session, fr, &blk), &blk, n);
+}
+
 int store_add_frame(struct store *st, int64_t session, int64_t mono_ns, const char *iface,
                     uint32_t can_id, unsigned flags, const uint8_t *data, size_t len)
 {
-    struct qrow *r = push(st, S_FRAME, session);
-    if (!r)
-        return -1;
-    r->u.frame.mono_ns = mono_ns;
-    r->u.frame.can_id = can_id;
-    r->u.frame.flags = flags;
-    r->u.frame.len = (uint8_t)(len > 64 ? 64 : len);
-    memcpy(r->u.frame.data, data, r->u.frame.len);
-    snprintf(r->u.frame.iface, sizeof(r->u.frame.iface), "%s", iface);
-    return 0;
+    fb_frame fr;
+    memset(&fr, 0, sizeof(fr));
+    fr.t_ns = mono_ns;
+    snprintf(fr.iface, sizeof(fr.iface), "%s", iface);
+    fr.f.extended = (can_id & 0x80000000u) != 0;
+    fr.f.id = can_id & 0x1FFFFFFFu;
+    fr.f.rtr = flags & 1u;
+    fr.f.fd = (flags & 2u) != 0;
+    fr.f.error = (flags & 4u) != 0;
+    fr.f.fd_flags = (uint8_t)((flags >> 4) & 3u);
+    fr.f.len = (uint8_t)(len > 64 ? 64 : len);
+    memcpy(fr.f.data, data, fr.f.len);
+    return store_add_frame_rec(st, session, &fr);
+}
+
+void store_frames_commit_partial(struct store *st, int on)
+{
+    st->frames_partial = on;
 }
 
 static int add_text(struct store *st, int kind, int64_t session, int64_t mono_ns, double value,
@@ -718,13 +782,18 @@ static int write_row(struct store *st, const struct qrow *r)
             bind_real(s, i++, v[k]);
         break;
     }
-    case S_FRAME:
-        sqlite3_bind_int64(s, i++, r->u.frame.mono_ns);
-        sqlite3_bind_text(s, i++, r->u.frame.iface, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(s, i++, r->u.frame.can_id);
-        sqlite3_bind_int64(s, i++, r->u.frame.flags);
-        sqlite3_bind_blob(s, i++, r->u.frame.data, r->u.frame.len, SQLITE_STATIC);
+    case S_BLOCK: {
+        const struct frames_block *b = &r->u.block;
+        sqlite3_bind_int64(s, i++, b->first_ns);
+        sqlite3_bind_int64(s, i++, b->last_ns);
+        sqlite3_bind_int64(s, i++, b->frames);
+        sqlite3_bind_blob(s, i++, b->ids, (int)b->ids_len, SQLITE_STATIC);
+        sqlite3_bind_text(s, i++, b->ifaces, -1, SQLITE_STATIC);
+        sqlite3_bind_int(s, i++, FRAMES_CODEC);
+        sqlite3_bind_int64(s, i++, b->raw_bytes);
+        sqlite3_bind_blob(s, i++, b->data, (int)b->len, SQLITE_STATIC);
         break;
+    }
     case S_LINE:
         sqlite3_bind_int64(s, i++, r->u.misc.mono_ns);
         sqlite3_bind_text(s, i++, r->text1, -1, SQLITE_STATIC);
@@ -867,6 +936,10 @@ static int wal_room(struct store *st, int64_t need)
 static int evict_step(struct store *st)
 {
     static const char *const del[] = {
+        /* blocks of up to 4,096 frames each: a sixteenth of the rows a step (their pages go to
+         * the freelist; only the b-tree's and the freelist's pages reach the WAL) */
+        "DELETE FROM frame_blocks WHERE rowid IN (SELECT rowid FROM frame_blocks WHERE session = "
+        "?1 LIMIT ?2)",
         "DELETE FROM frames WHERE rowid IN (SELECT rowid FROM frames WHERE session = ?1 LIMIT ?2)",
         "DELETE FROM lines WHERE rowid IN (SELECT rowid FROM lines WHERE session = ?1 LIMIT ?2)",
         "DELETE FROM signals WHERE rowid IN (SELECT rowid FROM signals WHERE session = ?1 LIMIT ?2)",
@@ -906,7 +979,7 @@ static int evict_step(struct store *st)
             return set_err(st, "deleting an old session");
         sqlite3_bind_int64(q, 1, st->victim);
         if (!last)
-            sqlite3_bind_int(q, 2, st->chunk_rows);
+            sqlite3_bind_int(q, 2, st->victim_table == 0 ? st->chunk_rows / 16 + 1 : st->chunk_rows);
         rc = sqlite3_step(q);
         sqlite3_finalize(q);
         if (rc != SQLITE_DONE)
@@ -971,8 +1044,27 @@ static void note_dropped(struct store *st)
             st->dropped[0].rows = 0;
             k = 0;
         }
-        st->dropped[k].rows++;
+        st->dropped[k].rows += row_weight(&st->q[i]);
     }
+}
+
+static int64_t queued_rows(const struct store *st)
+{
+    int64_t n = 0;
+    for (size_t i = 0; i < st->nq; i++)
+        n += row_weight(&st->q[i]);
+    return n;
+}
+
+/* The WAL the queue's batch needs: a row's measured worst, a block's compressed bytes twice
+ * (its overflow pages, and their b-tree's) */
+static int64_t queued_wal_b(const struct store *st)
+{
+    int64_t b = 0;
+    for (size_t i = 0; i < st->nq; i++)
+        b += st->q[i].kind == S_BLOCK ? 2 * (int64_t)st->q[i].u.block.len + STEP_WAL_PER_ROW_B
+                                      : STEP_WAL_PER_ROW_B;
+    return b;
 }
 
 static int64_t dropped_rows_of(struct store *st, int64_t id)
@@ -1009,9 +1101,8 @@ static int check_sessions(struct store *st)
                 return rc;
         }
         if (id > 0 && id == missing) {
-            free(r->text1);
-            free(r->text2);
-            st->stats.dropped_rows++;
+            st->stats.dropped_rows += row_weight(r);
+            free_row(r);
             snprintf(st->err, sizeof(st->err), "rows of session %lld, which the archive does "
                      "not hold, not stored", (long long)id);
             continue;
@@ -1038,6 +1129,8 @@ int store_flush(struct store *st)
 {
     int attempt;
 
+    if (st->frames_partial && st->fb && frames_builder_pending(st->fb) > 0)
+        frames_emit(st); /* the daemon: what came since the last commit, as a (small) block */
     if (st->nq == 0)
         return 0;
     /* room made before it is needed: a few steps per batch while the headroom is short (a
@@ -1047,7 +1140,7 @@ int store_flush(struct store *st)
         make_room(st, PROACTIVE_STEPS);
     /* the batch's WAL must fit: a reader pinning it is waited for (an ingest), or the batch
      * held in memory, bounded (the daemon, whose loop must not wait) */
-    if (!wal_room(st, (int64_t)st->nq * STEP_WAL_PER_ROW_B)) {
+    if (!wal_room(st, queued_wal_b(st))) {
         if (st->reader_wait_s <= 0.0 && st->nq < HOLD_ROWS) {
             snprintf(st->err, sizeof(st->err), "a reader%s holds the archive: %zu rows held "
                      "until its WAL can be emptied", st->reader, st->nq);
@@ -1056,7 +1149,7 @@ int store_flush(struct store *st)
         snprintf(st->err, sizeof(st->err), "a reader%s held the archive past the wait: its WAL "
                  "could not be emptied; the batch is not written", st->reader);
         snprintf(st->drop_why, sizeof(st->drop_why), "%s", st->err);
-        st->stats.dropped_rows += (int64_t)st->nq;
+        st->stats.dropped_rows += queued_rows(st);
         note_dropped(st);
         free_queue(st);
         return -1;
@@ -1085,7 +1178,7 @@ int store_flush(struct store *st)
             if (outbox_n > 0)
                 st->outbox_last_id = outbox_last;
             st->stats.batches++;
-            st->stats.rows += (int64_t)st->nq;
+            st->stats.rows += queued_rows(st);
             free_queue(st);
             return 0;
         }
@@ -1101,7 +1194,7 @@ int store_flush(struct store *st)
     else
         snprintf(st->drop_why, sizeof(st->drop_why), "it is full and no closed session is left "
                  "to make room");
-    st->stats.dropped_rows += (int64_t)st->nq;
+    st->stats.dropped_rows += queued_rows(st);
     note_dropped(st);
     free_queue(st);
     return -1;
@@ -1233,10 +1326,12 @@ static int close_from_rows(struct store *st, int64_t id, const char *state, cons
 {
     static const char *const sql =
         "SELECT (SELECT count(*) FROM samples WHERE session = ?1), "
-        "coalesce((SELECT min(mono_ns) FROM samples WHERE session = ?1), (SELECT min(mono_ns) "
+        "coalesce((SELECT min(mono_ns) FROM samples WHERE session = ?1), (SELECT min(first_ns) "
+        "FROM frame_blocks WHERE session = ?1), (SELECT min(mono_ns) "
         "FROM frames WHERE session = ?1), (SELECT min(mono_ns) FROM events WHERE session = ?1), "
         "(SELECT start_mono_ns FROM sessions WHERE id = ?1)), "
-        "coalesce((SELECT max(mono_ns) FROM samples WHERE session = ?1), (SELECT max(mono_ns) "
+        "coalesce((SELECT max(mono_ns) FROM samples WHERE session = ?1), (SELECT max(last_ns) "
+        "FROM frame_blocks WHERE session = ?1), (SELECT max(mono_ns) "
         "FROM frames WHERE session = ?1), (SELECT max(mono_ns) FROM events WHERE session = ?1), "
         "(SELECT start_mono_ns FROM sessions WHERE id = ?1)), "
         "(SELECT utc_s FROM samples WHERE session = ?1 ORDER BY mono_ns LIMIT 1), "
@@ -1268,6 +1363,7 @@ static int close_from_rows(struct store *st, int64_t id, const char *state, cons
     struct jbuf b;
     int rc, bus_soc;
 
+    frames_emit(st);
     store_flush(st); /* what it cannot take is counted (lost) */
     lost = dropped_rows_of(st, id);
     if (sqlite3_prepare_v2(st->db, sql, -1, &q, NULL) != SQLITE_OK)
@@ -1353,6 +1449,7 @@ int store_session_end_stored(struct store *st, int64_t id, int64_t end_mono_ns,
     int rc = SQLITE_ERROR;
 
     /* rows the archive could not take make it truncated: summary and extent from its rows */
+    frames_emit(st);
     store_flush(st);
     if (dropped_rows_of(st, id) > 0) {
         char why[320];
@@ -1379,6 +1476,11 @@ int store_session_end_stored(struct store *st, int64_t id, int64_t end_mono_ns,
             break;
     }
     return set_err(st, "closing a session");
+}
+
+int store_session_end_frames(struct store *st, int64_t id, const char *why)
+{
+    return close_from_rows(st, id, "complete", why, NULL, 0);
 }
 
 int store_session_interrupt(struct store *st, int64_t id, const char *why)

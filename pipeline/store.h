@@ -21,6 +21,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "frameblock.h"
+
 struct store;
 
 struct store_opts {
@@ -104,6 +106,10 @@ int store_session_end_stored(struct store *st, int64_t id, int64_t end_mono_ns,
                              double end_utc_s, const char *summary_json, char *stored,
                              size_t slen);
 
+/* Closes a session that holds raw frames only (ingest --raw of a log no signal map decodes) as
+ * 'complete', its extent its frames', why in the summary's "detail". Returns 0, or -1. */
+int store_session_end_frames(struct store *st, int64_t id, const char *why);
+
 /* Closes a session cut short (SIGINT, SIGTERM, a failed ingest) as 'interrupted': its extent
  * and summary computed from the rows it holds, why (copied; may be NULL) in the summary's
  * "detail". Flushes first. Returns 0, or -1. */
@@ -137,8 +143,16 @@ struct store_model {
  * memory: the row is counted as dropped). */
 int store_add_sample(struct store *st, int64_t session, const struct store_sample *s);
 int store_add_model(struct store *st, int64_t session, const struct store_model *m);
+/* A raw frame (can_id with bit 31 for 29 bits; flags 1 RTR, 2 FD, 4 error frame, BRS/ESI << 4):
+ * into the session's open block of frames (frames.h), which goes into the queue when it is
+ * full (4,096 frames or 2 s) or the session ends; store_add_frame_rec keeps how its log line was
+ * written too, so that an export gives the line back. */
 int store_add_frame(struct store *st, int64_t session, int64_t mono_ns, const char *iface,
                     uint32_t can_id, unsigned flags, const uint8_t *data, size_t len);
+int store_add_frame_rec(struct store *st, int64_t session, const fb_frame *fr);
+/* A flush also commits the open block of frames (evtelemd: a power cut then loses at most its
+ * commit interval of frames; an ingest fills its blocks). */
+void store_frames_commit_partial(struct store *st, int on);
 int store_add_line(struct store *st, int64_t session, int64_t mono_ns, const char *source,
                    const char *line);
 int store_add_signal(struct store *st, int64_t session, int64_t mono_ns, const char *name,

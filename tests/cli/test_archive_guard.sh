@@ -86,8 +86,8 @@ c.commit(); c.close()
 c = sqlite3.connect(f"{d}/misordered.db")
 c.execute("PRAGMA journal_mode = DELETE")
 c.execute("PRAGMA writable_schema = ON")
-c.execute("UPDATE sqlite_schema SET sql = 'CREATE INDEX frames_session_time ON frames(session, "
-          "mono_ns DESC)' WHERE name = 'frames_session_time'")
+c.execute("UPDATE sqlite_schema SET sql = 'CREATE INDEX frame_blocks_session_time ON "
+          "frame_blocks(session, first_ns DESC, last_ns)' WHERE name = 'frame_blocks_session_time'")
 c.commit(); c.close()
 PY
 

@@ -17,10 +17,18 @@ dump() {
   python3 - "$1" <<'PY'
 import sqlite3, sys
 c = sqlite3.connect(sys.argv[1])
-for t in ("samples", "model", "events", "frames"):
+for t in ("samples", "model", "events"):
     for r in sorted(repr(r) for r in c.execute(f"SELECT * FROM {t}")):
         print(t, r)
+sessions = [r[0] for r in c.execute("SELECT id FROM sessions ORDER BY id")]
+print(" ".join(map(str, sessions)), file=open(sys.argv[1] + ".ids", "w"))
 PY
+  # the raw frames, as the archive gives them back (their blocks' bytes may differ with the
+  # order equal times came in; the frames may not)
+  local n
+  for n in $(cat "$1.ids"); do
+    "$bin" export --db "$1" --session "$n" --format candump | sed "s/^/frames $n /"
+  done
 }
 
 # both NAME BUNDLE [ingest options]: the two ways, compared; the streamed way's output kept

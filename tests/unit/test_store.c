@@ -168,6 +168,7 @@ static void rows_need_their_session(void **state)
     (void)state;
     snprintf(path, sizeof(path), "%s/orphans.db", dir);
     st = open_store(path, 0);
+    store_frames_commit_partial(st, 1); /* as the daemon: a flush writes the open block */
     assert_int_equal(store_session_begin(st, &s, &id), 0);
     for (int i = 0; i < 10; i++) {
         struct store_sample x = sample_at(i * 100000000LL);
@@ -195,7 +196,7 @@ static void rows_need_their_session(void **state)
     assert_int_equal((int)ss.dropped_rows, 9);
     store_close(st);
     assert_int_equal(check_sql_int(path, "SELECT count(*) FROM samples WHERE session = 1"), 10);
-    assert_int_equal(check_sql_int(path, "SELECT count(*) FROM frames"), 1);
+    assert_int_equal(check_sql_int(path, "SELECT sum(frames) FROM frame_blocks"), 1);
     assert_int_equal(check_sql_int(path, "SELECT count(*) FROM events"), 1);
     assert_int_equal(check_sql_int(path, "SELECT count(*) FROM events WHERE session IS NULL"), 1);
     assert_int_equal(check_sql_int(path, "SELECT count(*) FROM pragma_foreign_key_check"), 0);

@@ -15,6 +15,7 @@
 
 #include "check.h"
 
+#include "frames.h"
 #include "store.h"
 
 static char dir[64], path[128];
@@ -146,16 +147,38 @@ static void columns_by_name(void **state)
         }
     }
     /* frames, lines, signals, events */
-    row(db, "SELECT session, mono_ns, can_id, flags, length(data) FROM frames", got, 5);
+    /* a block of one frame: its row's columns, then the frame read back from it */
+    row(db, "SELECT session, first_ns, last_ns, frames, codec, length(ids) FROM frame_blocks", got, 6);
     assert_near(got[0], (double)id, 0.0);
     assert_near(got[1], 5.1e9, 0.0);
-    assert_near(got[2], (double)0x80000123u, 0.0);
-    assert_near(got[3], 6.0, 0.0);
-    assert_near(got[4], 3.0, 0.0);
-    text(db, "SELECT iface FROM frames", t, sizeof(t));
+    assert_near(got[2], 5.1e9, 0.0);
+    assert_near(got[3], 1.0, 0.0);
+    assert_near(got[4], 1.0, 0.0);
+    assert_near(got[5], 4.0, 0.0);
+    text(db, "SELECT ifaces FROM frame_blocks", t, sizeof(t));
     assert_string_equal(t, "can1");
-    text(db, "SELECT hex(data) FROM frames", t, sizeof(t));
-    assert_string_equal(t, "DEAD01");
+    /* the id list: the frame's key, little-endian (0x123 | 29-bit 0x80000000 | error 0x40000000) */
+    text(db, "SELECT hex(ids) FROM frame_blocks", t, sizeof(t));
+    assert_string_equal(t, "230100C0");
+    {
+        struct frames_reader *fr;
+        fb_frame f;
+        char err[256];
+        assert_int_equal(frames_read_open(&fr, db, id, INT64_MIN, INT64_MAX, NULL, 0, err,
+                                          sizeof(err)), 0);
+        assert_int_equal(frames_read_next(fr, &f, err, sizeof(err)), 1);
+        assert_true(f.t_ns == 5100000000LL);
+        assert_string_equal(f.iface, "can1");
+        assert_int_equal(f.f.id, 0x123);
+        assert_true(f.f.extended);
+        assert_true(f.f.fd);
+        assert_true(f.f.error);
+        assert_false(f.f.rtr);
+        assert_int_equal(f.f.len, 3);
+        assert_memory_equal(f.f.data, data, 3);
+        assert_int_equal(frames_read_next(fr, &f, err, sizeof(err)), 0);
+        frames_read_close(fr);
+    }
     row(db, "SELECT session, mono_ns FROM lines", got, 2);
     assert_near(got[1], 5.2e9, 0.0);
     text(db, "SELECT source FROM lines", t, sizeof(t));
