@@ -83,6 +83,8 @@ static const struct dconf_key keys[] = {
     {"mqtt", "outbox_max", K_LONG, 100, 1e8, "100000", 1, RESTART, F(outbox_max), NULL},
     {"mqtt", "ha_discovery", K_STR, 0, 0, NULL, 1, RESTART, F(ha_prefix), check_prefix},
     {"record", "dir", K_STR, 0, 0, NULL, 1, RESTART, F(record_dir), NULL},
+    {"record", "compress", K_BOOL, 0, 0, "no", 1, RESTART, F(record_compress), NULL},
+    {"record", "frames", K_BOOL, 0, 0, "no", 1, RESTART, F(record_frames), NULL},
     {"residual", "interval_s", K_NUM, 0, 86400, "300", 1, RESTART, F(residual_interval_s), NULL},
     {"residual", "min_session_s", K_NUM, 120, 86400, "600", 1, RESTART, F(residual_min_s), NULL},
     {"residual", "window_s", K_NUM, 0, 604800, "3600", 1, RESTART, F(residual_window_s), NULL},

@@ -43,6 +43,8 @@ struct dconf {
     long outbox_max;
     /* [record] the raw inputs as a bundle; "" = off */
     char record_dir[512];
+    int record_compress;       /* the bundle's logs as zstd streams (can.log.zst, ...) */
+    int record_frames;         /* every CAN frame into the archive's session, in blocks */
     /* [residual] the live effect (model/effect) */
     double residual_interval_s, residual_min_s;
     double residual_window_s;  /* the last this many seconds of the session (0: all of it) */

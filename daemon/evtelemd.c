@@ -122,10 +122,22 @@ static void sink_utc(void *ctx, double t_s, double utc_s)
     }
 }
 
-static void sink_frame(void *ctx, double t_s, const char *iface, const cd_frame *f)
+static void sink_frame(void *ctx, double t_s, const char *iface, const cd_frame *f,
+                       const cd_line *line)
 {
     struct daemon *d = ctx;
+    int64_t session;
+    (void)line;
     record_frame(d->rec, t_s, iface, f);
+    /* [record] frames: into the open session's blocks (frames between sessions have none) */
+    if (d->cf.record_frames && (session = pipeline_session(d->pl)) > 0) {
+        fb_frame fr;
+        memset(&fr, 0, sizeof(fr));
+        fr.t_ns = (int64_t)llround(t_s * 1e6) * 1000; /* microseconds, as the recording's */
+        snprintf(fr.iface, sizeof(fr.iface), "%s", iface);
+        fr.f = *f;
+        store_add_frame_rec(d->st, session, &fr);
+    }
 }
 
 static void sink_raw(void *ctx, const char *kind, double t_s, const char *line)
@@ -178,7 +190,7 @@ static int make_sources(struct daemon *d)
     const struct sink k = {
         .push = sink_push,
         .event = sink_event,
-        .frame = d->rec ? sink_frame : NULL,
+        .frame = d->rec || d->cf.record_frames ? sink_frame : NULL,
         .raw = d->rec ? sink_raw : NULL,
         .utc = sink_utc,
         .refuse = sink_refuse,
@@ -661,6 +673,9 @@ static int open_archive(struct daemon *d, char *err, size_t len)
     int n;
     if (store_open_writer(&d->st, &so, &w, err, len) != 0)
         return -1;
+    /* each commit (a second of data) also commits the frames since the last one as a block: a
+     * power cut loses at most that */
+    store_frames_commit_partial(d->st, 1);
     n = store_close_orphans(d->st);
     if (n < 0)
         log_warnx("closing the sessions an earlier run left open: %s", store_error(d->st));
@@ -723,7 +738,8 @@ static int start_recording(struct daemon *d, char *err, size_t len)
         return 0;
     sets_text = profile_sets_join((const char *const *)d->cf.sets, d->cf.n_sets);
     snprintf(name, sizeof(name), "%.8s-%.0f", d->boot_id, floor(d->now.mono_s));
-    d->rec = record_open(d->cf.record_dir, name, d->cf.vehicle, sets_text, err, len);
+    d->rec = record_open(d->cf.record_dir, name, d->cf.vehicle, sets_text, d->cf.record_compress,
+                         err, len);
     free(sets_text);
     if (!d->rec)
         return -1;

@@ -6,40 +6,46 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "fileio.h"
 #include "log.h"
 #include "record.h"
 
 struct recorder {
     char path[PATH_MAX];
-    FILE *can, *gps, *wind;
+    struct fileio_zw *can, *gps, *wind;
+    int compress;
     int failed;
 };
 
-static const char *name_of(const struct recorder *r, const FILE *f)
+static const char *name_of(const struct recorder *r, const struct fileio_zw *f)
 {
+    if (r->compress)
+        return f == r->can ? "can.log.zst" : f == r->gps ? "gps.nmea.zst" : "wind.nmea.zst";
     return f == r->can ? "can.log" : f == r->gps ? "gps.nmea" : "wind.nmea";
 }
 
-static FILE *create(struct recorder *r, const char *name, char *err, size_t len)
+static struct fileio_zw *create(struct recorder *r, const char *name, char *err, size_t len)
 {
     char p[PATH_MAX + 16];
-    FILE *f;
-    snprintf(p, sizeof(p), "%s/%s", r->path, name);
-    f = fopen(p, "w");
+    struct fileio_zw *f;
+    snprintf(p, sizeof(p), "%s/%s%s", r->path, name, r->compress ? ".zst" : "");
+    f = fileio_zw_open(p, r->compress);
     if (!f)
         snprintf(err, len, "%s: %s", p, strerror(errno));
     return f;
 }
 
 struct recorder *record_open(const char *dir, const char *name, const char *vehicle_spec,
-                             const char *sets_text, char *err, size_t len)
+                             const char *sets_text, int compress, char *err, size_t len)
 {
     struct recorder *r = calloc(1, sizeof(*r));
+    char ini_path[PATH_MAX + 16];
     FILE *ini;
     if (!r) {
         snprintf(err, len, "out of memory");
         return NULL;
     }
+    r->compress = compress;
     if ((size_t)snprintf(r->path, sizeof(r->path), "%s/%s", dir, name) >= sizeof(r->path)) {
         snprintf(err, len, "%.200s...: [record] dir is too long a path", dir);
         free(r);
@@ -55,7 +61,10 @@ struct recorder *record_open(const char *dir, const char *name, const char *vehi
         free(r);
         return NULL;
     }
-    if (!(ini = create(r, "bundle.ini", err, len)) || !(r->can = create(r, "can.log", err, len)) ||
+    snprintf(ini_path, sizeof(ini_path), "%s/bundle.ini", r->path);
+    if (!(ini = fopen(ini_path, "w")))
+        snprintf(err, len, "%s: %s", ini_path, strerror(errno));
+    if (!ini || !(r->can = create(r, "can.log", err, len)) ||
         !(r->gps = create(r, "gps.nmea", err, len)) || !(r->wind = create(r, "wind.nmea", err, len))) {
         if (ini)
             fclose(ini);
@@ -86,13 +95,24 @@ struct recorder *record_open(const char *dir, const char *name, const char *vehi
     return r;
 }
 
-/* errno is the failed write's when ferror is first seen (called right after the write) */
-static void check(struct recorder *r, FILE *f)
+/* errno is the failed write's (called right after it) */
+static void check(struct recorder *r, struct fileio_zw *f, int rc)
 {
-    if (ferror(f) && !r->failed) {
+    if (rc != 0 && !r->failed) {
         r->failed = 1;
         log_warn("%s/%s: recording stopped", r->path, name_of(r, f));
     }
+}
+
+/* "(t) " then text and a line end */
+static void put_line(struct recorder *r, struct fileio_zw *f, double t_s, const char *a,
+                     const char *b)
+{
+    char line[400];
+    int n = snprintf(line, sizeof(line), "(%.6f) %s%s%s\n", t_s, a, b ? " " : "", b ? b : "");
+    if (n < 0 || (size_t)n >= sizeof(line))
+        return; /* a line no source makes (an NMEA line is at most 82 bytes) */
+    check(r, f, fileio_zw_write(f, line, (size_t)n));
 }
 
 void record_frame(struct recorder *r, double t_s, const char *iface, const cd_frame *f)
@@ -100,35 +120,27 @@ void record_frame(struct recorder *r, double t_s, const char *iface, const cd_fr
     char buf[200];
     if (!r || r->failed || cd_format_frame(f, buf, sizeof(buf)) < 0)
         return;
-    fprintf(r->can, "(%.6f) %s %s\n", t_s, iface, buf);
-    check(r, r->can);
+    put_line(r, r->can, t_s, iface, buf);
 }
 
 void record_line(struct recorder *r, const char *kind, double t_s, const char *line)
 {
-    FILE *f;
     if (!r || r->failed)
         return;
-    f = strcmp(kind, "wind") == 0 ? r->wind : r->gps;
-    fprintf(f, "(%.6f) %s\n", t_s, line);
-    check(r, f);
+    put_line(r, strcmp(kind, "wind") == 0 ? r->wind : r->gps, t_s, line, NULL);
 }
 
 void record_flush(struct recorder *r)
 {
     if (!r || r->failed)
         return;
-    /* each checked at once, so that the message has that file's errno */
-    fflush(r->can);
-    check(r, r->can);
-    if (!r->failed) {
-        fflush(r->gps);
-        check(r, r->gps);
-    }
-    if (!r->failed) {
-        fflush(r->wind);
-        check(r, r->wind);
-    }
+    /* each checked at once, so that the message has that file's errno; compressed, each
+     * flush ends a zstd block: what is on the card reads back after a power cut */
+    check(r, r->can, fileio_zw_flush(r->can));
+    if (!r->failed)
+        check(r, r->gps, fileio_zw_flush(r->gps));
+    if (!r->failed)
+        check(r, r->wind, fileio_zw_flush(r->wind));
 }
 
 const char *record_path(const struct recorder *r)
@@ -136,20 +148,19 @@ const char *record_path(const struct recorder *r)
     return r->path;
 }
 
-/* fclose writes the last buffered second: on a full SD card that is where it fails */
-static int close_one(struct recorder *r, FILE *f)
+/* the close writes the last buffered second: on a full SD card that is where it fails */
+static int close_one(struct recorder *r, struct fileio_zw *f)
 {
-    int bad;
     const char *name;
     if (!f)
         return 0;
-    bad = ferror(f);
-    name = name_of(r, f); /* before fclose: f is not to be looked at after it */
-    if (fclose(f) != 0 && !bad) {
-        log_warn("%s/%s: the last buffered data was not written", r->path, name);
+    name = name_of(r, f); /* before the close: f is not to be looked at after it */
+    if (fileio_zw_close(f) != 0) {
+        if (!r->failed)
+            log_warn("%s/%s: the last buffered data was not written", r->path, name);
         return -1;
     }
-    return bad ? -1 : 0;
+    return 0;
 }
 
 int record_close(struct recorder *r)
@@ -161,6 +172,7 @@ int record_close(struct recorder *r)
     rc |= close_one(r, r->can);
     rc |= close_one(r, r->gps);
     rc |= close_one(r, r->wind);
+    rc |= r->failed ? -1 : 0;
     free(r);
     return rc ? -1 : 0;
 }

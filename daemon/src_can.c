@@ -91,7 +91,7 @@ static void obd_send(struct source *s, const struct obdpoll_out *o, double t)
             continue;
         }
         if (s->sink.frame)
-            s->sink.frame(s->sink.ctx, t, c->iface, &o->tx[i]);
+            s->sink.frame(s->sink.ctx, t, c->iface, &o->tx[i], NULL);
     }
 }
 
@@ -264,7 +264,7 @@ static void can_frame_in(struct source *s, const struct canfd_frame *f, ssize_t 
     fr.len = f->len > (fr.fd ? 64 : 8) ? (uint8_t)(fr.fd ? 64 : 8) : f->len;
     memcpy(fr.data, f->data, fr.len);
     if (s->sink.frame)
-        s->sink.frame(s->sink.ctx, t, c->iface, &fr);
+        s->sink.frame(s->sink.ctx, t, c->iface, &fr, NULL);
     if (fr.error) {
         char d[160];
         const char *name = feed_error_event(&fr, c->iface, d, sizeof(d));

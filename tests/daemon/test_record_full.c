@@ -1,7 +1,8 @@
 /* test_record_full: the recording's last buffered second, written by fclose at shutdown, on a
  * filesystem that is full by then. record_close must return -1 (and log the file with its
  * errno; test_record_full.sh reads the log): before, it ignored fclose and the recording was
- * cut without a word. Usage: test_record_full DIR (an empty folder on a small filesystem). */
+ * cut without a word. Usage: test_record_full DIR [compress] (an empty folder on a small
+ * filesystem; compress: the logs as zstd streams). */
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
@@ -19,12 +20,12 @@ int main(int argc, char **argv)
     long filled = 0;
     int fd;
 
-    if (argc != 2) {
-        fputs("usage: test_record_full DIR\n", stderr);
+    if (argc != 2 && argc != 3) {
+        fputs("usage: test_record_full DIR [compress]\n", stderr);
         return 2;
     }
     log_init("test_record_full", 0);
-    if (!(r = record_open(argv[1], "run", "vw-beetle", NULL, err, sizeof(err)))) {
+    if (!(r = record_open(argv[1], "run", "vw-beetle", NULL, argc > 2, err, sizeof(err)))) {
         fprintf(stderr, "FAIL: record_open: %s\n", err);
         return 1;
     }

@@ -10,6 +10,9 @@
 #   values: 97 % of archived motor_rpm within 3 rpm of the ECU's 800 + 20 t (the rest are held
 #     after its last answer), speed_mps its (t mod 100) km/h within 1.5 km/h (97 %); events obd_silent, obd_answering, obd_yield stored;
 #   the recording, ingested offline, decodes to the same rpm rows (passive decoding);
+#   [record] compress and frames: the recording is can.log.zst (read by zstd, the reference
+#     tool), and the session's frames in the archive (evtelem export --format candump) are
+#     the recording's frames of the session's span, each once, in order;
 #   passive mode: with another tester asking 40 times, the ECU sees exactly 40 requests (the
 #     daemon sent none) and the archive still has the values.
 # Usage: test_obd_uml.sh BUILD_DIR TESTS_DIR. Exit 77 (skip, loudly) only where UML cannot run.
@@ -42,7 +45,7 @@ pids = 0C:10 0D:5
 enabled = no
 CONF
 }
-{ conf "$work/poll.db" poll; printf '[record]\ndir = %s\n' "$work/rec"; } >"$work/poll.conf"
+{ conf "$work/poll.db" poll; printf '[record]\ndir = %s\ncompress = yes\nframes = yes\n' "$work/rec"; } >"$work/poll.conf"
 conf "$work/passive.db" passive >"$work/passive.conf"
 mkdir -p "$work/rec"
 
@@ -99,6 +102,28 @@ rec=$(ls -d "$work"/rec/*/ 2>/dev/null | head -1)
 [ -n "$rec" ] || fail "no recording"
 "$bin" ingest "$rec" --db "$work/offline.db" --no-progress >"$work/offline.txt" 2>&1 ||
   fail "offline ingest of the recording: $(cat "$work/offline.txt")"
+[ -s "$rec/can.log.zst" ] && [ ! -e "$rec/can.log" ] || fail "[record] compress: no can.log.zst"
+zstd -dcq "$rec/can.log.zst" >"$work/rec.log" || fail "zstd cannot read the recording"
+"$bin" export --db "$work/poll.db" --session 1 --format candump -o "$work/archived.log" ||
+  fail "the archive's frames do not export"
+python3 - "$work" <<'PY' || fail "the archived frames are not the recording's"
+import sys
+w = sys.argv[1]
+def frames(p):
+    out = []
+    for l in open(p):
+        t, iface, fr = l.split()
+        out.append((round(float(t.strip("()")) * 1e6), iface, fr.upper()))
+    return out
+rec, arc = frames(w + "/rec.log"), frames(w + "/archived.log")
+lo, hi = arc[0][0], arc[-1][0]
+span = [f for f in rec if lo <= f[0] <= hi]
+print("recording: %d frames (%d in the session's span); archive: %d frames" %
+      (len(rec), len(span), len(arc)))
+assert len(arc) > 500, "too few frames archived"
+assert arc == span, "first difference at %d" % next(
+    (i for i, (a, b) in enumerate(zip(arc, span)) if a != b), min(len(arc), len(span)))
+PY
 
 python3 - "$work" <<'PY' || fail "OBD-II poller checks"
 import sqlite3, sys
