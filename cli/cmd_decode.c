@@ -8,14 +8,20 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <sqlite3.h>
+
+#include "archive.h"
 #include "commands.h"
 #include "decoders.h"
+#include "fileio.h"
+#include "frames.h"
 #include "opts.h"
 #include "output.h"
 #include "sigmap.h"
 
 struct decode_args {
-    const char *dbc;
+    const char *dbc, *db;
+    int64_t session;
     int obd, json, prune, single;
 };
 
@@ -33,6 +39,11 @@ static const struct opt opts[] = {
     {"prune", 0, OPT_FLAG(A, prune), NULL,
      "Shorten choice names by their common prefix (cantools --prune)."},
     {"single-line", 0, OPT_FLAG(A, single), NULL, "Text view: the message on the frame's line."},
+    {"db", 0, OPT_PATH(A, db), "FILE",
+     "Read the frames of a session of this archive (ingest --raw, evtelemd's [record] frames) "
+     "instead of a LOG, as they were read."},
+    {"session", 0, OPT_INT(A, session), "N", "The session, with --db.", .min = 1,
+     .max = INT64_MAX, .why = "a session id (1, 2, ...)"},
 };
 #undef A
 
@@ -44,6 +55,7 @@ const struct opt_cmd cmd_decode_opts = {
     "SYNOPSIS\n"
     "    evtelem decode --dbc FILE [--obd] [--json] [--prune] [--single-line] LOG|-\n"
     "    evtelem decode --obd [--json] LOG|-\n"
+    "    evtelem decode --dbc FILE [--obd] [--json] --db ARCHIVE --session N\n"
     "\n"
     "DESCRIPTION\n"
     "    Reads CAN frames from LOG (or standard input for '-') and prints the signals each\n"
@@ -96,6 +108,7 @@ typedef struct {
     bool obd, json, prune, single;
     isotp_rx *rx;
     FILE *out;
+    dbc_value *vals; /* scratch: a message's decoded values */
 } decode_ctx;
 
 static char *slurp(const char *path, size_t *len)
@@ -481,6 +494,67 @@ static int usage_error(const char *why)
     return 2;
 }
 
+/* fileio_lines' callback: one line of a log file (plain or .zst). */
+static int decode_file_line(void *ctx, char *line, size_t len, long lineno)
+{
+    const decode_ctx *c = ctx;
+    decode_line(c, line, len, (size_t)lineno, c->vals);
+    return 0;
+}
+
+/* The frames of a session of an archive, as the lines they were read from. */
+static int decode_archive(const decode_ctx *c, const char *db_path, int64_t session)
+{
+    sqlite3 *db;
+    struct frames_reader *r;
+    char err[640];
+    size_t lineno = 0;
+    int k;
+
+    if (archive_open_ro(db_path, &db, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem decode: %s\n", err);
+        return 1;
+    }
+    if (frames_read_open(&r, db, session, INT64_MIN, INT64_MAX, NULL, 0, err, sizeof(err)) != 0) {
+        fprintf(stderr, "evtelem decode: %s: %s\n", db_path, err);
+        sqlite3_close(db);
+        return 1;
+    }
+    {
+        sqlite3_stmt *q;
+        int found = 0;
+        if (sqlite3_prepare_v2(db, "SELECT 1 FROM sessions WHERE id = ?", -1, &q, NULL) == SQLITE_OK) {
+            sqlite3_bind_int64(q, 1, session);
+            found = sqlite3_step(q) == SQLITE_ROW;
+            sqlite3_finalize(q);
+        }
+        if (!found) {
+            fprintf(stderr, "evtelem decode: %s: no session %lld in the archive\n", db_path,
+                    (long long)session);
+            frames_read_close(r);
+            sqlite3_close(db);
+            return 1;
+        }
+    }
+    for (;;) {
+        fb_frame fr;
+        cd_line l;
+        char line[256];
+        int n;
+        if ((k = frames_read_next(r, &fr, err, sizeof(err))) <= 0)
+            break;
+        fb_line(&fr, &l);
+        if ((n = cd_format_line(&l, line, sizeof(line))) < 0)
+            continue;
+        decode_line(c, line, (size_t)n, ++lineno, c->vals);
+    }
+    if (k < 0)
+        fprintf(stderr, "evtelem decode: %s: %s\n", db_path, err);
+    frames_read_close(r);
+    sqlite3_close(db);
+    return k < 0;
+}
+
 int cmd_decode(int argc, char **argv)
 {
     struct decode_args a = {0};
@@ -494,12 +568,14 @@ int cmd_decode(int argc, char **argv)
         return usage_error("only one LOG");
     if (first < argc)
         log_path = argv[first];
+    if (a.db && (log_path || a.session < 1))
+        return usage_error(log_path ? "a LOG or --db, not both" : "--db needs --session N");
     dbc_path = a.dbc;
     c.obd = a.obd;
     c.json = a.json;
     c.prune = a.prune;
     c.single = a.single;
-    if (!log_path)
+    if (!log_path && !a.db)
         return usage_error("no LOG given (use - for standard input)");
     if (!dbc_path && !c.obd)
         return usage_error("--dbc FILE is required (or --obd)");
@@ -522,12 +598,6 @@ int cmd_decode(int argc, char **argv)
         }
     }
     c.db = db;
-    FILE *in = strcmp(log_path, "-") == 0 ? stdin : fopen(log_path, "r");
-    if (!in) {
-        fprintf(stderr, "evtelem decode: %s: %s\n", log_path, strerror(errno));
-        dbc_free(db);
-        return 1;
-    }
     size_t nvals = dbc_max_signals(db);
     dbc_value *vals = calloc(nvals ? nvals : 1, sizeof *vals);
     c.order = calloc(nvals ? nvals : 1, sizeof *c.order);
@@ -540,21 +610,28 @@ int cmd_decode(int argc, char **argv)
         if (rx)
             isotp_rx_init(rx, 0);
         c.rx = rx;
-        char *line = NULL;
-        size_t cap = 0, lineno = 0;
-        ssize_t got;
-        while ((got = getline(&line, &cap, in)) >= 0)
-            decode_line(&c, line, (size_t)got, ++lineno, vals);
-        if (ferror(in)) {
-            fprintf(stderr, "evtelem decode: %s: read error\n", log_path);
+        c.vals = vals;
+        if (a.db)
+            rc = decode_archive(&c, a.db, a.session);
+        else if (strcmp(log_path, "-") == 0) {
+            char *line = NULL;
+            size_t cap = 0, lineno = 0;
+            ssize_t got;
+            while ((got = getline(&line, &cap, stdin)) >= 0)
+                decode_line(&c, line, (size_t)got, ++lineno, vals);
+            if (ferror(stdin)) {
+                fprintf(stderr, "evtelem decode: standard input: read error\n");
+                rc = 1;
+            }
+            free(line);
+        } else if (fileio_lines(log_path, decode_file_line, &c) < 0) {
+            /* (a compressed log, LOG.zst, reads as its text) */
+            fprintf(stderr, "evtelem decode: %s: %s\n", log_path, fileio_strerror(errno));
             rc = 1;
         }
-        free(line);
     }
     if (fflush(stdout) != 0)
         rc = 1;
-    if (in != stdin)
-        fclose(in);
     free(rx);
     free(vals);
     free(c.order);

@@ -321,6 +321,15 @@ int cmd_ingest(int argc, char **argv)
                sum.bundle_hash);
         return 0;
     }
+    if (rc == 0 && sum.raw_only > 0) {
+        store_close(st);
+        free(closed.s);
+        printf("session %lld: %s: %ld raw frames stored, nothing else (no signal of the DBC and "
+               "map, no GPS); evtelem export --db %s --session %lld --format candump gives them "
+               "back\n", (long long)sum.session, io.bundle, sum.raw_only, so.path,
+               (long long)sum.session);
+        return 0;
+    }
     if (rc == 0 && sum.interrupted) {
         int64_t n = 0, ev = 0;
         if (sum.session > 0)

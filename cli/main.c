@@ -15,7 +15,7 @@ static const struct {
     {"fit", cmd_fit, "calibrate coastdown (ch. 2) or battery (ch. 3) coefficients"},
     {"ingest", cmd_ingest, "run a recorded drive (bundle) through the pipeline into the archive"},
     {"sessions", cmd_sessions, "list the sessions of an archive"},
-    {"export", cmd_export, "write a session as csv, xlsx, the thesis's comparison file, or gpx"},
+    {"export", cmd_export, "write a session as csv, xlsx, the thesis's comparison file, gpx, or its raw frames"},
     {"report", cmd_report, "write a session as one self-contained HTML report with the plots"},
     {"replay", cmd_replay, "play a recorded drive onto (v)can and ptys in real time"},
     {"decode", cmd_decode, "decode a candump log with a DBC file (or OBD-II)"},

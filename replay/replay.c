@@ -23,6 +23,7 @@
 
 #include "candump.h"
 #include "replay.h"
+#include "export.h"
 #include "fileio.h"
 #include "ini.h"
 
@@ -64,6 +65,8 @@ static void usage(FILE *f)
 "    evtelem replay BUNDLE --can IFACE|LOGIF=IFACE [--can ...] [--gps-pty LINK]\n"
 "                   [--wind-pty LINK] [--speed X] [--loop] [--gps-offset S]\n"
 "                   [--start-delay S] [--quiet]\n"
+"    evtelem replay --db ARCHIVE --session N --can IFACE|LOGIF=IFACE [--can ...]\n"
+"                   [--speed X] [--loop] [--start-delay S] [--quiet]\n"
 "\n"
 "DESCRIPTION\n"
 "    Sends BUNDLE's can.log frames on the interfaces (a vcan in the lab), and writes the\n"
@@ -73,7 +76,10 @@ static void usage(FILE *f)
 "    hour the replay ends within milliseconds of the log's length at --speed 1. The GPS and\n"
 "    wind lines need their receive-time prefixes; their clock offset from the CAN logger\n"
 "    (bundle.ini's gps_offset_s and wind_offset_s, or --gps-offset) is taken off so that all\n"
-"    three arrive together as on the car.\n"
+"    three arrive together as on the car. A compressed recording (can.log.zst, ...: evtelemd's\n"
+"    [record] compress) is read as it is.\n"
+"    With --db, the frames of a session of the archive (ingest --raw, evtelemd's [record]\n"
+"    frames) are sent instead, on their stored times; the archive holds no NMEA lines.\n"
 "\n"
 "OPTIONS\n"
 "    --can IFACE      send every logged interface's frames on IFACE; LOGIF=IFACE maps one\n"
@@ -85,6 +91,8 @@ static void usage(FILE *f)
 "    --start-delay S  wait S seconds after creating the ptys before playing (default 0.2),\n"
 "                     so that gpsd and evtelemd can open them\n"
 "    --quiet          no summary\n"
+"    --db ARCHIVE     play a session's raw frames from this archive (no BUNDLE)\n"
+"    --session N      that session, as `evtelem sessions` lists it (1 or more)\n"
 "\n"
 "EXIT STATUS\n"
 "    0 played, 1 failure (an interface or file that cannot be used at the start), 2 usage.\n"
@@ -211,7 +219,10 @@ int cmd_replay(int argc, char **argv)
         {"loop", no_argument, NULL, 'l'},           {"gps-offset", required_argument, NULL, 'o'},
         {"quiet", no_argument, NULL, 'q'},          {"help", no_argument, NULL, 'h'},
         {"start-delay", required_argument, NULL, 'd'},
+        {"db", required_argument, NULL, 'D'},       {"session", required_argument, NULL, 'S'},
         {NULL, 0, NULL, 0}};
+    const char *db = NULL;
+    long long session = 0;
     struct replay_if map[MAX_IFMAP];
     int n_map = 0, loop = 0, quiet = 0, rc = 1, c;
     const char *gps_link = NULL, *wind_link = NULL, *bundle;
@@ -269,12 +280,50 @@ int cmd_replay(int argc, char **argv)
                 return 2;
             }
             break;
+        case 'D': db = optarg; break;
+        case 'S':
+            session = strtoll(optarg, &end, 10);
+            if (end == optarg || *end || session < 1) {
+                fprintf(stderr, "evtelem replay: --session '%s': a session id (1, 2, ...)\n", optarg);
+                return 2;
+            }
+            break;
         case 'h': usage(stdout); return 0;
         default:
             fprintf(stderr, "evtelem replay: %s: unknown option or missing value\n"
                             "Try 'evtelem replay --help'.\n", argv[optind - 1]);
             return 2;
         }
+    }
+    if (db) {
+        /* a session's frames from the archive (ingest --raw, evtelemd's [record] frames) */
+        FILE *m;
+        char e[640];
+        if (optind != argc || session < 1 || n_map == 0 || gps_link || wind_link) {
+            fprintf(stderr, "evtelem replay: --db %s: %s\nTry 'evtelem replay --help'.\n", db,
+                    session < 1 ? "needs --session N" : optind != argc ? "no BUNDLE with --db"
+                    : n_map == 0 ? "give --can"
+                                 : "the archive holds the frames, not the NMEA lines: --can only");
+            return 2;
+        }
+        if (!(m = open_memstream(&text[0], &tlen[0]))) {
+            fputs("evtelem replay: out of memory\n", stderr);
+            return 1;
+        }
+        if (export_candump(db, session, -HUGE_VAL, HUGE_VAL, NULL, 0, m, NULL, NULL, e,
+                           sizeof(e)) != 0) {
+            fclose(m);
+            free(text[0]);
+            fprintf(stderr, "evtelem replay: %s\n", e);
+            return 1;
+        }
+        fclose(m);
+        if (index_lines(text[0], tlen[0], 0, 0.0, &evs, &n_ev, &cap, &skipped) != 0) {
+            fputs("evtelem replay: out of memory\n", stderr);
+            goto out;
+        }
+        bundle = db;
+        goto play;
     }
     if (optind + 1 != argc || (n_map == 0 && !gps_link && !wind_link)) {
         fprintf(stderr, "evtelem replay: %s\nTry 'evtelem replay --help'.\n",
@@ -315,7 +364,9 @@ int cmd_replay(int argc, char **argv)
         for (int k = 0; k < 3; k++) {
             if (!wanted[k])
                 continue;
-            snprintf(path, sizeof(path), "%s/%s", bundle, names[k]);
+            char plain[sizeof(path)];
+            snprintf(plain, sizeof(plain), "%s/%s", bundle, names[k]);
+            fileio_or_zst(plain, path, sizeof(path)); /* (a compressed recording: NAME.zst) */
             text[k] = fileio_read(path, SIZE_MAX / 2, &tlen[k]); /* all of it (4 GiB overflows a 32-bit size_t) */
             if (!text[k]) {
                 fprintf(stderr, "evtelem replay: %s: %s\n", path, fileio_strerror(errno));
@@ -327,6 +378,7 @@ int cmd_replay(int argc, char **argv)
             }
         }
     }
+play:
     if (n_ev == 0) {
         fprintf(stderr, "evtelem replay: %s: no time-stamped lines to play\n", bundle);
         goto out;

@@ -237,7 +237,7 @@ expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle $sets --ro
 expect 0 "" -- "$bin" export --db "$tmp/s.db" --session 1 --format xlsx -o "$tmp/s.xlsx"
 python3 -c "import zipfile,sys; z=zipfile.ZipFile('$tmp/s.xlsx'); n=z.namelist(); sys.exit(0 if 'xl/worksheets/sheet2.xml' in n else 1)" && ok || bad "xlsx export"
 expect 1 "no session 9" -- "$bin" export --db "$tmp/s.db" --session 9 --format csv
-expect 2 "csv, xlsx, comparison or gpx" -- "$bin" export --db "$tmp/s.db" --session 1 --format pdf
+expect 2 "csv, xlsx, comparison, gpx or candump" -- "$bin" export --db "$tmp/s.db" --session 1 --format pdf
 "$bin" residual --vehicle vw-beetle $sets --db "$tmp/s.db" --session 1 --json >"$tmp/sr.json" &&
 python3 -c "import json,sys; d=json.load(open('$tmp/sr.json')); i=d['identified']; sys.exit(0 if i and i['effect']=='accessory' and abs(i['value']-1.5)<0.375 and abs(d['after']['energy_error_pct'])<=max(abs(d['before']['energy_error_pct'])/3,1) else 1)" && ok || bad "residual --db: $(cat "$tmp/sr.json")"
 
