@@ -5,6 +5,7 @@
 
 #include "commands.h"
 #include "opts.h"
+#include "pgarchive.h"
 #include "pgpush.h"
 
 struct push_args {
@@ -25,7 +26,10 @@ static int vehicle_id(const struct opt_cmd *c, const struct opt *o, const char *
 static const struct opt opts[] = {
     {"db", 0, OPT_PATH(A, o.db_path), "FILE", "the car's archive (evtelemd, evtelem ingest)"},
     {"pg", 0, OPT_STR(A, o.conninfo), "CONNINFO",
-     "libpq's \"host=H port=P dbname=D user=U\" or a postgresql:// URI"},
+     "libpq's \"host=H port=P dbname=D user=U\" or a postgresql:// URI; across a network with "
+     "sslmode=verify-full sslrootcert=CA_FILE (the server's certificate checked), and the "
+     "password in a file (passfile=FILE or ~/.pgpass, mode 0600), never in CONNINFO (a "
+     "warning says so)"},
     {"session", 0, OPT_INT(A, o.session), "N", "only this session", .min = 1, .max = INT64_MAX,
      .why = "a session id", .def = "every session"},
     {"vehicle-id", 0, OPT_FN(vehicle_id), "ID",
@@ -61,6 +65,13 @@ const struct opt_cmd cmd_push_opts = {
 "    second push of the same sessions sends nothing. A session whose first row differs from\n"
 "    the central archive's row of the same vehicle and session (another archive under the\n"
 "    same vehicle id, e.g. a new car.db whose ids restart at 1) is refused.\n"
+"\n"
+"    A car pushes across networks nobody in the team controls: give CONNINFO\n"
+"    sslmode=verify-full and the CA of the server's certificate (sslrootcert=FILE), and keep\n"
+"    the password in a file (passfile=FILE), e.g. \"host=central.example dbname=fleet\n"
+"    user=car07 sslmode=verify-full sslrootcert=/etc/evtelem/pg-ca.crt\n"
+"    passfile=/etc/evtelem/pgpass\". A password in CONNINFO, or a server on another\n"
+"    computer without sslmode verify-full or verify-ca, is warned about on stderr.\n"
 "\n",
 "EXIT STATUS\n"
 "    0 every session complete in the central archive, 1 a failure (each said on stderr;\n"
@@ -85,6 +96,11 @@ int cmd_push(int argc, char **argv)
                 first < argc ? "unexpected arguments" : !o.db_path ? "--db is required"
                                                                     : "--pg is required");
         return 2;
+    }
+    if ((rc = pga_conninfo_check(o.conninfo, err, sizeof(err))) != 0) {
+        fprintf(stderr, "evtelem push: --pg: %s%s\n", rc > 0 ? "warning: " : "", err);
+        if (rc < 0)
+            return 2;
     }
     if (access(o.db_path, R_OK) != 0) {
         fprintf(stderr, "evtelem push: %s: not a readable file\n", o.db_path);

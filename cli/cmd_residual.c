@@ -17,6 +17,7 @@ extern char **environ;
 #include "loop.h"
 #include "opts.h"
 #include "output.h"
+#include "pgarchive.h"
 #include "plot.h"
 #include "profile.h"
 #include "residual.h"
@@ -128,7 +129,8 @@ static const struct opt opts[] = {
      "sessions of the fleet's central archive (PostgreSQL; a libpq CONNINFO such as "
      "'host=hq dbname=evtelem') with --vehicle-id ID and --session N: evtelem push's "
      "full-rate rows read as --db reads a car's, else the 1 Hz snapshots evtelem collect "
-     "stored (docs/fleet.md); not with --db"},
+     "stored (docs/fleet.md); not with --db; across a network with sslmode=verify-full "
+     "sslrootcert=CA_FILE and passfile=FILE (evtelem push --help)"},
     {"vehicle-id", 0, OPT_STR(A, vehicle_id), "ID", "the car in the central archive (--pg)"},
     {"json", 0, OPT_FLAG(A, json), NULL,
      "one JSON object: identified (effect, value, unit, ambiguous_with), reason, before, "
@@ -650,8 +652,15 @@ int cmd_residual(int argc, char **argv)
               stderr);
         return 2;
     }
-    if (pg)
+    if (pg) {
+        char w[640];
+        int wrc = pga_conninfo_check(pg, w, sizeof(w));
+        if (wrc != 0)
+            fprintf(stderr, "evtelem residual: --pg: %s%s\n", wrc > 0 ? "warning: " : "", w);
+        if (wrc < 0)
+            return 2;
         db = pg; /* the checks and the profile below apply to either archive */
+    }
     if (first < argc || (n_files == 0 && !db) || (!vehicle && !db)) {
         fprintf(stderr, "evtelem residual: %s\nTry 'evtelem residual --help'.\n",
                 first < argc ? "unexpected argument"

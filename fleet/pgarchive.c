@@ -190,6 +190,66 @@ int pga_open(struct pga **out, const char *conninfo, char *err, size_t len)
     return 0;
 }
 
+/* A libpq host list entry on this computer: a socket folder, localhost, loopback. */
+static int host_is_local(const char *h, size_t n)
+{
+    return n == 0 || h[0] == '/' || h[0] == '@' || (n == 9 && strncmp(h, "localhost", 9) == 0) ||
+           (n >= 4 && strncmp(h, "127.", 4) == 0) || (n == 3 && strncmp(h, "::1", 3) == 0);
+}
+
+int pga_conninfo_check(const char *conninfo, char *warn, size_t len)
+{
+    const char *host = NULL, *hostaddr = NULL, *mode = NULL, *pw = NULL, *remote = NULL;
+    char *msg = NULL;
+    size_t rl = 0, used = 0;
+    PQconninfoOption *opts = PQconninfoParse(conninfo, &msg);
+
+    warn[0] = '\0';
+    if (!opts) {
+        snprintf(warn, len, "%s", msg ? msg : "out of memory");
+        for (char *p = warn; *p; p++) /* libpq's message ends in a line end */
+            if (*p == '\n')
+                *p = *(p + 1) ? ' ' : '\0';
+        PQfreemem(msg);
+        return -1;
+    }
+    for (PQconninfoOption *o = opts; o->keyword; o++) {
+        const char *v = o->val && o->val[0] ? o->val : NULL;
+        if (strcmp(o->keyword, "host") == 0)
+            host = v;
+        else if (strcmp(o->keyword, "hostaddr") == 0)
+            hostaddr = v;
+        else if (strcmp(o->keyword, "sslmode") == 0)
+            mode = v;
+        else if (strcmp(o->keyword, "password") == 0)
+            pw = v;
+    }
+    if (!host && !hostaddr)
+        host = getenv("PGHOST");
+    if (!mode)
+        mode = getenv("PGSSLMODE") && getenv("PGSSLMODE")[0] ? getenv("PGSSLMODE") : "prefer";
+    /* the first entry of the host list (or hostaddr's) that is on another computer */
+    for (const char *h = hostaddr ? hostaddr : host; h && *h && !remote; h += rl + (h[rl] == ',')) {
+        rl = strcspn(h, ",");
+        if (!host_is_local(h, rl))
+            remote = h;
+    }
+    if (pw)
+        used += (size_t)snprintf(warn, len, "a password in the connection string is in the "
+                                            "process list for every user of this computer: put "
+                                            "it in a password file (passfile=FILE or ~/.pgpass, "
+                                            "mode 0600).");
+    if (remote && strcmp(mode, "verify-full") != 0 && strcmp(mode, "verify-ca") != 0 && used < len)
+        snprintf(warn + used, len - used, "%s server %.*s is reached with sslmode %s, which "
+                 "%s: give sslmode=verify-full sslrootcert=CA_FILE.", used ? " The" : "the", (int)rl,
+                 remote, mode, strcmp(mode, "require") == 0 ? "encrypts but checks no "
+                 "certificate (anyone on the way can pose as the server)" : "may send everything "
+                 "in plain text and checks no certificate (the password and the data can be read "
+                 "or changed on the way)");
+    PQconninfoFree(opts);
+    return warn[0] ? 1 : 0;
+}
+
 int pga_reconnect(struct pga *a, char *err, size_t len)
 {
     a->n_part = 0; /* (partitions made by others meanwhile are found again by the server) */

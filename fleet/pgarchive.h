@@ -31,6 +31,17 @@ struct pga;
 int pga_open(struct pga **out, const char *conninfo, char *err, size_t len);
 void pga_close(struct pga *a);
 
+/* What makes conninfo unsafe across a network, said in warn (a sentence, or sentences): a
+ * password in it (a command line is in the process list, for every user of the computer to
+ * read: libpq's passfile=FILE or ~/.pgpass, mode 0600, keeps it out), and a server on another
+ * computer reached without sslmode verify-full or verify-ca (libpq's default, prefer, falls back
+ * to plain text and checks no certificate: a password or the data could be read or changed on
+ * the way). Reads conninfo as libpq does, with PGHOST and PGSSLMODE for what it does not say.
+ * Returns 1 with a warning, 0 when there is nothing to say, -1 when libpq cannot parse it
+ * (its reason in warn). Example: "host=central.example dbname=fleet" gives 1 and "the server
+ * central.example is reached with sslmode prefer: ...". */
+int pga_conninfo_check(const char *conninfo, char *warn, size_t len);
+
 /* 1 while the connection is up; after a failure pga_reconnect() tries again (0 on success). */
 int pga_connected(const struct pga *a);
 int pga_reconnect(struct pga *a, char *err, size_t len);
