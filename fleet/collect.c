@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <mosquitto.h>
 #include <mqtt_protocol.h>
@@ -28,6 +29,8 @@ struct collector {
     double batch_t0;
     char topic_root[256];
     char last_pg_err[512], last_mqtt_err[256];
+    char lib_err[256];         /* libmosquitto's last error line (OpenSSL's reason for a TLS
+                                  failure), said with the connection's failure */
     double next_stats_s;
     long stats_received, rejects_told;
     int oom;                   /* a message could not be kept: acknowledge nothing read */
@@ -215,10 +218,16 @@ static void on_connect(struct mosquitto *m, void *obj, int rc, int flags,
     char *subs[3] = {t[0], t[1], t[2]};
     (void)props;
     if (rc != 0) {
-        fprintf(stderr, "collect: the broker %s:%d refused the connection: %s\n", c->o->host,
-                c->o->port, mosquitto_reason_string(rc));
+        char why[160];
+        /* (a wrong password, a user the broker does not know: said once until it changes) */
+        snprintf(why, sizeof(why), "refused: %s", mosquitto_reason_string(rc));
+        if (strcmp(why, c->last_mqtt_err) != 0)
+            fprintf(stderr, "collect: the broker %s:%d refused the connection: %s\n",
+                    c->o->host, c->o->port, mosquitto_reason_string(rc));
+        snprintf(c->last_mqtt_err, sizeof(c->last_mqtt_err), "%s", why);
         return;
     }
+    c->last_mqtt_err[0] = '\0';
     c->connected = 1;
     c->mqtt_backoff_s = 1.0;
     c->st->mqtt_connects++;
@@ -243,10 +252,68 @@ static void on_disconnect(struct mosquitto *m, void *obj, int rc, const mosquitt
     c->connected = 0;
 }
 
+/* libmosquitto says why a TLS handshake failed only in its log ("OpenSSL Error[0]: ...
+ * certificate verify failed"): kept for the message about the failed connection. */
+static void on_log(struct mosquitto *m, void *obj, int level, const char *line)
+{
+    struct collector *c = obj;
+    (void)m;
+    if (level == MOSQ_LOG_ERR)
+        snprintf(c->lib_err, sizeof(c->lib_err), "%s", line);
+}
+
+/* Where new_client's TLS files are checked: 0, or -1 with libmosquitto's reason in err. */
+static int set_tls(struct mosquitto *m, const struct collect_opts *o, char *err, size_t len)
+{
+    int rc = mosquitto_tls_set(m, o->cafile, NULL, o->certfile, o->keyfile, NULL);
+    if (rc != MOSQ_ERR_SUCCESS) {
+        snprintf(err, len, "TLS: %s%s%s%s%s: %s", o->cafile, o->certfile ? ", " : "",
+                 o->certfile ? o->certfile : "", o->keyfile ? ", " : "",
+                 o->keyfile ? o->keyfile : "", mosquitto_strerror(rc));
+        return -1;
+    }
+    return 0;
+}
+
+/* TLS files that cannot be read are a mistake to say at the start, not to wait out. */
+static int check_tls(const struct collect_opts *o, char *err, size_t len)
+{
+    const char *files[3] = {o->cafile, o->certfile, o->keyfile};
+    struct mosquitto *m;
+    int rc;
+
+    for (int i = 0; i < 3; i++)
+        if (files[i] && access(files[i], R_OK) != 0) {
+            snprintf(err, len, "TLS: %s: %s", files[i], strerror(errno));
+            return -1;
+        }
+    mosquitto_lib_init();
+    m = mosquitto_new(NULL, true, NULL);
+    rc = m ? set_tls(m, o, err, len) : -1;
+    if (!m)
+        snprintf(err, len, "out of memory");
+    else
+        mosquitto_destroy(m);
+    mosquitto_lib_cleanup();
+    return rc;
+}
+
+/* Says why the broker cannot be used, once until the reason changes; forgets the client. */
+static int mqtt_failed(struct collector *c, const char *why)
+{
+    if (strcmp(why, c->last_mqtt_err) != 0)
+        fprintf(stderr, "collect: cannot reach the broker %s:%d: %s (trying again)\n",
+                c->o->host, c->o->port, why);
+    snprintf(c->last_mqtt_err, sizeof(c->last_mqtt_err), "%s", why);
+    drop_mqtt(c);
+    return -1;
+}
+
 static int new_client(struct collector *c)
 {
     const struct collect_opts *o = c->o;
     mosquitto_property *props = NULL;
+    char e[256];
     int rc;
 
     drop_mqtt(c);
@@ -261,25 +328,22 @@ static int new_client(struct collector *c)
     mosquitto_connect_v5_callback_set(c->mosq, on_connect);
     mosquitto_disconnect_v5_callback_set(c->mosq, on_disconnect);
     mosquitto_message_callback_set(c->mosq, on_message);
-    if (o->username && mosquitto_username_pw_set(c->mosq, o->username, o->password) != 0)
-        return -1;
-    if (o->cafile && mosquitto_tls_set(c->mosq, o->cafile, NULL, NULL, NULL, NULL) != 0)
-        return -1;
+    mosquitto_log_callback_set(c->mosq, on_log);
+    c->lib_err[0] = '\0';
+    if (o->username && (rc = mosquitto_username_pw_set(c->mosq, o->username, o->password)) != 0)
+        return mqtt_failed(c, mosquitto_strerror(rc));
+    if (o->cafile && set_tls(c->mosq, o, e, sizeof(e)) != 0)
+        return mqtt_failed(c, e); /* (checked at the start: a file gone since) */
     mosquitto_property_add_int32(&props, MQTT_PROP_SESSION_EXPIRY_INTERVAL,
                                  (uint32_t)o->session_expiry_s);
     rc = mosquitto_connect_bind_v5(c->mosq, o->host, o->port, o->keepalive_s, NULL, props);
     mosquitto_property_free_all(&props);
     if (rc != MOSQ_ERR_SUCCESS) {
-        char e[256];
-        snprintf(e, sizeof(e), "%s", rc == MOSQ_ERR_ERRNO ? strerror(errno) : mosquitto_strerror(rc));
-        if (strcmp(e, c->last_mqtt_err) != 0)
-            fprintf(stderr, "collect: cannot reach the broker %s:%d: %s (trying again)\n",
-                    o->host, o->port, e);
-        snprintf(c->last_mqtt_err, sizeof(c->last_mqtt_err), "%s", e);
-        drop_mqtt(c);
-        return -1;
+        /* a TLS handshake that failed: OpenSSL's reason is in libmosquitto's log line */
+        snprintf(e, sizeof(e), "%s%s%.160s", rc == MOSQ_ERR_ERRNO ? strerror(errno) : mosquitto_strerror(rc),
+                 c->lib_err[0] ? ": " : "", c->lib_err);
+        return mqtt_failed(c, e);
     }
-    c->last_mqtt_err[0] = '\0';
     return 0;
 }
 
@@ -335,10 +399,13 @@ int collect_run(const struct collect_opts *o, struct collect_stats *s, char *err
     memset(s, 0, sizeof(*s));
     if (!o->host || !o->conninfo || !o->client_id || !o->root || o->port <= 0 ||
         o->batch_max < 1 || o->flush_ms < 1 || o->receive_max < 1 || o->receive_max > 65535 ||
-        o->session_expiry_s < 0 || o->session_expiry_s > 4294967295LL) {
+        o->session_expiry_s < 0 || o->session_expiry_s > 4294967295LL ||
+        !o->certfile != !o->keyfile || (o->certfile && !o->cafile) || (o->password && !o->username)) {
         snprintf(err, len, "collect: bad options");
         return -1;
     }
+    if (o->cafile && check_tls(o, err, len) != 0)
+        return -1;
     c.o = o;
     c.st = s;
     c.mqtt_backoff_s = 1.0;

@@ -28,7 +28,10 @@ struct collect_opts {
     const char *conninfo;      /* libpq connection string */
     const char *client_id;     /* "evtelem-collect": the broker keeps the session by it */
     const char *username, *password; /* NULL = none */
-    const char *cafile;        /* TLS when set */
+    const char *cafile;        /* TLS when set: the CA the broker's certificate must come from
+                                  (its name is checked against host) */
+    const char *certfile, *keyfile; /* a client certificate and its key (PEM, no passphrase),
+                                  both or neither; only with cafile */
     int keepalive_s;           /* 30 */
     int64_t session_expiry_s;  /* how long the broker keeps the session while we are away:
                                   604800 (a week) */
@@ -47,8 +50,9 @@ struct collect_stats {
 };
 
 /* Runs until *o->stop. Returns 0; -1 with a message in err when it cannot start (bad options,
- * the archive's schema is newer than this build). An unreachable broker or database is
- * waited for, with a message. */
+ * TLS files that cannot be read, the archive's schema is newer than this build). An
+ * unreachable broker or database is waited for, with a message; so is a broker that refuses
+ * the connection (a TLS handshake that fails, a wrong password), with the reason. */
 int collect_run(const struct collect_opts *o, struct collect_stats *s, char *err, size_t len);
 
 #endif

@@ -272,4 +272,50 @@ else bad "adversarial ingest failed: $(cat "$tmp/adv.txt")"; fi
 expect 1 "no session 7" -- "$bin" export --db "$tmp/adv.db" --session 7 --format csv -o "$tmp/none.csv"
 [ ! -e "$tmp/none.csv" ] && ok || bad "export created a file for a missing session"
 
+# The fleet's secrets (issue 24): a password only from a file that only its owner may read,
+# TLS files checked at the start, a password or an unchecked server in --pg warned about
+printf 's3cret\n' >"$tmp/pw"
+chmod 644 "$tmp/pw"
+expect 2 "'$tmp/pw': mode 0644 lets other users at the password: chmod 600 it" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u --mqtt-password-file "$tmp/pw"
+chmod 640 "$tmp/pw"
+expect 2 "mode 0640" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u --mqtt-password-file "$tmp/pw"
+: >"$tmp/pw0"
+chmod 600 "$tmp/pw0"
+expect 2 "no password on its first line" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u --mqtt-password-file "$tmp/pw0"
+head -c 2000 /dev/zero | tr '\0' x >"$tmp/pwlong"
+chmod 600 "$tmp/pwlong"
+expect 2 "longer than 1023 bytes" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u --mqtt-password-file "$tmp/pwlong"
+expect 2 "No such file" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u --mqtt-password-file "$tmp/nope"
+expect 2 "not a file" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u --mqtt-password-file "$tmp"
+chmod 600 "$tmp/pw"
+expect 2 "one of them" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u \
+  --mqtt-password-file "$tmp/pw" --mqtt-password x
+expect 2 "go together" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-password-file "$tmp/pw"
+expect 2 "go together" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-user u
+expect 2 "--mqtt-certfile and --mqtt-keyfile go together, with --mqtt-cafile" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-certfile "$tmp/pw"
+expect 2 "go together, with --mqtt-cafile" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-certfile "$tmp/pw" --mqtt-keyfile "$tmp/pw"
+expect 1 "TLS: $tmp/nope.crt: No such file" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-cafile "$tmp/nope.crt"
+expect 2 "missing \"=\" after \"dbname\"" -- "$bin" collect --mqtt localhost --pg "host=localhost dbname"
+# (the password below is no one's: what is tested is that a password in --pg is warned about)
+expect 1 "warning: a password in the connection string is in the process list" -- \
+  "$bin" push --db "$tmp/none.db" --pg "host=localhost password=not-a-real-one"
+expect 1 "warning: the server central.example is reached with sslmode prefer" -- \
+  "$bin" push --db "$tmp/none.db" --pg "host=central.example dbname=fleet"
+expect 1 "sslmode require, which encrypts but checks no certificate" -- \
+  "$bin" push --db "$tmp/none.db" --pg "postgresql://central.example/fleet?sslmode=require"
+expect 1 "server central.example is reached" -- "$bin" push --db "$tmp/none.db" --pg "host=localhost,central.example"
+PGHOST=central.example expect 1 "server central.example is reached" -- "$bin" push --db "$tmp/none.db" --pg "dbname=fleet"
+for ci in "host=central.example sslmode=verify-full sslrootcert=ca.crt" "host=/run/postgresql" "host=127.0.0.1 port=5" "dbname=fleet"; do
+  "$bin" push --db "$tmp/none.db" --pg "$ci" >"$tmp/out" 2>&1
+  grep -q "warning" "$tmp/out" && bad "push --pg '$ci' warned: $(cat "$tmp/out")" || ok
+done
+PGSSLMODE=verify-ca "$bin" push --db "$tmp/none.db" --pg "host=central.example" >"$tmp/out" 2>&1
+grep -q "warning" "$tmp/out" && bad "PGSSLMODE=verify-ca still warned" || ok
+expect 2 "evtelem residual: --pg: missing" -- "$bin" residual --pg "host" --vehicle-id c --session 1
+
 finish
