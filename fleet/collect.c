@@ -34,6 +34,7 @@ struct collector {
     double next_stats_s;
     long stats_received, rejects_told;
     int oom;                   /* a message could not be kept: acknowledge nothing read */
+    int refused;               /* the broker refused this client's CONNECT (said) */
 };
 
 static double now_s(void)
@@ -225,6 +226,7 @@ static void on_connect(struct mosquitto *m, void *obj, int rc, int flags,
             fprintf(stderr, "collect: the broker %s:%d refused the connection: %s\n",
                     c->o->host, c->o->port, mosquitto_reason_string(rc));
         snprintf(c->last_mqtt_err, sizeof(c->last_mqtt_err), "%s", why);
+        c->refused = 1;
         return;
     }
     c->last_mqtt_err[0] = '\0';
@@ -317,6 +319,7 @@ static int new_client(struct collector *c)
     int rc;
 
     drop_mqtt(c);
+    c->refused = 0;
     c->mosq = mosquitto_new(o->client_id, false, c); /* clean start off: a persistent session */
     if (!c->mosq)
         return -1;
@@ -341,7 +344,7 @@ static int new_client(struct collector *c)
     if (rc != MOSQ_ERR_SUCCESS) {
         /* a TLS handshake that failed: OpenSSL's reason is in libmosquitto's log line */
         snprintf(e, sizeof(e), "%s%s%.160s", rc == MOSQ_ERR_ERRNO ? strerror(errno) : mosquitto_strerror(rc),
-                 c->lib_err[0] ? ": " : "", c->lib_err);
+                 c->lib_err[0] ? "; " : "", c->lib_err);
         return mqtt_failed(c, e);
     }
     return 0;
@@ -488,9 +491,16 @@ int collect_run(const struct collect_opts *o, struct collect_stats *s, char *err
                      poll(&pfd, 1, 0) > 0 && (pfd.revents & POLLIN));
         }
         if (rc != MOSQ_ERR_SUCCESS || c.oom) {
-            if (c.connected)
+            if (c.connected) {
                 fprintf(stderr, "collect: lost the broker (%s)\n",
                         c.oom ? "out of memory" : mosquitto_strerror(rc));
+            } else if (!c.refused && !c.oom) {
+                /* closed before its CONNACK: e.g. TLS 1.3 says a missing client
+                 * certificate only after the handshake, at the first read */
+                snprintf(e, sizeof(e), "%s%s%.160s", mosquitto_strerror(rc),
+                         c.lib_err[0] ? "; " : "", c.lib_err);
+                mqtt_failed(&c, e);
+            }
             drop_mqtt(&c); /* what was read is not acknowledged: it comes again */
             c.oom = 0;
             c.mqtt_next_s = now_s() + c.mqtt_backoff_s;
