@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # bench/fleet.sh: the central archive's collector against private servers (the shipped central
-# broker configuration, PostgreSQL 15 with its default settings, fsync on), in one run:
+# broker configuration with its users and ACL, the collector on its loopback listener as
+# evtelem-collect, PostgreSQL 15 with its default settings, fsync on), in one run:
 #  1. throughput: N snapshot-shaped messages queued in the broker for a session, drained by
 #     evtelem collect into PostgreSQL (idempotent, partitioned, acknowledged after commit),
 #     beside the naive baseline `mosquitto_sub | psql \copy` draining the same N into a plain
@@ -28,11 +29,19 @@ tmp=$(mktemp -d)
 trap fleet_cleanup EXIT
 now() { date +%s.%N; }
 pg_start || exit 1
+fleet_init || exit 1
+# the load generator publishes for many vehicles from one connection: a user of its own that
+# may write every car's topics (the shipped ACL gives a car only its own); the collector and
+# the baseline read on the loopback listener, in plain text as a collector beside the broker does
+central_user bench-load "topic readwrite evtelem/#"
+export FLEET_LOAD_USER=bench-load FLEET_LOAD_PASSWORD_FILE=$tmp/bench-load.password
 central_start || exit 1
 bpid=$(cat "$tmp/central.pid")
 rss_mb() { awk '/VmRSS/ {printf "%.1f", $2 / 1024}' "/proc/$1/status"; }
 collect() { # collect CLIENT_ID: a collector in the background, its pid in cpid
-  "$bin" collect --mqtt "127.0.0.1:$cport" --pg "$conninfo" --client-id "$1" >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
+  "$bin" collect --mqtt "127.0.0.1:$cport" --mqtt-user evtelem-collect \
+    --mqtt-password-file "$fleet_dir/evtelem-collect.password" --pg "$conninfo" --client-id "$1" \
+    >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
   cpid=$!
   fleet_pids+=($cpid)
 }
@@ -52,7 +61,7 @@ echo "== 1. throughput: $n messages of 100 vehicles queued, then drained into Po
 collect bench-1
 sleep 2
 kill "$cpid"; wait "$cpid" 2>/dev/null
-mosquitto_sub -h 127.0.0.1 -p "$cport" -q 1 -c -i bench-base -t 'evtelem/+/snapshot' -W 1 >/dev/null 2>&1
+mq_local bench-load mosquitto_sub -q 1 -c -i bench-base -t 'evtelem/+/snapshot' -W 1 >/dev/null 2>&1
 sql "CREATE TABLE bench_copy (topic text, data jsonb)" >/dev/null
 rss0=$(rss_mb "$bpid")
 "$load" 127.0.0.1 "$cport" 100 1 --count "$n"
@@ -62,7 +71,7 @@ collect bench-1
 c_s=$(wait_stored 1 "$n" 600)
 kill "$cpid"; wait "$cpid" 2>/dev/null
 t0=$(now)
-mosquitto_sub -h 127.0.0.1 -p "$cport" -q 1 -c -i bench-base -t 'evtelem/+/snapshot' -F '%t\t%p' -C "$n" |
+mq_local bench-load mosquitto_sub -q 1 -c -i bench-base -t 'evtelem/+/snapshot' -F '%t\t%p' -C "$n" |
   psql -X -q -h 127.0.0.1 -p "$pg_port" -U evt -d evt -c "\\copy bench_copy FROM STDIN"
 b_s=$(awk -v a="$t0" -v b="$(now)" 'BEGIN { printf "%.2f", b - a }')
 b_n=$(sql "SELECT count(*) FROM bench_copy")
@@ -72,7 +81,7 @@ awk -v n="$n" -v c="$c_s" -v b="$b_s" -v bn="$b_n" 'BEGIN {
   printf "ratio collect / baseline: %.2f\n", (n / c) / (bn / b) }'
 
 # forget part 1's sessions (a clean connection under their ids): they would queue the rest too
-forget() { for id in "$@"; do mosquitto_sub -h 127.0.0.1 -p "$cport" -i "$id" -t x -W 1 >/dev/null 2>&1; done; }
+forget() { for id in "$@"; do mq_local bench-load mosquitto_sub -i "$id" -t x -W 1 >/dev/null 2>&1; done; }
 forget bench-1 bench-base
 
 echo "== 2. PostgreSQL stopped while $m messages arrive (one collector's session)"

@@ -3,7 +3,9 @@
  * broker, either paced (each vehicle at HZ for SECONDS) or as fast as the broker takes them
  * (--count N, round-robin over the vehicles). Prints what it published and what the broker
  * acknowledged. Not a test: a load generator.
- * Usage: fleet_load HOST PORT VEHICLES SESSION (HZ SECONDS | --count N) */
+ * Usage: fleet_load HOST PORT VEHICLES SESSION (HZ SECONDS | --count N)
+ * A broker that wants a user (the shipped central one): FLEET_LOAD_USER and
+ * FLEET_LOAD_PASSWORD_FILE (its first line) in the environment. */
 #include <math.h>
 #include <stdatomic.h>
 #include <stdio.h>
@@ -75,6 +77,18 @@ int main(int argc, char **argv)
     mosquitto_publish_callback_set(m, on_publish);
     mosquitto_int_option(m, MOSQ_OPT_TCP_NODELAY, 1);
     mosquitto_max_inflight_messages_set(m, 1000);
+    if (getenv("FLEET_LOAD_USER")) {
+        char pw[256] = "";
+        const char *pf = getenv("FLEET_LOAD_PASSWORD_FILE");
+        FILE *f = pf ? fopen(pf, "r") : NULL;
+        if (!f || !fgets(pw, sizeof(pw), f)) {
+            fprintf(stderr, "fleet_load: FLEET_LOAD_PASSWORD_FILE: cannot read it\n");
+            return 2;
+        }
+        fclose(f);
+        pw[strcspn(pw, "\r\n")] = '\0';
+        mosquitto_username_pw_set(m, getenv("FLEET_LOAD_USER"), pw);
+    }
     if (mosquitto_connect(m, argv[1], atoi(argv[2]), 60) != MOSQ_ERR_SUCCESS ||
         mosquitto_loop_start(m) != MOSQ_ERR_SUCCESS) {
         fprintf(stderr, "fleet_load: cannot reach %s:%s\n", argv[1], argv[2]);

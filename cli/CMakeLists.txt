@@ -21,9 +21,23 @@ target_compile_definitions(evtelem PRIVATE EVTELEM_VERSION="${PROJECT_VERSION}")
 include(GNUInstallDirs)
 install(TARGETS evtelem RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/docs/man/evtelem.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
-# The fleet's broker configurations (docs/fleet.md), as examples beside mosquitto's own: the
-# user copies one to a .conf name and fills in the hosts.
-install(FILES ${PROJECT_SOURCE_DIR}/systemd/evtelem-bridge.conf
-        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/mosquitto/conf.d RENAME evtelem-bridge.conf.example)
-install(FILES ${PROJECT_SOURCE_DIR}/systemd/evtelem-central.conf
-        DESTINATION ${CMAKE_INSTALL_FULL_SYSCONFDIR}/mosquitto/conf.d RENAME evtelem-central.conf.example)
+# The fleet's broker configurations (docs/fleet.md), as examples beside mosquitto's own (the
+# central computer copies the central one to a .conf name; `evtelem-fleet add-car` fills in a
+# car's copy of the bridge's), the central broker's ACL, and evtelem-fleet, which makes the
+# fleet's certificates and users. The files in the source name the Debian package's paths
+# (/etc/mosquitto/...): written here with this install's.
+set(fleet_etc ${CMAKE_INSTALL_FULL_SYSCONFDIR}/mosquitto)
+foreach(f evtelem-bridge.conf evtelem-central.conf evtelem-fleet)
+  file(READ ${PROJECT_SOURCE_DIR}/systemd/${f} text)
+  string(REPLACE "/etc/mosquitto/" "${fleet_etc}/" text "${text}")
+  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/${f}.tmp "${text}")
+  configure_file(${CMAKE_CURRENT_BINARY_DIR}/${f}.tmp ${CMAKE_CURRENT_BINARY_DIR}/${f} COPYONLY)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/systemd/${f})
+endforeach()
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/evtelem-bridge.conf
+        DESTINATION ${fleet_etc}/conf.d RENAME evtelem-bridge.conf.example)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/evtelem-central.conf
+        DESTINATION ${fleet_etc}/conf.d RENAME evtelem-central.conf.example)
+install(FILES ${PROJECT_SOURCE_DIR}/systemd/evtelem-central.acl DESTINATION ${fleet_etc}/conf.d)
+install(PROGRAMS ${CMAKE_CURRENT_BINARY_DIR}/evtelem-fleet DESTINATION ${CMAKE_INSTALL_SBINDIR})
+set(EVTELEM_FLEET_CONFFILES "${fleet_etc}/conf.d/evtelem-central.acl\n" PARENT_SCOPE)

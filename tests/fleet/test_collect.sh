@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # test_collect: one car through the shipped bridge configuration to the shipped central broker
-# configuration, evtelem collect into a private PostgreSQL, and evtelem push (about 60 s).
+# configuration (TLS, the car's own user, the ACL: tests/fleet/lib.sh), evtelem collect over
+# TLS as evtelem-collect into a private PostgreSQL, and evtelem push (about 60 s).
 #  - seq: every message of the session (snapshots, events, the summary) numbered 0..N once,
 #    the summary last, as the independent subscriber and the car's archive count them;
 #  - exactly once across a kill -9 of the collector in the middle of a batch (a table lock
@@ -31,18 +32,20 @@ pg_start || { echo "FAIL: PostgreSQL did not start"; cat "$tmp/pg/server.log"; e
 sql "ALTER DATABASE evt SET client_connection_check_interval = '100ms'" >/dev/null
 
 # the central broker and the car's, with the shipped configurations
+fleet_init || exit 1
+car_enrol c1 || exit 1
 central_start || exit 1
 port=$(free_port)
 car_broker car "$port" c1
 wait_port "$port" || { echo "FAIL: the car's broker"; cat "$tmp/car.log"; exit 1; }
 
 collector() {
-  "$bin" collect --mqtt "127.0.0.1:$cport" --pg "$conninfo" --flush-ms 100 >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
+  "$bin" collect "${collect_mqtt[@]}" --pg "$conninfo" --flush-ms 100 >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
   collect_pid=$!
   fleet_pids+=($collect_pid)
 }
 collector
-mosquitto_sub -h 127.0.0.1 -p "$cport" -q 1 -c -i test-indep -v -t 'evtelem/+/snapshot' \
+mq_as evtelem-dashboard mosquitto_sub -q 1 -c -i test-indep -v -t 'evtelem/+/snapshot' \
   -t 'evtelem/+/event/+' -t 'evtelem/+/session/+/summary' >"$tmp/indep.txt" 2>/dev/null &
 fleet_pids+=($!)
 
@@ -127,7 +130,7 @@ sys.exit(0 if ok else 1)
 PY
 # what a dashboard on the central broker sees of the car: its retained status (forwarded with
 # the retained flag) and the bridge's own state
-mosquitto_sub -h 127.0.0.1 -p "$cport" -v --retained-only -W 2 -t 'evtelem/c1/status' -t 'evtelem/c1/state/+' \
+mq_as evtelem-dashboard mosquitto_sub -v --retained-only -W 2 -t 'evtelem/c1/status' -t 'evtelem/c1/state/+' \
   -t '$SYS/broker/connection/evtelem-bridge-c1/state' >"$tmp/retained.txt" 2>/dev/null
 grep -qx "evtelem/c1/status offline" "$tmp/retained.txt" && grep -q "^evtelem/c1/state/speed_mps [0-9.]*$" "$tmp/retained.txt" &&
   grep -qx '$SYS/broker/connection/evtelem-bridge-c1/state 1' "$tmp/retained.txt" &&
@@ -136,8 +139,10 @@ grep -qx "evtelem/c1/status offline" "$tmp/retained.txt" && grep -q "^evtelem/c1
 grep -q "kept our session" "$tmp/collect.log" && ok "the restarted collector found its session" ||
   bad "the restarted collector did not resume its session"
 
-# bad input and a duplicate, straight to the central broker
-pubc() { mosquitto_pub -h 127.0.0.1 -p "$cport" -q 1 "$@"; }
+# bad input and a duplicate, straight to the central broker from a car of its own (x1: the
+# ACL lets it write evtelem/x1/# only)
+car_enrol x1 || exit 1
+pubc() { mq_as x1 mosquitto_pub -q 1 "$@"; }
 pubc -t evtelem/x1/snapshot -m 'not json'
 pubc -t evtelem/x1/snapshot -m '{"ts": 1800000000, "session": 1}'
 pubc -t evtelem/x1/snapshot -m '{"ts": 1800000000.5, "session": 1, "seq": 7, "speed_mps": 3}'

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# test_fleet: 50 cars, each with its own mosquitto bridged (the shipped configuration) to one
+# test_fleet: 50 cars, each with its own mosquitto bridged (the shipped configuration: TLS to
+# the central broker, the car's own user from `evtelem-fleet add-car`, the central ACL) to one
 # central broker, drive 10 minutes each (evtelem ingest --speed 4: 150 s) and publish a
-# snapshot a second; evtelem collect stores the stream in a private PostgreSQL. During the
+# snapshot a second; evtelem collect (over TLS, as evtelem-collect) stores the stream in a
+# private PostgreSQL. During the
 # drives the central broker is restarted once, the collector killed -9 once and PostgreSQL
 # stopped for 30 s once. Then, exactly: every snapshot, event and summary the cars' archives
 # imply is stored once, with the values of the car's row, and an independent subscriber saw the
@@ -24,14 +26,19 @@ t0=$(date +%s)
 el() { echo $(($(date +%s) - t0)); }
 
 pg_start || { echo "FAIL: PostgreSQL did not start"; cat "$tmp/pg/server.log"; exit 1; }
-central_start || exit 1
+fleet_init || exit 1
 
 # the cars: a bundle (a different drive each; every fifth with two CAN error frames, which
-# become events), a broker with the bridge
+# become events), the car enrolled (its user and bridge configuration), then the central
+# broker, then each car's broker with the bridge
 mapfile -t ports < <(free_ports "$cars")
 for i in $(seq -w 1 "$cars"); do
   "$bin" synth --vehicle vw-beetle --seed "$((10#$i + 100))" --duration 600 --bundle "$tmp/b$i" >/dev/null ||
     { echo "FAIL: synth"; exit 1; }
+  car_enrol "car$i" || exit 1
+done
+central_start || exit 1
+for i in $(seq -w 1 "$cars"); do
   p=${ports[$((10#$i - 1))]}
   echo "$p" >"$tmp/port$i"
   car_broker "car$i" "$p" "car$i"
@@ -41,14 +48,13 @@ for i in $(seq -w 1 "$cars"); do wait_port "$(cat "$tmp/port$i")" || { echo "FAI
 echo "$(el) s: PostgreSQL, the central broker and $cars car brokers up"
 
 collector() {
-  "$bin" collect --mqtt "127.0.0.1:$cport" --pg "$conninfo" >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
+  "$bin" collect "${collect_mqtt[@]}" --pg "$conninfo" >>"$tmp/collect.out" 2>>"$tmp/collect.log" &
   collect_pid=$!
   fleet_pids+=($collect_pid)
 }
 collector
-mosquitto_sub -h 127.0.0.1 -p "$cport" -q 1 -c -i fleet-indep -v -t 'evtelem/+/snapshot' \
-  -t 'evtelem/+/event/+' -t 'evtelem/+/session/+/summary' >"$tmp/indep.txt" 2>"$tmp/indep.err" &
-fleet_pids+=($!)
+mq_keep evtelem-dashboard "$tmp/indep.txt" "$tmp/indep.err" mosquitto_sub -q 1 -c -i fleet-indep -v \
+  -t 'evtelem/+/snapshot' -t 'evtelem/+/event/+' -t 'evtelem/+/session/+/summary'
 sleep 2
 
 ingests=()
@@ -135,7 +141,9 @@ for l in open(f"{tmp}/indep.txt"):
     raw += 1
     ind.add((t.split("/")[1], t.split("/")[2], json.loads(p)["seq"]))
 pgset = {(v, {"s": "snapshot", "e": "event", "u": "session"}[k], s) for v, xs in pg.items() for k, s, _, _ in xs}
-check(ind == pgset, f"the independent subscriber: {raw} deliveries, {len(ind)} distinct messages, the same set as the central archive's {len(pgset)}")
+restarts = sum(1 for l in open(f"{tmp}/indep.err") if l.strip() == "restarted")
+check(ind == pgset, f"the independent subscriber (the dashboard's user, over TLS; started again {restarts} times): {raw} deliveries, "
+      f"{len(ind)} distinct messages, the same set as the central archive's {len(pgset)}")
 open(f"{tmp}/rows_total", "w").write(str(tot["rows"]))
 sys.exit(0 if ok else 1)
 PY
@@ -144,6 +152,13 @@ if grep -l "being dropped" "$tmp"/car*.log "$tmp/central.log" >/dev/null 2>&1; t
 else
   ok "no broker dropped a message (\"Outgoing messages are being dropped\" in no log)"
 fi
+# every car's bridge logged in over TLS as that car, and nobody was refused
+users=$(grep -c "New client connected .* as evtelem-bridge-\(car[0-9]*\) (p5, c0, k30, u'\1')" "$tmp/central.log")
+refused=$(grep -c "not authorised\|alert\|verify failed" "$tmp/central.log")
+logged=$(sed -n "s/.* as evtelem-bridge-\(car[0-9]*\) (p5, c0, k30, u'\1').*/\1/p" "$tmp/central.log" | sort -u | wc -l)
+[ "$logged" -eq "$cars" ] && [ "$refused" -eq 0 ] &&
+  ok "all $cars bridges logged in over TLS, each as its own car's user ($users logins, the central broker's restart included); none refused" ||
+  bad "bridges logged in as their cars: $logged of $cars; refusals or failed handshakes in the central log: $refused ($(grep -m3 "not authorised\|alert\|verify failed" "$tmp/central.log"))"
 [ -s "$cdir/mosquitto.db" ] && grep -q "kept our session" "$tmp/collect.log" &&
   ok "the central broker saved its persistence file ($(stat -c %s "$cdir/mosquitto.db") bytes) and kept the collector's session" ||
   bad "the central broker's persistence: $(ls -la "$cdir")"

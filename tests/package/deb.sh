@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The .deb (CPack) of this build: it must hold the binaries, the unit, the configuration as a
-# conffile, the DBC, the docs and the man pages, and depend on the shared libraries the binaries link;
+# The .deb (CPack) of this build: it must hold the binaries (evtelem-fleet too), the unit, the
+# configuration as a conffile, the fleet's broker configurations and the central ACL (a
+# conffile), the DBC, the docs and the man pages, and depend on the shared libraries the binaries link;
 # with the dashboard built, also the page and its scripts, and the broker snippet for
 # mosquitto's conf.d (a conffile) whose http_dir is the packaged page.
 # Usage: deb.sh BUILD_DIR. Skips (77) without cpack or dpkg-deb.
@@ -19,7 +20,9 @@ dpkg-deb -I "$deb" >"$tmp/info.txt"
 bad=0
 for f in bin/evtelem sbin/evtelemd lib/systemd/system/evtelemd.service evtelem/evtelemd.conf \
          share/evtelem/dbc/netgain.dbc share/doc/evtelem/daemon.md share/man/man1/evtelem.1 \
-         share/man/man5/evtelemd.conf.5 share/man/man8/evtelemd.8; do
+         share/man/man5/evtelemd.conf.5 share/man/man8/evtelemd.8 sbin/evtelem-fleet \
+         mosquitto/conf.d/evtelem-central.conf.example mosquitto/conf.d/evtelem-bridge.conf.example \
+         mosquitto/conf.d/evtelem-central.acl; do
   grep -q "$f\$" "$tmp/files.txt" || { echo "missing from the package: $f"; bad=1; }
 done
 for d in libmosquitto libgps libsqlite3 libgsl; do
@@ -27,6 +30,7 @@ for d in libmosquitto libgps libsqlite3 libgsl; do
 done
 dpkg-deb -e "$deb" "$tmp/ctl"
 grep -q "evtelem/evtelemd.conf" "$tmp/ctl/conffiles" 2>/dev/null || { echo "the configuration is not a conffile"; bad=1; }
+grep -q "mosquitto/conf.d/evtelem-central.acl" "$tmp/ctl/conffiles" 2>/dev/null || { echo "the central ACL is not a conffile"; bad=1; }
 if [ -f "$build/dashboard/index.html" ]; then
   for f in share/evtelem/dashboard/index.html share/evtelem/dashboard/app.js \
            share/evtelem/dashboard/evcharts.js share/evtelem/dashboard/style.css \
