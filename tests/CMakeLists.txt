@@ -125,12 +125,19 @@ add_test(NAME cli_report COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_report.sh
          $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
 
 # The fleet (issue 12): real PostgreSQL and mosquitto servers started privately, in the plain
-# build only. test_collect (about 60 s): one car through the shipped bridge and central broker
+# build only, with the shipped configurations (TLS, a user per car, the ACL: issue 24).
+# test_collect (about 60 s): one car through the shipped bridge and central broker
 # configurations, evtelem collect killed -9 mid-batch, evtelem push, residual --pg.
 if(NOT ENABLE_SANITIZERS)
   add_test(NAME fleet_collect COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_collect.sh
            $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
   set_tests_properties(fleet_collect PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # test_tls (issue 24, about 60 s): who the shipped configurations let in, with certificates
+  # made by openssl for the run: anonymous clients, a car forging another, the dashboard and
+  # collector users publishing, a wrong CA, a removed car; PostgreSQL over TLS.
+  add_test(NAME fleet_tls COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fleet/test_tls.sh
+           $<TARGET_FILE:evtelem> ${PROJECT_SOURCE_DIR})
+  set_tests_properties(fleet_tls PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
   # test_fleet (about 5 min): 50 cars on 50 bridged brokers for 10 minutes of drive at 4x,
   # the central broker restarted, the collector killed -9, PostgreSQL stopped for 30 s;
   # exact accounting, then push back-fills every full-rate row.
