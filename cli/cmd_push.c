@@ -69,7 +69,7 @@ const struct opt_cmd cmd_push_opts = {
 "    A car pushes across networks nobody in the team controls: give CONNINFO\n"
 "    sslmode=verify-full and the CA of the server's certificate (sslrootcert=FILE), and keep\n"
 "    the password in a file (passfile=FILE), e.g. \"host=central.example dbname=fleet\n"
-"    user=car07 sslmode=verify-full sslrootcert=/etc/evtelem/pg-ca.crt\n"
+"    user=fleet sslmode=verify-full sslrootcert=/etc/evtelem/pg-ca.crt\n"
 "    passfile=/etc/evtelem/pgpass\". A password in CONNINFO, or a server on another\n"
 "    computer without sslmode verify-full or verify-ca, is warned about on stderr.\n"
 "\n",
