@@ -64,8 +64,19 @@ done
   ok "the central password file holds the two service users and the three cars, nothing refused" ||
   bad "passwd users: $(cut -d: -f1 "$fleet_dir/passwd" | tr '\n' ' ')"
 central_start || exit 1
-mapfile -t ports < <(free_ports 5)
-car_broker brokerA "${ports[0]}" carA
+mapfile -t ports < <(free_ports 6)
+# car A's broker as a car has it: Debian's main file including conf.d/ with the shipped
+# evtelem-mosquitto.conf (evtelemd's listener, the dashboard's read-only websockets listener;
+# ports, page folder and ACL path moved) and the bridge configuration evtelem-fleet wrote
+mkdir -p "$tmp/brokerA.d" "$tmp/page"
+echo "<!doctype html><title>evtelem</title>" >"$tmp/page/index.html"
+sed -e "s/^listener 1883 127.0.0.1\$/listener ${ports[0]} 127.0.0.1/" -e "s/^listener 9001\$/listener ${ports[5]} 127.0.0.1/" \
+  -e "s#^http_dir .*#http_dir $tmp/page#" -e "s#^acl_file .*#acl_file $src/systemd/evtelem-dashboard.acl#" \
+  "$src/systemd/evtelem-mosquitto.conf" >"$tmp/brokerA.d/evtelem-mosquitto.conf"
+grep -q "^listener ${ports[5]} 127.0.0.1" "$tmp/brokerA.d/evtelem-mosquitto.conf" || bad "evtelem-mosquitto.conf's listeners moved"
+cp -p "$tmp/car-carA/evtelem-bridge.conf" "$tmp/brokerA.d/"
+printf 'persistence_location %s/\ninclude_dir %s\n' "$(broker_dir brokerA)" "$tmp/brokerA.d" >"$tmp/brokerA.conf"
+broker_start brokerA "$tmp/brokerA.conf"
 car_broker brokerB "${ports[1]}" carB
 car_broker brokerC "${ports[2]}" carC
 for p in "${ports[@]:0:3}"; do wait_port "$p" || { echo "FAIL: a car's broker"; exit 1; }; done
@@ -193,7 +204,9 @@ for _ in $(seq 100); do
 done
 grep -q "connected to 127.0.0.1:$rport as collect-cert" "$tmp/certok.log" &&
   ok "collect with a client certificate let in where one is required" || bad "collect with a certificate: $(cat "$tmp/certok.log")"
-grep -q "cannot reach the broker 127.0.0.1:$rport: .*certificate required" "$tmp/nocert.log" && ! grep -q "connected to" "$tmp/nocert.log" &&
+# (what the collector can say varies: OpenSSL's "alert certificate required" when it reads the
+# server's alert, or only that the connection ended, by the timing of the server's close)
+grep -q "cannot reach the broker 127.0.0.1:$rport: " "$tmp/nocert.log" && ! grep -q "connected to" "$tmp/nocert.log" &&
   ok "collect without a client certificate refused there: $(grep -m1 "cannot reach" "$tmp/nocert.log")" ||
   bad "collect without a certificate: $(cat "$tmp/nocert.log")"
 grep -q "certificate verify failed" "$tmp/wrongca.log" && ! grep -q "connected to" "$tmp/wrongca.log" &&
@@ -263,6 +276,11 @@ out=$(python3 "$src/tests/fleet/wss_client.py" localhost "$wport" "$ca" --user e
 [ "$out" = "$(printf 'connack: 0\nmessage: evtelem/carB/status offline')" ] &&
   ok "the dashboard user over websockets over TLS reads car B's retained status (not the forged one)" ||
   bad "dashboard over wss: $out"
+
+out=$(python3 "$src/tests/fleet/wss_client.py" --plain 127.0.0.1 "${ports[5]}" - 'evtelem/carA/status' 2>&1)
+[ "$out" = "$(printf 'connack: 0\nmessage: evtelem/carA/status offline')" ] &&
+  ok "car A's own dashboard listener (evtelem-mosquitto.conf beside the bridge) still lets a browser read, anonymously" ||
+  bad "car A's dashboard listener: $out; $(tail -3 "$tmp/brokerA.log")"
 
 # --- a car removed: shut out at once
 "$src/systemd/evtelem-fleet" remove-car --dir "$fleet_dir" carB >>"$tmp/fleet.log" 2>&1 || bad "remove-car"

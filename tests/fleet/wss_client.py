@@ -3,8 +3,9 @@
 browser dashboard connects to the central broker's wss listener (test_tls.sh). Connects,
 prints "connack: N" (0 accepted, 5 not authorised), and when accepted subscribes to TOPIC and
 prints the first message ("message: TOPIC PAYLOAD", a retained one comes at once) or "no
-message" within 5 s. The password is read from a file.
-Usage: wss_client.py HOST PORT CAFILE [--user USER --password-file FILE] TOPIC"""
+message" within 5 s. The password is read from a file. --plain: websockets without TLS (a
+car's own dashboard listener; CAFILE is then unused).
+Usage: wss_client.py [--plain] HOST PORT CAFILE [--user USER --password-file FILE] TOPIC"""
 import argparse
 import base64
 import os
@@ -20,10 +21,13 @@ ap.add_argument("cafile")
 ap.add_argument("topic")
 ap.add_argument("--user")
 ap.add_argument("--password-file")
+ap.add_argument("--plain", action="store_true")
 a = ap.parse_args()
 
-ctx = ssl.create_default_context(cafile=a.cafile)  # the server's name is checked too
-sock = ctx.wrap_socket(socket.create_connection((a.host, a.port), timeout=5), server_hostname=a.host)
+sock = socket.create_connection((a.host, a.port), timeout=5)
+if not a.plain:
+    ctx = ssl.create_default_context(cafile=a.cafile)  # the server's name is checked too
+    sock = ctx.wrap_socket(sock, server_hostname=a.host)
 key = base64.b64encode(os.urandom(16)).decode()
 sock.sendall((f"GET / HTTP/1.1\r\nHost: {a.host}:{a.port}\r\nUpgrade: websocket\r\n"
               f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
