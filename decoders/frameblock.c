@@ -362,7 +362,7 @@ fb_status fb_decode(const uint8_t *p, size_t len, fb_frame *out, size_t max, siz
     for (uint32_t g = 0; g < k; g++) {
         const uint8_t *mode = take(&in, 1);
         size_t a = off[g], b = off[g + 1];
-        if (!mode || *mode > 1)
+        if (!mode || *mode > 1 || a == b) /* (an id no frame has: not an encoder's block) */
             return FB_EFORMAT;
         if (*mode == 1) {
             size_t L = out[order[a]].f.rtr ? 0 : out[order[a]].f.len;

@@ -20,6 +20,7 @@ dec_test(test_dec_candump_time)
 dec_test(test_dec_dbc_extract)
 dec_test(test_dec_isotp_long)
 dec_test(test_dec_sigmap_scale)
+dec_test(test_dec_frameblock)
 
 # The real binary: cantools' decode fixtures byte for byte, the JSON contract, exit statuses.
 find_program(DEC_PYTHON3 python3)

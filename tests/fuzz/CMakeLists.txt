@@ -1,6 +1,6 @@
 # Fuzz corpora replayed as ordinary regression tests (any compiler). The libFuzzer builds are
 # made by run.sh with clang in its own build directory.
-set(DEC_FUZZ_TARGETS dbc frame isotp nmea candump)
+set(DEC_FUZZ_TARGETS dbc frame isotp nmea candump frameblock)
 foreach(t IN LISTS DEC_FUZZ_TARGETS)
   add_executable(dec_fuzz_replay_${t} replay.c fuzz_${t}.c)
   target_include_directories(dec_fuzz_replay_${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

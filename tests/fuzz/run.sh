@@ -11,7 +11,7 @@
 # FUZZ_JOBS is not used (one core per target).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-targets=${FUZZ_TARGETS:-"dbc frame isotp nmea candump ini route profile obdpoll jsonscan"}
+targets=${FUZZ_TARGETS:-"dbc frame isotp nmea candump frameblock ini route profile obdpoll jsonscan"}
 out=${FUZZ_BUILD_DIR:-build-fuzz}
 cc=${FUZZ_CC:-clang}
 mkdir -p "$out/artifacts"
@@ -19,7 +19,7 @@ flags=(-std=c17 -D_POSIX_C_SOURCE=200809L -O1 -g -fno-omit-frame-pointer
        -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
        -Wall -Wextra -Idecoders -Itests/fuzz)
 dec_srcs=(decoders/dbc.c decoders/candump.c decoders/nmea.c decoders/isotp.c decoders/obd.c
-          decoders/sigmap.c decoders/decoders.c)
+          decoders/sigmap.c decoders/decoders.c decoders/frameblock.c)
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 
