@@ -164,7 +164,9 @@ if quiet != 0 or not after or not (4.8 <= after[0] - f <= 6.5):
     bad.append("no yield to the other tester")
 db = sqlite3.connect(w + "/poll.db")
 mono_off = None
-rows = db.execute("SELECT mono_ns, motor_rpm, speed_mps FROM samples ORDER BY mono_ns").fetchall()
+# (0D's own column: speed_mps falls back to the rpm through the gearing where 0D is stale and
+# 0C is not, as it should; seen on a loaded host right after the ECU answered again)
+rows = db.execute("SELECT mono_ns, motor_rpm, bus_speed_mps FROM samples ORDER BY mono_ns").fetchall()
 n_rpm = close = worst = worst_v = n_v = close_v = 0
 for ns, rpm, v in rows:
     t = ns / 1e9 - t0
