@@ -168,28 +168,62 @@ out:
     return rc;
 }
 
-static int db_fail(sqlite3 *db, const char *path, const char *what, int rc, char *err, size_t len)
+int archive_db_error(sqlite3 *db, const char *path, const char *what, int rc, char *err,
+                     size_t len)
 {
     snprintf(err, len, "%s: %s: %s%s", path, what, sqlite3_errmsg(db),
              archive_rc_corrupt(rc) ? " (the archive is damaged; restore it from a copy)" : "");
     return -1;
 }
 
-static int check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len);
+static int db_fail(sqlite3 *db, const char *path, const char *what, int rc, char *err, size_t len)
+{
+    return archive_db_error(db, path, what, rc, err, len);
+}
+
+static int check_db(sqlite3 *db, const char *path, int scope, char *err, size_t len);
 
 /* The checks read one snapshot: another process may be creating or migrating the same archive
  * at this moment (two first ingests), and a version read before its commit with tables read
  * after it looked like a file of another program. */
-int archive_check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len)
+int archive_check_db(sqlite3 *db, const char *path, int scope, char *err, size_t len)
 {
     int in_tx = sqlite3_exec(db, "BEGIN", NULL, NULL, NULL) == SQLITE_OK;
-    int rc = check_db(db, path, only_sessions, err, len);
+    int rc = check_db(db, path, scope, err, len);
     if (in_tx)
         sqlite3_exec(db, rc == 0 ? "COMMIT" : "ROLLBACK", NULL, NULL, NULL);
     return rc;
 }
 
-static int check_db(sqlite3 *db, const char *path, int only_sessions, char *err, size_t len)
+/* PRAGMA integrity_check(table) (or of the whole file for NULL): its first finding into
+ * problem, their count into *findings. Returns SQLITE_DONE or SQLite's error. */
+static int integrity(sqlite3 *db, const char *table, char *problem, size_t len, int *findings)
+{
+    char sql[160];
+    sqlite3_stmt *q;
+    int rc;
+    if (table)
+        snprintf(sql, sizeof(sql), "PRAGMA integrity_check(\"%s\")", table);
+    else
+        snprintf(sql, sizeof(sql), "PRAGMA integrity_check");
+    if ((rc = sqlite3_prepare_v2(db, sql, -1, &q, NULL)) != SQLITE_OK)
+        return rc;
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        const char *m = (const char *)sqlite3_column_text(q, 0);
+        if (m && strcmp(m, "ok") != 0) {
+            if (*findings == 0) {
+                /* the first finding, on one line ("*** in database main ***\nPage 10: ...") */
+                const char *line = strncmp(m, "***", 3) == 0 && strchr(m, '\n') ? strchr(m, '\n') + 1 : m;
+                snprintf(problem, len, "%.*s", (int)strcspn(line, "\n"), line);
+            }
+            (*findings)++;
+        }
+    }
+    sqlite3_finalize(q);
+    return rc;
+}
+
+static int check_db(sqlite3 *db, const char *path, int scope, char *err, size_t len)
 {
     sqlite3_stmt *q;
     int rc, tables = 0, sessions = 0, foreign = 0, ok = 1, findings = 0;
@@ -245,24 +279,33 @@ static int check_db(sqlite3 *db, const char *path, int only_sessions, char *err,
      * b-tree (the samples and model tables are WITHOUT ROWID: index b-trees), and such a file
      * was written to; on the whole file it costs about the same (the page reads), 0.29 s for
      * 131 MB here */
-    rc = sqlite3_prepare_v2(db, only_sessions ? "PRAGMA integrity_check(sessions)"
-                                              : "PRAGMA integrity_check",
-                            -1, &q, NULL);
-    if (rc != SQLITE_OK)
-        return db_fail(db, path, "checking the archive", rc, err, len);
-    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
-        const char *m = (const char *)sqlite3_column_text(q, 0);
-        if (m && strcmp(m, "ok") != 0) {
-            if (ok) {
-                /* the first finding, on one line ("*** in database main ***\nPage 10: ...") */
-                const char *line = strncmp(m, "***", 3) == 0 && strchr(m, '\n') ? strchr(m, '\n') + 1 : m;
-                snprintf(problem, sizeof(problem), "%.*s", (int)strcspn(line, "\n"), line);
-            }
-            ok = 0;
-            findings++;
+    if (scope == ARCHIVE_CHECK_ALL)
+        rc = integrity(db, NULL, problem, sizeof(problem), &findings);
+    else if (scope == ARCHIVE_CHECK_SESSIONS)
+        rc = integrity(db, "sessions", problem, sizeof(problem), &findings);
+    else {
+        /* table by table, all but the raw frames' (each a name of ours: our_table above) */
+        static const char *const skip[] = {"frame_blocks", "frames"};
+        char names[32][64];
+        int n = 0;
+        rc = sqlite3_prepare_v2(db, "SELECT name FROM sqlite_schema WHERE type = 'table' AND "
+                                "name NOT LIKE 'sqlite\\_%' ESCAPE '\\'", -1, &q, NULL);
+        if (rc != SQLITE_OK)
+            return db_fail(db, path, "reading the tables", rc, err, len);
+        while ((rc = sqlite3_step(q)) == SQLITE_ROW && n < 32) {
+            const char *t = (const char *)sqlite3_column_text(q, 0);
+            int raw = 0;
+            for (size_t k = 0; k < sizeof(skip) / sizeof(skip[0]); k++)
+                raw |= t && strcmp(t, skip[k]) == 0;
+            if (t && !raw)
+                snprintf(names[n++], sizeof(names[0]), "%s", t);
         }
+        sqlite3_finalize(q);
+        rc = SQLITE_DONE;
+        for (int i = 0; i < n && rc == SQLITE_DONE; i++)
+            rc = integrity(db, names[i], problem, sizeof(problem), &findings);
     }
-    sqlite3_finalize(q);
+    ok = findings == 0;
     if (rc != SQLITE_DONE)
         return db_fail(db, path, "checking the archive (integrity_check)", rc, err, len);
     if (!ok) {
@@ -324,7 +367,7 @@ int archive_open_ro(const char *path, sqlite3 **db, char *err, size_t len)
      * creates, so that a refused file is left exactly as it was */
     if (wal_at_rest(path) && immutable_uri(path, uri, sizeof(uri)) == 0 &&
         sqlite3_open_v2(uri, db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL) == SQLITE_OK) {
-        int rc = archive_check_db(*db, path, 0, err, len);
+        int rc = archive_check_db(*db, path, ARCHIVE_CHECK_READ, err, len);
         sqlite3_close(*db);
         *db = NULL;
         if (rc != 0)
@@ -340,7 +383,7 @@ int archive_open_ro(const char *path, sqlite3 **db, char *err, size_t len)
         *db = NULL;
         return -1;
     }
-    if (!checked && archive_check_db(*db, path, 0, err, len) != 0) {
+    if (!checked && archive_check_db(*db, path, ARCHIVE_CHECK_READ, err, len) != 0) {
         sqlite3_close(*db);
         *db = NULL;
         return -1;

@@ -89,6 +89,16 @@ c.execute("PRAGMA writable_schema = ON")
 c.execute("UPDATE sqlite_schema SET sql = 'CREATE INDEX frame_blocks_session_time ON "
           "frame_blocks(session, first_ns DESC, last_ns)' WHERE name = 'frame_blocks_session_time'")
 c.commit(); c.close()
+# the same for the samples table, itself an index b-tree (WITHOUT ROWID): what the readers
+# check (they leave the raw frames' tables out, see below)
+shutil.copy(f"{d}/good.db", f"{d}/missamples.db")
+c = sqlite3.connect(f"{d}/missamples.db")
+c.execute("PRAGMA journal_mode = DELETE")
+c.execute("PRAGMA writable_schema = ON")
+c.execute("UPDATE sqlite_schema SET sql = replace(sql, 'PRIMARY KEY (session, mono_ns)', "
+          "'PRIMARY KEY (session, mono_ns DESC)') WHERE name = 'samples'")
+assert c.total_changes == 1
+c.commit(); c.close()
 PY
 
 stamp() { [ -p "$1" ] && echo fifo || { sha256sum < "$1"; stat -c %Y.%y "$1"; }; }
@@ -112,14 +122,37 @@ for f in foreign.db:"not an evtelem archive" foreignwal.db:"not an evtelem archi
          newer.db:"newer than this build" text.db:"not an SQLite database" \
          fifo.db:"not a regular file" corrupt.db:"damaged" lookalike.db:"not an evtelem archive" \
          onlysessions.db:"not an evtelem archive" nosessions.db:"not an evtelem archive" \
-         misordered.db:"damaged"; do
+         missamples.db:"damaged" misordered.db:"damaged"; do
   name=${f%%:*} want=${f#*:}
   check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress
   check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress --raw
+  [ "$name" = misordered.db ] && continue # (below)
   check "$name" "$want" "$bin" sessions --db "$tmp/$name"
   check "$name" "$want" "$bin" export --db "$tmp/$name" --session 1 --format csv
   check "$name" "$want" "$bin" residual --db "$tmp/$name" --session 1
+  check "$name" "$want" "$bin" export --db "$tmp/$name" --session 1 --format candump
 done
+# Readers check every table but the raw frames' (a season of raw bus is most of the file: a
+# whole check would cost every export its reading), so a reader of misordered.db, whose only
+# damage is the frame blocks' index, works; and a range of its frames still comes whole (the
+# index finds the session's blocks, their times are compared one by one): 30 s of the
+# NetGain's 20 frames a second, counted here from the bundle's own log
+for c in "sessions --db $tmp/misordered.db" "export --db $tmp/misordered.db --session 1 --format csv"; do
+  # shellcheck disable=SC2086
+  "$bin" $c > /dev/null 2> "$tmp/err" || bad "misordered.db: $c: $(cat "$tmp/err")"
+done
+"$bin" export --db "$tmp/misordered.db" --session 1 --format candump --from 100 --to 130 \
+  > "$tmp/range.log" 2> "$tmp/err" || bad "misordered.db: export candump: $(cat "$tmp/err")"
+want=$(python3 - "$bundle/can.log" "$tmp/misordered.db" <<'PY'
+import sqlite3, sys
+t0 = sqlite3.connect(f"file:{sys.argv[2]}?mode=ro", uri=True).execute(
+    "SELECT start_mono_ns FROM sessions WHERE id = 1").fetchone()[0] / 1e9
+ts = [float(l.split()[0].strip("()")) for l in open(sys.argv[1]) if l.startswith("(")]
+print(sum(1 for t in ts if t0 + 100 <= t <= t0 + 130 + 1e-9))
+PY
+)
+[ "$(wc -l < "$tmp/range.log")" = "$want" ] && [ "$want" -gt 500 ] ||
+  bad "misordered.db: 100-130 s gave $(wc -l < "$tmp/range.log") frames, the log has $want"
 grep -q "users" <(python3 -c "import sqlite3,sys; print([r[0] for r in sqlite3.connect('$tmp/foreign.db').execute('select name from sqlite_schema')])") ||
   bad "foreign.db lost its users table"
 python3 -c "import sqlite3,sys; sys.exit(len(sqlite3.connect('$tmp/foreign.db').execute('select * from sqlite_schema').fetchall()) != 1)" ||
