@@ -306,7 +306,7 @@ int export_candump(const char *db_path, int64_t session, double from_s, double t
     struct frames_reader *r = NULL;
     int64_t start = 0, from, to;
     long n = 0;
-    int rc = -1, k;
+    int rc = -1, k, w;
 
     if (written)
         *written = 0;
@@ -328,23 +328,23 @@ int export_candump(const char *db_path, int64_t session, double from_s, double t
                                                     : INT64_MIN;
     to = isfinite(to_s) && fabs(to_s) < 4.6e9 ? start + (int64_t)llround(to_s * 1e9) : INT64_MAX;
     if (frames_read_open(&r, db, session, from, to, keys, n_keys, err, len) != 0)
-        goto out;
+        goto named;
     for (;;) {
         fb_frame fr;
         cd_line l;
         char line[256];
         if ((k = frames_read_next(r, &fr, err, len)) < 0)
-            goto out;
+            goto named;
         if (k == 0)
             break;
         fb_line(&fr, &l);
-        if (cd_format_line(&l, line, sizeof(line)) < 0) {
+        if ((w = cd_format_line(&l, line, sizeof(line) - 1)) < 0) {
             snprintf(err, len, "session %lld: a frame at %lld ns cannot be written as a candump "
                      "line", (long long)session, (long long)fr.t_ns);
             goto out;
         }
-        fputs(line, f);
-        fputc('\n', f);
+        line[w] = '\n';
+        fwrite(line, 1, (size_t)w + 1, f);
         n++;
     }
     if (ferror(f)) {
@@ -352,6 +352,12 @@ int export_candump(const char *db_path, int64_t session, double from_s, double t
         goto out;
     }
     rc = 0;
+    goto out;
+named: { /* the reader's message, with the file */
+        char m[1024];
+        snprintf(m, sizeof(m), "%s", err);
+        snprintf(err, len, "%s: %s", db_path, m);
+    }
 out:
     if (written)
         *written = n;

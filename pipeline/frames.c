@@ -8,6 +8,8 @@
 #include <sqlite3.h>
 #include <zstd.h>
 
+#include "archive.h"
+
 struct frames_builder {
     int64_t session;
     fb_frame *fr;          /* FRAMES_BLOCK_MAX */
@@ -38,7 +40,11 @@ struct frames_builder *frames_builder_create(void)
     b->scratch = malloc(fb_scratch_words(FRAMES_BLOCK_MAX) * sizeof(*b->scratch));
     b->enc = malloc(fb_encode_bound(FRAMES_BLOCK_MAX));
     b->cc = ZSTD_createCCtx();
-    if (!b->fr || !b->scratch || !b->enc || !b->cc) {
+    /* each block with zstd's checksum of its content (4 bytes): a reader checks every block it
+     * decodes, since its open checks leave the frames' tables out (archive.h) */
+    if (!b->fr || !b->scratch || !b->enc || !b->cc ||
+        ZSTD_isError(ZSTD_CCtx_setParameter(b->cc, ZSTD_c_compressionLevel, FRAMES_ZSTD_LEVEL)) ||
+        ZSTD_isError(ZSTD_CCtx_setParameter(b->cc, ZSTD_c_checksumFlag, 1))) {
         frames_builder_destroy(b);
         return NULL;
     }
@@ -89,7 +95,7 @@ int frames_builder_finish(struct frames_builder *b, struct frames_block *done)
     if (!done->ids || !done->data)
         goto fail;
     memcpy(done->ids, ids, done->ids_len);
-    done->len = ZSTD_compressCCtx(b->cc, done->data, zcap, b->enc, len, FRAMES_ZSTD_LEVEL);
+    done->len = ZSTD_compress2(b->cc, done->data, zcap, b->enc, len);
     if (ZSTD_isError(done->len))
         goto fail;
     b->n = 0;
@@ -183,7 +189,11 @@ int frames_read_open(struct frames_reader **out, sqlite3 *db, int64_t session, i
         memcpy(r->keys, keys, n_keys * sizeof(*keys));
         r->n_keys = n_keys;
     }
-    /* an archive before schema 5 has no blocks (its frames are rows) */
+    /* an archive before schema 5 has no blocks (its frames are rows). The index finds the
+     * session's blocks (a few thousand entries for 4 h: under a millisecond), their times are
+     * compared entry by entry ("+": not a range seek on first_ns), so that an index damaged
+     * in its order, which the readers' open checks do not look at (archive.h), cannot hide
+     * blocks from a range */
     has_blocks = sqlite3_prepare_v2(db, "SELECT 1 FROM frame_blocks LIMIT 0", -1, &probe, NULL) ==
                  SQLITE_OK;
     sqlite3_finalize(probe);
@@ -191,8 +201,9 @@ int frames_read_open(struct frames_reader **out, sqlite3 *db, int64_t session, i
                                "session = ?1 AND mono_ns BETWEEN ?2 AND ?3 ORDER BY rowid",
                            -1, &r->legacy, NULL) != SQLITE_OK ||
         (has_blocks &&
-         sqlite3_prepare_v2(db, "SELECT ids, data, raw_bytes, codec, first_ns FROM frame_blocks "
-                                "WHERE session = ?1 AND first_ns <= ?3 AND last_ns >= ?2 "
+         sqlite3_prepare_v2(db, "SELECT ids, data, raw_bytes, codec, first_ns, last_ns, frames "
+                                "FROM frame_blocks "
+                                "WHERE session = ?1 AND +first_ns <= ?3 AND +last_ns >= ?2 "
                                 "ORDER BY rowid", -1, &r->blocks, NULL) != SQLITE_OK)) {
         snprintf(err, len, "reading the frames: %s", sqlite3_errmsg(db));
         frames_read_close(r);
@@ -241,6 +252,25 @@ static void legacy_frame(sqlite3_stmt *q, fb_frame *fr)
         memcpy(fr->f.data, sqlite3_column_blob(q, 4), fr->f.len);
 }
 
+/* 1 when the decoded block (buf) is not what its row says: its count, its time range, its ids
+ * (a row or its index damaged, or a block of another row). */
+static int block_row_differs(const struct frames_reader *r, const uint8_t *ids, size_t nids)
+{
+    int64_t lo = INT64_MAX, hi = INT64_MIN;
+    uint32_t n, k;
+    int64_t t0;
+    const uint8_t *dict;
+    if ((int64_t)r->n != sqlite3_column_int64(r->blocks, 6) ||
+        fb_peek(r->raw, (size_t)sqlite3_column_int64(r->blocks, 2), &n, &k, &t0, &dict) != FB_OK ||
+        k != nids || memcmp(dict, ids, nids * 4) != 0)
+        return 1;
+    for (size_t i = 0; i < r->n; i++) {
+        lo = r->buf[i].t_ns < lo ? r->buf[i].t_ns : lo;
+        hi = r->buf[i].t_ns > hi ? r->buf[i].t_ns : hi;
+    }
+    return lo != sqlite3_column_int64(r->blocks, 4) || hi != sqlite3_column_int64(r->blocks, 5);
+}
+
 /* The next block that overlaps the range and holds a wanted id, decoded into buf: 1, 0 at
  * the end, -1 with err set. */
 static int next_block(struct frames_reader *r, char *err, size_t len)
@@ -283,13 +313,20 @@ static int next_block(struct frames_reader *r, char *err, size_t len)
                      ZSTD_isError(got) ? ZSTD_getErrorName(got) : "its columns do not decode");
             return -1;
         }
+        if (block_row_differs(r, ids, nids)) {
+            snprintf(err, len, "session %lld: the frame block at %lld ns is damaged (its row's "
+                     "count, times or ids are not its frames')", (long long)r->session,
+                     (long long)sqlite3_column_int64(r->blocks, 4));
+            return -1;
+        }
         r->at = 0;
         r->blocks_read++;
         return 1;
     }
     if (rc != SQLITE_DONE) {
-        snprintf(err, len, "reading the frame blocks: %s",
-                 sqlite3_errmsg(sqlite3_db_handle(r->blocks)));
+        snprintf(err, len, "reading the frame blocks: %s%s",
+                 sqlite3_errmsg(sqlite3_db_handle(r->blocks)),
+                 archive_rc_corrupt(rc) ? " (the archive is damaged; restore it from a copy)" : "");
         return -1;
     }
     return 0;
@@ -307,8 +344,10 @@ int frames_read_next(struct frames_reader *r, fb_frame *fr, char *err, size_t le
             continue;
         }
         if (rc != SQLITE_DONE) {
-            snprintf(err, len, "reading the frames: %s",
-                     sqlite3_errmsg(sqlite3_db_handle(r->legacy)));
+            snprintf(err, len, "reading the frames: %s%s",
+                     sqlite3_errmsg(sqlite3_db_handle(r->legacy)),
+                     archive_rc_corrupt(rc) ? " (the archive is damaged; restore it from a copy)"
+                                            : "");
             return -1;
         }
         sqlite3_finalize(r->legacy);
