@@ -281,6 +281,8 @@ int cmd_ingest(int argc, char **argv)
             return 1;
         }
     }
+    if (store_note(st)[0])
+        fprintf(stderr, "evtelem ingest: %s: %s\n", so.path, store_note(st));
     rc = store_close_orphans(st);
     if (rc < 0)
         fprintf(stderr, "evtelem ingest: closing the sessions an earlier run left open: %s\n",

@@ -676,6 +676,8 @@ static int open_archive(struct daemon *d, char *err, size_t len)
     /* each commit (a second of data) also commits the frames since the last one as a block: a
      * power cut loses at most that */
     store_frames_commit_partial(d->st, 1);
+    if (store_note(d->st)[0])
+        log_info("%s: %s", so.path, store_note(d->st));
     n = store_close_orphans(d->st);
     if (n < 0)
         log_warnx("closing the sessions an earlier run left open: %s", store_error(d->st));

@@ -128,6 +128,7 @@ struct store {
     char path[4200];
     char reader[160];          /* who that reader is, when /proc tells (" (pid N, comm)") */
     char drop_why[512];        /* why the last batch that could not be written was dropped */
+    char note[320];            /* what opening did that a user should hear of (a migration) */
     struct frames_builder *fb; /* raw frames into blocks (made at the first frame) */
     int frames_partial;        /* a flush also commits the open block (the daemon's bound) */
     int64_t frames_lost;       /* frames of blocks that could not be finished (no memory) */
@@ -207,11 +208,12 @@ int store_schema_version(struct store *st)
  * with the version bump, so a crash mid-migration leaves the previous version. */
 static int migrate(struct store *st)
 {
-    int64_t have;
+    int64_t have, before, legacy = 0;
     int latest = archive_schema_latest(), v = 0;
 
     if (query_int(st, "PRAGMA user_version", "reading user_version", &have) != 0)
         return -1;
+    before = have;
     if (have > latest) {
         snprintf(st->err, sizeof(st->err),
                  "the archive has schema version %lld, newer than this build's %d",
@@ -249,7 +251,21 @@ static int migrate(struct store *st)
         }
     }
     st->version = v > have ? v : (int)have;
+    /* schema 5 keeps an earlier build's raw frames where they are (one row each), readable as
+     * before: said once, as the archive is upgraded */
+    if (before > 0 && before < 5 && st->version >= 5 &&
+        query_int(st, "SELECT count(*) FROM frames", "counting the raw frames", &legacy) == 0 &&
+        legacy > 0)
+        snprintf(st->note, sizeof(st->note), "archive upgraded from schema %lld to %d: its %lld "
+                 "raw frames stored one per row by an earlier build stay so, readable as before "
+                 "(export --format candump); new frames go into blocks", (long long)before,
+                 st->version, (long long)legacy);
     return 0;
+}
+
+const char *store_note(const struct store *st)
+{
+    return st->note;
 }
 
 /* Caps the file below the free space so that SQLITE_FULL comes while the disk has room, and

@@ -194,6 +194,10 @@ int store_flush(struct store *st);
  * session is left to make room", "a reader (pid N, comm) held the archive ..."), or "". */
 const char *store_drop_reason(struct store *st);
 
+/* What the open did that its user should hear of, or "": "archive upgraded from schema 4 to
+ * 5: its N raw frames stored one per row by an earlier build stay so, ...". */
+const char *store_note(const struct store *st);
+
 struct store_stats {
     int64_t batches, rows, dropped_rows, evicted_sessions;
     int64_t quota_bytes;
