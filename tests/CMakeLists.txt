@@ -221,6 +221,11 @@ endif()
 add_test(NAME cli_stream COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_stream.sh
          $<TARGET_FILE:evtelem>)
 set_tests_properties(cli_stream PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+# Raw frames in blocks back bit for bit (issue 22): every capture, a fuzzed log, selections,
+# .zst logs, decode --db, an archive of schema 4, damaged blocks
+add_test(NAME cli_raw COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_raw.sh
+         ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli_raw PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 
 # evtelemd's start closes what a killed ingest left open, as interrupted with its rows' extent,
 # and leaves a running ingest's session alone (issue 15 item 3; ~7 s; plain build, as above).
