@@ -33,3 +33,14 @@ target_link_libraries(evtelem_pipeline PUBLIC evtelem_formats evtelem_model evte
 
 include(GNUInstallDirs)
 install(FILES ${dbc_defaults} DESTINATION ${CMAKE_INSTALL_DATADIR}/evtelem/dbc)
+
+# The raw frames to SQL: a loadable SQLite extension, raw_frames(SESSION, ...) (rawsql.c). Its
+# sources are built again as position-independent code, frames.c with SQLite's API taken from
+# the loading process (rawsql_frames.c: sqlite3ext.h first, then frames.c).
+add_library(evtelem_rawsql MODULE rawsql.c rawsql_frames.c
+  ${PROJECT_SOURCE_DIR}/decoders/frameblock.c ${PROJECT_SOURCE_DIR}/decoders/candump.c)
+set_target_properties(evtelem_rawsql PROPERTIES PREFIX "")
+target_include_directories(evtelem_rawsql PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+  ${PROJECT_SOURCE_DIR}/decoders)
+target_link_libraries(evtelem_rawsql PRIVATE PkgConfig::ZSTD m)
+install(TARGETS evtelem_rawsql LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/evtelem)

@@ -8,8 +8,6 @@
 #include <sqlite3.h>
 #include <zstd.h>
 
-#include "archive.h"
-
 struct frames_builder {
     int64_t session;
     fb_frame *fr;          /* FRAMES_BLOCK_MAX */
@@ -141,6 +139,13 @@ int frames_builder_add(struct frames_builder *b, int64_t session, const fb_frame
 }
 
 /* --- reading --- */
+
+/* SQLite's "the file is damaged" (archive.h's archive_rc_corrupt; not called: this file is
+ * also built into the SQL extension, which has no archive.c) */
+static int corrupt(int rc)
+{
+    return (rc & 0xff) == SQLITE_CORRUPT || (rc & 0xff) == SQLITE_NOTADB;
+}
 
 struct frames_reader {
     sqlite3_stmt *legacy, *blocks;
@@ -326,7 +331,7 @@ static int next_block(struct frames_reader *r, char *err, size_t len)
     if (rc != SQLITE_DONE) {
         snprintf(err, len, "reading the frame blocks: %s%s",
                  sqlite3_errmsg(sqlite3_db_handle(r->blocks)),
-                 archive_rc_corrupt(rc) ? " (the archive is damaged; restore it from a copy)" : "");
+                 corrupt(rc) ? " (the archive is damaged; restore it from a copy)" : "");
         return -1;
     }
     return 0;
@@ -346,7 +351,7 @@ int frames_read_next(struct frames_reader *r, fb_frame *fr, char *err, size_t le
         if (rc != SQLITE_DONE) {
             snprintf(err, len, "reading the frames: %s%s",
                      sqlite3_errmsg(sqlite3_db_handle(r->legacy)),
-                     archive_rc_corrupt(rc) ? " (the archive is damaged; restore it from a copy)"
+                     corrupt(rc) ? " (the archive is damaged; restore it from a copy)"
                                             : "");
             return -1;
         }

@@ -138,6 +138,50 @@ sel kelly -1 1000 "0CF11E05"
 expect 2 "hex" -- "$bin" export --db "$tmp/icsim.db" --session 1 --format candump --id 12G
 expect 2 "" -- "$bin" export --db "$tmp/icsim.db" --session 1 --format csv --id 123
 
+# SQL: the extension's raw_frames() gives the lines export gives, and each frame's columns
+# as python reads them from the line (the fuzzed log: every kind of frame)
+"$py" - "$build/pipeline/evtelem_rawsql.so" "$tmp/fuzz.db" "$tmp/fuzz.want" 2> "$tmp/sql.err" <<'PY' && ok || bad "raw_frames(): $(tail -1 "$tmp/sql.err")"
+import sqlite3, sys
+ext, db, want = sys.argv[1:]
+c = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+c.enable_load_extension(True)
+c.load_extension(ext[:-3])
+lines = [l.rstrip("\n") for l in open(want)]
+got = [r[0] for r in c.execute("SELECT line FROM raw_frames(1)")]
+assert got == lines, "raw_frames(1) is not the log (%d rows, %d lines)" % (len(got), len(lines))
+start = c.execute("SELECT start_mono_ns FROM sessions WHERE id = 1").fetchone()[0]
+for (t_ns, t_s, iface, ident, ext_, rtr, fd, brs, esi, err, n, data, line) in c.execute(
+        "SELECT t_ns, t_s, iface, id, extended, rtr, fd, brs, esi, error, len, data, line "
+        "FROM raw_frames(1, 2.5, 60)"):
+    stamp, rest = line[1:].split(")", 1)
+    s, f = stamp.split(".")
+    parts = rest.split()
+    idtxt, payload = parts[1].split("#", 1)
+    assert t_ns == int(s) * 10**9 + int(f) * (1000 if len(f) == 6 else 1) and iface == parts[0]
+    assert abs(t_s - (t_ns - start) / 1e9) < 1e-6 and 2.5 - 1e-9 <= t_s <= 60 + 1e-9
+    assert ext_ == (len(idtxt) == 8) and err == (ext_ and int(idtxt, 16) >> 29 == 1)
+    assert ident == int(idtxt, 16) & (0x1FFFFFFF if not err else 0x1FFFFFFF)
+    if payload.startswith("#"):
+        assert fd and brs == int(payload[1], 16) & 1 and esi == int(payload[1], 16) >> 1
+        assert data == bytes.fromhex(payload[2:]) and n == len(data)
+    elif payload.startswith("R"):
+        assert rtr and data == b"" and n == (int(payload[1]) if len(payload) > 1 else 0)
+    else:
+        assert not fd and not rtr and data == bytes.fromhex(payload.split("_")[0]) and n == len(data)
+one = next(l.split()[2].split("#")[0] for l in lines if len(l.split()[2].split("#")[0]) == 8
+           and not l.split()[2].startswith("2"))
+picked = [r[0] for r in c.execute("SELECT line FROM raw_frames(1, NULL, NULL, ?)", (one,))]
+assert picked and picked == [l for l in lines if l.split()[2].split("#")[0] == one], one
+for bad, msg in (("raw_frames(9)", "no session 9"), ("raw_frames(1, 0, 1, 'XYZ')", "IDS"),
+                 ("raw_frames", "give the session"), ("raw_frames(1, 'soon')", "FROM_S")):
+    try:
+        c.execute("SELECT * FROM " + bad).fetchall()
+        sys.exit(bad + ": no error")
+    except sqlite3.Error as e:
+        assert msg in str(e), (bad, str(e))
+print("raw_frames(): %d frames as the log, columns as their lines say" % len(got))
+PY
+
 # a compressed recording: can.log.zst, written by zstd, stores the same frames
 mkdir -p "$tmp/zst"
 zstd -q -19 "$tmp/fuzz.log" -o "$tmp/zst/can.log.zst"
