@@ -17,3 +17,6 @@ target_link_libraries(bench_raw_baseline PRIVATE evtelem_pipeline m)
 # bench/long.sh's live analysis: evtelemd's live_effect path on a session, whole and windowed
 add_executable(bench_live_window live_window.c)
 target_link_libraries(bench_live_window PRIVATE evtelem_pipeline m)
+# bench/raw.sh's live path: frames stored as evtelemd's [record] frames stores them
+add_executable(bench_raw_live raw_live.c)
+target_link_libraries(bench_raw_live PRIVATE evtelem_pipeline m)

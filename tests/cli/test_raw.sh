@@ -135,6 +135,17 @@ sel fuzz 3 9 ""
 ext=$(grep -o ' [0-9A-F]\{8\}#' "$tmp/fuzz.want" | grep -v ' 2' | head -1 | tr -d ' #')
 sel fuzz -100 1000 "$ext"
 sel kelly -1 1000 "0CF11E05"
+# bounds that fall exactly on frames' times: both ends are in (the 100th and 3000th frames)
+edges=$("$py" - "$tmp/icsim.want" "$tmp/icsim.db" <<'PY'
+import sqlite3, sys
+start = sqlite3.connect(sys.argv[2]).execute("SELECT start_mono_ns FROM sessions WHERE id = 1").fetchone()[0]
+ts = [l[1:].split(")")[0] for l in open(sys.argv[1])]
+ns = lambda s: int(s.split(".")[0]) * 10**9 + int(s.split(".")[1]) * 1000
+print("%.9f %.9f" % ((ns(ts[99]) - start) / 1e9, (ns(ts[2999]) - start) / 1e9))
+PY
+)
+# shellcheck disable=SC2086
+sel icsim $edges ""
 expect 2 "hex" -- "$bin" export --db "$tmp/icsim.db" --session 1 --format candump --id 12G
 expect 2 "" -- "$bin" export --db "$tmp/icsim.db" --session 1 --format csv --id 123
 

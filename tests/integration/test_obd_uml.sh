@@ -12,7 +12,8 @@
 #   the recording, ingested offline, decodes to the same rpm rows (passive decoding);
 #   [record] compress and frames: the recording is can.log.zst (read by zstd, the reference
 #     tool), and the session's frames in the archive (evtelem export --format candump) are
-#     the recording's frames of the session's span, each once, in order;
+#     the recording's frames of the session's span, each once, in order; and replay --db puts
+#     those frames on the bus again, in order, at 20 times their pace (candump records them);
 #   passive mode: with another tester asking 40 times, the ECU sees exactly 40 requests (the
 #     daemon sent none) and the archive still has the values.
 # Usage: test_obd_uml.sh BUILD_DIR TESTS_DIR. Exit 77 (skip, loudly) only where UML cannot run.
@@ -25,7 +26,7 @@ skip() { echo "SKIP (loud): $*" >&2; exit 77; }
 command -v linux.uml >/dev/null || skip "linux.uml not installed (apt-get install user-mode-linux)"
 mods=$(ls -d /usr/lib/uml/modules/*/kernel 2>/dev/null | head -1)
 [ -n "$mods" ] && [ -f "$mods/drivers/net/can/vcan.ko" ] || skip "the UML kernel has no vcan module"
-for t in insmod cansend python3; do command -v $t >/dev/null || skip "$t not installed"; done
+for t in insmod cansend candump zstd python3; do command -v $t >/dev/null || skip "$t not installed"; done
 
 work=$(mktemp -d /tmp/evtelem-obd.XXXXXX)
 trap '[ -n "${KEEP:-}" ] || rm -rf "$work"' EXIT
@@ -80,6 +81,13 @@ sleep 1
 mark passiveend
 kill -TERM \$dp; wait \$dp; echo "passive exit \$?" >>"$work/daemon.rc"
 kill \$ep
+# replay --db: the poll session's archived frames back onto the bus, 20 times as fast
+candump -L vcan0 >"$work/replayed.log" & cp=\$!
+sleep 0.5
+$bin replay --db "$work/poll.db" --session 1 --can vcan0 --speed 20 >"$work/replay.txt" 2>&1
+echo "replay exit \$?" >>"$work/daemon.rc"
+sleep 0.5
+kill \$cp
 echo done >"$work/guest.done"
 poweroff -f
 GUEST
@@ -102,6 +110,7 @@ rec=$(ls -d "$work"/rec/*/ 2>/dev/null | head -1)
 [ -n "$rec" ] || fail "no recording"
 "$bin" ingest "$rec" --db "$work/offline.db" --no-progress >"$work/offline.txt" 2>&1 ||
   fail "offline ingest of the recording: $(cat "$work/offline.txt")"
+grep -q "replay exit 0" "$work/daemon.rc" || fail "replay --db: $(cat "$work/replay.txt")"
 [ -s "$rec/can.log.zst" ] && [ ! -e "$rec/can.log" ] || fail "[record] compress: no can.log.zst"
 zstd -dcq "$rec/can.log.zst" >"$work/rec.log" || fail "zstd cannot read the recording"
 "$bin" export --db "$work/poll.db" --session 1 --format candump -o "$work/archived.log" ||
@@ -123,6 +132,13 @@ print("recording: %d frames (%d in the session's span); archive: %d frames" %
 assert len(arc) > 500, "too few frames archived"
 assert arc == span, "first difference at %d" % next(
     (i for i, (a, b) in enumerate(zip(arc, span)) if a != b), min(len(arc), len(span)))
+# replay --db put the same frames on the bus, in order, at 20 times their pace
+rep = frames(w + "/replayed.log")
+took, want = (rep[-1][0] - rep[0][0]) / 1e6, (hi - lo) / 1e6 / 20
+print("replay --db: %d frames seen on vcan0 over %.2f s (the session's %.1f s / 20 = %.2f s)" %
+      (len(rep), took, (hi - lo) / 1e6, want))
+assert [f[2] for f in rep] == [f[2] for f in arc], "the replayed frames are not the archive's"
+assert abs(took - want) < 0.1 * want + 0.2, "replayed over %.2f s, not %.2f" % (took, want)
 PY
 
 python3 - "$work" <<'PY' || fail "OBD-II poller checks"
