@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # test_fulldisk: `evtelem ingest` on a small filesystem of its own (a 64 MiB tmpfs in a private
 # mount namespace), filled several times over by drives of varied length: every new session
-# must be stored whole (its rows: 10 Hz x its duration, by hand), the sessions retention left
-# must be whole too, and integrity_check must pass after every ingest (issue 15, item 1).
+# must be stored whole (its rows: 10 Hz x its duration, by hand; every other one with --raw,
+# its frames: its log's lines), the sessions retention left must be whole too, and
+# integrity_check must pass after every ingest (issue 15, item 1; issue 22).
 # Usage: test_fulldisk.sh PATH/TO/evtelem [SEED]
 . "$(dirname "$0")/lib.sh"
 seed=${2:-$(( $(date +%s) % 100000 ))}
@@ -30,14 +31,17 @@ for d in $durations; do
   k=$((k + 1))
   "$bin" synth --vehicle vw-beetle --seed $((seed + k)) --duration "$d" --bundle "$tmp/b$k" \
     > /dev/null 2>&1 || { bad "synth $k"; continue; }
-  timeout 120 "$bin" ingest "$tmp/b$k" --db "$tmp/disk/a.db" --no-progress > "$tmp/out" 2> "$tmp/err"
+  # every other drive with its raw frames (blocks, issue 22): they must be whole as well
+  raw=() nframes=0
+  [ $((k % 2)) = 1 ] && { raw=(--raw); nframes=$(grep -c '^(' "$tmp/b$k/can.log"); }
+  timeout 120 "$bin" ingest "$tmp/b$k" --db "$tmp/disk/a.db" --no-progress "${raw[@]}" > "$tmp/out" 2> "$tmp/err"
   rc=$?
   rm -rf "$tmp/b$k"
   [ $rc = 0 ] || bad "ingest $k ($d s): exit $rc: $(cat "$tmp/err")"
   # the new session: 10 Hz over d seconds (the grid's first and last points: d x 10 + 1)
-  python3 - "$tmp/disk/a.db" "$d" "$k" <<'PY' || bad "ingest $k ($d s): see above"
+  python3 - "$tmp/disk/a.db" "$d" "$k" "$nframes" "$tmp/frames.txt" <<'PY' || bad "ingest $k ($d s): see above"
 import json, sqlite3, sys
-db, d, k = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+db, d, k, nframes, ledger = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4]), sys.argv[5]
 c = sqlite3.connect(db)
 ok = True
 def fail(msg):
@@ -53,6 +57,18 @@ sid, summ = c.execute("SELECT id, summary FROM sessions ORDER BY id DESC LIMIT 1
 n = c.execute("SELECT count(*) FROM samples WHERE session = ?", (sid,)).fetchone()[0]
 if abs(n - (10 * d + 1)) > 1:
     fail(f"session {sid} holds {n} samples, not {10 * d + 1}")
+# the raw frames: the new session's are its log's, and each session left keeps all of its own
+with open(ledger, "a") as f:
+    f.write(f"{sid} {nframes}\n")
+want = dict(map(int, l.split()) for l in open(ledger))
+for s_id, in c.execute("SELECT id FROM sessions"):
+    have = c.execute("SELECT coalesce(sum(frames), 0) FROM frame_blocks WHERE session = ?",
+                     (s_id,)).fetchone()[0]
+    if have != want.get(s_id, 0):
+        fail(f"session {s_id} holds {have} raw frames, not {want.get(s_id, 0)}")
+orphans = c.execute("SELECT count(*) FROM frame_blocks WHERE session NOT IN (SELECT id FROM sessions)").fetchone()[0]
+if orphans:
+    fail(f"{orphans} blocks of deleted sessions left")
 # every session left: its summary's sample count is its rows', and it says it is complete
 for sid, summ, st in c.execute("SELECT id, summary, %s FROM sessions" % ("state" if state else "NULL")):
     rows = c.execute("SELECT count(*) FROM samples WHERE session = ?", (sid,)).fetchone()[0]
@@ -62,7 +78,7 @@ for sid, summ, st in c.execute("SELECT id, summary, %s FROM sessions" % ("state"
     if state and st != "complete":  # not even "deleting": retention finishes a session it starts
         fail(f"session {sid}: state {st}")
 used = c.execute("SELECT page_count * page_size FROM pragma_page_count, pragma_page_size").fetchone()[0]
-print(f"  ingest {k}: {d} s, session {sid}, {n} samples; {c.execute('SELECT count(*) FROM sessions').fetchone()[0]} sessions, archive {used / 1048576:.1f} MiB")
+print(f"  ingest {k}: {d} s, session {sid}, {n} samples, {nframes} raw frames; {c.execute('SELECT count(*) FROM sessions').fetchone()[0]} sessions, archive {used / 1048576:.1f} MiB")
 sys.exit(0 if ok else 1)
 PY
 done
