@@ -190,6 +190,62 @@ int pga_open(struct pga **out, const char *conninfo, char *err, size_t len)
     return 0;
 }
 
+int pga_open_ro(struct pga **out, const char *conninfo, char *err, size_t len)
+{
+    struct pga *a = calloc(1, sizeof(*a));
+    int64_t have;
+    int rc = -2;
+    *out = NULL;
+    if (!a || !(a->conninfo = strdup(conninfo))) {
+        free(a);
+        snprintf(err, len, "out of memory");
+        return -1;
+    }
+    if (connect_db(a, err, len) != 0) {
+        rc = a->conn && PQstatus(a->conn) == CONNECTION_OK ? -2 : -1;
+        goto fail;
+    }
+    /* every transaction of this session read-only: the server refuses any write, whatever the
+     * role may do (a reader's role may not even create a temporary table) */
+    if (pga_exec(a, "SET default_transaction_read_only = on", err, len) != 0)
+        goto fail;
+    {
+        PGresult *r = PQexec(a->conn, "SELECT to_regclass('evtelem_schema_version') IS NOT NULL");
+        int there = PQresultStatus(r) == PGRES_TUPLES_OK && PQntuples(r) == 1 &&
+                    strcmp(PQgetvalue(r, 0, 0), "t") == 0;
+        if (PQresultStatus(r) != PGRES_TUPLES_OK) {
+            pg_err(a->conn, r, "query", err, len);
+            PQclear(r);
+            goto fail;
+        }
+        PQclear(r);
+        if (!there) {
+            snprintf(err, len, "no evtelem central archive here (no table "
+                               "evtelem_schema_version: evtelem collect or push makes it)");
+            goto fail;
+        }
+    }
+    if ((have = query_int(a, "SELECT max(version) FROM evtelem_schema_version", err, len)) < 0)
+        goto fail;
+    if (have > pga_schema_latest()) {
+        snprintf(err, len, "the central archive has schema version %lld, newer than this "
+                           "build's %d", (long long)have, pga_schema_latest());
+        goto fail;
+    }
+    if (have < pga_schema_latest()) {
+        snprintf(err, len, "the central archive has schema version %lld, older than this "
+                           "build's %d: a reader does not upgrade it (evtelem collect or push "
+                           "does, with a role that may)", (long long)have, pga_schema_latest());
+        goto fail;
+    }
+    a->version = (int)have;
+    *out = a;
+    return 0;
+fail:
+    pga_close(a);
+    return rc;
+}
+
 /* A libpq host list entry on this computer: a socket folder, localhost, loopback. */
 static int host_is_local(const char *h, size_t n)
 {

@@ -29,6 +29,11 @@ struct pga;
  * later); -2 when it was reached but the archive cannot be used (a newer schema, a failed
  * migration, no permission). *out is NULL on failure, with a message in err. */
 int pga_open(struct pga **out, const char *conninfo, char *err, size_t len);
+/* For reading only (evtelem residual --pg): the session is read-only
+ * (default_transaction_read_only), nothing is created or migrated, so a role with SELECT alone
+ * may read. An archive of another schema version than this build's is refused. Returns as
+ * pga_open. */
+int pga_open_ro(struct pga **out, const char *conninfo, char *err, size_t len);
 void pga_close(struct pga *a);
 
 /* What makes conninfo unsafe across a network, said in warn (a sentence, or sentences): a

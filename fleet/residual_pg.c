@@ -20,7 +20,7 @@ static double cell(PGresult *r, int row, int col)
 
 static int open_pg(struct pga **a, const char *conninfo, char *err, size_t len)
 {
-    return pga_open(a, conninfo, err, len) == 0 ? 0 : -1;
+    return pga_open_ro(a, conninfo, err, len) == 0 ? 0 : -1;
 }
 
 static PGresult *query(struct pga *a, const char *sql, const char *vid, int64_t session,

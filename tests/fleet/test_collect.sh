@@ -10,7 +10,8 @@
 #  - bad input kept in evtelem_rejected with the reason, a duplicate dropped;
 #  - push: the full-rate rows exactly (every value, compared as text), a second push sends
 #    nothing, an interrupted push resumes, another archive under the same id is refused;
-#  - evtelem residual --pg gives the report of --db; the schema version is kept and a newer
+#  - evtelem residual --pg gives the report of --db, also as a role that may only SELECT (it
+#    opens read-only: nothing created, nothing migrated); the schema version is kept and a newer
 #    one refused.
 # Usage: test_collect.sh PATH/TO/evtelem SOURCE_DIR
 set -u
@@ -220,6 +221,17 @@ else
   bad "residual --pg differs from --db"; diff "$tmp/res_pg.txt" "$tmp/res_db.txt" | head
 fi
 
+# a reader's role: SELECT only, no temporary tables (residual --pg opened the archive through
+# the writers' path, which creates a staging table, and failed for such a role)
+sql "CREATE ROLE reader LOGIN; GRANT CONNECT ON DATABASE evt TO reader; GRANT USAGE ON SCHEMA public TO reader;
+     GRANT SELECT ON ALL TABLES IN SCHEMA public TO reader; REVOKE TEMPORARY ON DATABASE evt FROM PUBLIC" >/dev/null ||
+  bad "could not make the reader role"
+"$bin" residual --pg "${conninfo/user=evt/user=reader}" --vehicle-id c1 --session 1 >"$tmp/res_ro.txt" 2>"$tmp/res_ro.err" ||
+  bad "residual --pg as a read-only role: $(cat "$tmp/res_ro.err")"
+diff <(tail -n +2 "$tmp/res_ro.txt") <(tail -n +2 "$tmp/res_db.txt") >/dev/null &&
+  ok "residual --pg as a role that may only SELECT reports what --db does" ||
+  bad "residual --pg as a reader differs from --db"
+
 # the schema's version, and a newer one refused
 [ "$(sql "SELECT string_agg(version || ' ' || name, ',') FROM evtelem_schema_version")" = "1 001_init" ] &&
   ok "schema version 1 recorded once" || bad "schema versions: $(sql 'SELECT * FROM evtelem_schema_version')"
@@ -230,6 +242,10 @@ else
   grep -q "schema version 99, newer than this build's 1" "$tmp/push5.txt" && ok "a newer schema refused" ||
     bad "newer schema message: $(cat "$tmp/push5.txt")"
 fi
+"$bin" residual --pg "${conninfo/user=evt/user=reader}" --vehicle-id c1 --session 1 >/dev/null 2>"$tmp/res_ro.err" &&
+  bad "residual --pg read a newer schema" ||
+  { grep -q "schema version 99, newer than this build's 1" "$tmp/res_ro.err" && ok "a reader refuses a newer schema" ||
+    bad "a reader's newer schema message: $(cat "$tmp/res_ro.err")"; }
 
 [ $fail -eq 0 ] || { echo "--- collector log"; cat "$tmp/collect.log"; echo "--- ingest"; cat "$tmp/ingest.txt"; }
 echo "fleet collect: $([ $fail -eq 0 ] && echo "1 passed, 0 failed" || echo "0 passed, 1 failed")"
