@@ -69,7 +69,9 @@ with open(d + "/week/can.log", "w") as out:
     for k in range(7):
         for line in open("%s/day%d/can.log" % (d, k)):
             t, rest = line.split(" ", 1)
-            out.write("(%.6f) %s" % (float(t[1:-1]) + k * 86400.0, rest))
+            # a second between the days: a day's first frame may come a little before the
+            # 86,400th second of the last one's, and a log that ever steps back is read whole
+            out.write("(%.6f) %s" % (float(t[1:-1]) + k * 86401.0, rest))
 open(d + "/week/bundle.ini", "w").write(open(d + "/day0/bundle.ini").read())
 PY
 for k in 0 1 2 3 4 5 6; do rm -rf "$tmp/day$k"; done
