@@ -30,17 +30,81 @@ static int collinear_in(const struct an *A, const struct cand_set *c)
     return 0;
 }
 
-/* The best switching range for drive 0 on top of the set base (its columns fixed): scans
- * every on/off pair of observation boundaries of the fitting part (and "on to the end")
- * with prefix sums, O(1) per pair. Fills c and returns 0, or -1 if none fits. */
+/* The switching scan's work: prefix sums over drive 0's fitting part of the accessory's
+ * signature squared (pj2), times the residual (pjy) and times each base column (pjx). */
+struct sw_scan {
+    const struct an *A;
+    const struct cand_set *base;
+    size_t nf, K;
+    const double *pj2, *pjy, *pjx[MAX_SET];
+};
+
+/* The fitting part's SSE with the base set and the switching load on from observation lo to
+ * hi (hi = nf + 1: on to the end of the drive), O(1) by the prefix sums. Returns 1 and *sse
+ * for a pair that fits with a positive load, 0 for one that is skipped or does not. */
+static int sw_pair(const struct sw_scan *c, size_t lo, size_t hi, double *sse)
+{
+    const struct an *A = c->A;
+    const struct cand_set *base = c->base;
+    size_t nf = c->nf, h = hi > nf ? c->K : hi, e = hi > nf ? nf : h;
+    int m = base->k, k = m + 1;
+    double Am[(MAX_SET + 1) * (MAX_SET + 1)], b[MAX_SET + 1], th[MAX_SET + 1], s;
+
+    if ((lo == 0 && h == c->K) || hi == nf)
+        return 0; /* the whole drive is the constant accessory; off exactly where the fitting
+                     part ends is "on to the end" as far as the fit can tell */
+    for (int i = 0; i < m; i++) {
+        for (int j = 0; j < m; j++)
+            Am[i * k + j] = A->fit_all.G[base->cols[i]][base->cols[j]];
+        Am[i * k + m] = Am[m * k + i] = c->pjx[i][e] - c->pjx[i][lo];
+        b[i] = A->fit_all.g[base->cols[i]];
+    }
+    Am[m * k + m] = c->pj2[e] - c->pj2[lo];
+    b[m] = c->pjy[e] - c->pjy[lo];
+    if (!(Am[m * k + m] > 0.0) || loop_solve(Am, b, k, th, NULL) != 0)
+        return 0;
+    s = A->fit_all.yy;
+    for (int i = 0; i < k; i++) {
+        s -= 2.0 * th[i] * b[i];
+        for (int j = 0; j < k; j++)
+            s += th[i] * th[j] * Am[i * k + j];
+    }
+    *sse = s;
+    return th[m] > 0.0;
+}
+
+/* Offers the pair (lo, hi) to the scan's best (strictly lower SSE wins: the first of equals). */
+static void sw_offer(const struct sw_scan *c, size_t lo, size_t hi, double *best_sse,
+                     size_t *bl, size_t *bh)
+{
+    double s;
+    if (hi < lo + 3 || hi > c->nf + 1)
+        return;
+    if (sw_pair(c, lo, hi, &s) && s < *best_sse) {
+        *best_sse = s;
+        *bl = lo;
+        *bh = hi;
+    }
+}
+
+/* The best switching range for drive 0 on top of the set base (its columns fixed): the on/off
+ * pair of observation boundaries of the fitting part (and "on to the end") with the lowest
+ * SSE. Every pair is scanned when the fitting part has at most SW_EXACT observations (a
+ * drive of up to 2.4 h of 10 s blocks); beyond, the pairs of a grid of SW_GRID boundaries
+ * are scanned and the best is refined one observation at a time, each end within two grid
+ * steps, until it stays: the cost is linear in the drive's length instead of quadratic
+ * (issue 20), and the times are still those of an observation boundary. Fills c and
+ * returns 0, or -1 if none fits. */
+#define SW_EXACT 512
+#define SW_GRID 256
 static int best_switch(struct an *A, const struct cand_set *base, struct cand_set *best)
 {
     const struct dw *w = &A->w[0];
-    size_t nf = 0, K = w->nobs;
+    size_t nf = 0, K = w->nobs, bl = 0, bh = 0;
     double *pj2, *pjy, *pjx[MAX_SET];
-    int m = base->k, found = 0;
+    int m = base->k;
     double best_sse = HUGE_VAL;
-    size_t bl = 0, bh = 0;
+    struct sw_scan c;
 
     if (A->nd != 1 || m >= MAX_SET)
         return -1;
@@ -59,42 +123,38 @@ static int best_switch(struct an *A, const struct cand_set *base, struct cand_se
         for (int i = 0; i < m; i++)
             pjx[i][k + 1] = pjx[i][k] + f * ja * w->J[(size_t)base->cols[i] * K + k];
     }
+    c = (struct sw_scan){A, base, nf, K, pj2, pjy, {pjx[0], pjx[1], pjx[2]}};
     /* observation indices of the fitting part are 0 .. nf-1 (split: they come first) */
-    for (size_t lo = 0; lo < nf; lo++) {
-        for (size_t hi = lo + 3; hi <= nf + 1; hi++) {
-            size_t h = hi > nf ? K : hi; /* nf + 1: on to the end of the drive */
-            double Am[(MAX_SET + 1) * (MAX_SET + 1)], b[MAX_SET + 1], th[MAX_SET + 1], s;
-            int k = m + 1;
-            if ((lo == 0 && h == K) || hi == nf)
-                continue; /* the whole drive is the constant accessory; off exactly where the
-                             fitting part ends is "on to the end" as far as the fit can tell */
-            for (int i = 0; i < m; i++) {
-                for (int j = 0; j < m; j++)
-                    Am[i * k + j] = A->fit_all.G[base->cols[i]][base->cols[j]];
-                Am[i * k + m] = Am[m * k + i] = pjx[i][hi > nf ? nf : h] - pjx[i][lo];
-                b[i] = A->fit_all.g[base->cols[i]];
-            }
-            Am[m * k + m] = pj2[hi > nf ? nf : h] - pj2[lo];
-            b[m] = pjy[hi > nf ? nf : h] - pjy[lo];
-            if (!(Am[m * k + m] > 0.0) || loop_solve(Am, b, k, th, NULL) != 0)
-                continue;
-            s = A->fit_all.yy;
-            for (int i = 0; i < k; i++) {
-                s -= 2.0 * th[i] * b[i];
-                for (int j = 0; j < k; j++)
-                    s += th[i] * th[j] * Am[i * k + j];
-            }
-            if (s < best_sse && th[m] > 0.0) {
-                best_sse = s;
-                bl = lo;
-                bh = h;
-                found = 1;
-            }
+    if (nf <= SW_EXACT) {
+        for (size_t lo = 0; lo < nf; lo++)
+            for (size_t hi = lo + 3; hi <= nf + 1; hi++)
+                sw_offer(&c, lo, hi, &best_sse, &bl, &bh);
+    } else {
+        size_t step = (nf + SW_GRID - 1) / SW_GRID, pl = 0, ph = 0;
+        for (size_t lo = 0; lo < nf; lo += step) {
+            for (size_t hi = lo + step; hi < nf; hi += step)
+                sw_offer(&c, lo, hi, &best_sse, &bl, &bh);
+            sw_offer(&c, lo, nf + 1, &best_sse, &bl, &bh);
+        }
+        for (int it = 0; it < 16 && isfinite(best_sse) && (it == 0 || pl != bl || ph != bh);
+             it++) {
+            size_t l0, h0, lb;
+            pl = bl;
+            ph = bh;
+            l0 = pl > 2 * step ? pl - 2 * step : 0;
+            for (size_t lo = l0; lo <= pl + 2 * step && lo < nf; lo++)
+                sw_offer(&c, lo, ph, &best_sse, &bl, &bh);
+            lb = bl; /* the off time around the old one, with the new on time */
+            h0 = ph > 2 * step ? ph - 2 * step : 0;
+            for (size_t hi = h0; hi <= ph + 2 * step && hi <= nf; hi++)
+                sw_offer(&c, lb, hi, &best_sse, &bl, &bh);
+            sw_offer(&c, lb, nf + 1, &best_sse, &bl, &bh);
         }
     }
     free(pj2);
-    if (!found)
+    if (!isfinite(best_sse))
         return -1;
+    bh = bh > nf ? K : bh;
     *best = *base;
     best->cols[m] = SW;
     best->k = m + 1;
