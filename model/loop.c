@@ -97,7 +97,9 @@ static int observe(struct an *A, const struct ev_meas *drives, struct ev_loop_re
             return -1;
         w->y = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
         w->J = malloc((size_t)NCOL * (w->nobs ? w->nobs : 1) * sizeof(double));
-        if (!w->y || !w->J)
+        w->y0 = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
+        w->J0 = malloc((size_t)NCOL * (w->nobs ? w->nobs : 1) * sizeof(double));
+        if (!w->y || !w->J || !w->y0 || !w->J0)
             return -1;
         rep->n_samples += w->n_meas;
         per[d].samples = w->n_meas;
@@ -185,10 +187,15 @@ static void capacity(struct an *A, struct ev_loop_report *rep, double *cap_facto
 static void refine(struct an *A, struct cand_set *chosen, struct ev_loop_effect *eff, int k,
                    const double *lin, double *shift)
 {
+    unsigned cols = 0;
+    /* only the chosen columns are refitted: only theirs are run (the switching load's is
+     * the accessory's, cut to its range) */
+    for (int i = 0; i < chosen->k; i++)
+        cols |= 1u << (chosen->cols[i] == SW ? EV_EFFECT_ACCESSORY : chosen->cols[i]);
     for (int it = 0; it < 2; it++) {
         struct cand_set t = *chosen;
         double th[MAX_SET], sse;
-        if (loop_linearise(A, eff, k) != 0)
+        if (loop_linearise(A, eff, k, cols) != 0)
             break;
         if (loop_has_col(chosen, SW))
             loop_sw_fill(A, chosen->sw_lo, chosen->sw_hi);
@@ -212,7 +219,7 @@ static void standard_errors(struct an *A, const struct cand_set *chosen,
     double inv[MAX_SET * MAX_SET], th[MAX_SET], sse, s2, ratio;
     struct cand_set t = *chosen;
 
-    loop_linearise(A, NULL, 0);
+    loop_linearise(A, NULL, 0, LOOP_ALL_COLS);
     if (loop_has_col(chosen, SW))
         loop_sw_fill(A, chosen->sw_lo, chosen->sw_hi);
     loop_neq_build(A);
@@ -349,6 +356,8 @@ static void release(struct an *A, struct exact *X)
         free(w->obs0);
         free(w->y);
         free(w->J);
+        free(w->y0);
+        free(w->J0);
         free(w->anc);
         free(w->anc_v);
     }
@@ -396,7 +405,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     if (!A.sw_col)
         goto out;
     loop_bounds(&A, v_mean);
-    if (loop_declare(&A) != 0 || loop_linearise(&A, NULL, 0) != 0)
+    if (loop_declare(&A) != 0 || loop_linearise(&A, NULL, 0, LOOP_ALL_COLS) != 0)
         goto out;
     too_few = too_few_to_fit(&A, rep);
     loop_neq_build(&A);

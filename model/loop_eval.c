@@ -11,13 +11,21 @@
 static const double step_of[NPE] = {1.0, 100.0, 1.0, 30.0, 0.05, -0.05, 0.1};
 
 /* Observations y (measured - model at the effects eff, k of them) and the signatures J of
- * every drive there: one run per column, each effect nudged by its step. */
-int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k)
+ * every drive there: one run per column of cols (a bit per column; the others keep their
+ * signatures), each effect nudged by its step. The declared point (k = 0) is linearised once
+ * per analysis and kept (y0, J0): later calls there copy it instead of running again. */
+int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k, unsigned cols)
 {
     for (size_t d = 0; d < A->nd; d++) {
         struct dw *w = &A->w[d];
-        double *base = malloc(2 * (w->nobs ? w->nobs : 1) * sizeof(double)), *alt;
+        double *base, *alt;
         struct ev_loop_effect e2[EV_LOOP_MAX_EFFECTS + 1];
+        if (k == 0 && A->lin0) {
+            memcpy(w->y, w->y0, w->nobs * sizeof(double));
+            memcpy(w->J, w->J0, (size_t)NCOL * w->nobs * sizeof(double));
+            continue;
+        }
+        base = malloc(2 * (w->nobs ? w->nobs : 1) * sizeof(double));
         if (!base)
             return -1;
         alt = base + w->nobs;
@@ -34,6 +42,8 @@ int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k)
             w->y[j] = (w->meas[j] - base[j]) / w->sigma;
         for (int c = 0; c < NPE; c++) {
             int kk = k, found = -1;
+            if (!(cols & (1u << c)))
+                continue;
             if (k > 0)
                 memcpy(e2, eff, (size_t)k * sizeof(*eff));
             for (int j = 0; j < k; j++)
@@ -56,8 +66,14 @@ int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k)
             for (size_t j = 0; j < w->nobs; j++)
                 w->J[(size_t)c * w->nobs + j] = (alt[j] - base[j]) / step_of[c] / w->sigma;
         }
+        if (k == 0 && cols == LOOP_ALL_COLS) {
+            memcpy(w->y0, w->y, w->nobs * sizeof(double));
+            memcpy(w->J0, w->J, (size_t)NCOL * w->nobs * sizeof(double));
+        }
         free(base);
     }
+    if (k == 0 && cols == LOOP_ALL_COLS)
+        A->lin0 = 1;
     return 0;
 }
 
@@ -75,10 +91,15 @@ void loop_exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX
         struct dw *w = &A->w[d];
         size_t lo = A->lodo ? 0 : w->n_fit;
         struct acc_m one;
-        if (loop_run(A->v, A->vv, w->m, w->sp, w->el, eff_d[d], k_d[d], w->p, w->s) != 0)
-            continue;
+        const double *p = w->p0, *soc = w->s0; /* the declared run is kept: not run again */
+        if (k_d[d] > 0) {
+            if (loop_run(A->v, A->vv, w->m, w->sp, w->el, eff_d[d], k_d[d], w->p, w->s) != 0)
+                continue;
+            p = w->p;
+            soc = w->s;
+        }
         memset(&one, 0, sizeof(one));
-        loop_metrics_add(w, w->p, w->s, lo, w->n, &one);
+        loop_metrics_add(w, p, soc, lo, w->n, &one);
         held->e_model += one.e_model;
         held->e_meas += one.e_meas;
         held->sse_p += one.sse_p;
@@ -89,12 +110,12 @@ void loop_exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX
             *abs_err_kwh += fabs(one.e_model - one.e_meas);
         if (whole_d) {
             memset(&whole_d[d], 0, sizeof(whole_d[d]));
-            loop_metrics_add(w, w->p, w->s, 0, w->n, &whole_d[d]);
+            loop_metrics_add(w, p, soc, 0, w->n, &whole_d[d]);
         }
         if (held_block_sse) {
             double *o = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
             if (o) {
-                loop_obs_of(w, w->p, w->s, o);
+                loop_obs_of(w, p, soc, o);
                 for (size_t j = 0; j < w->nobs; j++)
                     if (A->lodo || w->part[j] == 1) {
                         double r = (w->meas[j] - o[j]) / w->sigma;

@@ -51,6 +51,7 @@ struct dw {
     double *obs0;           /* the declared model's */
     double *y;              /* (meas - declared) / sigma */
     double *J;              /* J[c * nobs + k]: d(model obs)/d(value) / sigma, NCOL columns */
+    double *y0, *J0;        /* y and J at the declared point, kept (loop_linearise) */
     double sigma;
 };
 
@@ -85,6 +86,7 @@ struct an {
     double neutral[NPE];
     double lo_b[NPE], hi_b[NPE]; /* physical bounds of the values */
     int usable[NCOL];            /* a column with a signature */
+    int lin0;                    /* 1: every drive's y0 and J0 hold the declared point */
 };
 
 /* The set being scored: columns and, for the switching load, its observation range. */
@@ -147,7 +149,8 @@ int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chose
 void loop_capacity_candidate(struct an *A, struct ev_candidate *c, double *factor_out);
 
 /* loop_eval.c: signatures, exact runs and the report's figures. */
-int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k);
+#define LOOP_ALL_COLS ((1u << NPE) - 1u)
+int loop_linearise(struct an *A, const struct ev_loop_effect *eff, int k, unsigned cols);
 void loop_exact_metrics(struct an *A, struct ev_loop_effect (*eff_d)[EV_LOOP_MAX_EFFECTS],
                         const int *k_d, struct acc_m *held, struct acc_m *whole_d,
                         double *held_block_sse, double *abs_err_kwh);
