@@ -245,7 +245,7 @@ static int detect_input(const char *path, const struct ev_vehicle *v, struct rou
     table = drive_is_table(head, n);
     if (!table)
         return route_load_file(path, r, err, len);
-    if (drive_read_file(&dr, path, err, len) != 0)
+    if (drive_read_file(&dr, path, NULL, err, len) != 0)
         return -1;
     if (drive_finish(&dr, 60.0, err, len) != 0 || drive_to_route(&dr, r, err, len) != 0) {
         drive_free(&dr);

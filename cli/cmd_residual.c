@@ -29,7 +29,7 @@ extern char **environ;
 enum { IN_DRIVE, IN_COMPARISON };
 
 struct residual_args {
-    const char *vehicle, *db, *pg, *vehicle_id, *plot, *apply;
+    const char *vehicle, *db, *pg, *vehicle_id, *plot, *apply, *columns;
     const char *files[MAX_DRIVES];
     int kinds[MAX_DRIVES], n_files, n_comparison;
     long long sessions[MAX_DRIVES];
@@ -111,9 +111,16 @@ static const struct opt opts[] = {
      "speed_kmh or speed_mph; elevation_m, lat, lon, heading_deg, pack_v, pack_a and power_kw "
      "(discharge positive), energy_kwh, soc_pct, air_temp_c, pressure_kpa, wind_u_mps and "
      "wind_v_mps (or wind_mps and wind_dir_deg, where it blows from), battery_temp_c, "
-     "motor_rpm, aux_kw. Any subset; rows may be irregular (averaged into seconds; silences "
-     "over 5 s are gaps, left out); empty cells and nan are not measured, and so is a column "
-     "that never changes. Unknown columns are listed once and ignored."},
+     "motor_rpm, aux_kw, cabin_temp_c, climate_on. Any subset; rows may be irregular "
+     "(averaged into seconds; silences over 5 s are gaps, left out); empty cells and nan are "
+     "not measured, and so is a column that never changes. Unknown columns are listed once "
+     "and ignored (--columns reads a logger's own names)."},
+    {"columns", 0, OPT_PATH(A, columns), "FILE",
+     "a column map for the drive tables: lines 'name = logger_column [scale]' that read the "
+     "logger's column as the vocabulary's name, times scale (aux_kw = dcdc_lv_kw, "
+     "battery_temp_c = batt_temp_min_c, air_temp_c = ambient_c, climate_on = hvac_on, "
+     "cabin_temp_c = cabin_c, aux_kw = dcdc_w 0.001); over the profile's own [columns]. An "
+     "unknown name is an error with file:line"},
     {"comparison", 0, OPT_FN(take_drive), "FILE",
      "the thesis's comparison file (ch. 5 section 3.2; repeatable): 1 Hz rows of speed mph, "
      "elevation m, distance mi, SOC %, voltage V, current A, power kW, energy kWh; discharge "
@@ -131,16 +138,19 @@ static const struct opt opts[] = {
      "stored (docs/fleet.md); not with --db"},
     {"vehicle-id", 0, OPT_STR(A, vehicle_id), "ID", "the car in the central archive (--pg)"},
     {"json", 0, OPT_FLAG(A, json), NULL,
-     "one JSON object: identified (effect, value, unit, ambiguous_with), reason, before, "
-     "after, evaluation, candidates, effects and drives (docs/residual.md)"},
+     "one JSON object: identified (effect, value, unit, ambiguous_with, scope), reason, before, "
+     "after, evaluation, candidates, effects (each with its scope: vehicle or drive) and drives "
+     "(each with energy_interval_pct), interval (docs/residual.md)"},
     {"json-extended", 0, OPT_FLAG(A, json), NULL,
      "the same with uncertainties, BIC and the residual's statistics", .set = 2},
     {"plot", 0, OPT_PATH(A, plot), "FILE.svg|.png",
      "the first drive's residual against time and against the most correlated signal, before "
      "and after (PNG through rsvg-convert, librsvg2-bin)"},
     {"apply", 0, OPT_PATH(A, apply), "FILE.ini",
-     "write a profile: the vehicle with every named effect (a switching load as its share of "
-     "the drive); nothing when none is named"},
+     "write a profile: the vehicle with every named property of the car (scope vehicle; a "
+     "switching load as its share of the drive), never a day's condition (wind, climate), and "
+     "with three drives or more the interval its predictions held ([calibration]); nothing "
+     "when no property is named"},
     {"effects", 0, OPT_FN(take_effects), "NAME,...",
      "consider only these effects (on a chassis dyno, for instance, there is no wind and the "
      "road load is set: drivetrain,regen,accessory)"},
@@ -159,7 +169,7 @@ const struct opt_cmd cmd_residual_opts = {
 "                     | --db FILE --session N\n"
 "                     | --pg CONNINFO --vehicle-id ID --session N)...\n"
 "                     [--json|--json-extended] [--plot FILE.svg|FILE.png] [--apply FILE.ini]\n"
-"                     [--effects NAME,...] [--set SECTION.KEY=VALUE]...\n"
+"                     [--effects NAME,...] [--columns FILE] [--set SECTION.KEY=VALUE]...\n"
 "\n"
 "DESCRIPTION\n"
 "    Re-runs the vehicle model in shadow mode on each drive with everything the drive\n"
@@ -169,12 +179,17 @@ const struct opt_cmd cmd_residual_opts = {
 "    the SOC's steps imply against the model's (chapter 3 battery model). Up to three effects\n"
 "    of the vocabulary (accessory kW, mass kg, headwind m/s, rolling N, drag_area m^2,\n"
 "    drivetrain and regen fractions; capacity fraction, judged on the SOC of the measured\n"
-"    current) are selected together, and a load that switches on or off partway is found with\n"
-"    its times. With one or two drives the effects are fitted on the first 70 % of each drive\n"
-"    and scored on the last 30 %; with three or more each drive is predicted from a fit on the\n"
-"    others. An effect is named only when the data support it (BIC), it improves the held-out\n"
-"    error, and its value is physical; effects the data cannot tell apart are reported as\n"
-"    ambiguous. Otherwise the answer is none, with the reason. See docs/residual.md.\n"
+"    current; climate kW/K of the air's difference from the cabin) are selected together, and\n"
+"    a load that switches on or off partway is found with its times. The car's properties\n"
+"    (scope vehicle) are one value for all drives; the day's conditions (scope drive: the\n"
+"    wind, the climate load) are each drive's, and pooled drives carry a wind each. With one\n"
+"    or two drives the effects are fitted on the first 70 % of each drive and scored on the\n"
+"    last 30 %; with three or more each drive is predicted from a fit on the others. An\n"
+"    effect is named only when the data support it (BIC), it improves the held-out error,\n"
+"    and its value is within its physical bound of the declared car; effects the data cannot\n"
+"    tell apart are reported as ambiguous. Otherwise the answer is none, with the reason.\n"
+"    Every drive's predicted energy has an 80 % interval from the held-out spread. See\n"
+"    docs/residual.md.\n"
 "\n",
 "EXIT STATUS\n"
 "    0 analysed (whether or not an effect was found), 1 bad input (also a drive with nothing\n"
@@ -198,6 +213,25 @@ static void json_name_or_null(FILE *f, int e)
         out_json_str(f, ev_effect_info(e)->name);
     else
         fputs("null", f);
+}
+
+static const char *scope_name(int scope)
+{
+    return scope == EV_SCOPE_DRIVE ? "drive" : "vehicle";
+}
+
+static const char *interval_method(int m)
+{
+    switch (m) {
+    case EV_INTERVAL_HELDOUT_DRIVES:
+        return "the other drives' held-out energy errors (split conformal)";
+    case EV_INTERVAL_PROFILE:
+        return "the profile's calibration ([calibration] energy_interval_pct)";
+    case EV_INTERVAL_BLOCKS:
+        return "the drive's own held-out part: its energy error and its blocks' spread";
+    default:
+        return "none";
+    }
 }
 
 static void json_metrics(FILE *f, const struct ev_loop_metrics *m, int with_power)
@@ -229,6 +263,8 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
         out_json_str(f, ev_effect_info(e->effect)->unit);
         fputs(", \"ambiguous_with\": ", f);
         json_name_or_null(f, e->ambiguous_with);
+        fputs(", \"scope\": ", f);
+        out_json_str(f, scope_name(e->scope));
         if (ext) {
             fputs(", \"uncertainty\": ", f);
             out_json_num(f, e->plus_minus);
@@ -264,6 +300,13 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
         out_json_num(f, c->heldout_energy_error_pct);
         fputs(", \"heldout_power_rmse_kw\": ", f);
         out_json_num(f, c->heldout_power_rmse_kw);
+        fputs(", \"scope\": ", f);
+        out_json_str(f, scope_name(ev_loop_scope(e)));
+        fputs(", \"bound\": ", f);
+        if (r->bound_of[e][0])
+            out_json_str(f, r->bound_of[e]);
+        else
+            fputs("null", f);
         if (ext) {
             fputs(", \"uncertainty\": ", f);
             out_json_num(f, c->stderr_value);
@@ -288,6 +331,10 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
         out_json_num(f, e->plus_minus);
         fputs(", \"ambiguous_with\": ", f);
         json_name_or_null(f, e->ambiguous_with);
+        fputs(", \"scope\": ", f);
+        out_json_str(f, scope_name(e->scope));
+        if (e->per_drive)
+            fputs(", \"per_drive\": true", f);
         if (isfinite(e->from_s) || isfinite(e->to_s)) {
             fputs(", \"from_s\": ", f);
             out_json_num(f, isfinite(e->from_s) ? e->from_s : 0.0);
@@ -315,6 +362,18 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
         json_metrics(f, &per[d].before, ext);
         fputs(", \"after\": ", f);
         json_metrics(f, &per[d].after, ext);
+        fputs(", \"energy_interval_pct\": ", f);
+        out_json_num(f, per[d].energy_interval_pct);
+        fputs(", \"interval_level\": ", f);
+        out_json_num(f, r->interval_level);
+        if (isfinite(per[d].headwind_mps)) {
+            fputs(", \"headwind_mps\": ", f);
+            out_json_num(f, per[d].headwind_mps);
+        }
+        if (isfinite(per[d].climate_kw)) {
+            fputs(", \"climate_kw\": ", f);
+            out_json_num(f, per[d].climate_kw);
+        }
         if (ext) {
             fputs(", \"energy_measured_kwh\": ", f);
             out_json_num(f, per[d].energy_measured_kwh);
@@ -323,11 +382,25 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
         }
         fputs("}", f);
     }
+    fputs("], \"interval\": {\"level\": ", f);
+    out_json_num(f, r->interval_level);
+    fputs(", \"method\": ", f);
+    out_json_str(f, interval_method(r->interval_method));
+    fputs("}, \"calibration\": ", f);
+    if (isfinite(r->calib_interval_pct)) {
+        fputs("{\"energy_interval_pct\": ", f);
+        out_json_num(f, r->calib_interval_pct);
+        fputs(", \"level\": ", f);
+        out_json_num(f, r->interval_level);
+        fprintf(f, ", \"drives\": %zu}", r->n_drives);
+    } else {
+        fputs("null", f);
+    }
     if (!ext) {
-        fputs("]}\n", f);
+        fputs("}\n", f);
         return;
     }
-    fputs("], \"ambiguous_with\": ", f);
+    fputs(", \"ambiguous_with\": ", f);
     json_name_or_null(f, r->chosen >= 0 ? r->effects[0].ambiguous_with : EV_EFFECT_NONE);
     fputs(", \"second_effect\": ", f);
     json_name_or_null(f, r->n_effects > 1 ? r->effects[1].effect : EV_EFFECT_NONE);
@@ -375,25 +448,35 @@ static void print_text(const struct ev_loop_report *r, const struct ev_loop_driv
         const struct ev_candidate *c = &r->cand[e];
         int named = 0;
         for (int i = 0; i < r->n_effects; i++)
-            named |= r->effects[i].effect == e;
+            named |= r->effects[i].effect == e && !r->effects[i].per_drive;
         if (!c->fitted) {
             fprintf(f, "  %-11s %12s   (%s)\n", ev_effect_info(e)->name, "-",
-                    e == EV_EFFECT_CAPACITY ? "needs measured SOC and current" : "no signature");
+                    e == EV_EFFECT_CAPACITY  ? "needs measured SOC and current"
+                    : e == EV_EFFECT_CLIMATE ? "needs air_temp_c, and drives at several "
+                                               "temperatures to tell it from an accessory"
+                                             : "no signature");
             continue;
         }
         fprintf(f, "  %-11s %12.4g %-9s %10.3g %12.2f %12.3f %10.1f  %s\n", ev_effect_info(e)->name,
                 c->value, ev_effect_info(e)->unit, c->stderr_value, c->heldout_energy_error_pct,
                 c->heldout_power_rmse_kw, c->delta_bic,
-                named ? "<- named" : c->significant ? "(supported alone)" : "");
+                named ? "<- named" : r->bound_of[e][0] ? "(outside its bound)"
+                      : c->significant ? "(supported alone)" : "");
     }
     fputs("\n", f);
     if (r->n_effects == 0)
         fprintf(f, "Identified: none (%s)\n", r->reason);
     for (int i = 0; i < r->n_effects; i++) {
         const struct ev_loop_effect *e = &r->effects[i];
-        fprintf(f, "%s %s = %.4g %s (+- %.2g)", i ? "  and" : "Identified:",
+        if (e->per_drive) {
+            fprintf(f, "%s the drives' own winds along the travel: %.3g m/s RMS (each drive's "
+                       "below; a condition of the day, never applied)\n", i ? "  and" : "Identified:",
+                    e->value);
+            continue;
+        }
+        fprintf(f, "%s %s = %.4g %s (+- %.2g)%s", i ? "  and" : "Identified:",
                 ev_effect_info(e->effect)->name, e->value, ev_effect_info(e->effect)->unit,
-                e->plus_minus);
+                e->plus_minus, e->scope == EV_SCOPE_DRIVE ? " [a condition of the drive]" : "");
         if (isfinite(e->from_s) || isfinite(e->to_s)) {
             fprintf(f, ", on from %.0f s", isfinite(e->from_s) ? e->from_s : 0.0);
             if (isfinite(e->to_s))
@@ -414,14 +497,36 @@ static void print_text(const struct ev_loop_report *r, const struct ev_loop_driv
             r->after.power_rmse_kw, r->after.soc_rmse_pct);
     fputs("  (held-out part; energy error = (predicted - measured) / measured)\n", f);
     if (r->n_drives > 1) {
-        fprintf(f, "\n  %-40s %8s %14s %14s\n", "drive (whole)", "samples", "E% before",
-                "E% after");
+        fprintf(f, "\n  %-40s %8s %11s %11s %10s %9s %9s\n", "drive (whole)", "samples",
+                "E% before", "E% after", "+- E%", "wind m/s", "clim. kW");
         for (size_t d = 0; d < r->n_drives; d++) {
             size_t k = strlen(sources[d]);
-            fprintf(f, "  %-40s %8zu %14.2f %14.2f\n", sources[d] + (k > 40 ? k - 40 : 0),
-                    per[d].samples, per[d].before.energy_error_pct, per[d].after.energy_error_pct);
+            char wind[16] = "-", clim[16] = "-";
+            if (isfinite(per[d].headwind_mps))
+                snprintf(wind, sizeof(wind), "%.2f", per[d].headwind_mps);
+            if (isfinite(per[d].climate_kw))
+                snprintf(clim, sizeof(clim), "%.2f", per[d].climate_kw);
+            fprintf(f, "  %-40s %8zu %11.2f %11.2f %10.1f %9s %9s\n",
+                    sources[d] + (k > 40 ? k - 40 : 0), per[d].samples,
+                    per[d].before.energy_error_pct, per[d].after.energy_error_pct,
+                    per[d].energy_interval_pct, wind, clim);
         }
+    } else {
+        fprintf(f, "\n  the drive as predicted: energy error %.2f %% (whole drive)",
+                per[0].after.energy_error_pct);
+        if (isfinite(per[0].energy_interval_pct))
+            fprintf(f, ", within +- %.1f %% at %.0f %%", per[0].energy_interval_pct,
+                    100.0 * r->interval_level);
+        if (isfinite(per[0].climate_kw))
+            fprintf(f, "; climate load %.2f kW", per[0].climate_kw);
+        fputs("\n", f);
     }
+    if (r->interval_method != EV_INTERVAL_NONE)
+        fprintf(f, "  (+- E%%: the %.0f %% interval of each prediction, from %s)\n",
+                100.0 * r->interval_level, interval_method(r->interval_method));
+    if (isfinite(r->calib_interval_pct))
+        fprintf(f, "  a profile calibrated on these drives predicts a new one within +- %.1f %% "
+                   "(at %.0f %%)\n", r->calib_interval_pct, 100.0 * r->interval_level);
 }
 
 static int ends_with(const char *s, const char *tail)
@@ -549,13 +654,17 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
     static struct ev_vehicle v;
     FILE *f;
     char abs[4096];
-    int done[EV_EFFECT_COUNT] = {0}, aux_measured = 0;
+    int done[EV_EFFECT_COUNT] = {0}, aux_measured = 0, n_car = 0, k = 0;
 
     for (size_t i = 0; i < nd; i++)
         aux_measured |= ms[i].accessory_w != NULL;
+    for (int i = 0; i < r->n_effects; i++)
+        n_car += r->effects[i].scope == EV_SCOPE_VEHICLE;
 
-    if (r->n_effects == 0) {
-        fprintf(stderr, "evtelem residual: --apply %s: no effect identified, nothing written\n", path);
+    if (n_car == 0) {
+        fprintf(stderr, "evtelem residual: --apply %s: no property of the car identified%s, "
+                        "nothing written\n", path,
+                r->n_effects ? " (only the days' conditions, which a profile never carries)" : "");
         return 0;
     }
     v = *orig;
@@ -578,12 +687,22 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
     fputs("# Written by evtelem residual:", f);
     for (int i = 0; i < r->n_effects; i++) {
         const struct ev_loop_effect *e = &r->effects[i];
-        fprintf(f, "%s %s = %.6g %s", i ? "," : "", ev_effect_info(e->effect)->name, e->value,
+        if (e->scope != EV_SCOPE_VEHICLE)
+            continue;
+        fprintf(f, "%s %s = %.6g %s", k++ ? "," : "", ev_effect_info(e->effect)->name, e->value,
                 ev_effect_info(e->effect)->unit);
         if (isfinite(e->from_s) || isfinite(e->to_s))
             fprintf(f, " (switching: written as its share of the drive)");
     }
-    fprintf(f, ", identified on %s.\n[vehicle]\npreset = %s\n", source, abs);
+    fprintf(f, ", identified on %s.\n", source);
+    if (n_car < r->n_effects) /* what the drives said of their days, for the reader only */
+        for (int i = 0; i < r->n_effects; i++)
+            if (r->effects[i].scope != EV_SCOPE_VEHICLE)
+                fprintf(f, "# Not written (a condition of the drives): %s %s%.4g %s.\n",
+                        ev_effect_info(r->effects[i].effect)->name,
+                        r->effects[i].per_drive ? "per drive, RMS " : "", r->effects[i].value,
+                        ev_effect_info(r->effects[i].effect)->unit);
+    fprintf(f, "[vehicle]\npreset = %s\n", abs);
     /* the --set overrides the analysis ran with, then the effects (which include them) */
     for (int i = 0; i < n_sets; i++) {
         const char *dot = strchr(sets[i], '.'), *eq = strchr(sets[i], '=');
@@ -595,11 +714,14 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
         int e = r->effects[i].effect;
         /* rolling and drag_area share [roadload]: write it once */
         int key = (v.roadload.enabled && e == EV_EFFECT_DRAG_AREA) ? EV_EFFECT_ROLLING : e;
-        if (done[key])
+        if (done[key] || r->effects[i].scope != EV_SCOPE_VEHICLE)
             continue;
         done[key] = 1;
         write_effect_keys(f, &v, orig, e, aux_measured);
     }
+    if (isfinite(r->calib_interval_pct)) /* how far to trust what the profile predicts */
+        fprintf(f, "\n[calibration]\nenergy_interval_pct = %.4g\ninterval_level = %.4g\n"
+                   "drives = %zu\n", r->calib_interval_pct, r->interval_level, r->n_drives);
     if (fclose(f) != 0) {
         fprintf(stderr, "evtelem residual: %s: write failed: %s\n", path, strerror(errno));
         return -1;
@@ -628,6 +750,7 @@ int cmd_residual(int argc, char **argv)
     char err[1024], evaluation[256], session_profile[512], what[700];
     char *session_sets_buf = NULL;
     unsigned only;
+    static struct drive_colmap cmap, cmap_cli;
 
     memset(&a, 0, sizeof(a));
     if ((rc = opts_parse(&cmd_residual_opts, argc, argv, &a, &first)) != OPTS_GO_ON)
@@ -712,6 +835,26 @@ int cmd_residual(int argc, char **argv)
         fprintf(stderr, "evtelem residual: %s\n", err);
         goto out;
     }
+    /* the drive tables' column map: the profile's [columns], then --columns over it */
+    memset(&cmap, 0, sizeof(cmap));
+    memset(&cmap_cli, 0, sizeof(cmap_cli));
+    if (drive_colmap_profile(&cmap, vehicle, err, sizeof(err)) != 0 ||
+        (a.columns && drive_colmap_read(&cmap_cli, a.columns, err, sizeof(err)) != 0)) {
+        fprintf(stderr, "evtelem residual: %s\n", err);
+        goto out;
+    }
+    for (int i = 0; i < cmap_cli.n; i++) {
+        int k = 0;
+        while (k < cmap.n && strcmp(cmap.e[k].ours, cmap_cli.e[i].ours) != 0)
+            k++;
+        if (k == cmap.n && cmap.n >= DRIVE_COLMAP_MAX) {
+            fprintf(stderr, "evtelem residual: %s: more than %d columns mapped with the "
+                            "profile's\n", a.columns, DRIVE_COLMAP_MAX);
+            goto out;
+        }
+        cmap.e[k] = cmap_cli.e[i];
+        cmap.n += k == cmap.n;
+    }
     nd = (size_t)n_files + (size_t)n_sessions;
     drv = calloc(nd, sizeof(*drv));
     ms = calloc(nd, sizeof(*ms));
@@ -727,7 +870,8 @@ int cmd_residual(int argc, char **argv)
             export_warn_state("evtelem residual", db, sessions[i - (size_t)n_files]);
         if (i < (size_t)n_files)
             r = kinds[i] == IN_COMPARISON ? drive_read_comparison(&drv[i], files[i], err, sizeof(err))
-                                          : drive_read_file(&drv[i], files[i], err, sizeof(err));
+                                          : drive_read_file(&drv[i], files[i], &cmap, err,
+                                                            sizeof(err));
         else
             r = pg ? drive_read_pg(&drv[i], pg, vehicle_id, sessions[i - (size_t)n_files], err,
                                    sizeof(err))
@@ -749,6 +893,8 @@ int cmd_residual(int argc, char **argv)
     }
     ev_loop_defaults(&lo);
     lo.effects = only;
+    if (veh.calib.interval_level == lo.interval_level && veh.calib.drives >= 3)
+        lo.prior_interval_pct = veh.calib.energy_interval_pct; /* what its calibration held */
     if (ev_loop_analyze(&veh, ms, nd, &lo, &rep, per) != 0) {
         fprintf(stderr, "evtelem residual: %s: the analysis failed (too few measured samples to "
                         "fit, or the vehicle cannot be simulated)\n", sources[0]);

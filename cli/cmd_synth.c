@@ -131,6 +131,11 @@ int cmd_synth(int argc, char **argv)
         go.effect = ev_effect_find(name);
         go.value = strtod(eq + 1, &end);
         ei = ev_effect_info(go.effect);
+        if (go.effect == EV_EFFECT_CLIMATE) { /* it needs temperatures the file has not */
+            fprintf(stderr, "evtelem synth: --effect '%s': the climate load is not simulated "
+                            "here (the comparison file has no temperatures)\n", effect);
+            return 2;
+        }
         if (!ei || !eq[1] || *end || !(go.value >= ei->lo && go.value <= ei->hi)) {
             fprintf(stderr, "evtelem synth: --effect '%s': %s\n", effect,
                     ei ? "value out of range" : "unknown effect (accessory, mass, headwind, "

@@ -13,6 +13,7 @@ embed_files(${CMAKE_CURRENT_BINARY_DIR}/embed_cycles.c cycles ${cycle_files})
 
 add_library(evtelem_formats STATIC
   drive.c
+  drive_colmap.c
   exportfmt.c
   fileio.c
   ini.c

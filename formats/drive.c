@@ -33,14 +33,16 @@ static const struct col {
     {"wind_u_mps", DRV_WIND_U, 1.0},        {"wind_v_mps", DRV_WIND_V, 1.0},
     {"wind_mps", DRV_WIND, 1.0},            {"wind_dir_deg", DRV_WIND_DIR, 1.0},
     {"battery_temp_c", DRV_BATT_T, 1.0},    {"motor_rpm", DRV_RPM, 1.0},
-    {"aux_kw", DRV_AUX, 1000.0},
+    {"aux_kw", DRV_AUX, 1000.0},            {"cabin_temp_c", DRV_CABIN_T, 1.0},
+    {"climate_on", DRV_CLIMATE, 1.0},
 };
 #define NCOLS ((int)(sizeof(cols) / sizeof(cols[0])))
 
 static const char *ch_name[DRV_COUNT] = {
     "speed", "elevation_m", "lat", "lon", "heading_deg", "pack_v", "pack_a", "power_kw",
     "energy_kwh", "soc_pct", "air_temp_c", "pressure_kpa", "wind_u_mps", "wind_v_mps",
-    "wind_mps", "wind_dir_deg", "battery_temp_c", "motor_rpm", "aux_kw", "grade"};
+    "wind_mps", "wind_dir_deg", "battery_temp_c", "motor_rpm", "aux_kw", "cabin_temp_c",
+    "climate_on", "grade"};
 
 static int is_angle(int ch)
 {
@@ -248,12 +250,12 @@ static int parse_cell(const char *s, double *x)
     return (end != s && !*end && isfinite(*x)) ? 0 : -1;
 }
 
-int drive_parse(struct drive *dr, const char *text, size_t len, const char *name, char *err,
-                size_t errlen)
+int drive_parse(struct drive *dr, const char *text, size_t len, const char *name,
+                const struct drive_colmap *cmap, char *err, size_t errlen)
 {
     struct acc a;
     int map[MAX_FIELDS], ncol = 0, time_col = -1, line = 0, header = 0, rc = -1;
-    double time_scale = 1.0;
+    double time_scale = 1.0, mscale[MAX_FIELDS];
     size_t pos = 0, skipped = 0;
     char *buf = NULL;
     size_t bufcap = 0;
@@ -279,11 +281,22 @@ int drive_parse(struct drive *dr, const char *text, size_t len, const char *name
             /* the header: every name once; the time and speed columns must be there */
             int speed = 0;
             static const char *times[] = {"t_s", "mono_ns", "utc_s"};
+            char mapped[MAX_FIELDS][32];
             if (nf >= MAX_FIELDS) {
                 snprintf(err, errlen, "%s:%d: more than %d columns", name, line, MAX_FIELDS - 1);
                 goto out;
             }
             ncol = nf;
+            for (int i = 0; i < nf; i++) { /* a logger's own names read as the vocabulary's */
+                mscale[i] = 1.0;
+                for (int k = 0; cmap && k < cmap->n; k++)
+                    if (strcmp(f[i], cmap->e[k].theirs) == 0) {
+                        snprintf(mapped[i], sizeof(mapped[i]), "%s", cmap->e[k].ours);
+                        f[i] = mapped[i];
+                        mscale[i] = cmap->e[k].scale;
+                        break;
+                    }
+            }
             for (int i = 0; i < nf; i++) {
                 map[i] = -1;
                 for (int j = 0; j < i; j++)
@@ -307,7 +320,7 @@ int drive_parse(struct drive *dr, const char *text, size_t len, const char *name
                 for (int i = 0; i < nf; i++)
                     if (strcmp(f[i], times[t]) == 0) {
                         time_col = i;
-                        time_scale = t == 1 ? 1e-9 : 1.0;
+                        time_scale = (t == 1 ? 1e-9 : 1.0) * mscale[i];
                     }
             for (int i = 0; i < nf; i++)
                 if (map[i] < 0 && i != time_col && strcmp(f[i], "t_s") != 0 &&
@@ -351,7 +364,7 @@ int drive_parse(struct drive *dr, const char *text, size_t len, const char *name
                              cols[map[i]].name, f[i]);
                     goto out;
                 }
-                v[cols[map[i]].ch] = x * cols[map[i]].scale;
+                v[cols[map[i]].ch] = x * mscale[i] * cols[map[i]].scale;
             }
             if (push_row(&a, t * time_scale, v) != 0) {
                 snprintf(err, errlen, "%s:%d: %s", name, line, a.err);
@@ -381,6 +394,17 @@ out:
     return rc;
 }
 
+/* Whether x names a column of the vocabulary (the time columns too). */
+int drive_vocabulary_has(const char *x)
+{
+    if (!strcmp(x, "t_s") || !strcmp(x, "mono_ns") || !strcmp(x, "utc_s"))
+        return 1;
+    for (int k = 0; k < NCOLS; k++)
+        if (strcmp(x, cols[k].name) == 0)
+            return 1;
+    return 0;
+}
+
 /* The whole file (drive tables of a day fit; 2 GiB at most), or NULL with err set. */
 static char *read_text(const char *path, size_t *n, char *err, size_t len)
 {
@@ -390,7 +414,8 @@ static char *read_text(const char *path, size_t *n, char *err, size_t len)
     return text;
 }
 
-int drive_read_file(struct drive *dr, const char *path, char *err, size_t len)
+int drive_read_file(struct drive *dr, const char *path, const struct drive_colmap *map,
+                    char *err, size_t len)
 {
     size_t n;
     char *text = read_text(path, &n, err, len);
@@ -398,7 +423,7 @@ int drive_read_file(struct drive *dr, const char *path, char *err, size_t len)
     memset(dr, 0, sizeof(*dr));
     if (!text)
         return -1;
-    rc = drive_parse(dr, text, n, path, err, len);
+    rc = drive_parse(dr, text, n, path, map, err, len);
     free(text);
     return rc;
 }
@@ -781,6 +806,9 @@ int drive_finish(struct drive *dr, double min_s, char *err, size_t len)
     dr->m.air_density_kg_m3 = dr->rho;
     dr->m.battery_temp_c = dr->ch[DRV_BATT_T];
     dr->m.accessory_w = dr->aux_w;
+    dr->m.air_temp_c = dr->ch[DRV_AIR_T];
+    dr->m.cabin_temp_c = dr->ch[DRV_CABIN_T];
+    dr->m.climate_on = dr->ch[DRV_CLIMATE];
     return 0;
 nomem:
     snprintf(err, len, "%s: out of memory", dr->source);
@@ -843,7 +871,7 @@ int drive_load_route(const char *path, struct route_data *r, char *err, size_t l
         return -1;
     if (drive_is_table(text, n)) {
         struct drive dr;
-        rc = drive_parse(&dr, text, n, path, err, len);
+        rc = drive_parse(&dr, text, n, path, NULL, err, len);
         if (rc == 0) {
             rc = drive_to_route(&dr, r, err, len);
             drive_free(&dr);

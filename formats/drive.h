@@ -18,8 +18,11 @@
  *             the wind's velocity, the archive's) | wind_mps + wind_dir_deg (where the wind
  *             blows from, clockwise from north)
  *   other     motor_rpm (informational), aux_kw (the accessories, measured on their own)
+ *   climate   cabin_temp_c (the cabin's temperature), climate_on (nonzero: the climate system
+ *             runs; a second's mean is its share on)
  * Empty cells and "nan" are not measured; a column that never changes (a logger's zeros) is
- * not measured either. Unknown columns are listed once in `ignored`.
+ * not measured either. Unknown columns are listed once in `ignored`. A column map (struct
+ * drive_colmap) reads a logger's own names as the vocabulary's: "aux_kw = dcdc_lv_kw".
  *
  * Ownership: struct drive owns its arrays (drive_free); m points into them. */
 #ifndef EVTELEM_DRIVE_H
@@ -35,7 +38,7 @@
 enum drive_ch {
     DRV_SPEED, DRV_ELEV, DRV_LAT, DRV_LON, DRV_HEADING, DRV_PACK_V, DRV_PACK_A, DRV_POWER,
     DRV_ENERGY, DRV_SOC, DRV_AIR_T, DRV_PRESSURE, DRV_WIND_U, DRV_WIND_V, DRV_WIND,
-    DRV_WIND_DIR, DRV_BATT_T, DRV_RPM, DRV_AUX,
+    DRV_WIND_DIR, DRV_BATT_T, DRV_RPM, DRV_AUX, DRV_CABIN_T, DRV_CLIMATE,
     DRV_GRADE, /* the archive's grade (shadow mode's road), not in the CSV vocabulary */
     DRV_COUNT
 };
@@ -56,10 +59,41 @@ struct drive {
     struct ev_meas m;
 };
 
-/* Reads a drive-table CSV. Returns 0, or -1 with "file:line: why" in err. */
-int drive_read_file(struct drive *dr, const char *path, char *err, size_t len);
-int drive_parse(struct drive *dr, const char *text, size_t len, const char *name, char *err,
-                size_t errlen);
+/* A logger's own column names for the vocabulary's: each entry reads the header's column
+ * theirs as the vocabulary's ours, its values times scale (what makes them ours' unit: 0.001
+ * for a column in W where ours is in kW). */
+#define DRIVE_COLMAP_MAX 32
+struct drive_colmap {
+    int n;
+    struct drive_colmap_entry {
+        char ours[32], theirs[64];
+        double scale;
+    } e[DRIVE_COLMAP_MAX];
+};
+
+/* Parses a column map's lines "ours = theirs [scale]" ("#" comments and blank lines
+ * skipped), appending to map: ours a name of the vocabulary (the time columns too), theirs
+ * a header name, scale a finite nonzero number (default 1). E.g.
+ *     aux_kw = dcdc_lv_kw
+ *     aux_kw = dcdc_lv_w 0.001
+ *     battery_temp_c = batt_temp_min_c
+ * Errors "name:line: why" (line counted from first_line): an unknown or repeated ours, a
+ * theirs given twice, a bad scale, a syntax error. Returns 0 or -1. */
+int drive_colmap_parse(struct drive_colmap *map, const char *text, size_t len, const char *name,
+                       int first_line, char *err, size_t errlen);
+/* The map of a file (--columns FILE). */
+int drive_vocabulary_has(const char *name); /* a column name of the vocabulary */
+int drive_colmap_read(struct drive_colmap *map, const char *path, char *err, size_t len);
+/* The [columns] section of a profile file, when it has one (a preset name has none):
+ * returns 0 (map->n entries, maybe none) or -1 with "file:line: why". */
+int drive_colmap_profile(struct drive_colmap *map, const char *path, char *err, size_t len);
+
+/* Reads a drive-table CSV, its header through map (NULL: the vocabulary's names only).
+ * Returns 0, or -1 with "file:line: why" in err. */
+int drive_read_file(struct drive *dr, const char *path, const struct drive_colmap *map,
+                    char *err, size_t len);
+int drive_parse(struct drive *dr, const char *text, size_t len, const char *name,
+                const struct drive_colmap *map, char *err, size_t errlen);
 
 /* The archive's sample columns and the channels they fill (value x scale is SI), as
  * drive_read_db (pipeline/export.h) reads them; the central archive (fleet/residual_pg.c)

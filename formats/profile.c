@@ -166,6 +166,9 @@ static const struct key keys[] = {
     {"voltage_map", "dod", K_LIST, 5, 0, 1, 0},
     {"voltage_map", "c_rate", K_LIST, 6, 0, 1000, 0},
     {"voltage_map", "cell_v", K_ROW, 7, 0, 1000, 1},
+    {"calibration", "energy_interval_pct", K_DOUBLE, V(calib.energy_interval_pct), 0, 1000, 0},
+    {"calibration", "interval_level", K_DOUBLE, V(calib.interval_level), 0, 1, 1},
+    {"calibration", "drives", K_INT, V(calib.drives), 0, 100000, 0},
 };
 #define NKEYS ((int)(sizeof(keys) / sizeof(keys[0])))
 #define NACC 15
@@ -372,6 +375,8 @@ static int apply(void *ctx, int line, const char *section, const char *name, con
     struct loader *ld = ctx;
     int i = key_index(section, name);
 
+    if (i < 0 && strcmp(section, "columns") == 0)
+        return 0; /* a drive table's column map: the drive reader's (formats/drive.h) */
     if (i < 0) {
         int known_section = 0;
         for (int j = 0; j < NKEYS; j++)

@@ -1,7 +1,9 @@
 /* loop: the entry, ev_loop_analyze, stage by stage; its defaults; ev_loop_apply (see loop.h). */
-/* The stages' parts: loop_obs.c (runs, observations), loop_fit.c (normal equations, scores),
- * loop_select.c (selection), loop_guard.c (guard rails), loop_eval.c (exact runs, report). */
+/* The stages' parts: loop_obs.c (runs, observations), loop_fit.c (normal equations, the
+ * drives' own winds, scores), loop_select.c (selection), loop_guard.c (bounds, guard rails),
+ * loop_eval.c (exact runs, report), loop_interval.c (prediction intervals). */
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h> /* snprintf, for the reason text */
 #include <stdlib.h>
 #include <string.h>
@@ -26,6 +28,15 @@ void ev_loop_defaults(struct ev_loop_opts *o)
     o->max_effects = 3;
     o->switching = 1;
     o->effects = 0;
+    o->climate_set_c = 21.0;
+    o->interval_level = 0.8;
+    o->prior_interval_pct = (double)NAN;
+}
+
+int ev_loop_scope(int effect)
+{
+    return effect == EV_EFFECT_HEADWIND || effect == EV_EFFECT_CLIMATE ? EV_SCOPE_DRIVE
+                                                                        : EV_SCOPE_VEHICLE;
 }
 
 /* The analysis's work arrays, once per call, and the effects' neutral values. */
@@ -44,11 +55,17 @@ static int alloc_work(struct an *A, struct exact *X, const struct ev_vehicle *v,
     X->k_d = calloc(nd, sizeof(*X->k_d));
     X->whole0 = calloc(nd, sizeof(*X->whole0));
     X->whole1 = calloc(nd, sizeof(*X->whole1));
+    A->fitw = calloc(nd, sizeof(*A->fitw));
+    A->r1 = calloc(nd, sizeof(*A->r1));
+    A->wind = calloc(nd, sizeof(*A->wind));
     if (!A->vv || !A->w || !A->fit || !A->held || !X->eff_d || !X->k_d || !X->whole0 ||
-        !X->whole1)
+        !X->whole1 || !A->fitw || !A->r1 || !A->wind)
         return -1;
-    for (int e = 0; e < NPE; e++)
-        A->neutral[e] = e == EV_EFFECT_REGEN ? v->motor.regen_ratio : ev_effect_info(e)->neutral;
+    for (int c = 0; c < NPE; c++)
+        A->neutral[c] = c == EV_EFFECT_REGEN ? v->motor.regen_ratio
+                                             : ev_effect_info(loop_effect_of(c))->neutral;
+    /* pooled drives carry their own winds unless the vocabulary leaves the wind out */
+    A->dw_ok = A->lodo && (!o->effects || (o->effects & (1u << EV_EFFECT_HEADWIND)));
     return 0;
 }
 
@@ -93,6 +110,15 @@ static int observe(struct an *A, const struct ev_meas *drives, struct ev_loop_re
         w->p = w->s0 + n;
         w->s = w->p + n;
         rep->grade_clamped += ev_grade_clamped(w->sp, w->el, n, m->d.dt_s);
+        if (m->air_temp_c) { /* the climate's temperature difference, where the air is known */
+            w->dT = malloc(n * sizeof(double));
+            if (!w->dT)
+                return -1;
+            if (!loop_climate_dt(m, o->climate_set_c, w->dT)) {
+                free(w->dT);
+                w->dT = NULL;
+            }
+        }
         if (loop_make_obs(w, o, !A->lodo) != 0)
             return -1;
         w->y = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
@@ -131,13 +157,14 @@ static int too_few_to_fit(const struct an *A, struct ev_loop_report *rep)
     return 0;
 }
 
-/* An effect needs a signature (no regen without braking) and a place in the vocabulary. */
+/* An effect needs a signature (no regen without braking, no climate without temperatures)
+ * and a place in the vocabulary. */
 static void mark_usable(struct an *A)
 {
     const struct ev_loop_opts *o = A->o;
-    for (int e = 0; e < NPE; e++)
-        A->usable[e] = A->fit_all.G[e][e] > 1e-9 * (A->fit_all.yy + 1.0) &&
-                       (!o->effects || (o->effects & (1u << e)));
+    for (int c = 0; c < NPE; c++)
+        A->usable[c] = A->fit_all.G[c][c] > 1e-9 * (A->fit_all.yy + 1.0) &&
+                       (!o->effects || (o->effects & (1u << loop_effect_of(c))));
     A->usable[SW] = !o->effects || (o->effects & (1u << EV_EFFECT_ACCESSORY));
 }
 
@@ -177,31 +204,59 @@ static void capacity(struct an *A, struct ev_loop_report *rep, double *cap_facto
     if (!o->effects || (o->effects & (1u << EV_EFFECT_CAPACITY)))
         loop_capacity_candidate(A, &rep->cand[EV_EFFECT_CAPACITY], cap_factor);
     if (rep->cand[EV_EFFECT_CAPACITY].fitted) {
+        double x = rep->cand[EV_EFFECT_CAPACITY].value;
         rep->cand[EV_EFFECT_CAPACITY].heldout_energy_error_pct = rep->before.energy_error_pct;
         rep->cand[EV_EFFECT_CAPACITY].heldout_power_rmse_kw = rep->before.power_rmse_kw;
+        if (!(x >= 0.5 && x <= 1.5))
+            snprintf(rep->bound_of[EV_EFFECT_CAPACITY], sizeof(rep->bound_of[0]),
+                     "capacity = %.4g presses against its bound: %s (of the declared usable "
+                     "capacity)", x, x < 0.5 ? "at least 0.5" : "at most 1.5");
     }
 }
 
+/* The normal equations a set is fitted on: every drive's, or with the drives' own winds
+ * those with the winds eliminated. */
+static void fit_neq(const struct an *A, const struct cand_set *c, struct neq *out)
+{
+    if (c->dw)
+        loop_neq_dw(A, SIZE_MAX, out);
+    else
+        *out = A->fit_all;
+}
+
 /* Gauss-Newton on the full model: relinearise at the estimate twice. eff and the set's theta
- * move together; shift is how far they went from the linear values lin. */
+ * move together (and the drives' own winds, A->wind); shift is how far they went from the
+ * linear values lin. */
 static void refine(struct an *A, struct cand_set *chosen, struct ev_loop_effect *eff, int k,
                    const double *lin, double *shift)
 {
-    unsigned cols = 0;
+    unsigned cols = chosen->dw ? 1u << HW : 0u;
     /* only the chosen columns are refitted: only theirs are run (the switching load's is
      * the accessory's, cut to its range) */
     for (int i = 0; i < chosen->k; i++)
         cols |= 1u << (chosen->cols[i] == SW ? EV_EFFECT_ACCESSORY : chosen->cols[i]);
+    if (chosen->dw) {
+        double mu = loop_wind_mu(A, chosen, chosen->theta);
+        for (size_t d = 0; d < A->nd; d++)
+            A->wind[d] = loop_wind_of(A, d, chosen, chosen->theta, mu);
+    }
     for (int it = 0; it < 2; it++) {
         struct cand_set t = *chosen;
+        struct neq q;
         double th[MAX_SET], sse;
-        if (loop_linearise(A, eff, k, cols) != 0)
+        if (loop_linearise(A, eff, k, chosen->dw ? A->wind : NULL, cols) != 0)
             break;
         if (loop_has_col(chosen, SW))
             loop_sw_fill(A, chosen->sw_lo, chosen->sw_hi);
         loop_neq_build(A);
-        if (loop_neq_fit(&A->fit_all, t.cols, t.k, th, &sse, NULL) != 0)
+        fit_neq(A, chosen, &q);
+        if (loop_neq_fit(&q, t.cols, t.k, th, &sse, NULL) != 0)
             break;
+        if (chosen->dw) { /* the winds' steps with the properties' */
+            double mu = loop_wind_mu(A, chosen, th);
+            for (size_t d = 0; d < A->nd; d++)
+                A->wind[d] += loop_wind_of(A, d, chosen, th, mu);
+        }
         for (int i = 0; i < k; i++) {
             eff[i].value += th[i];
             chosen->theta[i] += th[i];
@@ -214,21 +269,35 @@ static void refine(struct an *A, struct cand_set *chosen, struct ev_loop_effect 
 /* Back to the declared linearisation for the standard errors (and the folds after), and
  * what each effect saves: the set without it. */
 static void standard_errors(struct an *A, const struct cand_set *chosen,
-                            struct ev_loop_effect *eff, int k)
+                            struct ev_loop_effect *eff, int k, double *wind_pm, double *wind_dbic)
 {
-    double inv[MAX_SET * MAX_SET], th[MAX_SET], sse, s2, ratio;
+    double inv[MAX_SET * MAX_SET], th[MAX_SET], sse, s2 = 1.0, ratio;
     struct cand_set t = *chosen;
+    struct neq q;
 
-    loop_linearise(A, NULL, 0, LOOP_ALL_COLS);
+    loop_linearise(A, NULL, 0, NULL, LOOP_ALL_COLS);
     if (loop_has_col(chosen, SW))
         loop_sw_fill(A, chosen->sw_lo, chosen->sw_hi);
     loop_neq_build(A);
     loop_score(A, &t);
-    ratio = (double)A->fit_all.n / t.n_eff;
-    if (loop_neq_fit(&A->fit_all, t.cols, t.k, th, &sse, inv) == 0) {
-        s2 = sse / (double)(A->fit_all.n > (size_t)k ? A->fit_all.n - (size_t)k : 1);
+    fit_neq(A, chosen, &q);
+    ratio = (double)q.n / t.n_eff;
+    if (loop_neq_fit(&q, t.cols, t.k, th, &sse, inv) == 0) {
+        size_t p = (size_t)t.params;
+        s2 = sse / (double)(q.n > p ? q.n - p : 1);
         for (int i = 0; i < k; i++)
             eff[i].plus_minus = sqrt(fmax(0.0, inv[i * k + i] * s2 * ratio));
+    }
+    if (chosen->dw) { /* each own wind's error (the properties held), as their RMS; and what
+                         the winds save */
+        struct cand_set r = t;
+        double sum = 0.0;
+        for (size_t d = 0; d < A->nd; d++)
+            sum += A->r1[d].c * s2 * ratio;
+        *wind_pm = A->nd_w ? sqrt(sum / (double)A->nd_w) : (double)NAN;
+        r.dw = 0;
+        r.params = t.k;
+        *wind_dbic = loop_score(A, &r) == 0 ? -loop_dbic(&t, &r) : 0.0;
     }
     for (int i = 0; i < k; i++) {
         struct cand_set r;
@@ -236,6 +305,7 @@ static void standard_errors(struct an *A, const struct cand_set *chosen,
         for (int j = 0; j < k; j++)
             if (j != i)
                 r.cols[r.k++] = chosen->cols[j];
+        r.dw = chosen->dw;
         r.params = chosen->params - (chosen->cols[i] == SW ? chosen->params - r.k : 1);
         if (loop_score(A, &r) == 0)
             eff[i].delta_bic = -loop_dbic(&t, &r);
@@ -252,7 +322,10 @@ static void ambiguity(const struct an *A, const struct cand_set *chosen,
         double bc = 0.0;
         for (int e = 0; e < NPE; e++) {
             double c;
-            if (e == col || loop_has_col(chosen, e) || !A->usable[e])
+            /* (a switching accessory is the accessory, not its look-alike; one wind for all
+             * days is no alternative to the car's property) */
+            if (e == col || loop_has_col(chosen, e) || !A->usable[e] ||
+                (col == SW && e == EV_EFFECT_ACCESSORY) || (A->dw_ok && e == HW))
                 continue;
             c = fabs(loop_cosine(&A->fit_all, col, e));
             if (c >= A->o->collinear && c > bc) {
@@ -261,14 +334,17 @@ static void ambiguity(const struct an *A, const struct cand_set *chosen,
             }
         }
         if (best == EV_EFFECT_NONE && k == 1 && col != SW) {
-            for (int e = 0; e < NPE; e++)
-                if (e != col && rep->cand[e].significant &&
-                    rep->cand[e].explained >= 0.9 * rep->cand[col].explained &&
+            const struct ev_candidate *cc = rep->cand;
+            for (int e = 0; e < NPE; e++) {
+                int ee = loop_effect_of(e);
+                if (e != col && cc[ee].significant && !(A->dw_ok && e == HW) &&
+                    cc[ee].explained >= 0.9 * cc[loop_effect_of(col)].explained &&
                     (best == EV_EFFECT_NONE ||
-                     rep->cand[e].delta_bic < rep->cand[best].delta_bic))
+                     cc[ee].delta_bic < cc[loop_effect_of(best)].delta_bic))
                     best = e;
+            }
         }
-        eff[i].ambiguous_with = best;
+        eff[i].ambiguous_with = best == EV_EFFECT_NONE ? EV_EFFECT_NONE : loop_effect_of(best);
     }
 }
 
@@ -291,17 +367,18 @@ static void rank(struct cand_set *chosen, struct ev_loop_effect *eff, double *sh
 }
 
 /* The selected set, refined on the full model, guarded and ranked, into the report with its
- * figures after. */
-static void name_chosen(struct an *A, struct exact *X, struct cand_set *chosen,
+ * figures after; the drives' own winds after the effects. Returns how many effects beside the
+ * winds are named (their runs are X's). */
+static int name_chosen(struct an *A, struct exact *X, struct cand_set *chosen,
                         struct ev_loop_report *rep, struct ev_loop_drive_report *per)
 {
     struct ev_loop_effect eff[EV_LOOP_MAX_EFFECTS];
-    double lin[MAX_SET], shift[MAX_SET] = {0};
+    double lin[MAX_SET], shift[MAX_SET] = {0}, wind_pm = (double)NAN, wind_dbic = 0.0;
     int k = loop_set_effects(A, chosen, chosen->theta, eff);
 
     memcpy(lin, chosen->theta, sizeof(lin));
     refine(A, chosen, eff, k, lin, shift);
-    standard_errors(A, chosen, eff, k);
+    standard_errors(A, chosen, eff, k, &wind_pm, &wind_dbic);
     /* guard: still physical after the refinement */
     if (!loop_physical(A, chosen)) {
         for (int i = 0; i < k; i++) /* fall back to the linear values */
@@ -309,7 +386,7 @@ static void name_chosen(struct an *A, struct exact *X, struct cand_set *chosen,
     }
     ambiguity(A, chosen, eff, k, rep);
     rank(chosen, eff, shift, k);
-    k = loop_guard_exact(A, X, chosen, eff, shift, k, rep);
+    k = k > 0 ? loop_guard_exact(A, X, chosen, eff, shift, k, rep) : 0;
     if (k > 0) {
         memcpy(rep->effects, eff, (size_t)k * sizeof(eff[0]));
         rep->n_effects = k;
@@ -317,6 +394,40 @@ static void name_chosen(struct an *A, struct exact *X, struct cand_set *chosen,
         for (size_t d = 0; d < A->nd; d++)
             per[d].after = loop_metrics_of(&X->whole1[d]);
     }
+    for (int i = 0; i < k; i++) /* the climate load each drive's weather gave it */
+        if (rep->effects[i].effect == EV_EFFECT_CLIMATE)
+            for (size_t d = 0; d < A->nd; d++) {
+                const struct dw *w = &A->w[d];
+                double sum = 0.0, cnt = 0.0;
+                for (size_t j = 0; w->dT && j < w->n; j++)
+                    if (loop_is_valid(w->m, j)) {
+                        sum += w->dT[j];
+                        cnt += 1.0;
+                    }
+                per[d].climate_kw = rep->effects[i].value * (cnt > 0.0 ? sum / cnt : 0.0);
+            }
+    if (chosen->dw && rep->n_effects < EV_LOOP_MAX_EFFECTS) {
+        /* the days' own winds: a condition of each drive, after the car's properties */
+        struct ev_loop_effect *e = &rep->effects[rep->n_effects++];
+        double ss = 0.0;
+        memset(e, 0, sizeof(*e));
+        for (size_t d = 0; d < A->nd; d++)
+            if (A->r1[d].c > 0.0) {
+                per[d].headwind_mps = A->wind[d];
+                ss += A->wind[d] * A->wind[d];
+            }
+        e->effect = EV_EFFECT_HEADWIND;
+        e->value = A->nd_w ? sqrt(ss / (double)A->nd_w) : 0.0;
+        e->plus_minus = wind_pm;
+        e->from_s = e->to_s = (double)NAN;
+        e->ambiguous_with = EV_EFFECT_NONE;
+        e->delta_bic = wind_dbic;
+        e->scope = EV_SCOPE_DRIVE;
+        e->per_drive = 1;
+        if (k == 0) /* only the winds: the predictions are the declared car's */
+            rep->reason[0] = '\0';
+    }
+    return k;
 }
 
 /* The capacity stands apart (it is judged on the SOC of the measured current): named after
@@ -333,6 +444,7 @@ static void name_capacity(double cap_factor, struct ev_loop_report *rep,
         c->from_s = c->to_s = (double)NAN;
         c->ambiguous_with = EV_EFFECT_NONE;
         c->delta_bic = -rep->cand[EV_EFFECT_CAPACITY].delta_bic;
+        c->scope = EV_SCOPE_VEHICLE;
         if (rep->n_effects == 1) {
             rep->after = rep->before;
             rep->after.soc_rmse_pct = rep->cand[EV_EFFECT_CAPACITY].heldout_soc_rmse_pct;
@@ -360,12 +472,16 @@ static void release(struct an *A, struct exact *X)
         free(w->J0);
         free(w->anc);
         free(w->anc_v);
+        free(w->dT);
     }
     free(A->w);
     free(A->vv);
     free(A->fit);
     free(A->held);
     free(A->sw_col);
+    free(A->fitw);
+    free(A->r1);
+    free(A->wind);
     free(X->eff_d);
     free(X->k_d);
     free(X->whole0);
@@ -391,6 +507,10 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
         rep->cand[e].effect = e;
         rep->cand[e].heldout_soc_rmse_pct = (double)NAN;
     }
+    rep->interval_level = o->interval_level;
+    rep->calib_interval_pct = (double)NAN;
+    for (size_t d = 0; d < nd; d++)
+        per[d].energy_interval_pct = per[d].headwind_mps = per[d].climate_kw = (double)NAN;
     if (nd < 1 || nd > 1000 || ev_derive(v, &d0) != 0)
         return -1;
     if (alloc_work(&A, &X, v, o, nd) != 0)
@@ -405,7 +525,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     if (!A.sw_col)
         goto out;
     loop_bounds(&A, v_mean);
-    if (loop_declare(&A) != 0 || loop_linearise(&A, NULL, 0, LOOP_ALL_COLS) != 0)
+    if (loop_declare(&A) != 0 || loop_linearise(&A, NULL, 0, NULL, LOOP_ALL_COLS) != 0)
         goto out;
     too_few = too_few_to_fit(&A, rep);
     loop_neq_build(&A);
@@ -416,6 +536,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     before(&A, &X, rep, per);
     if (too_few) {
         after_is_before(rep, per, nd);
+        loop_intervals(&A, &X, rep, per);
         rc = 0;
         goto out;
     }
@@ -424,12 +545,15 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     loop_candidates(&A, rep, X.eff_d, X.k_d);
     capacity(&A, rep, &cap_factor);
     loop_select_set(&A, &chosen, rep->reason, sizeof(rep->reason));
-    if (chosen.k > 0)
-        name_chosen(&A, &X, &chosen, rep, per);
-    name_capacity(cap_factor, rep, per, nd);
-    if (rep->n_effects == 0)
+    if (!(chosen.k > 0 || chosen.dw) || name_chosen(&A, &X, &chosen, rep, per) == 0) {
+        /* no effect beside the days' winds: the predictions are the declared car's */
         after_is_before(rep, per, nd);
+        for (size_t d = 0; d < nd; d++)
+            X.k_d[d] = 0;
+    }
+    name_capacity(cap_factor, rep, per, nd);
     rep->chosen = rep->n_effects > 0 ? rep->effects[0].effect : EV_EFFECT_NONE;
+    loop_intervals(&A, &X, rep, per);
     rc = 0;
 out:
     release(&A, &X);
@@ -442,6 +566,8 @@ void ev_loop_apply(struct ev_vehicle *v, const struct ev_loop_report *rep,
     for (int i = 0; i < rep->n_effects; i++) {
         const struct ev_loop_effect *e = &rep->effects[i];
         double value = e->value;
+        if (e->scope != EV_SCOPE_VEHICLE) /* a day's wind or climate is not the car's */
+            continue;
         if (isfinite(e->from_s) || isfinite(e->to_s)) {
             /* a switching load as its share of the drive it was found on */
             const struct ev_meas *m = e->drive < n ? &drives[e->drive] : NULL;

@@ -13,6 +13,15 @@
  * nearly collinear are reported as ambiguous, never split. The chosen set is then refined by
  * Gauss-Newton on the full model and every figure is from exact runs.
  *
+ * Two kinds of effect (issue 21): the car's properties (mass, rolling, drag_area, drivetrain,
+ * regen, capacity, a constant accessory load), one value for every drive, which a calibrated
+ * profile carries; and the day's conditions (a wind along the travel, a climate load that
+ * follows the air temperature), which belong to each drive and never go into a profile.
+ * Pooled drives carry a wind of their own each (the days' winds averaging to none), and a
+ * held-out drive is judged after its own wind. Every value is bounded relative to the declared
+ * car; a fit that presses against a bound is not named. Every drive's predicted energy comes
+ * with an interval from the held-out spread.
+ *
  * Pure: numbers in, numbers out; allocates its work arrays once per call. */
 #ifndef EVTELEM_LOOP_H
 #define EVTELEM_LOOP_H
@@ -22,7 +31,7 @@
 #include "residual.h"
 #include "vehicle.h"
 
-#define EV_LOOP_MAX_EFFECTS 4 /* three power effects and the capacity */
+#define EV_LOOP_MAX_EFFECTS 6 /* three power effects, the drives' winds, the capacity */
 
 /* A measured drive with every channel. d holds speed, elevation, power, SOC and current
  * (residual.h: NULL where not measured); the rest are NULL when not measured, and inside an
@@ -35,6 +44,9 @@ struct ev_meas {
     const double *air_density_kg_m3; /* from the air temperature and pressure */
     const double *battery_temp_c;    /* the pack's temperature (ch. 3 Eq. 10) */
     const double *accessory_w;       /* the accessories' measured draw */
+    const double *air_temp_c;        /* ambient, for the climate load */
+    const double *cabin_temp_c;      /* the cabin's, where logged (else the set temperature) */
+    const double *climate_on;        /* the climate system on (nonzero) or off (0) */
     int road_as_given;               /* 1: elevation_m is already a conditioned profile (the
                                         archive's own grade, integrated): no second smoothing */
 };
@@ -50,6 +62,10 @@ struct ev_loop_opts {
     int switching;          /* 1: look for a load that switches (single drive) */
     unsigned effects;       /* the vocabulary to consider, bit (1 << EV_EFFECT_*); 0 = all
                                (on a chassis dyno, e.g., no wind and no road to vary) */
+    double climate_set_c;   /* the cabin's set temperature where none is logged: 21 degC */
+    double interval_level;  /* the prediction intervals' level: 0.8 */
+    double prior_interval_pct; /* a calibration's interval (its profile's [calibration]) for
+                                  drives the analysis itself cannot spread: NAN = none */
 };
 void ev_loop_defaults(struct ev_loop_opts *o);
 
@@ -63,7 +79,13 @@ struct ev_loop_effect {
     size_t drive;           /* the drive a switching load was found on */
     int ambiguous_with;     /* an effect with a nearly collinear signature, or EV_EFFECT_NONE */
     double delta_bic;       /* the BIC it saves (what dropping it would cost) */
+    int scope;              /* EV_SCOPE_VEHICLE (the car's, applied) or EV_SCOPE_DRIVE */
+    int per_drive;          /* 1: a value for each drive (ev_loop_drive_report.headwind_mps);
+                               value is then their RMS */
 };
+enum { EV_SCOPE_VEHICLE, EV_SCOPE_DRIVE };
+/* The scope of an effect: the day's conditions (headwind, climate) are the drive's. */
+int ev_loop_scope(int effect);
 
 struct ev_loop_metrics {
     double energy_error_pct; /* (predicted - measured) / measured; measured: the battery's,
@@ -79,6 +101,10 @@ struct ev_loop_drive_report {
                                              predicted for it (with 3+ drives, from the
                                              others' fit) */
     double energy_measured_kwh, energy_model_kwh;
+    double energy_interval_pct; /* the prediction's interval (after): |energy error| within it
+                                   at the report's interval_level; NAN when none */
+    double headwind_mps;     /* the drive's own wind when the drives' winds are named, NAN */
+    double climate_kw;       /* the named climate load's mean over the drive [kW], NAN */
 };
 
 struct ev_loop_report {
@@ -94,6 +120,18 @@ struct ev_loop_report {
     double residual_mean_kw, residual_sd_kw;   /* declared model, all drives */
     double corr[EV_SIG_COUNT];                 /* of the residual, first drive */
     size_t grade_clamped;    /* steps of the conditioned roads still at the grade clamp */
+    char bound_of[EV_EFFECT_COUNT][160]; /* a candidate that presses against its physical
+                                            bound: which bound ("" inside) */
+    double interval_level;   /* of every energy_interval_pct */
+    int interval_method;     /* EV_INTERVAL_* */
+    double calib_interval_pct; /* what a profile calibrated on these drives predicts within
+                                  (the held-out drives' spread, all drives): NAN, or with 3+ */
+};
+enum {
+    EV_INTERVAL_NONE,
+    EV_INTERVAL_HELDOUT_DRIVES, /* the other drives' held-out errors (leave one drive out) */
+    EV_INTERVAL_PROFILE,        /* the profile's calibration (prior_interval_pct) */
+    EV_INTERVAL_BLOCKS          /* the drive's own held-out part: its bias and its blocks' spread */
 };
 
 /* Runs the analysis on n drives (1 .. 1000). rep and per_drive (n entries) are filled.
@@ -109,8 +147,9 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
 int ev_loop_shadow(const struct ev_vehicle *v, const struct ev_meas *m,
                    const struct ev_loop_effect *eff, int k, double *p_w, double *soc);
 
-/* Writes every effect into the vehicle (ev_effect_apply); a switching load as its average
- * over the drives it was found on (its share of their time). */
+/* Writes every effect of the car (scope EV_SCOPE_VEHICLE) into the vehicle (ev_effect_apply);
+ * a switching load as its average over the drives it was found on (its share of their time).
+ * The day's conditions (wind, climate) are never written. */
 void ev_loop_apply(struct ev_vehicle *v, const struct ev_loop_report *rep,
                    const struct ev_meas *drives, size_t n);
 

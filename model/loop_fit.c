@@ -1,5 +1,6 @@
 /* loop_fit: the normal equations of the observations, and a candidate set's fit and score. */
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "loop.h"
@@ -139,13 +140,13 @@ double loop_value_of(const struct an *A, int col, double theta)
 /* Lag-1 autocorrelation of the fitting part's leftover: the share of independent blocks. */
 static double neff_ratio(const struct an *A, const struct cand_set *c)
 {
-    double s0 = 0.0, s1 = 0.0, r;
+    double s0 = 0.0, s1 = 0.0, r, mu = c->dw ? loop_wind_mu(A, c, c->theta) : 0.0;
     for (size_t d = 0; d < A->nd; d++) {
         const struct dw *w = &A->w[d];
-        double prev = 0.0;
+        double prev = 0.0, wd = c->dw ? loop_wind_of(A, d, c, c->theta, mu) : 0.0;
         int have = 0;
         for (size_t k = 0; k < w->nobs; k++) {
-            double res = w->y[k];
+            double res = w->y[k] - wd * w->J[(size_t)HW * w->nobs + k];
             if (w->part[k] != 0)
                 continue;
             for (int i = 0; i < c->k; i++) {
@@ -178,10 +179,32 @@ void loop_sw_fill(struct an *A, size_t lo, size_t hi)
     A->sw_hi = hi;
 }
 
-/* Rebuilds the normal equations (the switching column changes with its range). */
+/* A drive's own wind eliminated from q: its Schur complement on column HW into out and what
+ * the winds' constraint needs into r (struct r1); q unchanged without a wind signature. */
+static void wind_eliminate(const struct neq *q, struct neq *out, struct r1 *r)
+{
+    double u = q->G[HW][HW];
+    *out = *q;
+    memset(r, 0, sizeof(*r));
+    if (!(u > 1e-12 * (q->yy + 1.0)))
+        return;
+    for (int a = 0; a < NCOL; a++) {
+        for (int b = 0; b < NCOL; b++)
+            out->G[a][b] -= q->G[a][HW] * q->G[HW][b] / u;
+        out->g[a] -= q->G[a][HW] * q->g[HW] / u;
+        r->a[a] = q->G[HW][a] / u;
+    }
+    out->yy -= q->g[HW] * q->g[HW] / u;
+    r->b = q->g[HW] / u;
+    r->c = 1.0 / u;
+}
+
+/* Rebuilds the normal equations (the switching column changes with its range), and with the
+ * drives' own winds each drive's with its wind eliminated. */
 void loop_neq_build(struct an *A)
 {
     memset(&A->fit_all, 0, sizeof(A->fit_all));
+    A->nd_w = 0;
     for (size_t d = 0; d < A->nd; d++) {
         memset(&A->fit[d], 0, sizeof(A->fit[d]));
         memset(&A->held[d], 0, sizeof(A->held[d]));
@@ -189,7 +212,67 @@ void loop_neq_build(struct an *A)
         if (!A->lodo)
             neq_add(&A->held[d], &A->w[d], 1, d == 0 ? A->sw_col : NULL);
         loop_neq_sum(&A->fit_all, &A->fit_all, &A->fit[d], 1.0);
+        if (A->dw_ok) {
+            wind_eliminate(&A->fit[d], &A->fitw[d], &A->r1[d]);
+            A->nd_w += A->r1[d].c > 0.0;
+        }
     }
+}
+
+/* The normal equations of every drive but skip (SIZE_MAX: all) with each drive's own wind
+ * eliminated under the constraint that the winds average to none (equal weights: each day's
+ * wind is one draw of the weather); what they share is left to the car's properties. With
+ * r1's sums A = sum a, B = sum b, C = sum c, the constraint adds (B - A.theta)^2 / C to the
+ * drives' own-wind SSE: G += A A' / C, g += A B / C, yy += B^2 / C. */
+void loop_neq_dw(const struct an *A, size_t skip, struct neq *out)
+{
+    struct r1 t;
+    memset(out, 0, sizeof(*out));
+    memset(&t, 0, sizeof(t));
+    for (size_t d = 0; d < A->nd; d++) {
+        if (d == skip)
+            continue;
+        loop_neq_sum(out, out, &A->fitw[d], 1.0);
+        for (int a = 0; a < NCOL; a++)
+            t.a[a] += A->r1[d].a[a];
+        t.b += A->r1[d].b;
+        t.c += A->r1[d].c;
+    }
+    if (!(t.c > 0.0))
+        return;
+    for (int a = 0; a < NCOL; a++) {
+        for (int b = 0; b < NCOL; b++)
+            out->G[a][b] += t.a[a] * t.a[b] / t.c;
+        out->g[a] += t.a[a] * t.b / t.c;
+    }
+    out->yy += t.b * t.b / t.c;
+}
+
+/* The winds' Lagrange multiplier for the set c at theta (all drives): (B - A.theta) / C. */
+double loop_wind_mu(const struct an *A, const struct cand_set *c, const double *theta)
+{
+    double num = 0.0, den = 0.0;
+    for (size_t d = 0; d < A->nd; d++) {
+        num += A->r1[d].b;
+        for (int i = 0; i < c->k; i++)
+            num -= A->r1[d].a[c->cols[i]] * theta[i];
+        den += A->r1[d].c;
+    }
+    return den > 0.0 ? num / den : 0.0;
+}
+
+/* Drive d's own wind for the set c at theta [m/s]: its free fit less its share of the
+ * constraint (mu = 0: a held-out drive's own, free). */
+double loop_wind_of(const struct an *A, size_t d, const struct cand_set *c, const double *theta,
+                    double mu)
+{
+    const struct r1 *r = &A->r1[d];
+    double w = r->b - mu * r->c;
+    if (!(r->c > 0.0))
+        return 0.0;
+    for (int i = 0; i < c->k; i++)
+        w -= r->a[c->cols[i]] * theta[i];
+    return w;
 }
 
 /* What theta leaves of the summed residual on q [kW]: the part's bias. */
@@ -201,22 +284,42 @@ static double neq_bias(const struct neq *q, const int *cols, int k, const double
     return b;
 }
 
-/* Fits and scores a set: theta on the fitting part, SSE there and held out. */
+/* Fits and scores a set: theta on the fitting part, SSE there and held out. With the drives'
+ * own winds allowed (A->dw_ok), a held-out drive is judged after its own wind: the car's
+ * properties from the others must predict it, the day's wind is its own. */
 int loop_score(struct an *A, struct cand_set *c)
 {
     double sse_held = 0.0;
-    if (loop_neq_fit(&A->fit_all, c->cols, c->k, c->theta, &c->sse_fit, NULL) != 0)
+    struct neq all_w;
+    const struct neq *all = &A->fit_all;
+    if (c->dw) {
+        loop_neq_dw(A, SIZE_MAX, &all_w);
+        all = &all_w;
+    }
+    if (loop_neq_fit(all, c->cols, c->k, c->theta, &c->sse_fit, NULL) != 0)
         return -1;
     c->bias_held = c->meas_held = 0.0;
     for (size_t d = 0; d < A->nd; d++) {
         if (A->lodo) {
             struct neq rest;
-            double th[MAX_SET], s;
-            loop_neq_sum(&rest, &A->fit_all, &A->fit[d], -1.0);
+            double th[MAX_SET + 1], s;
+            if (c->dw)
+                loop_neq_dw(A, d, &rest);
+            else
+                loop_neq_sum(&rest, &A->fit_all, &A->fit[d], -1.0);
             if (loop_neq_fit(&rest, c->cols, c->k, th, &s, NULL) != 0)
                 return -1;
-            sse_held += neq_sse(&A->fit[d], c->cols, c->k, th);
-            c->bias_held += fabs(neq_bias(&A->fit[d], c->cols, c->k, th));
+            if (A->dw_ok && A->r1[d].c > 0.0) {
+                int cw[MAX_SET + 1];
+                memcpy(cw, c->cols, (size_t)c->k * sizeof(int));
+                cw[c->k] = HW;
+                th[c->k] = loop_wind_of(A, d, c, th, 0.0);
+                sse_held += neq_sse(&A->fitw[d], c->cols, c->k, th);
+                c->bias_held += fabs(neq_bias(&A->fit[d], cw, c->k + 1, th));
+            } else {
+                sse_held += neq_sse(&A->fit[d], c->cols, c->k, th);
+                c->bias_held += fabs(neq_bias(&A->fit[d], c->cols, c->k, th));
+            }
             c->meas_held += fabs(A->fit[d].s_m);
         } else {
             sse_held += neq_sse(&A->held[d], c->cols, c->k, c->theta);
@@ -230,7 +333,7 @@ int loop_score(struct an *A, struct cand_set *c)
         size_t nh = 0;
         for (size_t d = 0; d < A->nd; d++)
             nh += A->lodo ? A->fit[d].n : A->held[d].n;
-        c->n_eff = (double)A->fit_all.n * ratio;
+        c->n_eff = (double)all->n * ratio;
         c->n_eff_held = (double)nh * ratio;
     }
     if (c->n_eff < 3.0)

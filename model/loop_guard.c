@@ -1,5 +1,6 @@
 /* loop_guard: the guard rails (physical bounds, exact runs) and the capacity's candidate. */
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h> /* snprintf, for the reason text */
 #include <string.h>
 
@@ -12,7 +13,10 @@
 #include "sim.h"
 #include "units.h"
 
-/* Physical bounds of each effect for this vehicle (issue 13's guard rails). */
+/* Physical bounds of each effect relative to the declared car (issue 21; docs/residual.md
+ * gives each its reason): a fit that needs more than this is not the declared car with an
+ * effect, it is another car or a fault, and is not named. Indexed by column (SW: the
+ * accessory's). decl[] keeps the declared figure each bound is relative to. */
 void loop_bounds(struct an *A, double v_mean)
 {
     const struct ev_vehicle *v = A->v;
@@ -28,7 +32,7 @@ void loop_bounds(struct an *A, double v_mean)
                      : v->body.crr * mass * EV_G_MPS2;
         cda = (v->aero_model == EV_AERO_ADVANCED ? v->aero.a_d : v->body.cd) * v->body.frontal_area_m2;
     }
-    /* the best efficiency anywhere in the chain: a factor may not lift it above 1 */
+    /* the best efficiency anywhere in the chain, battery to wheels */
     eta = ev_drivetrain_efficiency(&v->drivetrain);
     if (v->motor.use_map && v->motor.eff_map.nx > 0) {
         double best = 0.0;
@@ -39,30 +43,91 @@ void loop_bounds(struct an *A, double v_mean)
     } else {
         eta *= v->motor.efficiency;
     }
-    A->lo_b[EV_EFFECT_ACCESSORY] = -v->accessory_w / 1000.0 - 0.1; /* not below no load */
-    A->hi_b[EV_EFFECT_ACCESSORY] = 50.0;
-    A->lo_b[EV_EFFECT_MASS] = -0.9 * mass;
-    A->hi_b[EV_EFFECT_MASS] = 3.0 * mass;
-    A->lo_b[EV_EFFECT_HEADWIND] = -25.0;
-    A->hi_b[EV_EFFECT_HEADWIND] = 25.0;
-    A->lo_b[EV_EFFECT_ROLLING] = -f_roll;
-    A->hi_b[EV_EFFECT_ROLLING] = 10.0 * f_roll + 500.0;
-    A->lo_b[EV_EFFECT_DRAG_AREA] = -cda;
-    A->hi_b[EV_EFFECT_DRAG_AREA] = 3.0 * cda + 1.0;
-    A->lo_b[EV_EFFECT_DRIVETRAIN] = 0.5;
-    A->hi_b[EV_EFFECT_DRIVETRAIN] = eta > 0.0 ? fmin(1.5, 1.0 / eta) : 1.5;
+    A->decl[EV_EFFECT_ACCESSORY] = v->accessory_w / 1000.0;
+    A->lo_b[EV_EFFECT_ACCESSORY] = -v->accessory_w / 1000.0; /* not below no load */
+    A->hi_b[EV_EFFECT_ACCESSORY] = BOUND_ACCESSORY_KW;
+    A->decl[EV_EFFECT_MASS] = mass;
+    A->lo_b[EV_EFFECT_MASS] = -BOUND_MASS_LESS * mass;
+    A->hi_b[EV_EFFECT_MASS] = BOUND_MASS_MORE * mass;
+    A->decl[HW] = 0.0;
+    A->lo_b[HW] = -BOUND_WIND_MPS;
+    A->hi_b[HW] = BOUND_WIND_MPS;
+    A->decl[EV_EFFECT_ROLLING] = f_roll;
+    A->lo_b[EV_EFFECT_ROLLING] = -BOUND_ROAD_LOAD * f_roll;
+    A->hi_b[EV_EFFECT_ROLLING] = BOUND_ROAD_LOAD * f_roll;
+    A->decl[EV_EFFECT_DRAG_AREA] = cda;
+    A->lo_b[EV_EFFECT_DRAG_AREA] = -BOUND_ROAD_LOAD * cda;
+    A->hi_b[EV_EFFECT_DRAG_AREA] = BOUND_ROAD_LOAD * cda;
+    A->decl[EV_EFFECT_DRIVETRAIN] = eta;
+    A->lo_b[EV_EFFECT_DRIVETRAIN] = BOUND_DRIVETRAIN_LO;
+    A->hi_b[EV_EFFECT_DRIVETRAIN] = eta > 0.0 ? BOUND_WHEEL_ETA / eta : 1.0;
+    A->decl[EV_EFFECT_REGEN] = v->motor.regen_ratio;
     A->lo_b[EV_EFFECT_REGEN] = 0.0;
     A->hi_b[EV_EFFECT_REGEN] = 1.0;
+    A->decl[CL] = 0.0;
+    A->lo_b[CL] = 0.0; /* a climate system draws power, it never gives it */
+    A->hi_b[CL] = BOUND_CLIMATE_KW_PER_K;
+    A->decl[SW] = A->decl[EV_EFFECT_ACCESSORY];
+    A->lo_b[SW] = A->lo_b[EV_EFFECT_ACCESSORY];
+    A->hi_b[SW] = A->hi_b[EV_EFFECT_ACCESSORY];
 }
 
-/* Whether every value of c is inside its effect's physical bounds (loop_bounds). */
+/* Which bound col's value x presses against, in words, into buf. */
+void loop_bound_text(const struct an *A, int col, double x, char *buf, size_t len)
+{
+    const struct ev_effect_info *ei = ev_effect_info(loop_effect_of(col));
+    const char *side = x < A->lo_b[col] ? "at least" : "at most";
+    double b = x < A->lo_b[col] ? A->lo_b[col] : A->hi_b[col];
+    switch (col) {
+    case EV_EFFECT_MASS:
+        snprintf(buf, len, "%s = %.4g %s presses against its bound: %s %+.4g kg (%s of the "
+                 "declared %.4g kg)", ei->name, x, ei->unit, side, b,
+                 x < 0.0 ? "-30 %" : "+100 %", A->decl[col]);
+        break;
+    case EV_EFFECT_ROLLING:
+    case EV_EFFECT_DRAG_AREA:
+        snprintf(buf, len, "%s = %.4g %s presses against its bound: %s %+.4g %s (%+.0f %% of "
+                 "the declared %s, %.4g %s)", ei->name, x, ei->unit, side, b, ei->unit,
+                 (x < 0.0 ? -100.0 : 100.0) * BOUND_ROAD_LOAD,
+                 col == EV_EFFECT_ROLLING ? "rolling force at the mean speed" : "C_D A",
+                 A->decl[col], ei->unit);
+        break;
+    case EV_EFFECT_DRIVETRAIN:
+        if (x > A->hi_b[col])
+            snprintf(buf, len, "%s = %.4g presses against its bound: at most %.4g (the "
+                     "declared chain's best %.3f would pass %.2f to the wheels)", ei->name, x,
+                     b, A->decl[col], BOUND_WHEEL_ETA);
+        else
+            snprintf(buf, len, "%s = %.4g presses against its bound: at least %.4g of the "
+                     "declared efficiency", ei->name, x, b);
+        break;
+    case EV_EFFECT_ACCESSORY:
+    case SW:
+        snprintf(buf, len, "%s = %.4g kW presses against its bound: %s %+.4g kW (%s)", ei->name,
+                 x, side, b, x < 0.0 ? "no load at all" : "beyond any accessory");
+        break;
+    default:
+        snprintf(buf, len, "%s = %.4g %s presses against its bound: %s %.4g %s", ei->name, x,
+                 ei->unit, side, b, ei->unit);
+        break;
+    }
+}
+
+/* Whether every value of c is inside its physical bounds (loop_bounds), each drive's own wind
+ * too. */
 int loop_physical(const struct an *A, const struct cand_set *c)
 {
     for (int i = 0; i < c->k; i++) {
-        int e = c->cols[i] == SW ? EV_EFFECT_ACCESSORY : c->cols[i];
-        double x = loop_value_of(A, c->cols[i], c->theta[i]);
-        if (!(x >= A->lo_b[e] && x <= A->hi_b[e]))
+        int col = c->cols[i];
+        double x = loop_value_of(A, col, c->theta[i]);
+        if (!(x >= A->lo_b[col] && x <= A->hi_b[col]))
             return 0;
+    }
+    if (c->dw) {
+        double mu = loop_wind_mu(A, c, c->theta);
+        for (size_t d = 0; d < A->nd; d++)
+            if (!(fabs(loop_wind_of(A, d, c, c->theta, mu)) <= A->hi_b[HW]))
+                return 0;
     }
     return 1;
 }
@@ -77,10 +142,14 @@ int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chose
         for (size_t d = 0; d < A->nd; d++) {
             memcpy(X->eff_d[d], eff, (size_t)k * sizeof(eff[0]));
             X->k_d[d] = k;
-            if (A->lodo) { /* each drive predicted from the others' fit */
+            if (A->lodo) { /* each drive predicted from the others' fit (its own wind: none,
+                              it is not known before the drive) */
                 struct neq rest;
                 double th[MAX_SET], sse;
-                loop_neq_sum(&rest, &A->fit_all, &A->fit[d], -1.0);
+                if (chosen->dw)
+                    loop_neq_dw(A, d, &rest);
+                else
+                    loop_neq_sum(&rest, &A->fit_all, &A->fit[d], -1.0);
                 if (loop_neq_fit(&rest, chosen->cols, k, th, &sse, NULL) == 0)
                     for (int i = 0; i < k; i++)
                         X->eff_d[d][i].value =
@@ -105,7 +174,12 @@ int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chose
         k--;
         {
             double th[MAX_SET], sse;
-            if (loop_neq_fit(&A->fit_all, chosen->cols, k, th, &sse, NULL) == 0)
+            struct neq all;
+            if (chosen->dw)
+                loop_neq_dw(A, SIZE_MAX, &all);
+            else
+                all = A->fit_all;
+            if (loop_neq_fit(&all, chosen->cols, k, th, &sse, NULL) == 0)
                 for (int i = 0; i < k; i++) {
                     eff[i].value = loop_value_of(A, chosen->cols[i], th[i]);
                     shift[i] = 0.0;

@@ -13,18 +13,23 @@
 
 /* --- the shadow run --- */
 
-/* Runs v over the prepared road (sp, el) of m with k effects; p (W, NAN in gaps) and soc. */
+/* Runs v over the prepared road (sp, el) of m with k effects; p (W, NAN in gaps) and soc. A
+ * climate load draws its kW per kelvin of each sample's dT (loop_climate_dt; NULL: none). */
 int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev_meas *m,
-             const double *sp, const double *el, const struct ev_loop_effect *eff, int k,
-             double *p, double *soc)
+             const double *sp, const double *el, const double *dT,
+             const struct ev_loop_effect *eff, int k, double *p, double *soc)
 {
     struct ev_derived d;
     struct ev_state s;
     struct ev_step_in base, in;
     struct ev_step_out out;
     size_t n = m->d.n;
-    double soc0 = (double)NAN;
+    double soc0 = (double)NAN, climate_kw_per_k = 0.0;
     int resume = 1;
+
+    for (int j = 0; dT && j < k; j++)
+        if (eff[j].effect == EV_EFFECT_CLIMATE)
+            climate_kw_per_k += eff[j].value;
 
     *vv = *v0;
     for (size_t i = 0; m->d.soc && i < n && !isfinite(soc0); i++)
@@ -75,6 +80,8 @@ int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev
             in.wind_mps = m->wind_mps[i];
             in.wind_angle_rad = m->wind_angle_rad[i];
         }
+        if (climate_kw_per_k != 0.0)
+            in.accessory_w += climate_kw_per_k * 1000.0 * dT[i];
         if (m->air_density_kg_m3 && isfinite(m->air_density_kg_m3[i]))
             in.air_density_kg_m3 = m->air_density_kg_m3[i];
         if (m->battery_temp_c && isfinite(m->battery_temp_c[i]))
@@ -126,15 +133,36 @@ int loop_prepare(const struct ev_meas *m, double *sp, double *el)
     return 0;
 }
 
+/* The climate's temperature difference of each sample: |cabin - air| where the cabin is
+ * logged, else |set_c - air| (heating below the set temperature, cooling above), 0 where the
+ * climate is logged off or the air is not known. Returns 1 if any sample has one, else 0. */
+int loop_climate_dt(const struct ev_meas *m, double set_c, double *dT)
+{
+    int any = 0;
+    for (size_t i = 0; i < m->d.n; i++) {
+        double air = m->air_temp_c ? m->air_temp_c[i] : (double)NAN;
+        double cabin = m->cabin_temp_c && isfinite(m->cabin_temp_c[i]) ? m->cabin_temp_c[i] : set_c;
+        int on = !m->climate_on || !isfinite(m->climate_on[i]) || m->climate_on[i] != 0.0;
+        dT[i] = on && isfinite(air) ? fabs(cabin - air) : 0.0;
+        any |= dT[i] > 0.0;
+    }
+    return any;
+}
+
 int ev_loop_shadow(const struct ev_vehicle *v, const struct ev_meas *m,
                    const struct ev_loop_effect *eff, int k, double *p_w, double *soc)
 {
+    struct ev_loop_opts o;
     size_t n = m->d.n;
-    double *buf = malloc(2 * (n ? n : 1) * sizeof(double));
+    double *buf = malloc(3 * (n ? n : 1) * sizeof(double));
     struct ev_vehicle *vv = malloc(sizeof(*vv));
     int rc = -1;
-    if (buf && vv && loop_prepare(m, buf, buf + n) == 0)
-        rc = loop_run(v, vv, m, buf, buf + n, eff, k, p_w, soc);
+    ev_loop_defaults(&o);
+    if (buf && vv && loop_prepare(m, buf, buf + n) == 0) {
+        double *dT = buf + 2 * n;
+        rc = loop_run(v, vv, m, buf, buf + n, loop_climate_dt(m, o.climate_set_c, dT) ? dT : NULL,
+                      eff, k, p_w, soc);
+    }
     free(buf);
     free(vv);
     return rc;
@@ -290,7 +318,7 @@ void loop_metrics_add(const struct dw *w, const double *p, const double *soc, si
     }
     if (w->soc_only) {
         /* the SOC-implied energy between the first and the last step of each stretch
-         * without a gap inside the range, against the model's over the same seconds */
+         * without a gap inside the range, against the model's SOC over the same seconds */
         size_t j = 0;
         while (j < w->n_anc) {
             size_t f = j, l = j;
@@ -308,8 +336,10 @@ void loop_metrics_add(const struct dw *w, const double *p, const double *soc, si
                 l++;
             }
             if (l > f) {
-                for (size_t i = w->anc[f]; i < w->anc[l]; i++)
-                    e += p[i] * dt / 3.6e6;
+                /* one yardstick: the model's SOC at the same two steps through the same
+                 * conversion, so a model whose SOC tracks the log reads about 0 % */
+                size_t af = w->anc[f], al = w->anc[l];
+                e = -(0.5 * (soc[al - 1] + soc[al]) - 0.5 * (soc[af - 1] + soc[af])) * w->e_ref_kwh;
                 a->e_meas += -(w->anc_v[l] - w->anc_v[f]) * w->e_ref_kwh;
                 a->e_model += e;
             }
@@ -338,7 +368,7 @@ int loop_declare(struct an *A)
     for (size_t d = 0; d < A->nd; d++) {
         struct dw *w = &A->w[d];
         double *r = malloc((w->nobs ? w->nobs : 1) * sizeof(double));
-        if (!r || loop_run(A->v, A->vv, w->m, w->sp, w->el, NULL, 0, w->p0, w->s0) != 0) {
+        if (!r || loop_run(A->v, A->vv, w->m, w->sp, w->el, w->dT, NULL, 0, w->p0, w->s0) != 0) {
             free(r);
             return -1;
         }

@@ -175,13 +175,34 @@ int loop_has_col(const struct cand_set *c, int col)
     return 0;
 }
 
-/* A plain set whose effects all have signatures and none is collinear with another. */
+/* A plain set whose effects all have signatures and none is collinear with another; with the
+ * drives' own winds allowed, never one wind for every day (a condition is not shared). */
 static int allowed(const struct an *A, const struct cand_set *c)
 {
     for (int i = 0; i < c->k; i++)
-        if (!A->usable[c->cols[i]])
+        if (!A->usable[c->cols[i]] || (A->dw_ok && c->cols[i] == HW))
             return 0;
     return !collinear_in(A, c);
+}
+
+/* The parameters of a set with the drives' own winds: one a drive, less the constraint. */
+static int wind_params(const struct an *A, const struct cand_set *c)
+{
+    return c->dw && A->nd_w > 1 ? (int)A->nd_w - 1 : 0;
+}
+
+/* The first value of c outside its bound, in words (an own wind's: the drive's). */
+static void bound_why(const struct an *A, const struct cand_set *c, char *buf, size_t len)
+{
+    for (int i = 0; i < c->k; i++) {
+        double x = loop_value_of(A, c->cols[i], c->theta[i]);
+        if (!(x >= A->lo_b[c->cols[i]] && x <= A->hi_b[c->cols[i]])) {
+            loop_bound_text(A, c->cols[i], x, buf, len);
+            return;
+        }
+    }
+    snprintf(buf, len, "a drive's own wind presses against its bound: at most %g m/s along "
+             "the travel", A->hi_b[HW]);
 }
 
 /* Whether t, on top of cur, has earned its place: supported on the fitting part (BIC) and
@@ -217,7 +238,8 @@ static void offer(const struct an *A, const struct cand_set *t, const struct can
 /* The set's first effect, by name, for the reason text. */
 static const char *set_name(const struct cand_set *c)
 {
-    return c->cols[0] == SW ? "a switching accessory" : ev_effect_info(c->cols[0])->name;
+    return c->cols[0] == SW ? "a switching accessory"
+                            : ev_effect_info(loop_effect_of(c->cols[0]))->name;
 }
 
 /* Forward selection over jointly refitted subsets (see loop.h): each round takes, among the
@@ -236,6 +258,19 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
     loop_neq_build(A);
     loop_score(A, &none);
     *cur = none;
+    if (A->dw_ok && A->nd_w > 1) {
+        /* the days' own winds first, where the fitting part supports them: they are the
+         * drives', so they need not improve a held-out drive (which is judged after its own
+         * wind anyway), only keep the car's properties from taking the days' weather */
+        struct cand_set t = none;
+        t.dw = 1;
+        t.params = wind_params(A, &t);
+        if (loop_score(A, &t) == 0 && loop_physical(A, &t)) {
+            t.bic = loop_dbic(&t, cur);
+            if (t.bic < -thr)
+                *cur = t;
+        }
+    }
     for (int size = 1; size <= A->o->max_effects && size <= MAX_SET; size++) {
         struct cand_set ok, top, t, unphys_c;
         int have_ok = 0, have_top = 0, unphys = 0;
@@ -249,13 +284,15 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
             for (int e = 0; e < NPE; e++)
                 if (mask & (1u << e))
                     t.cols[t.k++] = e;
-            t.params = t.k;
+            t.dw = cur->dw;
+            t.params = t.k + wind_params(A, &t);
             loop_sw_fill(A, 0, 0);
             if (!allowed(A, &t) || loop_score(A, &t) != 0)
                 continue;
             if (!loop_physical(A, &t)) {
                 if (!unphys || t.sse_fit < unphys_c.sse_fit) {
                     unphys_c = t;
+                    unphys_c.bic = loop_dbic(&t, cur);
                     unphys = 1;
                 }
                 continue;
@@ -284,12 +321,13 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
             }
         }
         if (!have_ok) {
-            if (size == 1 && !have_top && unphys) {
-                int e = unphys_c.cols[0];
+            if (size == 1 && unphys && (!have_top || (unphys_c.bic < -thr &&
+                                                      unphys_c.sse_fit < top.sse_fit))) {
+                /* the best fit is not the declared car with an effect: say which bound */
+                char why[200];
+                bound_why(A, &unphys_c, why, sizeof(why));
                 snprintf(first_why, sizeof(first_why),
-                         "the best fit, %s = %.4g %s, is outside the physical bounds (%.4g to "
-                         "%.4g)", ev_effect_info(e)->name, loop_value_of(A, e, unphys_c.theta[0]),
-                         ev_effect_info(e)->unit, A->lo_b[e], A->hi_b[e]);
+                         "the best fit is outside the physical bounds: %s", why);
             } else if (size == 1 && have_top && !(top.bic < -thr)) {
                 snprintf(first_why, sizeof(first_why),
                          "no effect is supported by the data (best: %s, BIC %.1f, needs below "
@@ -328,7 +366,8 @@ int loop_set_effects(const struct an *A, const struct cand_set *c, const double 
     for (int i = 0; i < c->k; i++) {
         int col = c->cols[i];
         memset(&out[i], 0, sizeof(out[i]));
-        out[i].effect = col == SW ? EV_EFFECT_ACCESSORY : col;
+        out[i].effect = loop_effect_of(col);
+        out[i].scope = ev_loop_scope(out[i].effect);
         out[i].value = loop_value_of(A, col, theta[i]);
         out[i].from_s = out[i].to_s = (double)NAN;
         out[i].ambiguous_with = EV_EFFECT_NONE;

@@ -26,6 +26,7 @@ static const struct ev_effect_info effects[EV_EFFECT_COUNT] = {
     {"drivetrain", "fraction", 1.0, 0.05, 0.2, 2.0},
     {"regen", "fraction", 0.0, 0.1, 0.0, 1.0},
     {"capacity", "fraction", 1.0, 0.05, 0.2, 2.0},
+    {"climate", "kW/K", 0.0, 0.02, 0.0, 1.0}, /* the loop's (loop_run), from temperatures */
 };
 
 static const char *signals[EV_SIG_COUNT] = {"speed", "speed^2", "acceleration", "grade",
@@ -548,7 +549,7 @@ int ev_residual_analyze(const struct ev_vehicle *v, const struct ev_drive *d,
         w.k = 1;
         w.eff[0] = e;
         w.on_soc = e == EV_EFFECT_CAPACITY;
-        if (w.on_soc && !d->soc)
+        if ((w.on_soc && !d->soc) || e == EV_EFFECT_CLIMATE) /* no temperatures here */
             continue;
         w.x0[0] = e == EV_EFFECT_REGEN ? v->motor.regen_ratio : effects[e].neutral;
         w.scale[0] = effects[e].scale;

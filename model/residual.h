@@ -25,6 +25,8 @@ enum ev_effect {
     EV_EFFECT_REGEN,      /* regenerative braking ratio [fraction] */
     EV_EFFECT_CAPACITY,   /* factor on usable capacity [fraction]; SOC residual only: the
                              ch. 3 SOC driven by the measured current against the measured SOC */
+    EV_EFFECT_CLIMATE,    /* a climate load [kW per K of |air - cabin| temperature]: only the
+                             loop (loop.h) fits it, from a drive's measured air temperature */
     EV_EFFECT_COUNT
 };
 #define EV_EFFECT_NONE (-1)
@@ -131,7 +133,8 @@ void ev_residual_prepare(const struct ev_drive *d, const struct ev_residual_opts
                          double *speed_mps, double *elev_m, double *scratch);
 
 /* Adds one effect of size value to a model step's inputs (the capacity: to d's capacity),
- * on top of what in already holds (a headwind adds to the step's wind along the travel). */
+ * on top of what in already holds (a headwind adds to the step's wind along the travel). The
+ * climate load depends on each step's temperatures: the loop adds it (loop_run), not this. */
 struct ev_derived;
 struct ev_step_in;
 void ev_effect_add(const struct ev_vehicle *v, struct ev_derived *d, struct ev_step_in *in,
@@ -148,7 +151,8 @@ void ev_residual_signals(const struct ev_drive *d, const double *sp, const doubl
  * to accessory_w, mass to payload_kg, headwind sets the environment's wind, rolling and
  * drag_area adjust crr/cd (traditional), a_rr/a_d (advanced) or the road load's a and c,
  * drivetrain scales the motor
- * efficiency, regen sets the ratio, capacity scales the pack's capacity factor. */
+ * efficiency, regen sets the ratio, capacity scales the pack's capacity factor; the climate
+ * load, a condition of each drive, changes nothing. */
 void ev_effect_apply(struct ev_vehicle *v, int effect, double value);
 
 #endif

@@ -145,6 +145,13 @@ struct ev_vehicle {
     double accessory_extra_w;    /* the part of accessory_w that a drive's measured accessory
                                     channel does not see ([accessories] extra_w: the drive
                                     unit's no-load losses, say) */
+    struct {                     /* how well a calibration ([calibration], written by evtelem
+                                    residual --apply) predicted the drives it held out: the
+                                    model never reads it, the loop's intervals do */
+        double energy_interval_pct; /* |energy error| within this [%] ... */
+        double interval_level;      /* ... at this level (0 = no calibration recorded) */
+        int drives;                 /* over this many held-out drives */
+    } calib;
 };
 
 /* Sets v to the model's neutral defaults (no vehicle: zero masses, thesis options on their

@@ -18,18 +18,24 @@ for x in d['drives']:
     n = x['source'].split('/')[-1][:3]
     assert abs(x['energy_measured_kwh'] - want[n]) <= 0.005 * want[n], (n, x['energy_measured_kwh'])
 PY
-# three drives: each predicted from a fit on the other two; whatever is named, the drives'
-# energies are predicted better on average than by the published figures (the guard rail)
+# three drives: each predicted from a fit on the other two; whatever property of the car is
+# named, the drives' energies are predicted better on average than by the published figures
+# (the guard rail); a wind is each drive's own (scope drive), never one for every day
 python3 - "$tmp/road.json" <<'PY' && ok || bad "road calibration: $(head -c 800 "$tmp/road.json")"
 import json, sys
 d = json.load(open(sys.argv[1]))
 assert d['evaluation'].startswith('leave one drive out')
 mean = lambda k: sum(abs(x[k]['energy_error_pct']) for x in d['drives']) / len(d['drives'])
-if d['identified'] is not None:
+car = [e for e in d['effects'] if e['scope'] == 'vehicle']
+if car:
     assert mean('after') < mean('before'), (mean('before'), mean('after'))
-    assert all(abs(e['value']) < 25 for e in d['effects'] if e['effect'] == 'headwind')
 else:
-    assert d['reason']
+    assert d['identified'] is None or d['identified']['scope'] == 'drive', d['identified']
+    assert abs(mean('after') - mean('before')) < 1e-9
+for e in d['effects']:
+    assert e['scope'] == ('drive' if e['effect'] in ('headwind', 'climate') else 'vehicle'), e
+    if e['effect'] == 'headwind':
+        assert e.get('per_drive') and all(abs(x['headwind_mps']) <= 20 for x in d['drives']), e
 PY
 
 # The dyno: the 12 V branch on its own channel, the road load set by the dyno. The two

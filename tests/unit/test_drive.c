@@ -20,7 +20,7 @@
 
 static int parse(struct drive *dr, const char *text, char *err)
 {
-    return drive_parse(dr, text, strlen(text), "d.csv", err, 512);
+    return drive_parse(dr, text, strlen(text), "d.csv", NULL, err, 512);
 }
 
 /* Rows at 0.0, 0.4 and 0.9 s fall in second 0 (their mean), 1.2 in second 1, 3.5 in second 3;

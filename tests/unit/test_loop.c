@@ -355,12 +355,13 @@ static void clean_drives(void **state)
     assert_true(none >= 9);
 }
 
-/* A hidden extra rolling force: rolling, or headwind reported with it as ambiguous, never the
- * two split between them. */
+/* A hidden extra rolling force (60 N, a third of the declared 180 N at the mean speed: inside
+ * the +-40 % bound): rolling, or headwind reported with it as ambiguous, never the two split
+ * between them. */
 static void collinear_not_split(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 120.0, 0, 0, 0, 0};
+    struct truth t = {0, 0, 60.0, 0, 0, 0, 0};
     (void)state;
     for (uint64_t seed = 30; seed <= 32; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -368,14 +369,39 @@ static void collinear_not_split(void **state)
         struct ev_loop_drive_report per[1];
         measure(d, seed, &t, 0);
         analyze(v, &d, 1, &rep, per);
-        show("rolling 120 N", &rep);
+        show("rolling 60 N", &rep);
         assert_true(rep.n_effects >= 1);
         assert_false(find(&rep, "rolling") && find(&rep, "headwind"));
         if (rep.effects[0].effect == EV_EFFECT_ROLLING)
-            assert_near(rep.effects[0].value, 120.0, 30.0);
+            assert_near(rep.effects[0].value, 60.0, 15.0);
         assert_true(fabs(rep.after.energy_error_pct) < 1.5);
         free(d);
     }
+}
+
+/* The same force at 150 N, 83 % over the declared: beyond the bound, so rolling is not named
+ * (whatever else is, within its own bound), and a headwind, if named, is the drive's. */
+static void beyond_the_bound(void **state)
+{
+    struct ev_vehicle *v = load_car();
+    struct truth t = {0, 0, 150.0, 0, 0, 0, 0};
+    struct meas *d = calloc(1, sizeof(*d));
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[1];
+    const struct ev_loop_effect *w;
+    (void)state;
+    measure(d, 33, &t, 0);
+    analyze(v, &d, 1, &rep, per);
+    show("rolling 150 N", &rep);
+    assert_null(find(&rep, "rolling"));
+    assert_true(rep.cand[EV_EFFECT_ROLLING].fitted);
+    /* alone, the fit wants about 150 N: the candidate says which bound it presses against */
+    assert_true(rep.cand[EV_EFFECT_ROLLING].value > 72.0);
+    assert_non_null(strstr(rep.bound_of[EV_EFFECT_ROLLING], "+40 %"));
+    w = find(&rep, "headwind");
+    if (w)
+        assert_int_equal(w->scope, EV_SCOPE_DRIVE);
+    free(d);
 }
 
 /* A measurement the vocabulary cannot explain physically (the battery delivers 8 kW less than
@@ -403,7 +429,8 @@ int main(void)
         cmocka_unit_test(two_effects_at_once),  cmocka_unit_test(a_load_that_switches_on),
         cmocka_unit_test(a_load_on_and_off),    cmocka_unit_test(soc_only_drives),
         cmocka_unit_test(pooled_drives),        cmocka_unit_test(clean_drives),
-        cmocka_unit_test(collinear_not_split),  cmocka_unit_test(unphysical_not_named),
+        cmocka_unit_test(collinear_not_split),  cmocka_unit_test(beyond_the_bound),
+        cmocka_unit_test(unphysical_not_named),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

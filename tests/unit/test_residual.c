@@ -60,9 +60,10 @@ static void load_vehicle(struct ev_vehicle *v)
 /* The effect vocabulary and the contract's names and units. */
 static void vocabulary(void **state)
 {
-    static const char *names[] = {"accessory", "mass", "headwind", "rolling",
-                                  "drag_area", "drivetrain", "regen", "capacity"};
-    static const char *units[] = {"kW", "kg", "m/s", "N", "m^2", "fraction", "fraction", "fraction"};
+    static const char *names[] = {"accessory", "mass", "headwind", "rolling", "drag_area",
+                                  "drivetrain", "regen", "capacity", "climate"};
+    static const char *units[] = {"kW",       "kg",       "m/s",      "N",   "m^2",
+                                  "fraction", "fraction", "fraction", "kW/K"};
     (void)state;
     for (int e = 0; e < EV_EFFECT_COUNT; e++) {
         assert_string_equal(ev_effect_info(e)->name, names[e]);
