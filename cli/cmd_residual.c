@@ -234,7 +234,10 @@ static const char *interval_method(int m)
     }
 }
 
-static void json_metrics(FILE *f, const struct ev_loop_metrics *m, int with_power)
+/* A metrics object; a drive's carries its prediction's interval (interval_pct, else NAN:
+ * the pooled held-out parts' objects do not). */
+static void json_metrics_iv(FILE *f, const struct ev_loop_metrics *m, int with_power,
+                            int with_interval, double interval_pct)
 {
     fputs("{\"energy_error_pct\": ", f);
     out_json_num(f, m->energy_error_pct);
@@ -244,7 +247,16 @@ static void json_metrics(FILE *f, const struct ev_loop_metrics *m, int with_powe
     }
     fputs(", \"soc_rmse_pct\": ", f);
     out_json_num(f, m->soc_rmse_pct);
+    if (with_interval) {
+        fputs(", \"energy_interval_pct\": ", f);
+        out_json_num(f, interval_pct);
+    }
     fputs("}", f);
+}
+
+static void json_metrics(FILE *f, const struct ev_loop_metrics *m, int with_power)
+{
+    json_metrics_iv(f, m, with_power, 0, (double)NAN);
 }
 
 static void print_json(const struct ev_loop_report *r, const struct ev_loop_drive_report *per,
@@ -359,9 +371,9 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
         out_json_str(f, sources[d]);
         fprintf(f, ", \"samples\": %zu, \"heldout\": %zu, \"compared\": \"%s\", \"before\": ",
                 per[d].samples, per[d].heldout, per[d].soc_only ? "soc" : "power");
-        json_metrics(f, &per[d].before, ext);
+        json_metrics_iv(f, &per[d].before, ext, 1, per[d].before_interval_pct);
         fputs(", \"after\": ", f);
-        json_metrics(f, &per[d].after, ext);
+        json_metrics_iv(f, &per[d].after, ext, 1, per[d].energy_interval_pct);
         fputs(", \"energy_interval_pct\": ", f);
         out_json_num(f, per[d].energy_interval_pct);
         fputs(", \"interval_level\": ", f);
@@ -694,15 +706,7 @@ static int write_apply(const char *path, const char *vehicle_spec, const char *c
         if (isfinite(e->from_s) || isfinite(e->to_s))
             fprintf(f, " (switching: written as its share of the drive)");
     }
-    fprintf(f, ", identified on %s.\n", source);
-    if (n_car < r->n_effects) /* what the drives said of their days, for the reader only */
-        for (int i = 0; i < r->n_effects; i++)
-            if (r->effects[i].scope != EV_SCOPE_VEHICLE)
-                fprintf(f, "# Not written (a condition of the drives): %s %s%.4g %s.\n",
-                        ev_effect_info(r->effects[i].effect)->name,
-                        r->effects[i].per_drive ? "per drive, RMS " : "", r->effects[i].value,
-                        ev_effect_info(r->effects[i].effect)->unit);
-    fprintf(f, "[vehicle]\npreset = %s\n", abs);
+    fprintf(f, ", identified on %s.\n[vehicle]\npreset = %s\n", source, abs);
     /* the --set overrides the analysis ran with, then the effects (which include them) */
     for (int i = 0; i < n_sets; i++) {
         const char *dot = strchr(sets[i], '.'), *eq = strchr(sets[i], '=');

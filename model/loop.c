@@ -455,6 +455,45 @@ static void name_capacity(double cap_factor, struct ev_loop_report *rep,
     }
 }
 
+/* Pooled drives as a calibrated profile would predict them: each drive with the car's
+ * properties from the others' fit and none of the day's conditions (no climate load; the
+ * winds are none already). NULL when that is after itself (no condition among the effects)
+ * or without memory; else nd energy errors [%] (NAN where none), which the caller frees. */
+static double *car_alone(struct an *A, struct exact *X)
+{
+    struct ev_loop_effect (*eff)[EV_LOOP_MAX_EFFECTS];
+    int *k, cond = 0;
+    struct acc_m h, *whole;
+    double *e = NULL;
+    if (!A->lodo)
+        return NULL;
+    for (size_t d = 0; d < A->nd; d++)
+        for (int i = 0; i < X->k_d[d]; i++)
+            cond |= X->eff_d[d][i].scope != EV_SCOPE_VEHICLE;
+    if (!cond)
+        return NULL;
+    eff = calloc(A->nd, sizeof(*eff));
+    k = calloc(A->nd, sizeof(*k));
+    whole = calloc(A->nd, sizeof(*whole));
+    e = malloc(A->nd * sizeof(double));
+    if (eff && k && whole && e) {
+        for (size_t d = 0; d < A->nd; d++)
+            for (int i = 0; i < X->k_d[d]; i++)
+                if (X->eff_d[d][i].scope == EV_SCOPE_VEHICLE)
+                    eff[d][k[d]++] = X->eff_d[d][i];
+        loop_exact_metrics(A, eff, k, &h, whole, NULL, NULL);
+        for (size_t d = 0; d < A->nd; d++)
+            e[d] = loop_metrics_of(&whole[d]).energy_error_pct;
+    } else {
+        free(e);
+        e = NULL;
+    }
+    free(eff);
+    free(k);
+    free(whole);
+    return e;
+}
+
 /* Frees everything alloc_work and the stages allocated, whichever stage stopped. */
 static void release(struct an *A, struct exact *X)
 {
@@ -510,7 +549,8 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     rep->interval_level = o->interval_level;
     rep->calib_interval_pct = (double)NAN;
     for (size_t d = 0; d < nd; d++)
-        per[d].energy_interval_pct = per[d].headwind_mps = per[d].climate_kw = (double)NAN;
+        per[d].energy_interval_pct = per[d].before_interval_pct = per[d].headwind_mps =
+            per[d].climate_kw = (double)NAN;
     if (nd < 1 || nd > 1000 || ev_derive(v, &d0) != 0)
         return -1;
     if (alloc_work(&A, &X, v, o, nd) != 0)
@@ -536,7 +576,7 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     before(&A, &X, rep, per);
     if (too_few) {
         after_is_before(rep, per, nd);
-        loop_intervals(&A, &X, rep, per);
+        loop_intervals(&A, &X, rep, per, NULL);
         rc = 0;
         goto out;
     }
@@ -553,7 +593,11 @@ int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, si
     }
     name_capacity(cap_factor, rep, per, nd);
     rep->chosen = rep->n_effects > 0 ? rep->effects[0].effect : EV_EFFECT_NONE;
-    loop_intervals(&A, &X, rep, per);
+    {
+        double *e_car = car_alone(&A, &X);
+        loop_intervals(&A, &X, rep, per, e_car);
+        free(e_car);
+    }
     rc = 0;
 out:
     release(&A, &X);

@@ -103,6 +103,7 @@ struct ev_loop_drive_report {
     double energy_measured_kwh, energy_model_kwh;
     double energy_interval_pct; /* the prediction's interval (after): |energy error| within it
                                    at the report's interval_level; NAN when none */
+    double before_interval_pct; /* the same for before, the declared car's prediction */
     double headwind_mps;     /* the drive's own wind when the drives' winds are named, NAN */
     double climate_kw;       /* the named climate load's mean over the drive [kW], NAN */
 };
@@ -124,8 +125,10 @@ struct ev_loop_report {
                                             bound: which bound ("" inside) */
     double interval_level;   /* of every energy_interval_pct */
     int interval_method;     /* EV_INTERVAL_* */
-    double calib_interval_pct; /* what a profile calibrated on these drives predicts within
-                                  (the held-out drives' spread, all drives): NAN, or with 3+ */
+    double calib_interval_pct; /* what a profile calibrated on these drives predicts within:
+                                  the spread of the held-out drives as the car's properties
+                                  alone predict them (a profile carries no condition); with
+                                  3+ drives, else NAN */
 };
 enum {
     EV_INTERVAL_NONE,

@@ -207,6 +207,6 @@ void loop_candidates(struct an *A, struct ev_loop_report *rep,
 
 /* loop_interval.c: the predictions' intervals. */
 void loop_intervals(const struct an *A, const struct exact *X, struct ev_loop_report *rep,
-                    struct ev_loop_drive_report *per);
+                    struct ev_loop_drive_report *per, const double *e_car);
 
 #endif

@@ -81,53 +81,79 @@ static double own_spread_pct(const struct dw *w, const double *p, const double *
     return z * sqrt(bias * bias + pow(100.0 * sd_kwh / fabs(e_whole_kwh), 2.0));
 }
 
-/* The interval of every drive's prediction (per[d].after): with three drives or more from the
- * other drives' held-out errors (each drive was itself predicted from the others' fit), and
- * the interval a profile calibrated on all of them carries; with fewer, the profile's own
- * calibration where it has one, else the drive's own held-out part. */
+/* Each drive's spread from the other drives' energy errors (m[j], nd of them) into out[d];
+ * e: scratch of nd. */
+static void others(const struct an *A, double *e, double level,
+                   const struct ev_loop_metrics *const *m, double *out)
+{
+    for (size_t d = 0; d < A->nd; d++) {
+        size_t k = 0;
+        for (size_t j = 0; j < A->nd; j++)
+            if (j != d && isfinite(m[j]->energy_error_pct))
+                e[k++] = m[j]->energy_error_pct;
+        out[d] = spread_pct(e, k, level);
+    }
+}
+
+/* The interval of every drive's predictions (per[d].before and after): with three drives or
+ * more from the other drives' held-out errors (each drive was itself predicted from the
+ * others' fit), and for a profile calibrated on all of them from e_car (each drive as the
+ * car's properties alone predicted it; NULL: as after); with fewer, the profile's own
+ * calibration for the declared car's prediction where it has one, else the drive's own
+ * held-out part. */
 void loop_intervals(const struct an *A, const struct exact *X, struct ev_loop_report *rep,
-                    struct ev_loop_drive_report *per)
+                    struct ev_loop_drive_report *per, const double *e_car)
 {
     const double level = A->o->interval_level;
-    size_t nmax = A->nd;
+    size_t nmax = 2 * A->nd + 1;
     double *e;
+    const struct ev_loop_metrics **mb, **ma;
 
     for (size_t d = 0; d < A->nd; d++)
         nmax = A->w[d].nobs > nmax ? A->w[d].nobs : nmax;
-    e = malloc((nmax ? nmax : 1) * sizeof(double));
+    e = malloc(nmax * sizeof(double));
+    mb = malloc(2 * A->nd * sizeof(*mb));
     rep->interval_method = EV_INTERVAL_NONE;
-    if (!e || !(level > 0.0 && level < 1.0)) {
+    if (!e || !mb || !(level > 0.0 && level < 1.0)) {
         free(e);
+        free(mb);
         return;
+    }
+    ma = mb + A->nd;
+    for (size_t d = 0; d < A->nd; d++) {
+        mb[d] = &per[d].before;
+        ma[d] = &per[d].after;
     }
     if (A->lodo) {
         size_t n = 0;
-        for (size_t d = 0; d < A->nd; d++) {
-            size_t k = 0;
-            for (size_t j = 0; j < A->nd; j++)
-                if (j != d && isfinite(per[j].after.energy_error_pct))
-                    e[k++] = per[j].after.energy_error_pct;
-            per[d].energy_interval_pct = spread_pct(e, k, level);
-        }
+        others(A, e, level, mb, e + A->nd); /* (scratch past the first nd) */
         for (size_t d = 0; d < A->nd; d++)
-            if (isfinite(per[d].after.energy_error_pct))
-                e[n++] = per[d].after.energy_error_pct;
+            per[d].before_interval_pct = e[A->nd + d];
+        others(A, e, level, ma, e + A->nd);
+        for (size_t d = 0; d < A->nd; d++)
+            per[d].energy_interval_pct = e[A->nd + d];
+        for (size_t d = 0; d < A->nd; d++) {
+            double x = e_car ? e_car[d] : per[d].after.energy_error_pct;
+            if (isfinite(x))
+                e[n++] = x;
+        }
         rep->calib_interval_pct = spread_pct(e, n, level);
         rep->interval_method = EV_INTERVAL_HELDOUT_DRIVES;
-    } else if (isfinite(A->o->prior_interval_pct)) {
-        for (size_t d = 0; d < A->nd; d++)
-            per[d].energy_interval_pct = A->o->prior_interval_pct;
-        rep->interval_method = EV_INTERVAL_PROFILE;
     } else {
         double z = gsl_cdf_ugaussian_Pinv(0.5 + 0.5 * level);
+        int prior = isfinite(A->o->prior_interval_pct);
         for (size_t d = 0; d < A->nd; d++) {
             const struct dw *w = &A->w[d];
             int run = X->k_d[d] > 0; /* the guard's last runs are the named effects' */
+            per[d].before_interval_pct =
+                prior ? A->o->prior_interval_pct
+                      : own_spread_pct(w, w->p0, w->s0, e, per[d].energy_measured_kwh, z);
             per[d].energy_interval_pct =
-                own_spread_pct(w, run ? w->p : w->p0, run ? w->s : w->s0, e,
-                               per[d].energy_measured_kwh, z);
+                run ? own_spread_pct(w, w->p, w->s, e, per[d].energy_measured_kwh, z)
+                    : per[d].before_interval_pct;
         }
-        rep->interval_method = EV_INTERVAL_BLOCKS;
+        rep->interval_method = prior ? EV_INTERVAL_PROFILE : EV_INTERVAL_BLOCKS;
     }
     free(e);
+    free(mb);
 }

@@ -242,6 +242,25 @@ static const char *set_name(const struct cand_set *c)
                             : ev_effect_info(loop_effect_of(c->cols[0]))->name;
 }
 
+/* The days' own winds on top of cur, where the fitting part supports them (BIC) and the
+ * held-out drives (judged after their own winds anyway) get no worse: they are the drives',
+ * so they need not predict, only keep the car's properties from taking the days' weather.
+ * Tried before the first round and after each (a wind can show once the rest is explained). */
+static void try_winds(struct an *A, struct cand_set *cur)
+{
+    struct cand_set t = *cur;
+    if (!A->dw_ok || A->nd_w < 2 || cur->dw)
+        return;
+    t.dw = 1;
+    t.params = cur->params + wind_params(A, &t);
+    if (loop_score(A, &t) != 0 || !loop_physical(A, &t))
+        return;
+    t.bic = loop_dbic(&t, cur);
+    if (t.bic < -A->o->bic_threshold && t.sse_held <= cur->sse_held * (1.0 + 1e-9) &&
+        t.bias_held <= cur->bias_held + 0.005 * t.meas_held)
+        *cur = t;
+}
+
 /* Forward selection over jointly refitted subsets (see loop.h): each round takes, among the
  * sets one effect larger than the current (every subset, not only supersets: two effects can
  * replace the one that was the best compromise alone; and a switching load on top of every
@@ -258,19 +277,7 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
     loop_neq_build(A);
     loop_score(A, &none);
     *cur = none;
-    if (A->dw_ok && A->nd_w > 1) {
-        /* the days' own winds first, where the fitting part supports them: they are the
-         * drives', so they need not improve a held-out drive (which is judged after its own
-         * wind anyway), only keep the car's properties from taking the days' weather */
-        struct cand_set t = none;
-        t.dw = 1;
-        t.params = wind_params(A, &t);
-        if (loop_score(A, &t) == 0 && loop_physical(A, &t)) {
-            t.bic = loop_dbic(&t, cur);
-            if (t.bic < -thr)
-                *cur = t;
-        }
-    }
+    try_winds(A, cur);
     for (int size = 1; size <= A->o->max_effects && size <= MAX_SET; size++) {
         struct cand_set ok, top, t, unphys_c;
         int have_ok = 0, have_top = 0, unphys = 0;
@@ -347,6 +354,7 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
             ok.bic = loop_dbic(&ok, cur) + thr;
         }
         *cur = ok;
+        try_winds(A, cur);
     }
     if (cur->k == 0)
         snprintf(reason, rlen, "%s", first_why[0] ? first_why : "no effect is supported");
