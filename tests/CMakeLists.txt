@@ -98,6 +98,12 @@ add_test(NAME cli_loop COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_loop.sh $<TA
          ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set_tests_properties(cli_loop PROPERTIES TIMEOUT 300)
 
+# The loop's conditions, bounds, intervals, SOC yardstick and column map (issue 21; about
+# 30 s, most of it the Python generator's 70 drives).
+add_test(NAME cli_loop_conditions COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_loop_conditions.sh
+         $<TARGET_FILE:evtelem> ${CMAKE_CURRENT_SOURCE_DIR}/data)
+set_tests_properties(cli_loop_conditions PROPERTIES TIMEOUT 300)
+
 # The loop on a real car: tests/data/gecr (a Tesla Model 3's road drives and dyno tests, MIT;
 # about 5 s).
 add_test(NAME cli_realdata COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/test_realdata.sh

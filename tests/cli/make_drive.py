@@ -7,11 +7,21 @@ seeded stop-and-go route with hills, plus hidden effects.
 
   make_drive.py OUT.csv [--seed N] [--duration S] [--accessory KW] [--mass KG]
                 [--heater KW --heater-on S] [--soc-only] [--zero-power] [--kmh] [--extra]
-                [--gaps] [--irregular]
+                [--gaps] [--irregular] [--wind MPS] [--air-temp C] [--climate KW_PER_K]
+                [--set-temp C] [--cabin-temp C] [--climate-off-from S] [--aux-col NAME]
+                [--rename OLD=NEW]... [--peukert K]
 
 --soc-only drops the power columns; --zero-power writes them as zeros (a logger's columns);
 --kmh writes speed_kmh; --extra adds columns outside the vocabulary; --gaps removes two
-stretches of rows (60 s and 90 s); --irregular writes rows at 0.5 s with jitter."""
+stretches of rows (60 s and 90 s); --irregular writes rows at 0.5 s with jitter.
+The day's conditions (issue 21): --wind blows along the travel all drive (+ against: the
+drag is c (v + w)|v + w|); --air-temp writes air_temp_c (the day's ambient, drifting by a
+kelvin over the drive); --climate draws KW_PER_K per kelvin of |set - air| (--set-temp,
+default 21; --cabin-temp logs cabin_temp_c and the load follows |cabin - air| instead);
+--climate-off-from logs climate_on, 0 from then on, and the load stops. With an ambient the
+drag follows the day's air density (dry air at 101.325 kPa; 1.2 kg/m3 otherwise). --aux-col logs the
+accessories' whole draw in W under that name (a logger's DC-DC channel); --rename renames a
+written column (a logger's own names). --peukert K counts the SOC by Peukert's law."""
 import argparse
 import math
 import random
@@ -49,25 +59,54 @@ def route(rng, n):
     return v, z
 
 
+def air_temp(a, i):
+    """The day's ambient at second i: the given temperature, drifting by a kelvin."""
+    return a.air_temp + 0.5 * math.sin(i / 600.0)
+
+
+def rho(a, i):
+    """The air's density [kg/m3]: the profile's 1.2, or the day's at 101.325 kPa (dry air)."""
+    if a.air_temp is None:
+        return 1.2
+    return 101325.0 / (287.05 * (air_temp(a, i) + 273.15))
+
+
+def climate_kw(a, i):
+    """The climate system's draw at second i: KW_PER_K per kelvin of |cabin or set - air|."""
+    if a.air_temp is None or not a.climate or i >= a.climate_off_from:
+        return 0.0
+    ref = a.cabin_temp if a.cabin_temp is not None else a.set_temp
+    return a.climate * abs(ref - air_temp(a, i))
+
+
 def drive(v, z, a):
     """Battery power [W] and SOC of the car, second by second (forces at the mean speed)."""
     m = 1500.0 + a.mass
-    p, soc = [0.0], [0.9]
+    p, soc, aux = [0.0], [0.9], [300.0]
     for i in range(1, len(v)):
         vm = 0.5 * (v[i - 1] + v[i])
         f = m * (v[i] - v[i - 1])
         if vm > 0:
             th = math.atan((z[i] - z[i - 1]) / vm)
             f += m * 9.81 * math.sin(th) + 150.0 * m / 1500.0 * math.cos(th) + 2.0 * vm
-        f += 0.4 * vm * vm
+        va = vm + a.wind  # the air against the car
+        f += 0.4 * rho(a, i) / 1.2 * va * abs(va)
         pw = f * vm
         pb = pw / (0.97 * 0.9) if pw >= 0 else 0.3 * pw
-        acc = 0.3 + a.accessory + (a.heater if i > a.heater_on else 0.0)
+        acc = 0.3 + a.accessory + (a.heater if i > a.heater_on else 0.0) + climate_kw(a, i)
+        aux.append(acc * 1000.0)
         pb += acc * 1000.0
         p.append(pb)
-        # the charge the current carries at the pack's terminal voltage, against 40 kWh / 350 V
-        soc.append(soc[-1] - pb / volts(i) / (40000.0 / 350.0 * 3600.0))
-    return p, soc
+        # the charge the current carries at the pack's terminal voltage, against 40 kWh / 350 V;
+        # with --peukert K, Peukert's law (thesis ch. 3): I^K (I in A, over 1 A) against the
+        # capacity at 1 A, 20 h x (C20 / 20 h)^K; charge counts as it is
+        amps, c20 = pb / volts(i), 40000.0 / 350.0
+        if a.peukert != 1.0:
+            cr = (amps ** a.peukert if amps > 0 else amps) / 3600.0
+            soc.append(soc[-1] - cr / (20.0 * (c20 / 20.0) ** a.peukert))
+        else:
+            soc.append(soc[-1] - amps / (c20 * 3600.0))
+    return p, soc, aux
 
 
 def volts(i):
@@ -90,19 +129,42 @@ def main():
     ap.add_argument("--extra", action="store_true")
     ap.add_argument("--gaps", action="store_true")
     ap.add_argument("--irregular", action="store_true")
+    ap.add_argument("--wind", type=float, default=0.0)
+    ap.add_argument("--peukert", type=float, default=1.0)
+    ap.add_argument("--air-temp", type=float, default=None)
+    ap.add_argument("--climate", type=float, default=0.0)
+    ap.add_argument("--set-temp", type=float, default=21.0)
+    ap.add_argument("--cabin-temp", type=float, default=None)
+    ap.add_argument("--climate-off-from", type=float, default=None)
+    ap.add_argument("--aux-col", default=None)
+    ap.add_argument("--rename", action="append", default=[])
     a = ap.parse_args()
+    logs_on = a.climate_off_from is not None
+    if not logs_on:
+        a.climate_off_from = 1e12
     rng = random.Random(a.seed)
     v, z = route(rng, a.duration)
-    p, soc = drive(v, z, a)
+    p, soc, aux = drive(v, z, a)
     noise = random.Random(a.seed + 1000)
     cols = ["t_s", "speed_kmh" if a.kmh else "speed_mps", "elevation_m"]
     if not a.soc_only:
         cols += ["pack_v", "pack_a", "power_kw"]
     cols += ["soc_pct"]
+    if a.air_temp is not None:
+        cols += ["air_temp_c"]
+    if a.cabin_temp is not None:
+        cols += ["cabin_temp_c"]
+    if logs_on:
+        cols += ["climate_on"]
+    if a.aux_col:
+        cols += ["aux_w"]
     if a.extra:
         cols = ["date"] + cols + ["comment"]
+    names = dict(kv.split("=", 1) for kv in a.rename)
+    if a.aux_col:
+        names["aux_w"] = a.aux_col
     with open(a.out, "w") as f:
-        f.write(",".join(cols) + "\n")
+        f.write(",".join(names.get(c, c) for c in cols) + "\n")
         for i in range(a.duration):
             if a.gaps and (600 <= i < 660 or 1500 <= i < 1590):
                 continue
@@ -115,7 +177,12 @@ def main():
                    "pack_a": "0" if a.zero_power else "%.3f" % (pw / u),
                    "power_kw": "0" if a.zero_power else "%.4f" % (pw / 1000.0),
                    "soc_pct": "%.1f" % (math.floor(soc[i] * 1000 + 0.5) / 10.0),
-                   "date": "03/29/2021", "comment": "x"}
+                   "date": "03/29/2021", "comment": "x",
+                   "air_temp_c": "%.1f" % air_temp(a, i) if a.air_temp is not None else "",
+                   "cabin_temp_c": "%.1f" % a.cabin_temp if a.cabin_temp is not None else "",
+                   "climate_on": "1" if i < a.climate_off_from else "0",
+                   "aux_w": "%.0f" % (aux[i] * (1 + 0.02 * noise.gauss(0, 1)))
+                   if a.aux_col else ""}
             times = [i + 0.2 * noise.random(), i + 0.5 + 0.2 * noise.random()] if a.irregular else [i]
             for t in times:
                 row["t_s"] = "%.3f" % t if a.irregular else "%d" % t

@@ -330,6 +330,49 @@ static void pooled_drives(void **state)
     }
 }
 
+/* Issue 21's case: four drives of one car with an undeclared 180 kg, each on a day with its
+ * own wind along the travel (+5, -4, +2, -6 m/s). The car's property is named (within 20 %),
+ * the winds are the drives' (scope drive, one each, the days' spread about their mean), and
+ * a profile would carry the mass and no wind. */
+static void winds_are_the_drives(void **state)
+{
+    static const double wind[4] = {5.0, -4.0, 2.0, -6.0};
+    struct ev_vehicle *v = load_car();
+    struct meas *d[4];
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[4];
+    const struct ev_loop_effect *m, *w;
+    struct ev_vehicle applied = *v;
+    double mean = 0.0;
+    (void)state;
+    for (int i = 0; i < 4; i++) {
+        struct truth t = {0, 180.0, 0, wind[i], 0, 0, 0};
+        d[i] = calloc(1, sizeof(*d[i]));
+        measure(d[i], 70 + (uint64_t)i, &t, 0);
+        mean += wind[i] / 4.0;
+    }
+    analyze(v, d, 4, &rep, per);
+    show("4 drives, 180 kg, winds +5 -4 +2 -6", &rep);
+    m = find(&rep, "mass");
+    w = find(&rep, "headwind");
+    assert_non_null(m);
+    assert_near(m->value, 180.0, 36.0);
+    assert_int_equal(m->scope, EV_SCOPE_VEHICLE);
+    assert_non_null(w);
+    assert_int_equal(w->scope, EV_SCOPE_DRIVE);
+    assert_true(w->per_drive);
+    for (int i = 0; i < 4; i++) {
+        print_message("  drive %d: wind %.2f (truth %.1f, less the days' mean %.2f)\n", i,
+                      per[i].headwind_mps, wind[i], mean);
+        assert_near(per[i].headwind_mps, wind[i] - mean, 1.5);
+    }
+    ev_loop_apply(&applied, &rep, NULL, 0);
+    assert_near(applied.body.payload_kg, m->value, 1e-9);
+    assert_true(applied.env.wind_mps == v->env.wind_mps); /* no wind in the profile */
+    for (int i = 0; i < 4; i++)
+        free(d[i]);
+}
+
 /* Clean drives: nothing named in at least 9 of 10. */
 static void clean_drives(void **state)
 {
@@ -428,7 +471,8 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(two_effects_at_once),  cmocka_unit_test(a_load_that_switches_on),
         cmocka_unit_test(a_load_on_and_off),    cmocka_unit_test(soc_only_drives),
-        cmocka_unit_test(pooled_drives),        cmocka_unit_test(clean_drives),
+        cmocka_unit_test(pooled_drives),        cmocka_unit_test(winds_are_the_drives),
+        cmocka_unit_test(clean_drives),
         cmocka_unit_test(collinear_not_split),  cmocka_unit_test(beyond_the_bound),
         cmocka_unit_test(unphysical_not_named),
     };
