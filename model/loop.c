@@ -379,10 +379,14 @@ static int name_chosen(struct an *A, struct exact *X, struct cand_set *chosen,
     memcpy(lin, chosen->theta, sizeof(lin));
     refine(A, chosen, eff, k, lin, shift);
     standard_errors(A, chosen, eff, k, &wind_pm, &wind_dbic);
-    /* guard: still physical after the refinement */
+    /* guard: still physical after the refinement (the linear fit was; the full model's may
+     * go past a bound, and then the set is not the declared car with these effects) */
     if (!loop_physical(A, chosen)) {
-        for (int i = 0; i < k; i++) /* fall back to the linear values */
-            eff[i].value = loop_value_of(A, chosen->cols[i], lin[i]);
+        char why[200];
+        loop_bound_why(A, chosen, why, sizeof(why));
+        snprintf(rep->reason, sizeof(rep->reason),
+                 "the refined fit is outside the physical bounds: %.180s", why);
+        k = 0;
     }
     ambiguity(A, chosen, eff, k, rep);
     rank(chosen, eff, shift, k);

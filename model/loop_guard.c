@@ -113,6 +113,20 @@ void loop_bound_text(const struct an *A, int col, double x, char *buf, size_t le
     }
 }
 
+/* The first value of c outside its bound, in words (an own wind's: the drive's). */
+void loop_bound_why(const struct an *A, const struct cand_set *c, char *buf, size_t len)
+{
+    for (int i = 0; i < c->k; i++) {
+        double x = loop_value_of(A, c->cols[i], c->theta[i]);
+        if (!(x >= A->lo_b[c->cols[i]] && x <= A->hi_b[c->cols[i]])) {
+            loop_bound_text(A, c->cols[i], x, buf, len);
+            return;
+        }
+    }
+    snprintf(buf, len, "a drive's own wind presses against its bound: at most %g m/s along "
+             "the travel", A->hi_b[HW]);
+}
+
 /* Whether every value of c is inside its physical bounds (loop_bounds), each drive's own wind
  * too. */
 int loop_physical(const struct an *A, const struct cand_set *c)

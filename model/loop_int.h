@@ -189,6 +189,7 @@ int loop_set_effects(const struct an *A, const struct cand_set *c, const double 
 #define BOUND_CLIMATE_KW_PER_K 0.4 /* the climate load at most [kW/K] */
 void loop_bounds(struct an *A, double v_mean);
 void loop_bound_text(const struct an *A, int col, double x, char *buf, size_t len);
+void loop_bound_why(const struct an *A, const struct cand_set *c, char *buf, size_t len);
 int loop_physical(const struct an *A, const struct cand_set *c);
 int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chosen,
                      struct ev_loop_effect *eff, double *shift, int k, struct ev_loop_report *rep);

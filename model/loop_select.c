@@ -191,20 +191,6 @@ static int wind_params(const struct an *A, const struct cand_set *c)
     return c->dw && A->nd_w > 1 ? (int)A->nd_w - 1 : 0;
 }
 
-/* The first value of c outside its bound, in words (an own wind's: the drive's). */
-static void bound_why(const struct an *A, const struct cand_set *c, char *buf, size_t len)
-{
-    for (int i = 0; i < c->k; i++) {
-        double x = loop_value_of(A, c->cols[i], c->theta[i]);
-        if (!(x >= A->lo_b[c->cols[i]] && x <= A->hi_b[c->cols[i]])) {
-            loop_bound_text(A, c->cols[i], x, buf, len);
-            return;
-        }
-    }
-    snprintf(buf, len, "a drive's own wind presses against its bound: at most %g m/s along "
-             "the travel", A->hi_b[HW]);
-}
-
 /* Whether t, on top of cur, has earned its place: supported on the fitting part (BIC) and
  * better on the held-out part. A load that switched off before the held-out part cannot show
  * there: a switching set need only not make it worse. */
@@ -332,7 +318,7 @@ void loop_select_set(struct an *A, struct cand_set *cur, char *reason, size_t rl
                                                       unphys_c.sse_fit < top.sse_fit))) {
                 /* the best fit is not the declared car with an effect: say which bound */
                 char why[200];
-                bound_why(A, &unphys_c, why, sizeof(why));
+                loop_bound_why(A, &unphys_c, why, sizeof(why));
                 snprintf(first_why, sizeof(first_why),
                          "the best fit is outside the physical bounds: %s", why);
             } else if (size == 1 && have_top && !(top.bic < -thr)) {
