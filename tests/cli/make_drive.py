@@ -6,7 +6,7 @@ resistance whose SOC counts the current's charge) over a
 seeded stop-and-go route with hills, plus hidden effects.
 
   make_drive.py OUT.csv [--seed N] [--duration S] [--accessory KW] [--mass KG]
-                [--heater KW --heater-on S] [--soc-only] [--zero-power] [--kmh] [--extra]
+                [--heater KW --heater-on S [--heater-off S]] [--soc-only] [--zero-power] [--kmh] [--extra]
                 [--gaps] [--irregular] [--wind MPS] [--air-temp C] [--climate KW_PER_K]
                 [--set-temp C] [--cabin-temp C] [--climate-off-from S] [--aux-col NAME]
                 [--rename OLD=NEW]... [--peukert K]
@@ -93,7 +93,8 @@ def drive(v, z, a):
         f += 0.4 * rho(a, i) / 1.2 * va * abs(va)
         pw = f * vm
         pb = pw / (0.97 * 0.9) if pw >= 0 else 0.3 * pw
-        acc = 0.3 + a.accessory + (a.heater if i > a.heater_on else 0.0) + climate_kw(a, i)
+        heat = a.heater if a.heater_on < i <= a.heater_off else 0.0
+        acc = 0.3 + a.accessory + heat + climate_kw(a, i)
         aux.append(acc * 1000.0)
         pb += acc * 1000.0
         p.append(pb)
@@ -123,6 +124,7 @@ def main():
     ap.add_argument("--mass", type=float, default=0.0)
     ap.add_argument("--heater", type=float, default=0.0)
     ap.add_argument("--heater-on", type=float, default=1e9)
+    ap.add_argument("--heater-off", type=float, default=1e12)
     ap.add_argument("--soc-only", action="store_true")
     ap.add_argument("--zero-power", action="store_true")
     ap.add_argument("--kmh", action="store_true")

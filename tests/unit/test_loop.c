@@ -41,6 +41,7 @@ static const char *car =
 struct truth {
     double accessory_kw, mass_kg, rolling_n, headwind_mps;
     double heater_kw, heater_on_s, heater_off_s; /* a load on over (on, off] */
+    double wheel_eta; /* battery to wheels when driving; 0: the declared 0.97 x 0.9 */
 };
 
 struct rng {
@@ -111,7 +112,7 @@ static void drive_car(const double *v, const double *z, const struct truth *t, d
         }
         f += 0.4 * va * fabs(va);
         pw = f * vm;
-        pb = pw >= 0.0 ? pw / (0.97 * 0.9) : 0.3 * pw;
+        pb = pw >= 0.0 ? pw / (t->wheel_eta > 0.0 ? t->wheel_eta : 0.97 * 0.9) : 0.3 * pw;
         if (t->heater_kw > 0.0 && (double)i > t->heater_on_s && (double)i <= t->heater_off_s)
             acc_kw += t->heater_kw;
         pb += acc_kw * 1000.0;
@@ -178,11 +179,13 @@ static void guard_rails(const struct ev_vehicle *v, const struct ev_loop_report 
     for (int i = 0; i < r->n_effects; i++) {
         const struct ev_loop_effect *e = &r->effects[i];
         switch (e->effect) {
-        case EV_EFFECT_MASS: assert_true(e->value > -1500.0); break;
-        case EV_EFFECT_HEADWIND: assert_true(fabs(e->value) < 25.0); break;
-        case EV_EFFECT_ROLLING: assert_true(e->value > -(150.0 + 2.0 * 15.0)); break;
-        case EV_EFFECT_ACCESSORY: assert_true(e->value > -v->accessory_w / 1000.0 - 0.1); break;
-        case EV_EFFECT_DRIVETRAIN: assert_true(e->value > 0.5 && e->value * 0.97 * 0.9 <= 1.0); break;
+        /* the bounds relative to the declared car (docs/residual.md): mass -30 %..+100 % of
+         * 1500 kg; rolling within 40 % of 150 N + 2 N/(m/s) at a mean speed of 8..20 m/s */
+        case EV_EFFECT_MASS: assert_true(e->value >= -450.0 && e->value <= 1500.0); break;
+        case EV_EFFECT_HEADWIND: assert_true(fabs(e->value) <= 20.0); break;
+        case EV_EFFECT_ROLLING: assert_true(fabs(e->value) <= 0.4 * (150.0 + 2.0 * 20.0)); break;
+        case EV_EFFECT_ACCESSORY: assert_true(e->value >= -v->accessory_w / 1000.0 - 1e-9); break;
+        case EV_EFFECT_DRIVETRAIN: assert_true(e->value >= 0.6 && e->value * 0.97 * 0.9 <= 0.98 + 1e-9); break;
         case EV_EFFECT_REGEN: assert_true(e->value >= 0.0 && e->value <= 1.0); break;
         default: break;
         }
@@ -209,7 +212,7 @@ static void analyze(const struct ev_vehicle *v, struct meas **d, size_t n,
 static void two_effects_at_once(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {2.0, 200.0, 0, 0, 0, 0, 0};
+    struct truth t = {2.0, 200.0, 0, 0, 0, 0, 0, 0};
     int ok = 0;
     (void)state;
     for (uint64_t seed = 1; seed <= 3; seed++) {
@@ -235,7 +238,7 @@ static void two_effects_at_once(void **state)
 static void a_load_that_switches_on(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 0, 0, 3.0, 600.0, 1e9};
+    struct truth t = {0, 0, 0, 0, 3.0, 600.0, 1e9, 0};
     (void)state;
     for (uint64_t seed = 4; seed <= 6; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -259,7 +262,7 @@ static void a_load_that_switches_on(void **state)
 static void a_load_on_and_off(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 0, 0, 2.5, 300.0, 1200.0};
+    struct truth t = {0, 0, 0, 0, 2.5, 300.0, 1200.0, 0};
     struct meas *d = calloc(1, sizeof(*d));
     struct ev_loop_report rep;
     struct ev_loop_drive_report per[1];
@@ -282,7 +285,7 @@ static void a_load_on_and_off(void **state)
 static void soc_only_drives(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {1.5, 0, 0, 0, 0, 0, 0};
+    struct truth t = {1.5, 0, 0, 0, 0, 0, 0, 0};
     (void)state;
     for (uint64_t seed = 11; seed <= 13; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -307,7 +310,7 @@ static void soc_only_drives(void **state)
 static void pooled_drives(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 250.0, 0, 0, 0, 0, 0};
+    struct truth t = {0, 250.0, 0, 0, 0, 0, 0, 0};
     struct meas *d[4];
     struct ev_loop_report rep;
     struct ev_loop_drive_report per[4];
@@ -346,7 +349,7 @@ static void winds_are_the_drives(void **state)
     double mean = 0.0;
     (void)state;
     for (int i = 0; i < 4; i++) {
-        struct truth t = {0, 180.0, 0, wind[i], 0, 0, 0};
+        struct truth t = {0, 180.0, 0, wind[i], 0, 0, 0, 0};
         d[i] = calloc(1, sizeof(*d[i]));
         measure(d[i], 70 + (uint64_t)i, &t, 0);
         mean += wind[i] / 4.0;
@@ -404,7 +407,7 @@ static void clean_drives(void **state)
 static void collinear_not_split(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 60.0, 0, 0, 0, 0};
+    struct truth t = {0, 0, 60.0, 0, 0, 0, 0, 0};
     (void)state;
     for (uint64_t seed = 30; seed <= 32; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -427,7 +430,7 @@ static void collinear_not_split(void **state)
 static void beyond_the_bound(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 150.0, 0, 0, 0, 0};
+    struct truth t = {0, 0, 150.0, 0, 0, 0, 0, 0};
     struct meas *d = calloc(1, sizeof(*d));
     struct ev_loop_report rep;
     struct ev_loop_drive_report per[1];
@@ -444,6 +447,31 @@ static void beyond_the_bound(void **state)
     w = find(&rep, "headwind");
     if (w)
         assert_int_equal(w->scope, EV_SCOPE_DRIVE);
+    free(d);
+}
+
+/* A drive unit that passes 99.5 % to the wheels (the declared 87.3 %): a drivetrain factor
+ * of 1.14, beyond the bound of 0.98 at the wheels (1.1226). The linear fit alone stays under
+ * it (1.12: the efficiency acts as its inverse), the full model's goes past: no drivetrain is
+ * named above it, and the reason or the candidate says which bound. */
+static void no_chain_above_098(void **state)
+{
+    struct ev_vehicle *v = load_car();
+    struct truth t = {0, 0, 0, 0, 0, 0, 0, 0.995};
+    struct meas *d = calloc(1, sizeof(*d));
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[1];
+    const struct ev_loop_effect *e;
+    (void)state;
+    measure(d, 61, &t, 0);
+    analyze(v, &d, 1, &rep, per);
+    show("chain 0.995", &rep);
+    e = find(&rep, "drivetrain");
+    if (e)
+        assert_true(e->value * 0.97 * 0.9 <= 0.98 + 1e-9);
+    assert_null(e);
+    assert_true(rep.cand[EV_EFFECT_DRIVETRAIN].fitted);
+    assert_true(strstr(rep.reason, "drivetrain") && strstr(rep.reason, "0.98"));
     free(d);
 }
 
@@ -474,7 +502,7 @@ int main(void)
         cmocka_unit_test(pooled_drives),        cmocka_unit_test(winds_are_the_drives),
         cmocka_unit_test(clean_drives),
         cmocka_unit_test(collinear_not_split),  cmocka_unit_test(beyond_the_bound),
-        cmocka_unit_test(unphysical_not_named),
+        cmocka_unit_test(no_chain_above_098),   cmocka_unit_test(unphysical_not_named),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
