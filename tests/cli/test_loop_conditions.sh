@@ -53,12 +53,12 @@ done
 "$bin" residual --vehicle "$car" "${args[@]}" --json --apply "$tmp/c.ini" >"$tmp/c.json" 2>/dev/null
 check "$tmp/c.json" "abs(eff['climate']['value'] - 0.1) < 0.015 and eff['climate']['scope'] == 'drive' and all(abs(x['climate_kw'] - 0.1 * abs(21 - t)) < 0.15 * 0.1 * abs(21 - t) for x, t in zip(d['drives'], (-5, 2, 8, 15, 28, 35)))" "climate by temperature"
 [ -f "$tmp/c.ini" ] && no_conditions "$tmp/c.ini" "the climate load" || ok
-# ... the same with the cabin's temperature logged (24 degC) and the climate switched off
+# ... the same with the cabin's temperature logged (28 degC) and the climate switched off
 # after 1200 s on two of the days (climate_on): the load follows |cabin - air| while on
 args=()
 for spec in "91 -3 1e12" "92 5 1200" "93 12 1e12" "94 33 1200"; do
   set -- $spec
-  $mk "$tmp/k$1.csv" --seed "$1" --air-temp "$2" --climate 0.1 --cabin-temp 24 --climate-off-from "$3"
+  $mk "$tmp/k$1.csv" --seed "$1" --air-temp "$2" --climate 0.1 --cabin-temp 28 --climate-off-from "$3"
   args+=(--drive "$tmp/k$1.csv")
 done
 "$bin" residual --vehicle "$car" "${args[@]}" --json >"$tmp/k.json" 2>/dev/null

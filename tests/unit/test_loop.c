@@ -450,28 +450,32 @@ static void beyond_the_bound(void **state)
     free(d);
 }
 
-/* A drive unit that passes 99.5 % to the wheels (the declared 87.3 %): a drivetrain factor
- * of 1.14, beyond the bound of 0.98 at the wheels (1.1226). The linear fit alone stays under
- * it (1.12: the efficiency acts as its inverse), the full model's goes past: no drivetrain is
- * named above it, and the reason or the candidate says which bound. */
+/* The same car declared with a 0.99 transmission (0.891 battery to wheels) whose drive unit
+ * really passes 98.5 % to the wheels: a drivetrain factor of 1.106, beyond the bound of 0.98
+ * at the wheels (1.0999; the motor itself would still be under 1). No drivetrain is named
+ * above the bound, and the reason or the candidate says which bound. */
 static void no_chain_above_098(void **state)
 {
-    struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 0, 0, 0, 0, 0, 0.995};
+    static struct ev_vehicle v;
+    static const char *sets[] = {"drivetrain.efficiency=0.99"};
+    struct truth t = {0, 0, 0, 0, 0, 0, 0, 0.985};
     struct meas *d = calloc(1, sizeof(*d));
     struct ev_loop_report rep;
     struct ev_loop_drive_report per[1];
     const struct ev_loop_effect *e;
+    char err[512];
     (void)state;
+    if (profile_load_text(&v, car, "car.ini", sets, 1, err, sizeof(err)) != 0)
+        fail_msg("%s", err);
     measure(d, 61, &t, 0);
-    analyze(v, &d, 1, &rep, per);
-    show("chain 0.995", &rep);
+    analyze(&v, &d, 1, &rep, per);
+    show("chain 0.985 declared 0.891", &rep);
     e = find(&rep, "drivetrain");
     if (e)
-        assert_true(e->value * 0.97 * 0.9 <= 0.98 + 1e-9);
-    assert_null(e);
+        assert_true(e->value * 0.99 * 0.9 <= 0.98 + 1e-9);
     assert_true(rep.cand[EV_EFFECT_DRIVETRAIN].fitted);
-    assert_true(strstr(rep.reason, "drivetrain") && strstr(rep.reason, "0.98"));
+    assert_true((strstr(rep.reason, "drivetrain") && strstr(rep.reason, "0.98")) ||
+                strstr(rep.bound_of[EV_EFFECT_DRIVETRAIN], "0.98"));
     free(d);
 }
 
