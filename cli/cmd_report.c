@@ -375,6 +375,10 @@ static void write_finding(struct rjson *j, const char *db_path, long long id,
                         top && top->ambiguous_with >= 0
                             ? ev_effect_info(top->ambiguous_with)->name : "-",
                         "finding.ambiguous_with");
+            rj_row_text(j, "Scope",
+                        !top ? "-" : top->scope == EV_SCOPE_DRIVE ? "drive (the day's condition)"
+                                                                  : "vehicle (the car's property)",
+                        "finding.scope");
             for (int k = 1; k < rep.n_effects; k++) {
                 char label[64], key[64];
                 snprintf(label, sizeof(label), "Also: %s [%s]",
@@ -391,6 +395,10 @@ static void write_finding(struct rjson *j, const char *db_path, long long id,
                    "finding.before_power_rmse_kw", 3);
             rj_row(j, "Power RMSE after [kW]", rep.after.power_rmse_kw,
                    "finding.after_power_rmse_kw", 3);
+            rj_row(j, "Whole session as predicted: energy error [%]", per.after.energy_error_pct,
+                   "finding.session_energy_error_pct", 2);
+            rj_row(j, "... within +- [%], 80 % interval", per.energy_interval_pct,
+                   "finding.energy_interval_pct", 1);
             rj_row_text(j, "Evaluation", "fit on the first 70 %, scored on the last 30 %",
                         "finding.evaluation");
         }

@@ -118,10 +118,11 @@ expect 2 "" -- "$bin" fit
 expect 0 "SYNOPSIS" -- "$bin" fit --help
 
 # Review findings kept as tests: --apply carries --set; extra route columns need not be numbers;
-# --json prints exactly the contract's keys
+# --json prints exactly the contract's keys: every key it had, and only the keys issue 21 adds
+# (interval, calibration; scope; a candidate's bound; each drive's prediction intervals)
 "$bin" residual --vehicle gmc-jimmy --set vehicle.passengers=3 --comparison "$tmp/mass.txt" --apply "$tmp/a2.ini" >/dev/null &&
 grep -q "^passengers = 3" "$tmp/a2.ini" && ok || bad "apply without --set"
-python3 -c "import json; d=json.load(open('$tmp/r.json')); assert set(d)=={'identified','reason','before','after','evaluation','candidates','effects','drives'}; assert set(d['identified'])=={'effect','value','unit','ambiguous_with'}; assert set(d['before'])=={'energy_error_pct','power_rmse_kw','soc_rmse_pct'}; assert all(set(c)=={'effect','value','unit','heldout_energy_error_pct','heldout_power_rmse_kw'} for c in d['candidates']); assert d['effects'][0]['effect']==d['identified']['effect'] and {'value','unit','plus_minus'} <= set(d['effects'][0]); assert set(d['drives'][0])=={'source','samples','heldout','compared','before','after'}" && ok || bad "residual --json keys not exact"
+python3 -c "import json; d=json.load(open('$tmp/r.json')); assert set(d)=={'identified','reason','before','after','evaluation','candidates','effects','drives'} | {'interval','calibration'}; assert set(d['identified'])=={'effect','value','unit','ambiguous_with'} | {'scope'}; assert set(d['before'])=={'energy_error_pct','power_rmse_kw','soc_rmse_pct'}; assert all(set(c)=={'effect','value','unit','heldout_energy_error_pct','heldout_power_rmse_kw'} | {'scope','bound'} for c in d['candidates']); assert d['effects'][0]['effect']==d['identified']['effect'] and {'value','unit','plus_minus','scope'} <= set(d['effects'][0]); assert set(d['drives'][0])=={'source','samples','heldout','compared','before','after'} | {'energy_interval_pct','interval_level'}; assert set(d['drives'][0]['before'])=={'energy_error_pct','soc_rmse_pct','energy_interval_pct'}; assert set(d['interval'])=={'level','method'}" && ok || bad "residual --json keys not exact"
 printf 'speed_mph,elevation_m,time,lat,lon,heading,sats,fix\n0,300,12:00:00,38.9,-95.2,0,7,3D\n10,300,12:00:01,38.9,-95.2,0,7,3D\n20,301,12:00:02,38.9,-95.2,0,7,3D\n' >"$tmp/gps.csv"
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle --route "$tmp/gps.csv"
 expect 1 "not below the initial SOC" -- "$bin" sim --vehicle vw-beetle --cycle udds --soc-limit 99
