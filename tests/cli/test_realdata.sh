@@ -36,6 +36,14 @@ for e in d['effects']:
     assert e['scope'] == ('drive' if e['effect'] in ('headwind', 'climate') else 'vehicle'), e
     if e['effect'] == 'headwind':
         assert e.get('per_drive') and all(abs(x['headwind_mps']) <= 20 for x in d['drives']), e
+# each drive's prediction has its interval from the two others' held-out errors (Student's t
+# on their RMS, t(0.9, 2 dof) = 1.886 from the tables, widened by sqrt(1 + 1/2): too few for a
+# conformal 80 %), and so has a profile calibrated on the three
+for i, x in enumerate(d['drives']):
+    o = [y['after']['energy_error_pct'] for j, y in enumerate(d['drives']) if j != i]
+    want = 1.886 * (sum(e * e for e in o) / 2) ** 0.5 * (1.5) ** 0.5
+    assert abs(x['energy_interval_pct'] - want) < 1e-3 * want, (x['energy_interval_pct'], want)
+assert d['calibration'] and d['calibration']['drives'] == 3 and d['interval']['level'] == 0.8
 PY
 
 # The dyno: the 12 V branch on its own channel, the road load set by the dyno. The two
