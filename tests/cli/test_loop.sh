@@ -44,11 +44,12 @@ check "$tmp/heat.json" "any(e['effect']=='accessory' and abs(e.get('from_s', -1e
 grep -q "in gaps, left out" "$tmp/heat.err" && ok || bad "gaps not reported: $(cat "$tmp/heat.err")"
 
 # ... and on a 3 h drive, on from 3010 s to 7070 s: past 512 blocks the scan runs on a grid of
-# 256 boundaries (30 s here) and refines each end to the block, so the times are still the
-# exhaustive scan's (issue 20: the scan is linear in the drive's length)
+# 256 boundaries (30 s here, 3000 and 3030 s, 7050 and 7080 s about them) and refines each end
+# to the block, so the times are the exhaustive scan's, exactly (issue 20: the scan is linear
+# in the drive's length)
 $mk "$tmp/long.csv" --seed 9 --heater 2 --heater-on 3010 --heater-off 7070 --duration 10800
 "$bin" residual --vehicle "$car" --drive "$tmp/long.csv" --json >"$tmp/long.json" 2>/dev/null
-check "$tmp/long.json" "any(e['effect']=='accessory' and abs(e.get('from_s', -1e9) - 3010) <= 10 and abs(e.get('to_s', -1e9) - 7070) <= 10 and abs(e['value'] - 2) < 0.3 for e in d['effects'])" "switching heater on a 3 h drive"
+check "$tmp/long.json" "any(e['effect']=='accessory' and abs(e.get('from_s', -1e9) - 3010) < 5 and abs(e.get('to_s', -1e9) - 7070) < 5 and abs(e['value'] - 2) < 0.3 for e in d['effects'])" "switching heater on a 3 h drive"
 
 # A SOC-only logger whose voltage, current and power columns are zeros (the issue's 17 trips):
 # compared through the SOC, a correction that predicts, never a bound value

@@ -39,6 +39,17 @@ done
 check "$tmp/w.json" "abs(eff['mass']['value'] - 180) < 36 and eff['mass']['scope'] == 'vehicle' and eff['headwind']['scope'] == 'drive' and eff['headwind'].get('per_drive') and all(abs(x['headwind_mps'] - (w + 0.75)) < 1.5 for x, w in zip(d['drives'], (5, -4, 2, -6)))" "mass under the days' winds"
 grep -q '^payload_kg = 1[5-9][0-9]' "$tmp/w.ini" && ok || bad "the mass not applied: $(cat "$tmp/w.ini")"
 no_conditions "$tmp/w.ini" "the days' winds"
+# ... and 120 kg under stronger winds (+8, -7, +6, -8 m/s), which a drive predicted with its
+# wind left in would hide: the held-out drives and the guard rails judge the car's mass after
+# each day's own wind
+args=()
+for spec in "71 8" "72 -7" "73 6" "74 -8"; do
+  set -- $spec
+  $mk "$tmp/s$1.csv" --seed "$1" --mass 120 --wind "$2"
+  args+=(--drive "$tmp/s$1.csv")
+done
+"$bin" residual --vehicle "$car" "${args[@]}" --json >"$tmp/s.json" 2>/dev/null
+check "$tmp/s.json" "'mass' in eff and abs(eff['mass']['value'] - 120) < 30 and eff['headwind']['scope'] == 'drive'" "mass under strong winds"
 
 # A climate load by temperature: six days from -5 to 35 degC, the climate system drawing
 # 0.1 kW per kelvin of |21 degC - air| (heating below, cooling above), each day with its own
