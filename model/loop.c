@@ -410,6 +410,9 @@ static int name_chosen(struct an *A, struct exact *X, struct cand_set *chosen,
                     }
                 per[d].climate_kw = rep->effects[i].value * (cnt > 0.0 ? sum / cnt : 0.0);
             }
+    for (size_t d = 0; chosen->dw && d < A->nd; d++)
+        if (!(fabs(A->wind[d]) <= A->hi_b[HW])) /* refined past the bound: not a day's wind */
+            chosen->dw = 0;
     if (chosen->dw && rep->n_effects < EV_LOOP_MAX_EFFECTS) {
         /* the days' own winds: a condition of each drive, after the car's properties */
         struct ev_loop_effect *e = &rep->effects[rep->n_effects++];

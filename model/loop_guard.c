@@ -152,7 +152,10 @@ int loop_physical(const struct an *A, const struct cand_set *c)
 int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chosen,
                      struct ev_loop_effect *eff, double *shift, int k, struct ev_loop_report *rep)
 {
+    int past = 0; /* the rest, refitted without the weakest, went past a bound: drop on */
     for (;;) {
+        if (past)
+            goto drop;
         for (size_t d = 0; d < A->nd; d++) {
             memcpy(X->eff_d[d], eff, (size_t)k * sizeof(eff[0]));
             X->k_d[d] = k;
@@ -174,12 +177,24 @@ int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chose
         if (X->blk1 <= X->blk0 * (1.0 + 1e-9) &&
             X->abs1 <= X->abs0 + 0.005 * fabs(X->held0.e_meas))
             break;
+    drop:
         if (k == 1) {
-            snprintf(rep->reason, sizeof(rep->reason),
-                     "the fitted %s made the held-out error worse (blocks %+.1f %%, "
-                     "energy %+.2f kWh over the drives) and is not named",
-                     ev_effect_info(eff[0].effect)->name,
-                     (sqrt(X->blk1 / X->blk0) - 1.0) * 100.0, X->abs1 - X->abs0);
+            if (past) {
+                char why[200];
+                struct cand_set t = *chosen;
+                t.k = 1;
+                t.theta[0] = eff[0].value - loop_value_of(A, chosen->cols[0], 0.0);
+                loop_bound_why(A, &t, why, sizeof(why));
+                snprintf(rep->reason, sizeof(rep->reason),
+                         "refitted alone, the best fit is outside the physical bounds: %.180s",
+                         why);
+            } else {
+                snprintf(rep->reason, sizeof(rep->reason),
+                         "the fitted %s made the held-out error worse (blocks %+.1f %%, "
+                         "energy %+.2f kWh over the drives) and is not named",
+                         ev_effect_info(eff[0].effect)->name,
+                         (sqrt(X->blk1 / X->blk0) - 1.0) * 100.0, X->abs1 - X->abs0);
+            }
             k = 0;
             for (size_t d = 0; d < A->nd; d++)
                 X->k_d[d] = 0;
@@ -193,11 +208,16 @@ int loop_guard_exact(struct an *A, struct exact *X, const struct cand_set *chose
                 loop_neq_dw(A, SIZE_MAX, &all);
             else
                 all = A->fit_all;
-            if (loop_neq_fit(&all, chosen->cols, k, th, &sse, NULL) == 0)
+            if (loop_neq_fit(&all, chosen->cols, k, th, &sse, NULL) == 0) {
+                struct cand_set t = *chosen;
+                t.k = k;
                 for (int i = 0; i < k; i++) {
                     eff[i].value = loop_value_of(A, chosen->cols[i], th[i]);
                     shift[i] = 0.0;
+                    t.theta[i] = th[i];
                 }
+                past = !loop_physical(A, &t); /* what is named stays inside its bounds */
+            }
         }
     }
     return k;
