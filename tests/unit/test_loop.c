@@ -41,6 +41,7 @@ static const char *car =
 struct truth {
     double accessory_kw, mass_kg, rolling_n, headwind_mps;
     double heater_kw, heater_on_s, heater_off_s; /* a load on over (on, off] */
+    double wheel_eta; /* battery to wheels when driving; 0: the declared 0.97 x 0.9 */
 };
 
 struct rng {
@@ -111,7 +112,7 @@ static void drive_car(const double *v, const double *z, const struct truth *t, d
         }
         f += 0.4 * va * fabs(va);
         pw = f * vm;
-        pb = pw >= 0.0 ? pw / (0.97 * 0.9) : 0.3 * pw;
+        pb = pw >= 0.0 ? pw / (t->wheel_eta > 0.0 ? t->wheel_eta : 0.97 * 0.9) : 0.3 * pw;
         if (t->heater_kw > 0.0 && (double)i > t->heater_on_s && (double)i <= t->heater_off_s)
             acc_kw += t->heater_kw;
         pb += acc_kw * 1000.0;
@@ -178,11 +179,13 @@ static void guard_rails(const struct ev_vehicle *v, const struct ev_loop_report 
     for (int i = 0; i < r->n_effects; i++) {
         const struct ev_loop_effect *e = &r->effects[i];
         switch (e->effect) {
-        case EV_EFFECT_MASS: assert_true(e->value > -1500.0); break;
-        case EV_EFFECT_HEADWIND: assert_true(fabs(e->value) < 25.0); break;
-        case EV_EFFECT_ROLLING: assert_true(e->value > -(150.0 + 2.0 * 15.0)); break;
-        case EV_EFFECT_ACCESSORY: assert_true(e->value > -v->accessory_w / 1000.0 - 0.1); break;
-        case EV_EFFECT_DRIVETRAIN: assert_true(e->value > 0.5 && e->value * 0.97 * 0.9 <= 1.0); break;
+        /* the bounds relative to the declared car (docs/residual.md): mass -30 %..+100 % of
+         * 1500 kg; rolling within 40 % of 150 N + 2 N/(m/s) at a mean speed of 8..20 m/s */
+        case EV_EFFECT_MASS: assert_true(e->value >= -450.0 && e->value <= 1500.0); break;
+        case EV_EFFECT_HEADWIND: assert_true(fabs(e->value) <= 20.0); break;
+        case EV_EFFECT_ROLLING: assert_true(fabs(e->value) <= 0.4 * (150.0 + 2.0 * 20.0)); break;
+        case EV_EFFECT_ACCESSORY: assert_true(e->value >= -v->accessory_w / 1000.0 - 1e-9); break;
+        case EV_EFFECT_DRIVETRAIN: assert_true(e->value >= 0.6 && e->value * 0.97 * 0.9 <= 0.98 + 1e-9); break;
         case EV_EFFECT_REGEN: assert_true(e->value >= 0.0 && e->value <= 1.0); break;
         default: break;
         }
@@ -209,7 +212,7 @@ static void analyze(const struct ev_vehicle *v, struct meas **d, size_t n,
 static void two_effects_at_once(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {2.0, 200.0, 0, 0, 0, 0, 0};
+    struct truth t = {2.0, 200.0, 0, 0, 0, 0, 0, 0};
     int ok = 0;
     (void)state;
     for (uint64_t seed = 1; seed <= 3; seed++) {
@@ -235,7 +238,7 @@ static void two_effects_at_once(void **state)
 static void a_load_that_switches_on(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 0, 0, 3.0, 600.0, 1e9};
+    struct truth t = {0, 0, 0, 0, 3.0, 600.0, 1e9, 0};
     (void)state;
     for (uint64_t seed = 4; seed <= 6; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -259,7 +262,7 @@ static void a_load_that_switches_on(void **state)
 static void a_load_on_and_off(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 0, 0, 2.5, 300.0, 1200.0};
+    struct truth t = {0, 0, 0, 0, 2.5, 300.0, 1200.0, 0};
     struct meas *d = calloc(1, sizeof(*d));
     struct ev_loop_report rep;
     struct ev_loop_drive_report per[1];
@@ -282,7 +285,7 @@ static void a_load_on_and_off(void **state)
 static void soc_only_drives(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {1.5, 0, 0, 0, 0, 0, 0};
+    struct truth t = {1.5, 0, 0, 0, 0, 0, 0, 0};
     (void)state;
     for (uint64_t seed = 11; seed <= 13; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -307,7 +310,7 @@ static void soc_only_drives(void **state)
 static void pooled_drives(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 250.0, 0, 0, 0, 0, 0};
+    struct truth t = {0, 250.0, 0, 0, 0, 0, 0, 0};
     struct meas *d[4];
     struct ev_loop_report rep;
     struct ev_loop_drive_report per[4];
@@ -328,6 +331,49 @@ static void pooled_drives(void **state)
         assert_int_equal(per[i].heldout, per[i].samples);
         free(d[i]);
     }
+}
+
+/* Issue 21's case: four drives of one car with an undeclared 180 kg, each on a day with its
+ * own wind along the travel (+5, -4, +2, -6 m/s). The car's property is named (within 20 %),
+ * the winds are the drives' (scope drive, one each, the days' spread about their mean), and
+ * a profile would carry the mass and no wind. */
+static void winds_are_the_drives(void **state)
+{
+    static const double wind[4] = {5.0, -4.0, 2.0, -6.0};
+    struct ev_vehicle *v = load_car();
+    struct meas *d[4];
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[4];
+    const struct ev_loop_effect *m, *w;
+    struct ev_vehicle applied = *v;
+    double mean = 0.0;
+    (void)state;
+    for (int i = 0; i < 4; i++) {
+        struct truth t = {0, 180.0, 0, wind[i], 0, 0, 0, 0};
+        d[i] = calloc(1, sizeof(*d[i]));
+        measure(d[i], 70 + (uint64_t)i, &t, 0);
+        mean += wind[i] / 4.0;
+    }
+    analyze(v, d, 4, &rep, per);
+    show("4 drives, 180 kg, winds +5 -4 +2 -6", &rep);
+    m = find(&rep, "mass");
+    w = find(&rep, "headwind");
+    assert_non_null(m);
+    assert_near(m->value, 180.0, 36.0);
+    assert_int_equal(m->scope, EV_SCOPE_VEHICLE);
+    assert_non_null(w);
+    assert_int_equal(w->scope, EV_SCOPE_DRIVE);
+    assert_true(w->per_drive);
+    for (int i = 0; i < 4; i++) {
+        print_message("  drive %d: wind %.2f (truth %.1f, less the days' mean %.2f)\n", i,
+                      per[i].headwind_mps, wind[i], mean);
+        assert_near(per[i].headwind_mps, wind[i] - mean, 1.5);
+    }
+    ev_loop_apply(&applied, &rep, NULL, 0);
+    assert_near(applied.body.payload_kg, m->value, 1e-9);
+    assert_true(applied.env.wind_mps == v->env.wind_mps); /* no wind in the profile */
+    for (int i = 0; i < 4; i++)
+        free(d[i]);
 }
 
 /* Clean drives: nothing named in at least 9 of 10. */
@@ -355,12 +401,13 @@ static void clean_drives(void **state)
     assert_true(none >= 9);
 }
 
-/* A hidden extra rolling force: rolling, or headwind reported with it as ambiguous, never the
- * two split between them. */
+/* A hidden extra rolling force (60 N, a third of the declared 180 N at the mean speed: inside
+ * the +-40 % bound): rolling, or headwind reported with it as ambiguous, never the two split
+ * between them. */
 static void collinear_not_split(void **state)
 {
     struct ev_vehicle *v = load_car();
-    struct truth t = {0, 0, 120.0, 0, 0, 0, 0};
+    struct truth t = {0, 0, 60.0, 0, 0, 0, 0, 0};
     (void)state;
     for (uint64_t seed = 30; seed <= 32; seed++) {
         struct meas *d = calloc(1, sizeof(*d));
@@ -368,14 +415,68 @@ static void collinear_not_split(void **state)
         struct ev_loop_drive_report per[1];
         measure(d, seed, &t, 0);
         analyze(v, &d, 1, &rep, per);
-        show("rolling 120 N", &rep);
+        show("rolling 60 N", &rep);
         assert_true(rep.n_effects >= 1);
         assert_false(find(&rep, "rolling") && find(&rep, "headwind"));
         if (rep.effects[0].effect == EV_EFFECT_ROLLING)
-            assert_near(rep.effects[0].value, 120.0, 30.0);
+            assert_near(rep.effects[0].value, 60.0, 15.0);
         assert_true(fabs(rep.after.energy_error_pct) < 1.5);
         free(d);
     }
+}
+
+/* The same force at 150 N, 83 % over the declared: beyond the bound, so rolling is not named
+ * (whatever else is, within its own bound), and a headwind, if named, is the drive's. */
+static void beyond_the_bound(void **state)
+{
+    struct ev_vehicle *v = load_car();
+    struct truth t = {0, 0, 150.0, 0, 0, 0, 0, 0};
+    struct meas *d = calloc(1, sizeof(*d));
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[1];
+    const struct ev_loop_effect *w;
+    (void)state;
+    measure(d, 33, &t, 0);
+    analyze(v, &d, 1, &rep, per);
+    show("rolling 150 N", &rep);
+    assert_null(find(&rep, "rolling"));
+    assert_true(rep.cand[EV_EFFECT_ROLLING].fitted);
+    /* alone, the fit wants about 150 N: the candidate says which bound it presses against */
+    assert_true(rep.cand[EV_EFFECT_ROLLING].value > 72.0);
+    assert_non_null(strstr(rep.bound_of[EV_EFFECT_ROLLING], "+40 %"));
+    w = find(&rep, "headwind");
+    if (w)
+        assert_int_equal(w->scope, EV_SCOPE_DRIVE);
+    free(d);
+}
+
+/* The same car declared with a 0.99 transmission (0.891 battery to wheels) whose drive unit
+ * really passes 98.5 % to the wheels: a drivetrain factor of 1.106, beyond the bound of 0.98
+ * at the wheels (1.0999; the motor itself would still be under 1). No drivetrain is named
+ * above the bound, and the reason or the candidate says which bound. */
+static void no_chain_above_098(void **state)
+{
+    static struct ev_vehicle v;
+    static const char *sets[] = {"drivetrain.efficiency=0.99"};
+    struct truth t = {0, 0, 0, 0, 0, 0, 0, 0.985};
+    struct meas *d = calloc(1, sizeof(*d));
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[1];
+    const struct ev_loop_effect *e;
+    char err[512];
+    (void)state;
+    if (profile_load_text(&v, car, "car.ini", sets, 1, err, sizeof(err)) != 0)
+        fail_msg("%s", err);
+    measure(d, 61, &t, 0);
+    analyze(&v, &d, 1, &rep, per);
+    show("chain 0.985 declared 0.891", &rep);
+    e = find(&rep, "drivetrain");
+    if (e)
+        assert_true(e->value * 0.99 * 0.9 <= 0.98 + 1e-9);
+    assert_true(rep.cand[EV_EFFECT_DRIVETRAIN].fitted);
+    assert_true((strstr(rep.reason, "drivetrain") && strstr(rep.reason, "0.98")) ||
+                strstr(rep.bound_of[EV_EFFECT_DRIVETRAIN], "0.98"));
+    free(d);
 }
 
 /* A measurement the vocabulary cannot explain physically (the battery delivers 8 kW less than
@@ -402,8 +503,10 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(two_effects_at_once),  cmocka_unit_test(a_load_that_switches_on),
         cmocka_unit_test(a_load_on_and_off),    cmocka_unit_test(soc_only_drives),
-        cmocka_unit_test(pooled_drives),        cmocka_unit_test(clean_drives),
-        cmocka_unit_test(collinear_not_split),  cmocka_unit_test(unphysical_not_named),
+        cmocka_unit_test(pooled_drives),        cmocka_unit_test(winds_are_the_drives),
+        cmocka_unit_test(clean_drives),
+        cmocka_unit_test(collinear_not_split),  cmocka_unit_test(beyond_the_bound),
+        cmocka_unit_test(no_chain_above_098),   cmocka_unit_test(unphysical_not_named),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
