@@ -150,8 +150,16 @@ expect 2 "hex" -- "$bin" export --db "$tmp/icsim.db" --session 1 --format candum
 expect 2 "" -- "$bin" export --db "$tmp/icsim.db" --session 1 --format csv --id 123
 
 # SQL: the extension's raw_frames() gives the lines export gives, and each frame's columns
-# as python reads them from the line (the fuzzed log: every kind of frame)
-"$py" - "$build/pipeline/evtelem_rawsql.so" "$tmp/fuzz.db" "$tmp/fuzz.want" 2> "$tmp/sql.err" <<'PY' && ok || bad "raw_frames(): $(tail -1 "$tmp/sql.err")"
+# as python reads them from the line (the fuzzed log: every kind of frame). A sanitizer
+# build's extension needs its runtime loaded first into the (uninstrumented) python;
+# python's own allocations at exit are not ours, so leak checking is off there.
+ext_env=()
+asan_rt=$(ldd "$build/pipeline/evtelem_rawsql.so" 2>/dev/null | awk '/libasan/ {print $3}')
+ubsan_rt=$(ldd "$build/pipeline/evtelem_rawsql.so" 2>/dev/null | awk '/libubsan/ {print $3}')
+if [ -n "$asan_rt$ubsan_rt" ]; then
+  ext_env=(env "LD_PRELOAD=$asan_rt${ubsan_rt:+ $ubsan_rt}" "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1")
+fi
+"${ext_env[@]}" "$py" - "$build/pipeline/evtelem_rawsql.so" "$tmp/fuzz.db" "$tmp/fuzz.want" 2> "$tmp/sql.err" <<'PY' && ok || bad "raw_frames(): $(tail -1 "$tmp/sql.err")"
 import sqlite3, sys
 ext, db, want = sys.argv[1:]
 c = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
