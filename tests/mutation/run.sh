@@ -8,8 +8,8 @@
 #     -k REGEX  only the mutants whose id or description matches (grep -E)
 #     -o FILE   also write the report there (default: the scratch folder's report.txt)
 #     -l LIST   the mutant list (default: tests/mutation/mutants.txt)
-#   MUT_TESTS_EXCLUDE  ctest -E of what is never run (default: servers, UML, browsers, the
-#                      fleet, packaging, layout)
+#   MUT_TESTS_EXCLUDE  ctest -E of what is never run (default: UML, the broker outage, the
+#                      daemon's host tests, the 50 cars, the slow dashboard, packaging, layout)
 #   MUT_KEEP=1         keep the scratch folder
 #
 # The list: one mutant per line, four fields separated by " | ": the file, an exact fragment of
@@ -18,10 +18,15 @@
 # Inside a field "\|" stands for "|". "#" starts a comment line. A mutant whose fragment is no longer found (or found twice) is
 # skipped and reported as such, so that the list survives later changes: fix its fragment.
 # A mutant that does not compile is reported and left out of the score.
+# Ids count the mutants from M01 in the order of the list; a line "#@ M200" makes the next one
+# M200 (and the ones after it count on from there), so that a block keeps its ids when others
+# add mutants above it. An id that would go back (a block grown into the next) is a BADLINE.
 #
 # One scratch copy and one build folder serve every mutant (only the mutated file and what
-# links it are rebuilt); everything runs under nice. The tests run in two stages, cheap ones
-# first, each stopping at the first failure. About 30 s per caught mutant, 60 s per survivor.
+# links it are rebuilt); everything runs under nice. The tests run in three stages, cheap ones
+# first, each stopping at the first failure: the unit and shell tests, then the long shell
+# tests, then the ones with real servers (PostgreSQL and mosquitto for the fleet, Chromium for
+# the reports and the demo's page). About 30 s per caught mutant, 4 min per survivor.
 set -uo pipefail
 # bash reads a script as it runs: run a copy, so that editing this file meanwhile is safe
 if [ -z "${MUT_RUNNING_COPY:-}" ]; then
@@ -46,8 +51,9 @@ done
 [ -f "$list" ] || { echo "run.sh: no mutant list $list" >&2; exit 2; }
 command -v python3 > /dev/null || { echo "run.sh: python3 is needed to apply mutants" >&2; exit 2; }
 
-exclude=${MUT_TESTS_EXCLUDE:-'_uml|mqtt|daemon_host|daemon_faults|package|slow|layout|man_pages|systemd_verify|browser|fleet'}
+exclude=${MUT_TESTS_EXCLUDE:-'_uml|mqtt|daemon_host|daemon_faults|package|layout|man_pages|systemd_verify|fleet_50_cars|browser_dashboard'}
 slow='^(cli|test_store|test_residual)$' # the second stage
+servers='^(fleet_collect|fleet_tls|browser_report|browser_demo)$' # the third
 scratch=$(mktemp -d "${TMPDIR:-/tmp}/evtelem-mutation.XXXXXX")
 if [ "${MUT_KEEP:-0}" = 1 ]; then
   trap 'rm -f "$MUT_RUNNING_COPY"' EXIT
@@ -59,14 +65,16 @@ build=$scratch/build
 report=${report:-$scratch/report.txt}
 log=$scratch/build.log
 
-# Runs the two stages; prints the first failing test's name, or nothing if all passed.
+# Runs the three stages; prints the first failing test's name, or nothing if all passed.
 run_tests() {
   local out stage
-  for stage in 1 2; do
+  for stage in 1 2 3; do
     if [ $stage = 1 ]; then
-      out=$(cd "$build" && nice -n 15 ctest -E "$exclude|$slow" -j2 --timeout 120 --stop-on-failure 2>&1)
-    else
+      out=$(cd "$build" && nice -n 15 ctest -E "$exclude|$slow|$servers" -j2 --timeout 120 --stop-on-failure 2>&1)
+    elif [ $stage = 2 ]; then
       out=$(cd "$build" && nice -n 15 ctest -E "$exclude" -R "$slow" -j2 --timeout 300 --stop-on-failure 2>&1)
+    else
+      out=$(cd "$build" && nice -n 15 ctest -E "$exclude" -R "$servers" -j2 --timeout 300 --stop-on-failure 2>&1)
     fi
     if ! grep -q "100% tests passed" <<< "$out"; then
       grep -E '\*\*\*|Failed|Timeout|Exception' <<< "$out" | grep -oE 'Test +#[0-9]+: [^ ]+' |
@@ -103,11 +111,21 @@ else
 fi
 
 : > "$report"
-n=0 caught=0 survived=0 skipped=0 broken=0
+n=0 total=0 caught=0 survived=0 skipped=0 broken=0
 survivors=()
 while IFS= read -r line || [ -n "$line" ]; do
+  if [[ $line =~ ^'#@ M'([0-9]+)[[:space:]]*$ ]]; then
+    next=$((10#${BASH_REMATCH[1]}))
+    if [ "$next" -le "$n" ]; then
+      printf 'M%02d BADLINE  %s (the ids so far reach M%02d)\n' "$next" "$line" "$n" | tee -a "$report"
+      skipped=$((skipped + 1))
+    else
+      n=$((next - 1))
+    fi
+    continue
+  fi
   case "$line" in ''|'#'*) continue ;; esac
-  n=$((n + 1))
+  n=$((n + 1)) total=$((total + 1))
   id=$(printf 'M%02d' "$n")
   # four fields split on " | "; "\|" is a literal "|" inside a field
   mapfile -t f < <(python3 -c 'import re, sys
@@ -153,7 +171,7 @@ print("\n".join(x.replace("\\|", "|") for x in p))' "$line")
 done < "$list"
 
 if [ $check_only = 1 ]; then
-  echo "mutation: $n mutants, $skipped not found"; [ $skipped = 0 ]; exit
+  echo "mutation: $total mutants, $skipped not found or bad"; [ $skipped = 0 ]; exit
 fi
 scored=$((caught + survived))
 {
