@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
 # test_interrupt: real signals against the real binary (issue 15, item 3). A 3 h generated
 # bundle is ingested again and again and stopped at a random point by SIGINT, SIGTERM or
-# SIGKILL (seed printed). After SIGINT/SIGTERM the ingest exits 128 + the signal and its
+# SIGKILL (seed printed). The point is one the ingest has reached, not a time: the test waits
+# until the archive holds that many of the session's rows, then sends the signal (issue 23:
+# random delays let an unpaced ingest, under a second on an idle machine, end before its
+# signal). The ingest is paced (--speed 1000: at least 10.8 s for the drive), so that after
+# the point it still has seconds of work left: the signal always lands inside the session.
+# After SIGINT/SIGTERM the ingest exits 128 + the signal and its
 # session is 'interrupted' with its true extent; after kill -9 the next ingest closes the open
 # session the same way. Checked in SQL against the rows themselves: the extent is the first
 # and last sample's time (never start 0), the summary's samples and duration are the rows'.
@@ -55,26 +60,52 @@ print(f"  session {sid}: {state}, {n} samples")
 sys.exit(1 if errs else 0)
 PY
 
+# reach.py DB SID TARGET PID: waits until a session after SID holds TARGET rows (0), or PID
+# has ended (1: it never got there), reading the archive as any reader does
+cat > "$tmp/reach.py" <<'PY'
+import os, sqlite3, sys, time
+db, sid, target, pid = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+def alive():
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+t0 = time.monotonic()
+while time.monotonic() - t0 < 240:
+    n = 0
+    try:
+        c = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
+        row = c.execute("SELECT max(id) FROM sessions").fetchone()
+        if row[0] and row[0] > sid:
+            n = c.execute("SELECT count(*) FROM samples WHERE session = ?", (row[0],)).fetchone()[0]
+        c.close()
+    except sqlite3.Error:
+        pass  # not created yet, or busy
+    if n >= target:
+        print(f"  reached: session {row[0]} holds {n} rows (point {target})")
+        sys.exit(0)
+    if not alive():
+        print(f"  the ingest ended before its session held {target} rows ({n})")
+        sys.exit(1)
+    time.sleep(0.02)
+print(f"  not reached in 240 s: {n} rows")
+sys.exit(1)
+PY
+
 sid=0
 killed=0
 set -m # job control: a background job's SIGINT is not ignored (evtelem keeps an ignored one)
 for round in $(seq 1 9); do
   case $((RANDOM % 3)) in 0) sig=INT ;; 1) sig=TERM ;; *) sig=KILL ;; esac
-  delay=$(printf '0.%02d' $((RANDOM % 100)))
-  delay=$(( RANDOM % 4 )).${delay#0.}
-  "$bin" ingest "$tmp/b" --db "$db" --no-progress --force > "$tmp/out" 2> "$tmp/err" &
+  # a point between 0.2 and 6 s of the paced ingest (of 10.8): 2,000 to 60,000 of 108,001 rows
+  point=$(( 2000 + (RANDOM * 32768 + RANDOM) % 58001 ))
+  "$bin" ingest "$tmp/b" --db "$db" --no-progress --force --speed 1000 > "$tmp/out" 2> "$tmp/err" &
   pid=$!
-  sleep "$delay"
+  python3 "$tmp/reach.py" "$db" $sid $point $pid || bad "round $round: $(cat "$tmp/err")"
   kill -s $sig $pid 2> /dev/null
   wait $pid
   rc=$?
-  echo "round $round: SIG$sig after $delay s: exit $rc"
-  now=$(python3 -c "import sqlite3; print(sqlite3.connect('$db').execute('SELECT coalesce(max(id), 0) FROM sessions').fetchone()[0])" 2> /dev/null || echo 0)
-  if [ "$now" = $sid ]; then # the signal came before the session was begun: nothing to check
-    echo "  (no session begun yet)"
-    [ $rc != 0 ] || bad "round $round: exit 0 without a session"
-    continue
-  fi
+  echo "round $round: SIG$sig at row $point: exit $rc"
   sid=$((sid + 1))
   if [ $killed = 1 ]; then
     # the session the kill -9 left open: closed by this ingest as interrupted
@@ -83,17 +114,21 @@ for round in $(seq 1 9); do
     python3 "$tmp/check.py" "$db" interrupted $((sid - 1)) || bad "round $round: session $((sid - 1))"
   fi
   killed=0
-  if [ $rc = 0 ]; then # it ended before the signal
-    python3 "$tmp/check.py" "$db" complete $sid || bad "round $round"
-    continue
-  fi
   case $sig in
     INT|TERM)
       want=$([ $sig = INT ] && echo 130 || echo 143)
       [ $rc = "$want" ] || bad "round $round: SIG$sig: exit $rc, not $want: $(cat "$tmp/err")"
       grep -q "interrupted by SIG$sig: session $sid closed as interrupted" "$tmp/err" ||
         bad "round $round: stderr: $(cat "$tmp/err")"
-      python3 "$tmp/check.py" "$db" interrupted $sid || bad "round $round" ;;
+      python3 "$tmp/check.py" "$db" interrupted $sid || bad "round $round"
+      # it stops after the batch it is writing: the rows it held at the point, and not all
+      python3 - "$db" $sid $point <<'PY' || bad "round $round: the rows kept"
+import sqlite3, sys
+n = sqlite3.connect(sys.argv[1]).execute("SELECT count(*) FROM samples WHERE session = ?",
+                                         (int(sys.argv[2]),)).fetchone()[0]
+assert int(sys.argv[3]) <= n < 108001, (n, sys.argv[3])
+PY
+      ;;
     KILL)
       [ $rc = 137 ] || bad "round $round: kill -9: exit $rc"
       "$bin" sessions --db "$db" | tail -1 | awk -F'\t' '$3 == "open"' | grep -q . ||
