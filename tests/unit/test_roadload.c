@@ -18,6 +18,7 @@
 
 #include "battery.h"
 #include "profile.h"
+#include "residual.h"
 #include "sim.h"
 
 /* A plain car: 1000 kg in all, constant motor efficiency 0.9, no battery resistance, no
@@ -164,6 +165,53 @@ static void roadload_epa_units(void **state)
     assert_near(step_w(&v, 20, 20, 0, 0, 1.2, NULL), 351.3153 * 20.0 / 0.9, 0.05);
 }
 
+/* The drag_area effect on a profile with coastdown coefficients (issue 23): the coefficients
+ * replace C_D and A, so an added area dA goes into c as 1/2 rho dA at the profile's air
+ * (rho_ref 1.2). Road load a 150 N, b 2 N/(m/s), c 0.4 N/(m/s)^2, drivetrain 1, motor 0.9.
+ *   +0.25 m^2: c = 0.4 + 0.5 x 1.2 x 0.25 = 0.55; at 20 m/s F = 150 + 40 + 220 = 410 N,
+ *              8200 W at the wheel, 9111.11 W from the battery
+ *   air 1.0 kg/m^3: c x 1.0 / 1.2 = 0.45833, aero 183.33 N, F = 373.33 N
+ *   -1 m^2: 0.4 - 0.6 < 0, no drag at all (a road load does not pull): F = 190 N
+ * The shadow run's added area (in.extra_cda_m2, what the fit tries) gives the same 220 N. */
+static void drag_area_on_roadload(void **state)
+{
+    static struct ev_vehicle v;
+    struct ev_step_out o;
+    const char *rl = "[drivetrain]\nefficiency = 1\n[roadload]\na_n = 150\nb_n_per_mps = 2\n"
+                     "c_n_per_mps2 = 0.4\n";
+    (void)state;
+    load(&v, rl);
+    ev_effect_apply(&v, EV_EFFECT_DRAG_AREA, 0.25);
+    assert_near(v.roadload.c_n_per_mps2, 0.55, 1e-12);
+    assert_near(step_w(&v, 20, 20, 0, 0, 1.2, &o), 410.0 * 20.0 / 0.9, 1e-6);
+    assert_near(o.f_aero_n, 220.0, 1e-9);
+    assert_near(o.f_rolling_n, 190.0, 1e-9);
+    assert_near(step_w(&v, 20, 20, 0, 0, 1.0, &o), (190.0 + 0.55 / 1.2 * 400.0) * 20.0 / 0.9, 1e-6);
+    load(&v, rl);
+    ev_effect_apply(&v, EV_EFFECT_DRAG_AREA, -1.0);
+    assert_near(step_w(&v, 20, 20, 0, 0, 1.2, &o), 190.0 * 20.0 / 0.9, 1e-6);
+    assert_near(o.f_aero_n, 0.0, 1e-12);
+    /* the shadow run's added area on the unchanged profile */
+    load(&v, rl);
+    {
+        struct ev_derived d;
+        struct ev_state s;
+        struct ev_step_in in;
+        assert_int_equal(ev_derive(&v, &d), 0);
+        ev_state_init(&v, &d, &s);
+        s.v_mps = 20.0;
+        memset(&in, 0, sizeof(in));
+        in.dt_s = 1.0;
+        in.v_target_mps = 20.0;
+        in.mass_kg = d.mass_kg;
+        in.air_density_kg_m3 = 1.2;
+        ev_effect_add(&v, &d, &in, EV_EFFECT_DRAG_AREA, 0.25);
+        ev_step(&v, &d, &s, &in, &o);
+        assert_near(o.f_aero_n, 220.0, 1e-9);
+        assert_near(o.p_batt_w, 410.0 * 20.0 / 0.9, 1e-6);
+    }
+}
+
 /* Braking from 20 to 18 m/s in 1 s on a road load of zero: F = 1000 x -2 = -2000 N at the
  * mean 19 m/s, P_wheel = -38 kW. Regen ratio 0.5: Eq. 19 returns -19 kW to the battery;
  * through the drivetrain (efficiency 0.95) and the motor (0.9): -19 x 0.95 x 0.9 = -16.245 kW. */
@@ -192,7 +240,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(drivetrain_efficiency),  cmocka_unit_test(usable_energy),
         cmocka_unit_test(roadload_newtons),       cmocka_unit_test(roadload_epa_units),
-        cmocka_unit_test(regen_through_drivetrain),
+        cmocka_unit_test(regen_through_drivetrain), cmocka_unit_test(drag_area_on_roadload),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
