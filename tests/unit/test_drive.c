@@ -133,6 +133,47 @@ static void derived_channels(void **state)
     free(t);
 }
 
+/* A speed_mph column (issue 23): 1 mph is 0.44704 m/s exactly (1609.344 m / 3600 s), so 10 and
+ * 45 mph are 4.4704 and 20.1168 m/s; the drive's distance over those two seconds is their
+ * mean over the step, 12.2936 m. */
+static void speed_in_mph(void **state)
+{
+    struct drive dr;
+    char err[512];
+    (void)state;
+    assert_int_equal(parse(&dr, "t_s,speed_mph\n0,10\n1,45\n", err), 0);
+    assert_int_equal(dr.n, 2);
+    assert_near(dr.ch[DRV_SPEED][0], 4.4704, 1e-12);
+    assert_near(dr.ch[DRV_SPEED][1], 20.1168, 1e-12);
+    drive_free(&dr);
+    assert_true(drive_is_table("t_s,speed_mph\n0,10\n", strlen("t_s,speed_mph\n0,10\n")));
+}
+
+/* The interpolation limit, DRIVE_BRIDGE_S = 5 s (issue 23): rows exactly 5 s apart are
+ * bridged: seconds 1..4 between 10 and 20 m/s are 12, 14, 16, 18 m/s, valid, no gap. Rows
+ * 6 s apart are not: seconds 1..5 are a gap of 5 s, not valid. */
+static void bridge_limit(void **state)
+{
+    struct drive dr;
+    char err[512];
+    (void)state;
+    assert_int_equal(parse(&dr, "t_s,speed_mps\n0,10\n5,20\n6,20\n", err), 0);
+    assert_int_equal(dr.n, 7);
+    for (int i = 1; i <= 4; i++) {
+        assert_near(dr.ch[DRV_SPEED][i], 10.0 + 2.0 * i, 1e-12);
+        assert_int_equal(dr.valid[i], 1);
+    }
+    assert_near(dr.gap_s, 0.0, 1e-12);
+    drive_free(&dr);
+    assert_int_equal(parse(&dr, "t_s,speed_mps\n0,10\n6,20\n7,20\n", err), 0);
+    assert_int_equal(dr.n, 8);
+    for (int i = 1; i <= 5; i++)
+        assert_int_equal(dr.valid[i], 0);
+    assert_int_equal(dr.valid[6], 1);
+    assert_near(dr.gap_s, 5.0, 1e-12);
+    drive_free(&dr);
+}
+
 /* sim --route tells a drive table from a route file by its header. */
 static void sniffing(void **state)
 {
@@ -200,6 +241,7 @@ int main(void)
         cmocka_unit_test(resampling),        cmocka_unit_test(refusals),
         cmocka_unit_test(zeros_and_nothing), cmocka_unit_test(derived_channels),
         cmocka_unit_test(sniffing),          cmocka_unit_test(archive_grade),
+        cmocka_unit_test(speed_in_mph),      cmocka_unit_test(bridge_limit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
