@@ -73,7 +73,9 @@ for t in ("meta", "sessions", "frames", "lines", "signals", "samples", "model", 
     c.execute("CREATE TABLE %s (id INTEGER PRIMARY KEY, payload TEXT)" % t)
 c.execute("PRAGMA user_version = 3")
 c.commit(); c.close()
-# only a sessions table and no version; a version and no sessions table (issue 23)
+# only a sessions table and no version; a version and no sessions table (issue 23): each
+# refused for what it lacks ("not an evtelem archive: it has tables but no schema version",
+# "...: it has no sessions table"), not only because its tables differ from an archive's
 c = sqlite3.connect(f"{d}/onlysessions.db")
 c.execute("CREATE TABLE sessions (id INTEGER PRIMARY KEY, name TEXT)")
 c.commit(); c.close()
@@ -111,7 +113,7 @@ check() {
 for f in foreign.db:"not an evtelem archive" foreignwal.db:"not an evtelem archive" versioned.db:"not an evtelem archive" \
          newer.db:"newer than this build" text.db:"not an SQLite database" \
          fifo.db:"not a regular file" corrupt.db:"damaged" lookalike.db:"not an evtelem archive" \
-         onlysessions.db:"not an evtelem archive" nosessions.db:"not an evtelem archive" \
+         onlysessions.db:"no schema version" nosessions.db:"no sessions table" \
          misordered.db:"damaged"; do
   name=${f%%:*} want=${f#*:}
   check "$name" "$want" "$bin" ingest "$bundle" --db "$tmp/$name" --no-progress
