@@ -69,6 +69,21 @@ static void advanced_drag_force_is_coefficient_times_dynamic_pressure(void **sta
                        ev_cd_advanced(0.3, 0.09, 0.04, a) * q, 1e-9);
 }
 
+/* Eq. 8 with a tailwind faster than the car (issue 23): 5 m/s in a 10 m/s tailwind is air
+ * from behind at v_x = -5 m/s, no yaw. Both terms push: 1/2 x 1.2 x 2 x (0.3 x -5 x |-5| +
+ * 0.5 x -5) = 1.2 x (-7.5 - 2.5) = -12 N. At rest in the same wind -1.2 x (0.3 x 100 + 5)
+ * = -42 N; with the air at the car's speed, nothing. */
+static void advanced_drag_tailwind_faster_than_the_car(void **state)
+{
+    (void)state;
+    assert_near(ev_force_drag_advanced_n(1.2, 2.0, 0.3, 0.5, 0.04, ev_airflow(5.0, 10.0, 0.0)),
+                -12.0, 1e-9);
+    assert_near(ev_force_drag_advanced_n(1.2, 2.0, 0.3, 0.5, 0.04, ev_airflow(0.0, 10.0, 0.0)),
+                -42.0, 1e-9);
+    assert_near(ev_force_drag_advanced_n(1.2, 2.0, 0.3, 0.5, 0.04, ev_airflow(10.0, 10.0, 0.0)),
+                0.0, 1e-12);
+}
+
 /* ch. 2 Eq. 3 and its sign convention: wind positive when assisting. */
 static void relative_wind(void **state)
 {
@@ -177,6 +192,7 @@ int main(void)
         cmocka_unit_test(mean_rolling_coefficient_eq26),
         cmocka_unit_test(drag_coefficient_converges_fig8),
         cmocka_unit_test(advanced_drag_force_is_coefficient_times_dynamic_pressure),
+        cmocka_unit_test(advanced_drag_tailwind_faster_than_the_car),
         cmocka_unit_test(relative_wind),
         cmocka_unit_test(yaw_drag_term),
         cmocka_unit_test(traditional_drag_by_hand),

@@ -84,6 +84,28 @@ static void gearbox_shift_rule(void **state)
     assert_int_equal(ev_gear_select(&d, 0, 0.0, 100.0, 0.31725), 0);
 }
 
+/* A downshift with a shift point of its own per gear (issue 23): 1st up at 3000 rpm, 2nd at
+ * 4500, 3rd at 6000, hysteresis 500. Slowing in 3rd, the rule looks at the rpm 2nd would
+ * turn against 2nd's point less 500, 4000 rpm (not 3rd's 5500, not 1st's 2500): 2nd at 4200
+ * rpm stays in 3rd, 2nd at 3800 shifts down, and stops there (1st would turn 3800 x 3.8 /
+ * 2.06 = 7010 rpm, far above 2500). Accelerating in 1st, the upshift looks at 1st's point:
+ * 3100 rpm in 1st goes up (not at 2nd's 4500), 2900 does not. */
+static void downshift_points_per_gear(void **state)
+{
+    struct ev_drivetrain d = four_speed();
+    double r = 0.31725;
+    double v_2nd_4200 = 4200.0 / rpm_at(&d, 1, 1.0), v_2nd_3800 = 3800.0 / rpm_at(&d, 1, 1.0);
+    (void)state;
+    d.shift_rpm[0] = 3000.0;
+    d.shift_rpm[1] = 4500.0;
+    d.shift_rpm[2] = 6000.0;
+    /* (3rd at these speeds turns 4200 x 1.26 / 2.06 = 2569 rpm: no upshift either) */
+    assert_int_equal(ev_gear_select(&d, 2, v_2nd_4200 * 1.05, v_2nd_4200, r), 2);
+    assert_int_equal(ev_gear_select(&d, 2, v_2nd_3800 * 1.05, v_2nd_3800, r), 1);
+    assert_int_equal(ev_gear_select(&d, 0, 0.0, 3100.0 / rpm_at(&d, 0, 1.0), r), 1);
+    assert_int_equal(ev_gear_select(&d, 0, 0.0, 2900.0 / rpm_at(&d, 0, 1.0), r), 0);
+}
+
 /* ch. 5 Figure 9's defaults give "Average Total Accessory Draw [watts] 133":
  * coolant 20 W 100 %, fans 60 W 100 %, signals 50 W 1 %, brake lights 50 W 5 %,
  * constant systems 50 W 100 %, everything else 0 %. */
@@ -199,6 +221,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(transmission_efficiency), cmocka_unit_test(motor_output_divides),
         cmocka_unit_test(motor_speed),             cmocka_unit_test(gearbox_shift_rule),
+        cmocka_unit_test(downshift_points_per_gear),
         cmocka_unit_test(accessories_fig9),        cmocka_unit_test(battery_current_eq18),
         cmocka_unit_test(regen_power),             cmocka_unit_test(charge_time),
         cmocka_unit_test(motor_limits),            cmocka_unit_test(tables),
