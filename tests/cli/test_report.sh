@@ -47,8 +47,8 @@ if [ "$have_report" = 1 ]; then
   expect 0 "12001 rows" -- "$bin" report --db "$tmp/d.db" --session 1 -o "$tmp/r.html" --max-points 1000
   expect 0 "" -- "$bin" sim --vehicle gmc-jimmy --cycle nycc --cycles 2 --report "$tmp/s.html"
   # the data: one JSON object in place of the template's marker; --max-points bounds the rows
-  python3 - "$tmp/r.html" "$tmp/s.html" <<'PY' && ok || bad "the reports' data"
-import json, re, sys
+  python3 - "$tmp/r.html" "$tmp/s.html" "$tmp/d.db" <<'PY' && ok || bad "the reports' data"
+import json, re, sqlite3, sys
 def data(path):
     html = open(path, encoding="utf-8").read()
     assert "@EVTELEM_REPORT_DATA@" not in html, "marker left in " + path
@@ -63,6 +63,20 @@ assert any("every 13th" in x for x in r["notes"]), r["notes"]
 assert r["summary"]["samples"] == 12001 and abs(r["summary"]["distance_km"] - 17.73) < 0.01
 t = r["cols"]["t_s"]
 assert t[0] == 0 and abs(t[1] - 1.3) < 1e-9     # 13 rows of 0.1 s
+# the speed in km/h and the distance in km, from the archive's own rows (issue 23): every 13th
+# row's speed_mps x 3.6, and the trapezoids of speed over time up to it (the drive has no hole)
+rows = sqlite3.connect(sys.argv[3]).execute(
+    "SELECT mono_ns, speed_mps FROM samples WHERE session = 1 ORDER BY mono_ns").fetchall()
+dist, d = [0.0], 0.0
+for (t0, v0), (t1, v1) in zip(rows, rows[1:]):
+    d += 0.5 * (v0 + v1) * (t1 - t0) / 1e9 / 1000.0
+    dist.append(d)
+assert r["units"]["speed"] == "km/h" and r["units"]["distance"] == "km", r["units"]
+for k, (sp, km) in enumerate(zip(r["cols"]["speed"], r["cols"]["dist"])):
+    want = rows[13 * k][1] * 3.6
+    assert abs(sp - want) <= 1e-4 * max(1.0, want), (k, sp, want)
+    assert abs(km - dist[13 * k]) <= 1e-5 * max(1.0, dist[13 * k]), (k, km, dist[13 * k])
+assert max(r["cols"]["speed"]) > 50, max(r["cols"]["speed"])  # a drive, not a walk
 rows = {x[2]: x[1] for x in s["tables"][0]["rows"]}
 assert rows["route.cycles_complete"] == 2, rows
 ts = s["cols"]["t_s"]                           # every 1 s step of both cycles kept
