@@ -158,6 +158,27 @@ echo "$rej" | grep -q "payload byte 0: not a JSON object" && echo "$rej" | grep 
   [ "$(echo "$rej" | wc -l)" -eq 3 ] && ok "three bad messages kept with their reasons" || bad "rejects: $rej"
 [ "$(sql "SELECT topic FROM evtelem_rejected ORDER BY id DESC LIMIT 1")" = evtelem/x1/snapshot ] &&
   ok "a payload the server refused is kept with its topic" || bad "the server's reject: $rej"
+[ "$(sql "SELECT convert_from(payload, 'UTF8') FROM evtelem_rejected ORDER BY id LIMIT 1")" = "not json" ] &&
+  ok "a rejected payload is kept byte for byte" || bad "the rejected payload: $(sql "SELECT payload FROM evtelem_rejected ORDER BY id LIMIT 1")"
+# identities that cannot be (issue 23): session 0 (ids start at 1), a seq that is not a whole
+# count, a ts far before any clock, a summary whose session is not its topic's, session 0's
+# summary; each kept with the reason the collector gives, none stored
+pubc -t evtelem/x1/snapshot -m '{"ts": 1800000002, "session": 0, "seq": 10, "speed_mps": 5}'
+pubc -t evtelem/x1/snapshot -m '{"ts": 1800000002.5, "session": 1, "seq": 10.5, "speed_mps": 5}'
+pubc -t evtelem/x1/snapshot -m '{"ts": -1e12, "session": 1, "seq": 11, "speed_mps": 5}'
+pubc -t evtelem/x1/session/2/summary -m '{"ts": 1800000003, "session": 3, "seq": 12}'
+pubc -t evtelem/x1/session/0/summary -m '{"ts": 1800000003, "seq": 13}'
+sleep 3
+rej=$(sql "SELECT reason FROM evtelem_rejected ORDER BY id OFFSET 3")
+[ "$(echo "$rej" | wc -l)" -eq 5 ] && echo "$rej" | grep -qF '"session" 0: not a session id' &&
+  echo "$rej" | grep -qF '"seq" 10.5: not a count' && echo "$rej" | grep -qF '"ts" -1000000000000: not epoch' &&
+  echo "$rej" | grep -qF "the summary's \"session\" is not its topic's" &&
+  echo "$rej" | grep -qF 'session/<id>/summary: not a session id' &&
+  ok "session 0, a fractional seq, a ts out of range and two bad summaries kept as rejects" ||
+  bad "rejects of bad identities: $rej"
+[ "$(sql "SELECT count(*) FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 2 ] &&
+  [ "$(sql "SELECT count(*) FROM evtelem_sessions WHERE vehicle_id = 'x1' AND session IN (0, 2, 3)")" = 0 ] &&
+  ok "none of them stored" || bad "a bad identity was stored"
 [ "$(sql "SELECT count(*) FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 2 ] &&
   [ "$(sql "SELECT DISTINCT to_char(ts AT TIME ZONE 'UTC', 'YYYY-MM') FROM evtelem_snapshots WHERE vehicle_id = 'x1'")" = 2027-01 ] &&
   [ "$(sql "SELECT count(*) FROM pg_inherits WHERE inhparent = 'evtelem_snapshots'::regclass")" = 3 ] &&
@@ -219,6 +240,42 @@ if diff <(tail -n +2 "$tmp/res_pg.txt") <(tail -n +2 "$tmp/res_db.txt") >/dev/nu
 else
   bad "residual --pg differs from --db"; diff "$tmp/res_pg.txt" "$tmp/res_db.txt" | head
 fi
+
+# a hole in a session's rows (issue 23): the month a session began dropped, as docs/fleet.md
+# says old months go (DROP TABLE evtelem_samples_YYYY_MM). The second archive's 200 s drive is
+# moved (in its SQLite file) to begin 100 s before 2025-02-01 00:00 UTC (1738368000), so that
+# its first 1000 rows land in January's partition; after the drop the central archive holds
+# rows 1000.. of the session, not 0..; a push must send the session again and end with every
+# row (an idempotent insert; resuming after the count left the hole and failed)
+python3 - "$tmp/other.db" <<'PY' || bad "moving the second drive"
+import sqlite3, sys
+c = sqlite3.connect(sys.argv[1])
+t0 = c.execute("SELECT min(mono_ns) FROM samples WHERE session = 1").fetchone()[0]
+c.execute("UPDATE samples SET utc_s = 1738368000 - 100 + (mono_ns - ?) / 1e9 WHERE session = 1", (t0,))
+c.commit()
+PY
+"$bin" push --db "$tmp/other.db" --pg "$conninfo" --vehicle-id h1 >"$tmp/push6.txt" 2>&1 || bad "push h1: $(cat "$tmp/push6.txt")"
+parts=$(sql "SELECT tableoid::regclass, count(*) FROM evtelem_samples WHERE vehicle_id = 'h1' GROUP BY 1 ORDER BY 1")
+[ "$(echo "$parts" | cut -f1 | tr '\n' ' ')" = "evtelem_samples_2025_01 evtelem_samples_2025_02 " ] &&
+  [ "$(echo "$parts" | head -1 | cut -f2)" = 1000 ] && ok "the drive spans two months ($(echo $parts))" ||
+  bad "partitions of h1: $parts"
+sql "DROP TABLE evtelem_samples_2025_01" >/dev/null
+[ "$(sql "SELECT min(seq) FROM evtelem_samples WHERE vehicle_id = 'h1'")" = 1000 ] ||
+  bad "the drop left rows: $(sql "SELECT min(seq), count(*) FROM evtelem_samples WHERE vehicle_id = 'h1'")"
+"$bin" push --db "$tmp/other.db" --pg "$conninfo" --vehicle-id h1 >"$tmp/push7.txt" 2>&1 ||
+  bad "push into the hole: $(cat "$tmp/push7.txt")"
+sql "SELECT seq, mono_ns, utc_s, speed_mps, power_kw FROM evtelem_samples WHERE vehicle_id = 'h1' AND session = 1 ORDER BY seq" >"$tmp/pg_h1.txt"
+python3 - "$tmp/other.db" "$tmp/pg_h1.txt" <<'PY' || fail=1
+import sqlite3, sys
+car = sqlite3.connect(sys.argv[1]).execute(
+    "SELECT mono_ns, utc_s, speed_mps, power_kw FROM samples WHERE session = 1 ORDER BY mono_ns").fetchall()
+got = [l.rstrip("\n").split("\t") for l in open(sys.argv[2])]
+same = lambda w, g: (g == "") if w is None else (g != "" and float(g) == float(w))
+ok = len(got) == len(car) and all(int(g[0]) == i and all(same(w, x) for w, x in zip(row, g[1:]))
+                                  for i, (row, g) in enumerate(zip(car, got)))
+print(("ok: " if ok else "FAIL: ") + f"after the hole: {len(got)} rows of h1's session, the car has {len(car)}, seq 0.. each the car's row")
+sys.exit(0 if ok else 1)
+PY
 
 # the schema's version, and a newer one refused
 [ "$(sql "SELECT string_agg(version || ' ' || name, ',') FROM evtelem_schema_version")" = "1 001_init" ] &&
