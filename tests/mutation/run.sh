@@ -65,10 +65,12 @@ build=$scratch/build
 report=${report:-$scratch/report.txt}
 log=$scratch/build.log
 
-# Runs the three stages; prints the first failing test's name, or nothing if all passed.
+# Runs the three stages (for a mutant in the fleet's files, whose tests are the servers', the
+# third first); prints the first failing test's name, or nothing if all passed.
 run_tests() {
-  local out stage
-  for stage in 1 2 3; do
+  local out stage order="1 2 3"
+  case "${1:-}" in fleet/*) order="3 1 2" ;; esac
+  for stage in $order; do
     if [ $stage = 1 ]; then
       out=$(cd "$build" && nice -n 15 ctest -E "$exclude|$slow|$servers" -j2 --timeout 120 --stop-on-failure 2>&1)
     elif [ $stage = 2 ]; then
@@ -156,7 +158,7 @@ print("\n".join(x.replace("\\|", "|") for x in p))' "$line")
     broken=$((broken + 1))
     printf '%s NOBUILD  %-22s %s\n' "$id" "$file" "$desc" | tee -a "$report"
   else
-    by=$(run_tests)
+    by=$(run_tests "$file")
     if [ -n "$by" ]; then
       caught=$((caught + 1))
       printf '%s caught   %-22s %s  [%s, %d s]\n' "$id" "$file" "$desc" "$by" $((SECONDS - t0)) | tee -a "$report"
