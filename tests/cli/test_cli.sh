@@ -59,6 +59,27 @@ lines=$(wc -l <"$tmp/ts.csv")
 rows=$(grep -vc '^#' "$2/comparison_sample.txt")
 if [ "$lines" -eq "$rows" ]; then ok; else bad "timeseries has $lines lines for $rows rows"; fi
 expect 1 "write failed\|/dev/full" -- "$bin" sim --vehicle vw-beetle --cycle udds --timeseries /dev/full
+# The time series against the route it drove (issue 23): a route of 121 rows (speed up to 30
+# mph and back, flat), twice: 240 steps, t_s 1..240, cycle 1 for the first 120 and 2 after,
+# step k aiming at the route's row (k mod 120) + 1 (row 0 is where it starts), the car on it,
+# its one gear gear 1 (the column counts gears from 1, as the thesis's tool does)
+python3 -c '
+for i in range(121):
+    print(f"{min(i, 120 - i, 60) * 0.5:.1f}\t300")' > "$tmp/ramp.txt"
+"$bin" sim --vehicle vw-beetle --route "$tmp/ramp.txt" --cycles 2 --timeseries "$tmp/ts2.csv" > /dev/null &&
+python3 - "$tmp/ramp.txt" "$tmp/ts2.csv" <<'PY' && ok || bad "the time series against its route"
+import csv, sys
+route = [float(l.split()[0]) for l in open(sys.argv[1])]
+rows = list(csv.DictReader(open(sys.argv[2])))
+assert len(rows) == 240, len(rows)
+for k, r in enumerate(rows):
+    assert float(r["t_s"]) == k + 1, (k, r["t_s"])
+    assert int(r["cycle"]) == 1 + k // 120, (k, r["cycle"])
+    want = route[k % 120 + 1]
+    assert abs(float(r["speed_target_mph"]) - want) < 1e-9, (k, r["speed_target_mph"], want)
+    assert abs(float(r["speed_mph"]) - want) < 0.002, (k, r["speed_mph"], want)
+    assert r["gear"] == "1", (k, r["gear"])
+PY
 
 
 # The residual loop end to end: synth writes a drive with a hidden effect, residual finds it

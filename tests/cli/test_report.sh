@@ -83,5 +83,26 @@ ts = s["cols"]["t_s"]                           # every 1 s step of both cycles 
 assert ts == [float(i + 1) for i in range(len(ts))] and len(ts) > 1000, ts[:3]
 assert len(s["pie"]) == 4 and all(p["kwh"] >= 0 for p in s["pie"])
 PY
+  # the sim report against the route it drove (issue 23): 121 rows up to 30 mph and back,
+  # twice; step k aims at the route's row (k mod 120) + 1 (row 0 is the start), in mph as the
+  # report's units say, the car on it, in its one gear, gear 1
+  python3 -c '
+for i in range(121):
+    print(f"{min(i, 120 - i, 60) * 0.5:.1f}\t300")' > "$tmp/ramp.txt"
+  expect 0 "" -- "$bin" sim --vehicle vw-beetle --route "$tmp/ramp.txt" --cycles 2 --report "$tmp/ramp.html"
+  python3 - "$tmp/ramp.txt" "$tmp/ramp.html" <<'PY' && ok || bad "the sim report against its route"
+import json, re, sys
+route = [float(l.split()[0]) for l in open(sys.argv[1])]
+html = open(sys.argv[2], encoding="utf-8").read()
+r = json.loads(re.search(r'<script type="application/json" id="evtelem-report-data">(.*?)</script>', html, re.S).group(1))
+c = r["cols"]
+assert r["units"]["speed"] == "mph", r["units"]
+assert len(c["t_s"]) == 240, len(c["t_s"])
+for k in range(240):
+    want = route[k % 120 + 1]
+    assert abs(c["speed_target"][k] - want) < 1e-9, (k, c["speed_target"][k], want)
+    assert abs(c["speed"][k] - want) < 0.002, (k, c["speed"][k], want)
+    assert c["gear"][k] == 1, (k, c["gear"][k])
+PY
 fi
 finish
