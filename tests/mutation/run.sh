@@ -62,6 +62,9 @@ else
 fi
 tree=$scratch/tree
 build=$scratch/build
+# the list as it is now, for the same reason as the script (a run takes hours)
+cp "$list" "$scratch/mutants.txt"
+list=$scratch/mutants.txt
 report=${report:-$scratch/report.txt}
 log=$scratch/build.log
 
