@@ -103,6 +103,30 @@ for c in d["candidates"]:
 PY
 then ok; else bad "residual json: $(cat "$tmp/err")"; fi
 grep -q "<svg" "$tmp/r.svg" && ok || bad "residual plot"
+# what the plot shows (issue 23), from the drive and the report, not from the plot's code: the
+# time axis in minutes, 10 s means of a 2400 s drive from 5/60 to 2395/60 min; the held-out
+# line upright where the evaluation says the fit ends (sample n_fit of 2400 s); and the
+# residual the hidden 300 kg leaves (the model below the measurement: before's energy error
+# negative) plotted above the zero line on average, as a y axis that points up shows it
+python3 - "$tmp/r.svg" "$tmp/r.json" <<'PY' && ok || bad "what the residual plot shows"
+import json, re, sys
+svg = open(sys.argv[1]).read()
+rep = json.load(open(sys.argv[2]))
+frame = [tuple(map(float, m)) for m in re.findall(r"<rect x='([\d.]+)' y='([\d.]+)' width='([\d.]+)' height='([\d.]+)'", svg)]
+x0, y0, w, h = frame[0]
+ticks = [float(v) for v in re.findall(r"<text x='[\d.]+' y='%.1f' font-size='11'[^>]*>([-\d.e+]+)</text>" % (y0 + h + 16), svg)]
+assert abs(ticks[0] - 5 / 60) < 1e-3 and abs(ticks[1] - 2395 / 60) < 0.06, ticks
+n_fit = int(re.search(r"first (\d+) samples", rep["evaluation"]).group(1))
+lines = re.findall(r"<line x1='([\d.-]+)' x2='([\d.-]+)' y1='[\d.-]+' y2='[\d.-]+' stroke='#c33'", svg)
+xa, xb = map(float, lines[0])
+want = x0 + (n_fit / 60 - 5 / 60) / (2390 / 60) * w
+assert abs(xa - want) < 0.2 and abs(xb - want) < 0.2, (xa, xb, want)
+assert rep["before"]["energy_error_pct"] < 0, rep["before"]
+zero = float(re.search(r"<line x1='%.1f' x2='[\d.]+' y1='([\d.]+)' y2='[\d.]+' stroke='#bbb'" % x0, svg).group(1))
+grey = re.search(r"<polyline fill='none' stroke='#999'[^>]* points='([^']*)'", svg).group(1).split()
+ys = [float(p.split(",")[1]) for p in grey]
+assert sum(ys) / len(ys) < zero, (sum(ys) / len(ys), zero)
+PY
 grep -q "^payload_kg = " "$tmp/applied.ini" && ok || bad "apply wrote no payload"
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle "$tmp/applied.ini" --cycle udds
 "$bin" residual --vehicle gmc-jimmy --comparison "$tmp/clean.txt" --json >"$tmp/c.json" &&
