@@ -165,6 +165,39 @@ static void roadload_epa_units(void **state)
     assert_near(step_w(&v, 20, 20, 0, 0, 1.2, NULL), 351.3153 * 20.0 / 0.9, 0.05);
 }
 
+/* The road load at rest and on a slope (issue 23). Standing still, a coastdown polynomial
+ * pushes nothing: no force, and the battery gives only the accessories (none here). Up a 10 %
+ * grade at 20 m/s, a is the rolling part and scales with the normal load, cos(atan 0.1) =
+ * 0.995037: 150 x 0.995037 + 40 + 160 = 349.2556 N of road load, beside the grade force
+ * 1000 x 9.81 x sin(atan 0.1) = 976.1286 N. */
+static void roadload_at_rest_and_on_a_slope(void **state)
+{
+    static struct ev_vehicle v;
+    struct ev_derived d;
+    struct ev_state s;
+    struct ev_step_in in;
+    struct ev_step_out o;
+    (void)state;
+    load(&v, "[drivetrain]\nefficiency = 1\n[roadload]\na_n = 150\nb_n_per_mps = 2\n"
+             "c_n_per_mps2 = 0.4\n");
+    assert_near(step_w(&v, 0, 0, 0, 0, 1.2, &o), 0.0, 1e-12);
+    assert_near(o.f_rolling_n, 0.0, 1e-12);
+    assert_near(o.f_total_n, 0.0, 1e-12);
+    assert_int_equal(ev_derive(&v, &d), 0);
+    ev_state_init(&v, &d, &s);
+    s.v_mps = 20.0;
+    memset(&in, 0, sizeof(in));
+    in.dt_s = 1.0;
+    in.v_target_mps = 20.0;
+    in.mass_kg = d.mass_kg;
+    in.air_density_kg_m3 = 1.2;
+    in.theta_rad = atan(0.1);
+    ev_step(&v, &d, &s, &in, &o);
+    assert_near(o.f_rolling_n, 150.0 * cos(atan(0.1)) + 40.0, 1e-9);
+    assert_near(o.f_rolling_n + o.f_aero_n, 349.2556, 1e-3);
+    assert_near(o.f_grade_n, 1000.0 * 9.81 * sin(atan(0.1)), 1e-2);
+}
+
 /* The drag_area effect on a profile with coastdown coefficients (issue 23): the coefficients
  * replace C_D and A, so an added area dA goes into c as 1/2 rho dA at the profile's air
  * (rho_ref 1.2). Road load a 150 N, b 2 N/(m/s), c 0.4 N/(m/s)^2, drivetrain 1, motor 0.9.
@@ -241,6 +274,7 @@ int main(void)
         cmocka_unit_test(drivetrain_efficiency),  cmocka_unit_test(usable_energy),
         cmocka_unit_test(roadload_newtons),       cmocka_unit_test(roadload_epa_units),
         cmocka_unit_test(regen_through_drivetrain), cmocka_unit_test(drag_area_on_roadload),
+        cmocka_unit_test(roadload_at_rest_and_on_a_slope),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

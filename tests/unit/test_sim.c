@@ -495,6 +495,14 @@ static void limits_payload_and_gears(void **state)
     load(&v, plain_profile, gvwr, 2);
     /* margin: 1700 - 1000 - 200 - 0 passengers = 500 kg, half of it */
     assert_near(v.body.payload_kg, 250.0, 1e-9);
+    {
+        /* a GVWR below the car's own 1200 kg leaves no margin: no payload, not a negative one
+         * (issue 23) */
+        const char *light[] = {"vehicle.gvwr_kg=1100", "vehicle.payload_pct_gvwr=50"};
+        load(&v, plain_profile, light, 2);
+        assert_near(v.body.payload_kg, 0.0, 1e-12);
+        assert_near(ev_vehicle_mass_kg(&v), 1200.0, 1e-9);
+    }
 
     memset(&rec, 0, sizeof(rec));
     load(&v, plain_profile, gears, 3);
