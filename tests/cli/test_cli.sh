@@ -12,6 +12,9 @@ expect 2 "unknown option" -- "$bin" sim --vehicle vw-beetle --cycle udds --bogus
 expect 2 "not both" -- "$bin" sim --vehicle vw-beetle --cycle udds --cycles 2 --soc-limit 20
 expect 2 "--cycles '0'" -- "$bin" sim --vehicle vw-beetle --cycle udds --cycles 0
 expect 1 "unknown cycle 'udss'" -- "$bin" sim --vehicle vw-beetle --cycle udss
+# a preset by its whole name only, and the list of them said from its first (issue 23)
+expect 1 "unknown cycle 'ud' (cycles: [a-z]" -- "$bin" sim --vehicle vw-beetle --cycle ud
+expect 1 "vw: No such file or directory (and no such preset: [a-z]" -- "$bin" sim --vehicle vw --cycle udds
 expect 1 "no-such.ini" -- "$bin" sim --vehicle no-such.ini --cycle udds
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle --cycle udds
 expect 0 "Vehicle Performance Results" -- "$bin" sim --vehicle gmc-jimmy --cycle nycc
@@ -346,6 +349,13 @@ expect 2 "go together, with --mqtt-cafile" -- \
   "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-certfile "$tmp/pw" --mqtt-keyfile "$tmp/pw"
 expect 1 "TLS: $tmp/nope.crt: No such file" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-cafile "$tmp/nope.crt"
 expect 2 "missing \"=\" after \"dbname\"" -- "$bin" collect --mqtt localhost --pg "host=localhost dbname"
+# a topic level the fleet's ids and roots cannot hold (issue 23): '#' in collect's root, a
+# vehicle id of two levels for push; and the options that go together
+expect 2 "--topic-root 'evtelem/#': a topic without wildcards" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --topic-root 'evtelem/#'
+expect 2 "--vehicle-id 'a/b': one MQTT topic level" -- "$bin" push --db "$tmp/none.db" --pg "host=localhost" --vehicle-id a/b
+expect 2 "--pg is required" -- "$bin" push --db "$tmp/none.db"
+expect 2 "go together, instead of --db" -- "$bin" residual --vehicle-id c --session 1 --db "$tmp/none.db"
 # (the password below is no one's: what is tested is that a password in --pg is warned about)
 expect 1 "warning: a password in the connection string is in the process list" -- \
   "$bin" push --db "$tmp/none.db" --pg "host=localhost password=not-a-real-one"

@@ -197,11 +197,19 @@ collector certok --mqtt "127.0.0.1:$rport" --mqtt-cafile "$ca" --mqtt-certfile "
   --mqtt-keyfile "$tmp/collect.key" "${cauth[@]}" --client-id collect-cert
 collector nocert --mqtt "127.0.0.1:$rport" --mqtt-cafile "$ca" "${cauth[@]}" --client-id collect-nocert
 collector wrongca --mqtt "127.0.0.1:$tport" --mqtt-cafile "$tmp/other-ca.crt" "${cauth[@]}" --client-id collect-wrongca
+# the same password in a file an editor wrote with CRLF line ends: the password is the first
+# line without its line end, the CR too (issue 23)
+tr -d '\r\n' <"$fleet_dir/evtelem-collect.password" | sed 's/$/\r/' >"$tmp/crlf.password"
+chmod 600 "$tmp/crlf.password"
+collector crlf "${collect_mqtt[@]:0:4}" --mqtt-user evtelem-collect --mqtt-password-file "$tmp/crlf.password" \
+  --client-id collect-crlf
 for _ in $(seq 100); do
   grep -q "connected to" "$tmp/certok.log" && grep -q "cannot reach" "$tmp/nocert.log" &&
-    grep -q "cannot reach" "$tmp/wrongca.log" && break
+    grep -q "cannot reach" "$tmp/wrongca.log" && grep -q "connected to\|refused" "$tmp/crlf.log" && break
   sleep 0.1
 done
+grep -q "connected to 127.0.0.1:$tport as collect-crlf" "$tmp/crlf.log" &&
+  ok "a CRLF password file read without its CR" || bad "a CRLF password file: $(cat "$tmp/crlf.log")"
 grep -q "connected to 127.0.0.1:$rport as collect-cert" "$tmp/certok.log" &&
   ok "collect with a client certificate let in where one is required" || bad "collect with a certificate: $(cat "$tmp/certok.log")"
 # (what the collector can say varies: OpenSSL's "alert certificate required" when it reads the
@@ -214,7 +222,7 @@ grep -q "certificate verify failed" "$tmp/wrongca.log" && ! grep -q "connected t
   bad "collect with a wrong CA: $(cat "$tmp/wrongca.log")"
 [ "$(grep -c "cannot reach" "$tmp/wrongca.log")" -eq 1 ] && ok "the refusal said once, not at each retry" ||
   bad "the refusal said $(grep -c "cannot reach" "$tmp/wrongca.log") times"
-for n in certok nocert wrongca; do eval "kill \$${n}_pid"; done
+for n in certok nocert wrongca crlf; do eval "kill \$${n}_pid"; done
 # (compared in the shell: the password goes into no command's arguments here either)
 read -r pw <"$fleet_dir/evtelem-collect.password"
 cmdline=$(tr '\0' ' ' <"/proc/$collect_pid/cmdline")
