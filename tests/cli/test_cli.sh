@@ -12,6 +12,9 @@ expect 2 "unknown option" -- "$bin" sim --vehicle vw-beetle --cycle udds --bogus
 expect 2 "not both" -- "$bin" sim --vehicle vw-beetle --cycle udds --cycles 2 --soc-limit 20
 expect 2 "--cycles '0'" -- "$bin" sim --vehicle vw-beetle --cycle udds --cycles 0
 expect 1 "unknown cycle 'udss'" -- "$bin" sim --vehicle vw-beetle --cycle udss
+# a preset by its whole name only, and the list of them said from its first (issue 23)
+expect 1 "unknown cycle 'ud' (cycles: [a-z]" -- "$bin" sim --vehicle vw-beetle --cycle ud
+expect 1 "vw: No such file or directory (and no such preset: [a-z]" -- "$bin" sim --vehicle vw --cycle udds
 expect 1 "no-such.ini" -- "$bin" sim --vehicle no-such.ini --cycle udds
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle --cycle udds
 expect 0 "Vehicle Performance Results" -- "$bin" sim --vehicle gmc-jimmy --cycle nycc
@@ -59,6 +62,27 @@ lines=$(wc -l <"$tmp/ts.csv")
 rows=$(grep -vc '^#' "$2/comparison_sample.txt")
 if [ "$lines" -eq "$rows" ]; then ok; else bad "timeseries has $lines lines for $rows rows"; fi
 expect 1 "write failed\|/dev/full" -- "$bin" sim --vehicle vw-beetle --cycle udds --timeseries /dev/full
+# The time series against the route it drove (issue 23): a route of 121 rows (speed up to 30
+# mph and back, flat), twice: 240 steps, t_s 1..240, cycle 1 for the first 120 and 2 after,
+# step k aiming at the route's row (k mod 120) + 1 (row 0 is where it starts), the car on it,
+# its one gear gear 1 (the column counts gears from 1, as the thesis's tool does)
+python3 -c '
+for i in range(121):
+    print(f"{min(i, 120 - i, 60) * 0.5:.1f}\t300")' > "$tmp/ramp.txt"
+"$bin" sim --vehicle vw-beetle --route "$tmp/ramp.txt" --cycles 2 --timeseries "$tmp/ts2.csv" > /dev/null &&
+python3 - "$tmp/ramp.txt" "$tmp/ts2.csv" <<'PY' && ok || bad "the time series against its route"
+import csv, sys
+route = [float(l.split()[0]) for l in open(sys.argv[1])]
+rows = list(csv.DictReader(open(sys.argv[2])))
+assert len(rows) == 240, len(rows)
+for k, r in enumerate(rows):
+    assert float(r["t_s"]) == k + 1, (k, r["t_s"])
+    assert int(r["cycle"]) == 1 + k // 120, (k, r["cycle"])
+    want = route[k % 120 + 1]
+    assert abs(float(r["speed_target_mph"]) - want) < 1e-9, (k, r["speed_target_mph"], want)
+    assert abs(float(r["speed_mph"]) - want) < 0.002, (k, r["speed_mph"], want)
+    assert r["gear"] == "1", (k, r["gear"])
+PY
 
 
 # The residual loop end to end: synth writes a drive with a hidden effect, residual finds it
@@ -82,6 +106,30 @@ for c in d["candidates"]:
 PY
 then ok; else bad "residual json: $(cat "$tmp/err")"; fi
 grep -q "<svg" "$tmp/r.svg" && ok || bad "residual plot"
+# what the plot shows (issue 23), from the drive and the report, not from the plot's code: the
+# time axis in minutes, 10 s means of a 2400 s drive from 5/60 to 2395/60 min; the held-out
+# line upright where the evaluation says the fit ends (sample n_fit of 2400 s); and the
+# residual the hidden 300 kg leaves (the model below the measurement: before's energy error
+# negative) plotted above the zero line on average, as a y axis that points up shows it
+python3 - "$tmp/r.svg" "$tmp/r.json" <<'PY' && ok || bad "what the residual plot shows"
+import json, re, sys
+svg = open(sys.argv[1]).read()
+rep = json.load(open(sys.argv[2]))
+frame = [tuple(map(float, m)) for m in re.findall(r"<rect x='([\d.]+)' y='([\d.]+)' width='([\d.]+)' height='([\d.]+)'", svg)]
+x0, y0, w, h = frame[0]
+ticks = [float(v) for v in re.findall(r"<text x='[\d.]+' y='%.1f' font-size='11'[^>]*>([-\d.e+]+)</text>" % (y0 + h + 16), svg)]
+assert abs(ticks[0] - 5 / 60) < 1e-3 and abs(ticks[1] - 2395 / 60) < 0.06, ticks
+n_fit = int(re.search(r"first (\d+) samples", rep["evaluation"]).group(1))
+lines = re.findall(r"<line x1='([\d.-]+)' x2='([\d.-]+)' y1='[\d.-]+' y2='[\d.-]+' stroke='#c33'", svg)
+xa, xb = map(float, lines[0])
+want = x0 + (n_fit / 60 - 5 / 60) / (2390 / 60) * w
+assert abs(xa - want) < 0.2 and abs(xb - want) < 0.2, (xa, xb, want)
+assert rep["before"]["energy_error_pct"] < 0, rep["before"]
+zero = float(re.search(r"<line x1='%.1f' x2='[\d.]+' y1='([\d.]+)' y2='[\d.]+' stroke='#bbb'" % x0, svg).group(1))
+grey = re.search(r"<polyline fill='none' stroke='#999'[^>]* points='([^']*)'", svg).group(1).split()
+ys = [float(p.split(",")[1]) for p in grey]
+assert sum(ys) / len(ys) < zero, (sum(ys) / len(ys), zero)
+PY
 grep -q "^payload_kg = " "$tmp/applied.ini" && ok || bad "apply wrote no payload"
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle "$tmp/applied.ini" --cycle udds
 "$bin" residual --vehicle gmc-jimmy --comparison "$tmp/clean.txt" --json >"$tmp/c.json" &&
@@ -302,6 +350,13 @@ expect 2 "go together, with --mqtt-cafile" -- \
   "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-certfile "$tmp/pw" --mqtt-keyfile "$tmp/pw"
 expect 1 "TLS: $tmp/nope.crt: No such file" -- "$bin" collect --mqtt localhost --pg "host=localhost" --mqtt-cafile "$tmp/nope.crt"
 expect 2 "missing \"=\" after \"dbname\"" -- "$bin" collect --mqtt localhost --pg "host=localhost dbname"
+# a topic level the fleet's ids and roots cannot hold (issue 23): '#' in collect's root, a
+# vehicle id of two levels for push; and the options that go together
+expect 2 "--topic-root 'evtelem/#': a topic without wildcards" -- \
+  "$bin" collect --mqtt localhost --pg "host=localhost" --topic-root 'evtelem/#'
+expect 2 "--vehicle-id 'a/b': one MQTT topic level" -- "$bin" push --db "$tmp/none.db" --pg "host=localhost" --vehicle-id a/b
+expect 2 "--pg is required" -- "$bin" push --db "$tmp/none.db"
+expect 2 "go together, instead of --db" -- "$bin" residual --vehicle-id c --session 1 --db "$tmp/none.db"
 # (the password below is no one's: what is tested is that a password in --pg is warned about)
 expect 1 "warning: a password in the connection string is in the process list" -- \
   "$bin" push --db "$tmp/none.db" --pg "host=localhost password=not-a-real-one"
