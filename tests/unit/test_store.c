@@ -281,7 +281,15 @@ static void crash_consistency(void **state)
     srand(seed);
     store_close(open_store(path, 0)); /* the schema exists before the first kill */
     for (int run = 0; run < 100; run++) {
-        pid_t pid = fork();
+        /* the kill is timed from the child's first write, not from the fork (a sanitizer
+         * build under load may take longer to start than the longest delay), and the first
+         * run's child is killed only after its first commit, so that the end's check has
+         * rows to see whatever the machine's speed */
+        int ready[2];
+        char c;
+        pid_t pid;
+        assert_int_equal(pipe(ready), 0);
+        pid = fork();
         assert_true(pid >= 0);
         if (pid == 0) {
             struct store *st;
@@ -289,8 +297,11 @@ static void crash_consistency(void **state)
             struct store_session s = {NULL, "car", NULL, "crash", NULL, NULL, (int64_t)run << 40, (double)NAN};
             char err[512];
             int64_t id;
+            close(ready[0]);
             if (store_open(&st, &o, err, sizeof(err)) != 0 || store_session_begin(st, &s, &id) != 0)
                 _exit(3);
+            if (write(ready[1], "o", 1) != 1)
+                _exit(5);
             for (int64_t b = 0;; b++) {
                 for (int i = 0; i < 50; i++) {
                     struct store_sample x = sample_at(s.start_mono_ns + b * 50 + i);
@@ -299,9 +310,16 @@ static void crash_consistency(void **state)
                 store_add_event(st, id, s.start_mono_ns + b, (double)NAN, "batch", "50");
                 if (store_flush(st) != 0)
                     _exit(4);
+                if (b == 0 && write(ready[1], "f", 1) != 1)
+                    _exit(5);
             }
         }
-        usleep(2000 + (unsigned)(rand() % 40000));
+        close(ready[1]);
+        assert_int_equal(read(ready[0], &c, 1), 1); /* writing */
+        if (run == 0)
+            assert_int_equal(read(ready[0], &c, 1), 1); /* its first batch committed */
+        close(ready[0]);
+        usleep((unsigned)(rand() % 40000));
         kill(pid, SIGKILL);
         waitpid(pid, NULL, 0);
         if (!integrity_ok(path)) {
