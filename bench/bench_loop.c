@@ -1,7 +1,8 @@
 /* bench_loop: the loop's cost. Issue 13's target, 20 drives of 30 min pooled (leave one drive
  * out, up to three effects, every candidate) analysed in under 5 s on one core; and issue 20's,
  * a cost linear in the drive's length: one drive of 30 min to 24 h at 1 Hz (a drive table's
- * seconds) and at 10 Hz (an archive session's grid), side by side, with the seconds per hour
+ * seconds) and at 10 Hz (an archive session's grid, which the loop averages to 1 s steps,
+ * model/loop_step.c), side by side, with the seconds per hour
  * of drive (a straight line keeps that ratio). The drives come from model/drivegen.c with a
  * hidden mass (the benchmark measures time, not correctness). Prints figures; never fails on
  * time.
@@ -140,27 +141,25 @@ static int scale(const struct ev_vehicle *v, struct ev_gen_opts *go)
     printf("\nloop analysis of one drive against its length (CPU s; s per hour of drive; a "
            "straight line keeps the ratio):\n");
     printf("  %8s %10s %10s %8s %10s %10s %8s  %s\n", "drive", "1 Hz s", "s/h", "x 30min",
-           "10 Hz s", "s/h", "x 30min", "named (1 Hz)");
+           "10 Hz s", "s/h", "x 30min", "named (1 Hz, 10 Hz)");
     for (size_t i = 0; i < sizeof(hours) / sizeof(hours[0]); i++) {
         size_t n = (size_t)(hours[i] * 3600.0) + 1;
         struct ev_meas m1, m10;
-        struct ev_loop_report rep;
+        struct ev_loop_report rep, r10;
         double t1, t10;
         if (gen(v, go, 7, n, b1, &m1) != 0 || upsample(&m1, b10, &m10) != 0)
             break;
         t1 = analyse_s(v, &m1, hours[i] <= 2 ? 3 : 1, &rep);
-        {
-            struct ev_loop_report r10;
-            t10 = analyse_s(v, &m10, hours[i] <= 1 ? 3 : 1, &r10);
-        }
+        t10 = analyse_s(v, &m10, hours[i] <= 1 ? 3 : 1, &r10);
         if (i == 0) {
             per_h1 = t1 / hours[i];
             per_h10 = t10 / hours[i];
         }
-        printf("  %6.1f h %10.3f %10.3f %8.2f %10.3f %10.3f %8.2f  %s\n", hours[i], t1,
+        printf("  %6.1f h %10.3f %10.3f %8.2f %10.3f %10.3f %8.2f  %s, %s\n", hours[i], t1,
                t1 / hours[i], t1 / hours[i] / per_h1, t10, t10 / hours[i],
                t10 / hours[i] / per_h10,
-               rep.n_effects ? ev_effect_info(rep.effects[0].effect)->name : "none");
+               rep.n_effects ? ev_effect_info(rep.effects[0].effect)->name : "none",
+               r10.n_effects ? ev_effect_info(r10.effects[0].effect)->name : "none");
         fflush(stdout);
     }
     free(b1);

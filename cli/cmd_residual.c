@@ -420,10 +420,10 @@ static void print_json(const struct ev_loop_report *r, const struct ev_loop_driv
     json_name_or_null(f, r->n_effects > 1 ? r->effects[1].effect : EV_EFFECT_NONE);
     fprintf(f, ", \"confident\": %s, \"samples\": %zu, \"fit_samples\": %zu, "
                "\"heldout_samples\": %zu, \"leave_one_drive_out\": %s, \"grade_clamped_steps\": "
-               "%zu, \"residual\": {\"mean_kw\": ",
+               "%zu, \"analysis_step_s\": %g, \"residual\": {\"mean_kw\": ",
             r->n_effects == 1 && r->effects[0].ambiguous_with < 0 ? "true" : "false",
             r->n_samples, r->n_fit, r->n_heldout, r->leave_one_out ? "true" : "false",
-            r->grade_clamped);
+            r->grade_clamped, r->step_s);
     out_json_num(f, r->residual_mean_kw);
     fputs(", \"sd_kw\": ", f);
     out_json_num(f, r->residual_sd_kw);
@@ -928,6 +928,14 @@ int cmd_residual(int argc, char **argv)
         snprintf(evaluation, sizeof(evaluation),
                  "fit on the first 70 %% of each drive (%zu samples), scored on the last 30 %% "
                  "(%zu)", rep.n_fit, rep.n_heldout);
+    for (size_t d = 0; d < nd; d++)
+        if (ms[d].d.dt_s < rep.step_s) { /* (loop.h: the drive averaged to the loop's step) */
+            size_t len = strlen(evaluation);
+            snprintf(evaluation + len, sizeof(evaluation) - len,
+                     "; analysed in %g s steps (samples of %g s averaged)", rep.step_s,
+                     ms[d].d.dt_s);
+            break;
+        }
     if (json)
         print_json(&rep, per, sources, evaluation, json == 2);
     else

@@ -121,6 +121,9 @@ struct ev_loop_report {
     double residual_mean_kw, residual_sd_kw;   /* declared model, all drives */
     double corr[EV_SIG_COUNT];                 /* of the residual, first drive */
     size_t grade_clamped;    /* steps of the conditioned roads still at the grade clamp */
+    double step_s;           /* the analysis's step: a drive sampled faster than 1 s is
+                                averaged to 1 s steps first (loop_step.c); counts of samples
+                                are the drives' own */
     char bound_of[EV_EFFECT_COUNT][160]; /* a candidate that presses against its physical
                                             bound: which bound ("" inside) */
     double interval_level;   /* of every energy_interval_pct */

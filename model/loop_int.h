@@ -142,6 +142,12 @@ struct exact {
     double blk0, blk1, abs0, abs1;
 };
 
+/* loop_step.c: the analysis's 1 s step. loop_step_ratio: the samples a second holds when a
+ * drive is sampled at 1/r s (else 1); loop_step_average: m averaged to steps of r samples into
+ * out, whose arrays live in *buf (the caller frees it; out's other fields are m's). */
+size_t loop_step_ratio(double dt_s);
+int loop_step_average(const struct ev_meas *m, size_t r, struct ev_meas *out, double **buf);
+
 /* loop_obs.c: the shadow run, the road, one drive's observations, the noise, the metrics. */
 int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev_meas *m,
              const double *sp, const double *el, const double *dT,
