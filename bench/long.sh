@@ -55,6 +55,8 @@ printf '%-14s %8s %8s %10s\n' "1 h" "$h_wall" "$h_cpu" "$h_rss" "24 h ($mode)" "
 echo "RSS 24 h / 1 h: $(awk -v a="$d_rss" -v b="$h_rss" 'BEGIN { printf "%.2f", a / b }')"
 echo "evtelemd's live analysis of the 24 h session (rows read, CPU, wall; the best of 3):"
 "$build/bench/bench_live_window" "$tmp/d.db" 1 "vw-beetle" 0 3600
+run "$bin" residual --db "$tmp/d.db" --session 1
+echo "residual --db of the 24 h session: wall $wall s, CPU $cpu s, RSS $rss kB ($(grep -o 'analysed in [^;]*' "$tmp/out" || echo "at its own step"))"
 
 echo "== 3. a week-long CAN log"
 for k in 0 1 2 3 4 5 6; do
