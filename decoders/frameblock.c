@@ -78,7 +78,7 @@ static void put_varint(struct out *o, uint64_t v)
 
 static uint64_t zigzag(int64_t d)
 {
-    return ((uint64_t)d << 1) ^ (uint64_t)(d >> 63);
+    return ((uint64_t)d << 1) ^ (0u - ((uint64_t)d >> 63)); /* (all ones when d < 0) */
 }
 
 static int64_t unzigzag(uint64_t z)
@@ -143,7 +143,7 @@ fb_status fb_encode(const fb_frame *fr, size_t n, uint8_t *out, size_t cap, size
         put_le(&o, dict[g], 4);
     {
         /* the interfaces: a dictionary of at most FB_MAX_IFACES names, then a column */
-        const char *names[FB_MAX_IFACES];
+        const char *names[FB_MAX_IFACES] = {NULL};
         size_t m = 0, at = o.n;
         put_u8(&o, 0); /* (their count, set below) */
         for (size_t i = 0; i < n; i++) {
@@ -299,7 +299,7 @@ fb_status fb_decode(const uint8_t *p, size_t len, fb_frame *out, size_t max, siz
     off = idx + n + hash_size(n); /* (the encoder's layout; the hash is not used here) */
     order = off + n + 1;
     take(&in, HEAD + (size_t)k * 4);
-    for (uint32_t g = 0; g < k; g++)
+    for (size_t g = 0; g < k; g++)
         dict[g] = (uint32_t)ids[4 * g] | (uint32_t)ids[4 * g + 1] << 8 |
                   (uint32_t)ids[4 * g + 2] << 16 | (uint32_t)ids[4 * g + 3] << 24;
     /* (the time unit at bytes 20..23; fb_peek checked it is 1 or 1000) */

@@ -240,6 +240,7 @@ char *fileio_read(const char *path, size_t max_bytes, size_t *len)
             char *nb = realloc(buf, cap + (1u << 20) + 1);
             if (!nb) {
                 free(buf);
+                zin_close(z);
                 fclose(f);
                 errno = ENOMEM;
                 return NULL;
@@ -309,6 +310,8 @@ int fileio_lines_open_chunk(struct fileio_lines *l, const char *path, size_t chu
     }
     l->buf = malloc(l->chunk + MAX_LINE + 1);
     if (!l->buf) {
+        zin_close(l->z);
+        l->z = NULL;
         fclose(l->f);
         l->f = NULL;
         errno = ENOMEM;

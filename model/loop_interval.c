@@ -112,7 +112,7 @@ void loop_intervals(const struct an *A, const struct exact *X, struct ev_loop_re
     for (size_t d = 0; d < A->nd; d++)
         nmax = A->w[d].nobs > nmax ? A->w[d].nobs : nmax;
     e = malloc(nmax * sizeof(double));
-    mb = malloc(2 * A->nd * sizeof(*mb));
+    mb = malloc(2 * A->nd * sizeof(*mb)); /* NOLINT(bugprone-sizeof-expression): pointers */
     rep->interval_method = EV_INTERVAL_NONE;
     if (!e || !mb || !(level > 0.0 && level < 1.0)) {
         free(e);

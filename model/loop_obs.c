@@ -80,7 +80,7 @@ int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev
             in.wind_mps = m->wind_mps[i];
             in.wind_angle_rad = m->wind_angle_rad[i];
         }
-        if (climate_kw_per_k != 0.0)
+        if (dT && climate_kw_per_k != 0.0)
             in.accessory_w += climate_kw_per_k * 1000.0 * dT[i];
         if (m->air_density_kg_m3 && isfinite(m->air_density_kg_m3[i]))
             in.air_density_kg_m3 = m->air_density_kg_m3[i];

@@ -404,7 +404,7 @@ static void keep_frame(void *ctx, double t_s, const char *iface, const cd_frame 
         fr.iface_spaces = line->iface_spaces;
     }
     store_add_frame_rec(in->st, in->session, &fr);
-    if (++in->raw_frames % (16 * FRAMES_BLOCK_MAX) == 0 && store_flush(in->st) != 0)
+    if (++in->raw_frames % (16L * FRAMES_BLOCK_MAX) == 0 && store_flush(in->st) != 0)
         in->sum->dropped_batches++;
 }
 

@@ -4,4 +4,4 @@
 #include <sqlite3ext.h>
 SQLITE_EXTENSION_INIT3
 
-#include "frames.c"
+#include "frames.c" /* NOLINT(bugprone-suspicious-include): the same code, built again */

@@ -69,6 +69,9 @@ static struct store_sample sample_at(int64_t mono_ns)
     s.pack_a = 50.0;
     s.power_kw = 6.0;
     s.energy_kwh = s.soc_pct = s.motor_rpm = s.battery_temp_c = (double)NAN;
+    s.bus_speed_mps = s.aux_kw = s.motor_current_a = s.motor_voltage_v = s.motor_temp_c =
+        s.controller_temp_c = s.throttle_pct = s.regen = s.brake = s.reverse = s.fault =
+            (double)NAN; /* (not on this bus) */
     return s;
 }
 

@@ -55,9 +55,12 @@ static void add_row(struct store *st, int64_t id, int i, double model_kwh_per_ro
 {
     struct store_sample s;
     struct store_model m;
-    double *p = &s.utc_s;
-    for (size_t k = 0; k < (sizeof(s) - offsetof(struct store_sample, utc_s)) / sizeof(double); k++)
-        p[k] = (double)NAN;
+    s.utc_s = s.speed_mps = s.lat = s.lon = s.elevation_m = s.grade = s.heading_deg =
+        s.wind_u_mps = s.wind_v_mps = s.air_temp_c = s.pressure_kpa = s.pack_v = s.pack_a =
+            s.power_kw = s.energy_kwh = s.soc_pct = s.motor_rpm = s.battery_temp_c =
+                s.bus_speed_mps = s.aux_kw = s.motor_current_a = s.motor_voltage_v =
+                    s.motor_temp_c = s.controller_temp_c = s.throttle_pct = s.regen = s.brake =
+                        s.reverse = s.fault = (double)NAN;
     s.mono_ns = 1000000000LL + (int64_t)i * 100000000LL;
     s.speed_mps = 10.0;
     s.power_kw = 7.2;
