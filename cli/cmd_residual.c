@@ -190,8 +190,10 @@ const struct opt_cmd cmd_residual_opts = {
 "    effect is named only when the data support it (BIC), it improves the held-out error,\n"
 "    and its value is within its physical bound of the declared car; effects the data cannot\n"
 "    tell apart are reported as ambiguous. Otherwise the answer is none, with the reason.\n"
-"    Every drive's predicted energy has an 80 % interval from the held-out spread. See\n"
-"    docs/residual.md.\n"
+"    Every drive's predicted energy has an 80 % interval from the held-out spread. A drive\n"
+"    sampled faster than once a second (an archive session's 0.1 s rows) is analysed in\n"
+"    1 s steps: the speed at each second and the mean of the second before it of the rest\n"
+"    (the sample counts reported are the drive's own). See docs/residual.md.\n"
 "\n",
 "EXIT STATUS\n"
 "    0 analysed (whether or not an effect was found), 1 bad input (also a drive with nothing\n"
