@@ -611,88 +611,25 @@ out:
     return rc;
 }
 
-/* The analysis at 1 s steps (loop_step.c): drives sampled faster are averaged first, and their
- * counts of samples given back in the drive's own samples (a step stands for r of them). */
+/* The analysis at 1 s steps (loop_step.c): drives sampled faster are averaged first, and the
+ * counts of samples given back in the drives' own. */
 int ev_loop_analyze(const struct ev_vehicle *v, const struct ev_meas *drives, size_t nd,
                     const struct ev_loop_opts *o, struct ev_loop_report *rep,
                     struct ev_loop_drive_report *per)
 {
-    struct ev_meas *steps;
-    double **bufs;
-    size_t *ratio;
-    int rc = -1, any = 0;
+    struct loop_steps S;
+    int rc;
 
     if (nd < 1 || nd > 1000)
         return analyze(v, drives, nd, o, rep, per);
-    for (size_t d = 0; d < nd; d++)
-        any |= loop_step_ratio(drives[d].d.dt_s) > 1;
-    if (!any) {
-        rc = analyze(v, drives, nd, o, rep, per);
-        for (size_t d = 0; d < nd; d++)
-            rep->step_s = fmax(rep->step_s, drives[d].d.dt_s);
-        return rc;
+    if (loop_steps_make(drives, nd, MIN_S, &S) != 0) {
+        memset(rep, 0, sizeof(*rep));
+        return -1;
     }
-    steps = calloc(nd, sizeof(*steps));
-    bufs = calloc(nd, sizeof(*bufs));
-    ratio = calloc(nd, sizeof(*ratio));
-    if (!steps || !bufs || !ratio)
-        goto out;
-    for (size_t d = 0; d < nd; d++) {
-        size_t measured = 0;
-        ratio[d] = loop_step_ratio(drives[d].d.dt_s);
-        steps[d] = drives[d];
-        if (ratio[d] == 1)
-            continue;
-        if (loop_step_average(&drives[d], ratio[d], &steps[d], &bufs[d]) != 0)
-            goto out;
-        for (size_t i = 0; i < steps[d].d.n; i++)
-            measured += loop_is_valid(&steps[d], i);
-        if ((double)measured * steps[d].d.dt_s < MIN_S) { /* short: analysed as sampled (cheap) */
-            free(bufs[d]);
-            bufs[d] = NULL;
-            steps[d] = drives[d];
-            ratio[d] = 1;
-        }
-    }
-    rc = analyze(v, steps, nd, o, rep, per);
-    if (rc == 0) {
-        size_t all = 0, held = 0;
-        for (size_t d = 0; d < nd; d++) {
-            const struct ev_meas *m = &drives[d];
-            size_t r = ratio[d], from = 0, left = per[d].heldout, samples = 0, heldout = 0;
-            /* the held-out part is each drive's last steps (or all of it, drive by drive):
-             * the drive's own samples from where its first held-out step begins */
-            if (r > 1 && !rep->leave_one_out && left > 0) {
-                for (from = steps[d].d.n; from > 0 && left > 0; from--)
-                    left -= loop_is_valid(&steps[d], from - 1);
-                from = from > 0 ? from * r - r + 1 : 0; /* (its second's first sample) */
-            }
-            for (size_t i = 0; r > 1 && i < m->d.n; i++)
-                if (loop_is_valid(m, i)) {
-                    samples++;
-                    heldout += i >= from && per[d].heldout > 0;
-                }
-            if (r > 1) {
-                per[d].samples = samples;
-                per[d].heldout = heldout;
-            }
-            all += per[d].samples;
-            held += per[d].heldout;
-            rep->step_s = fmax(rep->step_s, steps[d].d.dt_s);
-        }
-        rep->n_samples = all;
-        rep->n_heldout = held;
-        if (rep->leave_one_out)
-            rep->n_fit = all;
-        else
-            rep->n_fit = all - held;
-    }
-out:
-    for (size_t d = 0; bufs && d < nd; d++)
-        free(bufs[d]);
-    free(steps);
-    free(bufs);
-    free(ratio);
+    rc = analyze(v, S.steps, nd, o, rep, per);
+    if (rc == 0)
+        loop_steps_counts(&S, drives, rep, per);
+    loop_steps_free(&S);
     return rc;
 }
 

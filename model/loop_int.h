@@ -142,11 +142,21 @@ struct exact {
     double blk0, blk1, abs0, abs1;
 };
 
-/* loop_step.c: the analysis's 1 s step. loop_step_ratio: the samples a second holds when a
- * drive is sampled at 1/r s (else 1); loop_step_average: m averaged to steps of r samples into
- * out, whose arrays live in *buf (the caller frees it; out's other fields are m's). */
-size_t loop_step_ratio(double dt_s);
-int loop_step_average(const struct ev_meas *m, size_t r, struct ev_meas *out, double **buf);
+/* loop_step.c: the analysis's 1 s step. loop_steps_make: the drives as the loop analyses them
+ * (steps[d]: drive d averaged to 1 s steps when it is sampled at 1/r s, r = 2 .. 1000, and its
+ * whole seconds hold at least min_s measured; else drive d itself); loop_steps_counts: the
+ * report's sample counts put back in the drives' own samples, and its step_s;
+ * loop_steps_free: what make allocated (S owns steps, bufs and ratio). */
+struct loop_steps {
+    struct ev_meas *steps;
+    double **bufs;
+    size_t *ratio;
+    size_t nd;
+};
+int loop_steps_make(const struct ev_meas *drives, size_t nd, double min_s, struct loop_steps *S);
+void loop_steps_counts(const struct loop_steps *S, const struct ev_meas *drives,
+                       struct ev_loop_report *rep, struct ev_loop_drive_report *per);
+void loop_steps_free(struct loop_steps *S);
 
 /* loop_obs.c: the shadow run, the road, one drive's observations, the noise, the metrics. */
 int loop_run(const struct ev_vehicle *v0, struct ev_vehicle *vv, const struct ev_meas *m,

@@ -11,7 +11,7 @@
 #include "loop_int.h"
 
 /* The samples a step averages: ratio r when dt_s is 1/r s (r = 2 .. 1000), else 1. */
-size_t loop_step_ratio(double dt_s)
+static size_t step_ratio(double dt_s)
 {
     double r;
     if (!(dt_s > 0.0) || dt_s >= 1.0)
@@ -37,7 +37,7 @@ static double mean_of(const double *x, size_t lo, size_t hi, int whole)
     return k > 0 && (!whole || k == hi - lo) ? s / (double)k : (double)NAN;
 }
 
-int loop_step_average(const struct ev_meas *m, size_t r, struct ev_meas *out, double **buf)
+static int average(const struct ev_meas *m, size_t r, struct ev_meas *out, double **buf)
 {
     /* Step k is what a 1 s drive's sample k is (ch. 4's discretisation, and a drive table's):
      * the speed, elevation and SOC at k seconds (sample k r), and the power, current, loads and
@@ -119,4 +119,79 @@ int loop_step_average(const struct ev_meas *m, size_t r, struct ev_meas *out, do
     out->climate_on = clim;
     *buf = b;
     return 0;
+}
+
+int loop_steps_make(const struct ev_meas *drives, size_t nd, double min_s, struct loop_steps *S)
+{
+    memset(S, 0, sizeof(*S));
+    S->nd = nd;
+    S->steps = calloc(nd, sizeof(*S->steps));
+    S->bufs = calloc(nd, sizeof(*S->bufs));
+    S->ratio = calloc(nd, sizeof(*S->ratio));
+    if (!S->steps || !S->bufs || !S->ratio) {
+        loop_steps_free(S);
+        return -1;
+    }
+    for (size_t d = 0; d < nd; d++) {
+        size_t measured = 0;
+        S->ratio[d] = step_ratio(drives[d].d.dt_s);
+        S->steps[d] = drives[d];
+        if (S->ratio[d] == 1)
+            continue;
+        if (average(&drives[d], S->ratio[d], &S->steps[d], &S->bufs[d]) != 0) {
+            loop_steps_free(S);
+            return -1;
+        }
+        for (size_t i = 0; i < S->steps[d].d.n; i++)
+            measured += loop_is_valid(&S->steps[d], i);
+        if ((double)measured * S->steps[d].d.dt_s < min_s) { /* short: as sampled (cheap) */
+            free(S->bufs[d]);
+            S->bufs[d] = NULL;
+            S->steps[d] = drives[d];
+            S->ratio[d] = 1;
+        }
+    }
+    return 0;
+}
+
+void loop_steps_counts(const struct loop_steps *S, const struct ev_meas *drives,
+                       struct ev_loop_report *rep, struct ev_loop_drive_report *per)
+{
+    size_t all = 0, held = 0;
+    for (size_t d = 0; d < S->nd; d++) {
+        const struct ev_meas *m = &drives[d], *st = &S->steps[d];
+        size_t r = S->ratio[d], from = 0, left = per[d].heldout, samples = 0, heldout = 0;
+        rep->step_s = fmax(rep->step_s, st->d.dt_s);
+        if (r > 1) {
+            /* the held-out part is each drive's last steps (or, drive by drive, all of it):
+             * the drive's own samples from the first of its first held-out step's second */
+            if (!rep->leave_one_out && left > 0) {
+                for (from = st->d.n; from > 0 && left > 0; from--)
+                    left -= loop_is_valid(st, from - 1);
+                from = from > 0 ? from * r - r + 1 : 0;
+            }
+            for (size_t i = 0; i < m->d.n; i++)
+                if (loop_is_valid(m, i)) {
+                    samples++;
+                    heldout += i >= from && per[d].heldout > 0;
+                }
+            per[d].samples = samples;
+            per[d].heldout = heldout;
+        }
+        all += per[d].samples;
+        held += per[d].heldout;
+    }
+    rep->n_samples = all;
+    rep->n_heldout = held;
+    rep->n_fit = rep->leave_one_out ? all : all - held;
+}
+
+void loop_steps_free(struct loop_steps *S)
+{
+    for (size_t d = 0; S->bufs && d < S->nd; d++)
+        free(S->bufs[d]);
+    free(S->steps);
+    free(S->bufs);
+    free(S->ratio);
+    memset(S, 0, sizeof(*S));
 }
