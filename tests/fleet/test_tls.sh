@@ -79,7 +79,9 @@ printf 'persistence_location %s/\ninclude_dir %s\n' "$(broker_dir brokerA)" "$tm
 broker_start brokerA "$tmp/brokerA.conf"
 car_broker brokerB "${ports[1]}" carB
 car_broker brokerC "${ports[2]}" carC
-for p in "${ports[@]:0:3}"; do wait_port "$p" || { echo "FAIL: a car's broker"; exit 1; }; done
+for p in "${ports[@]:0:3}"; do
+  wait_port "$p" || { echo "FAIL: a car's broker on port $p: $(tail -n 3 "$tmp"/broker[ABC].log)"; exit 1; }
+done
 
 # the dashboard's subscriber (it must see every car, and none of what is refused below)
 mq_as evtelem-dashboard mosquitto_sub -V 5 -v -t 'evtelem/#' -t '$SYS/broker/connection/+/state' \

@@ -55,6 +55,9 @@ exclude=${MUT_TESTS_EXCLUDE:-'_uml|mqtt|daemon_host|daemon_faults|package|layout
 slow='^(cli|test_store|test_residual)$' # the second stage
 servers='^(fleet_collect|fleet_tls|browser_report|browser_demo)$' # the third
 scratch=$(mktemp -d "${TMPDIR:-/tmp}/evtelem-mutation.XXXXXX")
+# (mktemp's 0700 would keep mosquitto, which drops to its own user, from the tree's shipped
+# ACL files: the fleet's tests failed in the scratch copy alone)
+chmod 755 "$scratch"
 if [ "${MUT_KEEP:-0}" = 1 ]; then
   trap 'rm -f "$MUT_RUNNING_COPY"' EXIT
 else
