@@ -226,10 +226,11 @@ static size_t blocks_of(const struct meas *d, const double *extra, size_t lo, si
 
 /* Rule 1: a BIC drop of more than 10 on the fitting part, and a better held-out part. A
  * constant load of a = 80 W under white noise of 1000 W a sample (316 W in a 10 s block): on
- * the 168 blocks of the fitting part the load removes an expected 168 x (80 / 316)^2 = 10.8
- * of the block SSE in noise units, so the BIC (n ln(SSE1 / SSE0) + ln n, ln 168 = 5.1) is
- * about -5.6: weak support; and on the 72 held-out blocks it lowers the RMS by an expected
- * 1 - 1 / sqrt(1 + 0.064) = 3.1 %, more than the 2 % asked. On each drive the test works out
+ * the 168 blocks of the fitting part the block SSE is 168 (316^2 + 80^2) without it and
+ * 168 x 316^2 with it, so the BIC (n ln(SSE1 / SSE0) + ln n) is about
+ * -168 ln(1 + (80 / 316)^2) + ln 168 = -10.4 + 5.1 = -5.3: weak support; and on the 72
+ * held-out blocks it lowers the RMS by an expected 1 - 1 / sqrt(1 + 0.064) = 3.0 %, more
+ * than the 2 % asked. On each drive the test works out
  * both from the noise it drew (the load's least-squares size the fitting blocks' mean): where
  * its BIC is between -7.5 and -1.5 and its held-out gain 2 % or more, nothing is named, for
  * the BIC forbids it; and the test needs at least four such drives. */
@@ -383,8 +384,73 @@ static void one_check_worse_refused(void **state)
         analyze(v, &d, 1, &rep, per);
         show("the same, every effect", &rep);
         assert_null(find(&rep, EV_EFFECT_MASS));
+
         free(d);
     }
+}
+
+/* Rule 2's energy check, where only it can tell: beside a real load. 300 kg and 2 kW more in
+ * both parts; the held-out part's load set so that the load alone, as the fitting part gives
+ * it (2 kW and the mass's mean power there, mm_f, which it takes in), predicts the held-out
+ * energy exactly: the load there is 2 kW + mm_f - mm_h. The mass on top of the load then
+ * puts the held-out energy off by mm_f - mm_h, the mass's means differing between the parts
+ * (the test's physics; on the drives used, over 3 % of the held-out power), though its shape
+ * makes the blocks better and against the declared car (2 kW + mm_f short) the pair is still
+ * far better. Each effect must earn its place over the set before it, the drives' held-out
+ * energy included: the load is named (as 2 kW + mm_f), the mass not. (The vocabulary the two,
+ * the load constant: a drivetrain factor would take the mass's energy, a load switching off
+ * before the held-out part its fitting part's.) */
+static void energy_worse_beside_a_load(void **state)
+{
+    struct ev_vehicle *v = load_car(NULL);
+    int cases = 0;
+    (void)state;
+    for (uint64_t seed = 1; seed <= 12; seed++) {
+        static double res[N], eff[N];
+        struct meas *d = calloc(1, sizeof(*d));
+        struct truth t = {{300, 300}, {2.0, 2.0}, 0, 0, 0, 0, 100.0};
+        struct ev_loop_report rep;
+        struct ev_loop_drive_report per[1];
+        struct ev_loop_opts o;
+        const struct ev_loop_effect *a;
+        double mm_f, mm_h, pm = 0.0, sse0, sse1, e0, e1;
+
+        measure(d, seed, &t);
+        mm_f = mass_w(d, 300.0, 1, N_FIT, NULL);
+        mm_h = mass_w(d, 300.0, N_FIT, N, eff);
+        for (size_t i = N_FIT; i < N; i++)
+            pm += d->p[i] / (double)(N - N_FIT);
+        if (!(fabs(mm_f - mm_h) > 0.03 * pm)) {
+            free(d);
+            continue;
+        }
+        t.acc_kw[1] = 2.0 + (mm_f - mm_h) / 1000.0;
+        measure(d, seed, &t);
+        /* after the load alone (2 kW + mm_f), the held-out residual is the mass's shape less
+         * its mean; the pair (2 kW and the mass) adds the shape less mm_f to that prediction,
+         * and leaves the constant mm_f - mm_h */
+        for (size_t i = 0; i < N; i++) {
+            res[i] = eff[i] - mm_h;
+            eff[i] -= mm_f;
+        }
+        held_sums(d, res, eff, &sse0, &sse1, &e0, &e1);
+        print_message("seed %d: mm_f %.0f W, mm_h %.0f W; the mass on the load: SSE %.3g -> "
+                      "%.3g, energy %.3g -> %.3g W blocks\n", (int)seed, mm_f, mm_h, sse0, sse1,
+                      e0, e1);
+        assert_true(sse1 < 0.5 * sse0 && e1 > e0 + 0.02 * pm * (double)(N - N_FIT) / BLOCK);
+        ev_loop_defaults(&o);
+        o.effects = 1u << EV_EFFECT_MASS | 1u << EV_EFFECT_ACCESSORY;
+        o.switching = 0;
+        analyze_with(v, &d, 1, &o, &rep, per);
+        show("2 kW, and a mass that worsens the held-out energy on top of it", &rep);
+        a = find(&rep, EV_EFFECT_ACCESSORY);
+        assert_non_null(a);
+        assert_near(a->value, 2.0 + mm_f / 1000.0, 0.2);
+        assert_null(find(&rep, EV_EFFECT_MASS));
+        cases++;
+        free(d);
+    }
+    assert_true(cases >= 2);
 }
 
 /* Rule 3: with one or two drives the held-out part is the last 30 % of each. 300 kg more in the
@@ -504,6 +570,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(weak_support_refused),
         cmocka_unit_test(one_check_worse_refused),
+        cmocka_unit_test(energy_worse_beside_a_load),
         cmocka_unit_test(few_drives_fall_back),
         cmocka_unit_test(switching_times_exact),
         cmocka_unit_test(no_chain_over_100),
