@@ -181,7 +181,7 @@ static void analyze_with(const struct ev_vehicle *v, struct meas **d, size_t n,
                          const struct ev_loop_opts *o, struct ev_loop_report *rep,
                          struct ev_loop_drive_report *per)
 {
-    struct ev_meas ms[4];
+    struct ev_meas ms[6];
     for (size_t i = 0; i < n; i++)
         ms[i] = d[i]->m;
     assert_int_equal(ev_loop_analyze(v, ms, n, o, rep, per), 0);
@@ -565,6 +565,92 @@ static void no_chain_over_100(void **state)
     }
 }
 
+/* The candidates' BIC and the drives' intervals, by hand.
+ * (BIC) Each effect alone is scored by the BIC on the fitting part: for the constant load of
+ * rule 1 the test's own figure from the noise it drew (above); the analysis's candidate agrees
+ * within 4 and a quarter of it (the analysis counts its blocks its own way and weighs them by
+ * the lag-1 correlation of what is left, about 1 for white noise) on each of the 40 drives,
+ * and with the sign: a load that is there lowers it.
+ * (intervals) Pooled drives: each drive's interval is the spread of the OTHER drives' errors
+ * (docs/residual.md): with 4 drives, 3 others, too few for the 80 % split-conformal rank
+ * (ceil(0.8 x 4) = 4 > 3), so Student's t at 0.9 with 3 degrees of freedom (1.637744) on their
+ * RMS, widened by sqrt(1 + 1/3); with 6 drives, 5 others: the ceil(0.8 x 6) = 5th smallest of
+ * their |errors|, their largest. Worked here from the drives' reported errors. */
+static double rms_others(const struct ev_loop_drive_report *per, size_t n, size_t d, int after)
+{
+    double ss = 0.0;
+    for (size_t j = 0; j < n; j++)
+        if (j != d) {
+            double e = after ? per[j].after.energy_error_pct : per[j].before.energy_error_pct;
+            ss += e * e;
+        }
+    return sqrt(ss / (double)(n - 1));
+}
+
+static double max_others(const struct ev_loop_drive_report *per, size_t n, size_t d, int after)
+{
+    double m = 0.0;
+    for (size_t j = 0; j < n; j++)
+        if (j != d)
+            m = fmax(m, fabs(after ? per[j].after.energy_error_pct : per[j].before.energy_error_pct));
+    return m;
+}
+
+static void candidates_and_intervals(void **state)
+{
+    struct ev_vehicle *v = load_car(NULL);
+    struct meas *d[6];
+    struct ev_loop_report rep;
+    struct ev_loop_drive_report per[6];
+    (void)state;
+    for (uint64_t seed = 1; seed <= 40; seed++) {
+        struct truth t = {{0, 0}, {0.08, 0.08}, 0, 0, 0, 0, 1000.0};
+        static double extra[N], rf[N / BLOCK];
+        struct meas *m = calloc(1, sizeof(*m));
+        double ahat = 0.0, s0 = 0.0, s1 = 0.0, bic;
+        size_t nf;
+        measure(m, seed, &t);
+        for (size_t i = 0; i < N; i++)
+            extra[i] = 80.0;
+        nf = blocks_of(m, extra, 1, N_FIT, rf);
+        for (size_t b = 0; b < nf; b++)
+            ahat += rf[b] / (double)nf;
+        for (size_t b = 0; b < nf; b++) {
+            s0 += rf[b] * rf[b];
+            s1 += (rf[b] - ahat) * (rf[b] - ahat);
+        }
+        bic = (double)nf * log(s1 / s0) + log((double)nf);
+        analyze(v, &m, 1, &rep, per);
+        assert_true(rep.cand[EV_EFFECT_ACCESSORY].fitted);
+        if (!(fabs(rep.cand[EV_EFFECT_ACCESSORY].delta_bic - bic) < 4.0 + 0.25 * fabs(bic)))
+            fail_msg("seed %d: the accessory's BIC %.2f, the test's %.2f", (int)seed,
+                     rep.cand[EV_EFFECT_ACCESSORY].delta_bic, bic);
+        free(m);
+    }
+    for (int i = 0; i < 6; i++) {
+        struct truth t = {{250, 250}, {0, 0}, 0, 0, 0, 0, 100.0};
+        d[i] = calloc(1, sizeof(*d[i]));
+        measure(d[i], 20 + (uint64_t)i, &t);
+    }
+    analyze(v, d, 4, &rep, per);
+    show("4 drives, 250 kg", &rep);
+    assert_true(rep.leave_one_out);
+    assert_int_equal(rep.interval_method, EV_INTERVAL_HELDOUT_DRIVES);
+    for (size_t i = 0; i < 4; i++) {
+        const double f = 1.637744 * sqrt(1.0 + 1.0 / 3.0);
+        assert_near(per[i].energy_interval_pct, f * rms_others(per, 4, i, 1), 1e-4);
+        assert_near(per[i].before_interval_pct, f * rms_others(per, 4, i, 0), 1e-4);
+    }
+    analyze(v, d, 6, &rep, per);
+    show("6 drives, 250 kg", &rep);
+    for (size_t i = 0; i < 6; i++) {
+        assert_near(per[i].energy_interval_pct, max_others(per, 6, i, 1), 1e-9);
+        assert_near(per[i].before_interval_pct, max_others(per, 6, i, 0), 1e-9);
+    }
+    for (int i = 0; i < 6; i++)
+        free(d[i]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -574,6 +660,7 @@ int main(void)
         cmocka_unit_test(few_drives_fall_back),
         cmocka_unit_test(switching_times_exact),
         cmocka_unit_test(no_chain_over_100),
+        cmocka_unit_test(candidates_and_intervals),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
