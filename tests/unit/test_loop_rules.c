@@ -153,8 +153,8 @@ static struct ev_vehicle *load_car(const char *set)
     static struct ev_vehicle v;
     const char *sets[1] = {set};
     char err[512];
-    if (profile_load_text(&v, car, "car.ini", set ? sets : NULL, set ? 1 : 0, err,
-                          sizeof(err)) != 0)
+    if (profile_load_text(&v, car, "car.ini", set ? sets : NULL, set ? 1 : 0, err, sizeof(err)) !=
+        0)
         fail_msg("%s", err);
     return &v;
 }
@@ -173,8 +173,8 @@ static void show(const char *what, const struct ev_loop_report *r)
     for (int i = 0; i < r->n_effects; i++)
         print_message(" %s %.4g (from %g to %g)", ev_effect_info(r->effects[i].effect)->name,
                       r->effects[i].value, r->effects[i].from_s, r->effects[i].to_s);
-    print_message("; E%% %.2f -> %.2f; %s\n", r->before.energy_error_pct,
-                  r->after.energy_error_pct, r->reason);
+    print_message("; E%% %.2f -> %.2f; %s\n", r->before.energy_error_pct, r->after.energy_error_pct,
+                  r->reason);
 }
 
 static void analyze_with(const struct ev_vehicle *v, struct meas **d, size_t n,
@@ -373,7 +373,8 @@ static void one_check_worse_refused(void **state)
             for (size_t i = N_FIT + 1; i < N; i++)
                 meas += d->p[i] / BLOCK;
             print_message("seed %d, energy: SSE %.3g -> %.3g, energy %.3g -> %.3g of %.3g W "
-                          "blocks\n", (int)seed, sse0, sse1, e0, e1, meas);
+                          "blocks\n",
+                          (int)seed, sse0, sse1, e0, e1, meas);
             assert_true(sse1 < 0.8 * sse0 && e1 > e0 + 0.01 * meas); /* twice the 0.5 % */
         }
         ev_loop_defaults(&o);
@@ -435,8 +436,8 @@ static void energy_worse_beside_a_load(void **state)
         }
         held_sums(d, res, eff, &sse0, &sse1, &e0, &e1);
         print_message("seed %d: mm_f %.0f W, mm_h %.0f W; the mass on the load: SSE %.3g -> "
-                      "%.3g, energy %.3g -> %.3g W blocks\n", (int)seed, mm_f, mm_h, sse0, sse1,
-                      e0, e1);
+                      "%.3g, energy %.3g -> %.3g W blocks\n",
+                      (int)seed, mm_f, mm_h, sse0, sse1, e0, e1);
         assert_true(sse1 < 0.5 * sse0 && e1 > e0 + 0.02 * pm * (double)(N - N_FIT) / BLOCK);
         ev_loop_defaults(&o);
         o.effects = 1u << EV_EFFECT_MASS | 1u << EV_EFFECT_ACCESSORY;
@@ -591,8 +592,10 @@ static double max_others(const struct ev_loop_drive_report *per, size_t n, size_
 {
     double m = 0.0;
     for (size_t j = 0; j < n; j++)
-        if (j != d)
-            m = fmax(m, fabs(after ? per[j].after.energy_error_pct : per[j].before.energy_error_pct));
+        if (j != d) {
+            double e = after ? per[j].after.energy_error_pct : per[j].before.energy_error_pct;
+            m = fmax(m, fabs(e));
+        }
     return m;
 }
 
@@ -654,12 +657,9 @@ static void candidates_and_intervals(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(weak_support_refused),
-        cmocka_unit_test(one_check_worse_refused),
-        cmocka_unit_test(energy_worse_beside_a_load),
-        cmocka_unit_test(few_drives_fall_back),
-        cmocka_unit_test(switching_times_exact),
-        cmocka_unit_test(no_chain_over_100),
+        cmocka_unit_test(weak_support_refused),       cmocka_unit_test(one_check_worse_refused),
+        cmocka_unit_test(energy_worse_beside_a_load), cmocka_unit_test(few_drives_fall_back),
+        cmocka_unit_test(switching_times_exact),      cmocka_unit_test(no_chain_over_100),
         cmocka_unit_test(candidates_and_intervals),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
