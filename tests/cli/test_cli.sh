@@ -281,6 +281,10 @@ expect 0 "" -- "$bin" ingest "$2/../../data/sample/beetle-drive" --db "$tmp/s.db
 expect 0 "" -- "$bin" export --db "$tmp/s.db" --session 1 --format comparison -o "$tmp/s.txt"
 expect 0 "Route Simulation Results" -- "$bin" sim --vehicle vw-beetle $sets --route "$tmp/s.txt"
 [ "$(grep -vc '^#' "$tmp/s.txt")" -ge 1200 ] && ok || bad "comparison export rows"
+# the thesis's comparison rows (ch. 5 Figure 5): below the column names, 8 tab-separated
+# numbers (speed mph, elevation, distance, SOC, voltage, current, power, energy)
+awk -F'\t' '/^#/ {next} NF != 8 {bad = 1} !hdr++ {next} $1 !~ /^-?[0-9.]+$/ {bad = 1} END {exit bad}' \
+  "$tmp/s.txt" && ok || bad "comparison export: not 8 tab-separated columns: $(grep -v '^#' "$tmp/s.txt" | head -2)"
 "$bin" export --db "$tmp/s.db" --session 1 --format gpx | grep -q "<trkpt lat=\"38.97" && ok || bad "gpx export"
 "$bin" export --db "$tmp/s.db" --session 1 --format csv | head -1 | grep -q "^mono_ns,utc_s,speed_mps" && ok || bad "csv export"
 expect 0 "" -- "$bin" export --db "$tmp/s.db" --session 1 --format xlsx -o "$tmp/s.xlsx"

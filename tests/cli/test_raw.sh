@@ -135,6 +135,12 @@ sel fuzz 3 9 ""
 ext=$(grep -o ' [0-9A-F]\{8\}#' "$tmp/fuzz.want" | grep -v ' 2' | head -1 | tr -d ' #')
 sel fuzz -100 1000 "$ext"
 sel kelly -1 1000 "0CF11E05"
+# an 8-digit id below 800 is a 29-bit one (candump writes those with 8 digits): --id 000007DF
+# picks the extended frames, not the 11-bit 7DF's beside them, and --id 7DF the others
+printf '(1700000000.000000) can0 7DF#0201\n(1700000000.100000) can0 000007DF#0202\n(1700000000.200000) can0 7DF#0203\n(1700000000.300000) can0 000007DF#0204\n' > "$tmp/low.log"
+roundtrip low "$tmp/low.log"
+sel low -1 1000 "000007DF"
+sel low -1 1000 "7DF"
 # bounds that fall exactly on frames' times: both ends are in (the 100th and 3000th frames)
 edges=$("$py" - "$tmp/icsim.want" "$tmp/icsim.db" <<'PY'
 import sqlite3, sys

@@ -58,6 +58,16 @@ print("json contract: %d objects, %d/%d Kelly decodes agree with cantools" % (le
 assert n == 13
 PY
 
+# A message written here, decoded by hand: A (Motorola, bits 7..4 of byte 0x12: 1) and B (bits
+# 3..0: 2) listed as cantools lists signals, by start bit counted from the byte's MSB (A 0, B 4:
+# A first, though the DBC's start bit of B, 3, is below A's 7, and B comes first in the file);
+# C (Intel, signed, the byte 0xFF) is -1, an integer.
+printf 'VERSION ""\nBO_ 256 M: 2 X\n SG_ B : 3|4@0+ (1,0) [0|15] "" X\n SG_ A : 7|4@0+ (1,0) [0|15] "" X\n SG_ C : 8|8@1- (1,0) [-128|127] "" X\n' > "$T/hand.dbc"
+printf '  vcan0  100   [2]  12 FF\n' | "$E" decode --dbc "$T/hand.dbc" - > "$T/hand.out"
+printf '  vcan0  100   [2]  12 FF ::\nM(\n    A: 1,\n    B: 2,\n    C: -1\n)\n' > "$T/hand.want"
+cmp -s "$T/hand.want" "$T/hand.out" ||
+    { echo "FAIL: the hand-decoded message:"; diff -u "$T/hand.want" "$T/hand.out" | head -12; fail=1; }
+
 # Exit statuses and messages.
 "$E" decode > /dev/null 2>&1; [ $? -eq 2 ] || { echo "FAIL: no args should exit 2"; fail=1; }
 "$E" decode --bogus x > /dev/null 2>&1; [ $? -eq 2 ] || { echo "FAIL: bad option should exit 2"; fail=1; }
