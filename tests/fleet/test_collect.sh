@@ -80,6 +80,9 @@ grep -q "connection to client lost" "$tmp/pg/server.log" &&
   bad "the killed collector's transaction was not rolled back (server log: $(tail -3 "$tmp/pg/server.log"))"
 collector
 wait "$ingest" || bad "ingest exit $?"
+# the broker was up throughout: every message it acknowledged has left the car's outbox
+left=$(python3 -c "import sqlite3,sys; print(sqlite3.connect(sys.argv[1]).execute('SELECT count(*) FROM outbox').fetchone()[0])" "$tmp/car.db")
+[ "$left" = 0 ] || bad "$left messages left in the outbox after the broker acknowledged them: $(grep mqtt: "$tmp/ingest.txt")"
 # until the collector has the session's summary and nothing more arrives
 for _ in $(seq 60); do
   n1=$(sql "SELECT count(*) FROM evtelem_snapshots")
