@@ -58,7 +58,9 @@ static void hour_1hz(struct ev_meas *m)
 
 /* The same drive at 0.1 s: speed, elevation and SOC interpolated between the seconds, the
  * power of second k's step (k-1, k] held over its ten samples, plus a 3 Hz ripple of 4 kW that
- * each whole second averages out; valid10 all 1 unless a test cuts a gap. */
+ * each whole second averages out (its phase puts 1.9 kW on every whole second's own sample, so
+ * that a step taken from one sample is not the second's mean); valid10 all 1 unless a test cuts
+ * a gap. */
 static void at_10hz(const struct ev_meas *m1, struct ev_meas *m10, double ripple_w)
 {
     double *sp = b10, *el = b10 + N10, *p = b10 + 2 * N10, *soc = b10 + 3 * N10;
@@ -68,7 +70,7 @@ static void at_10hz(const struct ev_meas *m1, struct ev_meas *m10, double ripple
         sp[i] = m1->d.speed_mps[k] + f * (m1->d.speed_mps[k1] - m1->d.speed_mps[k]);
         el[i] = m1->d.elevation_m[k] + f * (m1->d.elevation_m[k1] - m1->d.elevation_m[k]);
         soc[i] = m1->d.soc[k] + f * (m1->d.soc[k1] - m1->d.soc[k]);
-        p[i] = m1->d.power_w[s] + ripple_w * sin(2.0 * 3.14159265358979 * 3.0 * (double)i / 10.0);
+        p[i] = m1->d.power_w[s] + ripple_w * sin(2.0 * 3.14159265358979 * 3.0 * (double)i / 10.0 + 0.5);
         valid10[i] = 1;
     }
     memset(m10, 0, sizeof(*m10));
