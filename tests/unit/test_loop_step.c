@@ -190,12 +190,43 @@ static void short_drive_as_sampled(void **state)
     assert_int_equal(p.samples, 1200);
 }
 
+/* Only a step that whole samples make a second of is averaged: a drive at 0.25 s is analysed
+ * in 1 s steps (four samples a second), one at 0.3 s at its own 0.3 s (three samples make
+ * 0.9 s, no second). */
+static void only_whole_seconds(void **state)
+{
+    static double sp[2000], el[2000], pw[2000], soc[2000];
+    const double dts[2] = {0.25, 0.3}, want[2] = {1.0, 0.3};
+    (void)state;
+    for (int c = 0; c < 2; c++) {
+        struct ev_meas m;
+        struct ev_loop_report r;
+        struct ev_loop_drive_report p;
+        struct ev_loop_opts o;
+        for (size_t i = 0; i < 2000; i++) {
+            double t = (double)i * dts[c];
+            sp[i] = 10.0 + 3.0 * sin(t / 9.0);
+            el[i] = 200.0 + 0.2 * t;
+            pw[i] = 15000.0 + 4000.0 * sin(t / 9.0);
+            soc[i] = 0.8 - t * 1e-5;
+        }
+        memset(&m, 0, sizeof(m));
+        m.d = (struct ev_drive){2000, dts[c], sp, el, pw, soc, NULL};
+        ev_loop_defaults(&o);
+        assert_int_equal(ev_loop_analyze(&car, &m, 1, &o, &r, &p), 0);
+        print_message("a drive at %g s: analysed in %g s steps\n", dts[c], r.step_s);
+        assert_true(fabs(r.step_s - want[c]) < 1e-12);
+        assert_int_equal(p.samples, 2000);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(ten_hz_as_one),
         cmocka_unit_test(energy_and_gaps),
         cmocka_unit_test(short_drive_as_sampled),
+        cmocka_unit_test(only_whole_seconds),
     };
     return cmocka_run_group_tests(tests, setup, NULL);
 }
