@@ -64,7 +64,8 @@ srcs_for() {
       [ "$embedded" = 1 ] || embed_all
       srcs=(formats/fileio.c formats/ini.c formats/presets.c formats/profile.c formats/route.c model/*.c
             "${embeds[@]}")
-      libs=("${gsl_libs[@]}" -lm); extra=(-Iformats -Imodel "${gsl_cflags[@]}") ;;
+      # (fileio.c reads zstd-compressed files too: libzstd)
+      libs=("${gsl_libs[@]}" -lzstd -lm); extra=(-Iformats -Imodel "${gsl_cflags[@]}") ;;
     obdpoll)
       srcs=("${dec_srcs[@]}" pipeline/obdpoll.c); libs=(-lm); extra=(-Ipipeline -Iformats -Imodel) ;;
     *)
