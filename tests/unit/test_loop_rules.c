@@ -25,6 +25,7 @@
 #include <cmocka.h>
 
 #include "check.h"
+#include "loop_route.h"
 
 #include "loop.h"
 #include "profile.h"
@@ -55,55 +56,6 @@ struct truth {
     double noise_w;
 };
 
-struct rng {
-    uint64_t s;
-};
-
-static double uni(struct rng *r)
-{
-    r->s ^= r->s >> 12;
-    r->s ^= r->s << 25;
-    r->s ^= r->s >> 27;
-    return (double)((r->s * 2685821657736338717ULL) >> 11) / 9007199254740992.0;
-}
-
-static double gauss(struct rng *r)
-{
-    double u1 = 1.0 - uni(r), u2 = uni(r);
-    return sqrt(-2.0 * log(u1)) * cos(2.0 * 3.14159265358979 * u2);
-}
-
-/* test_loop.c's stop-and-go route with hills of up to about 4 %; it ends at rest. */
-static void route(uint64_t seed, double *v, double *z)
-{
-    struct rng r = {seed * 0x9E3779B97F4A7C15ULL + 12345};
-    size_t t = 0;
-    double x = 0.0, l1 = 900.0 + 600.0 * uni(&r), l2 = 3000.0 + 3000.0 * uni(&r);
-    double ph1 = 6.28 * uni(&r), ph2 = 6.28 * uni(&r);
-    while (t < N) {
-        double target = uni(&r) < 0.35 ? 22.0 + 8.0 * uni(&r) : 8.0 + 9.0 * uni(&r);
-        double acc = 0.6 + 0.9 * uni(&r), dec = 1.0 + 1.5 * uni(&r), s = 0.0;
-        size_t stop = 5 + (size_t)(25.0 * uni(&r)), cruise = 30 + (size_t)(240.0 * uni(&r));
-        for (size_t i = 0; i < stop && t < N; i++)
-            v[t++] = 0.0;
-        while (s < target && t < N)
-            v[t++] = s = fmin(target, s + acc);
-        for (size_t i = 0; i < cruise && t < N; i++)
-            v[t++] = target + 0.3 * sin(0.05 * (double)i);
-        s = t > 0 ? v[t - 1] : 0.0;
-        while (s > 0.0 && t < N)
-            v[t++] = s = fmax(0.0, s - dec);
-    }
-    for (size_t k = N - 1, cap = 0; k > 0 && v[k] > (double)cap; k--, cap += 2)
-        v[k] = (double)cap;
-    for (size_t i = 0; i < N; i++) {
-        if (i > 0)
-            x += 0.5 * (v[i - 1] + v[i]);
-        z[i] = 250.0 + 0.025 * l1 / 6.28 * sin(6.28 * x / l1 + ph1) +
-               0.02 * l2 / 6.28 * sin(6.28 * x / l2 + ph2);
-    }
-}
-
 /* The battery power of step i (over (i-1, i]) of a car of mass m with a wheel efficiency eta:
  * forces at the step's mean speed, grade from the elevation over the distance travelled,
  * wheel power through eta when driving, 0.3 of it back when braking; no accessories. */
@@ -129,7 +81,7 @@ static void measure(struct meas *d, uint64_t seed, const struct truth *t)
 {
     struct rng r = {seed * 0xD1B54A32D192ED03ULL + 7};
     double soc = 0.9, eta = t->wheel_eta > 0.0 ? t->wheel_eta : 0.97 * 0.9;
-    route(seed, d->v, d->z);
+    loop_route(seed, N, d->v, d->z);
     d->p[0] = 0.0;
     d->noise[0] = 0.0;
     d->soc[0] = soc;
